@@ -1,0 +1,1 @@
+//! Standard drive cycles and cycles from measured logs.

@@ -1,0 +1,1 @@
+//! Measured-log reading (LOG_SCHEMA), column maps, units, and the embedded reference parameter sets.

@@ -1,0 +1,1 @@
+//! PI speed-tracking driver with cycle feed-forward.

@@ -1,0 +1,1 @@
+//! Torque converter, 8-speed transmission, differential, wheels, brakes and chassis.

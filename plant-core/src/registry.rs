@@ -1,0 +1,53 @@
+//! The registry of component kinds (`inventory`).
+//!
+//! A crate registers each model once with [`register_component!`](crate::register_component);
+//! the assembly finds it by name. `inventory` drops the registrations of a crate no binary
+//! names, so binaries name every component crate (`use plant_ess as _;`).
+
+use crate::{Component, ParamError};
+
+/// What a build function receives besides its parameters.
+#[derive(Debug, Clone, Copy)]
+pub struct BuildCtx<'a> {
+    /// Component id in the topology (for error messages).
+    pub id: &'a str,
+    /// Fixed step of the run, s.
+    pub dt: f64,
+}
+
+/// Builds a component from its (fully resolved) JSON parameters.
+pub type BuildFn = fn(&BuildCtx<'_>, &serde_json::Value) -> Result<Box<dyn Component>, ParamError>;
+
+/// A registered component kind.
+pub struct ComponentKind {
+    /// `"<crate>.<model>"`, e.g. `"ess.thevenin"`.
+    pub kind: &'static str,
+    /// One line on what the model is.
+    pub summary: &'static str,
+    /// Constructor.
+    pub build: BuildFn,
+}
+
+inventory::collect!(ComponentKind);
+
+/// Every registered kind, sorted by name.
+pub fn kinds() -> Vec<&'static ComponentKind> {
+    let mut v: Vec<_> = inventory::iter::<ComponentKind>.into_iter().collect();
+    v.sort_by_key(|k| k.kind);
+    v
+}
+
+/// The kind registered under `name`.
+pub fn find_kind(name: &str) -> Option<&'static ComponentKind> {
+    inventory::iter::<ComponentKind>.into_iter().find(|k| k.kind == name)
+}
+
+/// Registers a component kind: `register_component!("ess.thevenin", "summary", build_fn);`
+#[macro_export]
+macro_rules! register_component {
+    ($kind:literal, $summary:literal, $build:path) => {
+        $crate::inventory::submit! {
+            $crate::ComponentKind { kind: $kind, summary: $summary, build: $build }
+        }
+    };
+}

@@ -1,0 +1,1 @@
+//! soft_ecus.bms (to be written).

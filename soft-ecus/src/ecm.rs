@@ -1,0 +1,1 @@
+//! soft_ecus.ecm (to be written).

@@ -1,0 +1,1 @@
+//! soft_ecus.hsc (to be written).

@@ -1,0 +1,1 @@
+//! soft_ecus.mcu (to be written).

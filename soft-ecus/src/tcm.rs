@@ -1,0 +1,1 @@
+//! soft_ecus.tcm (to be written).

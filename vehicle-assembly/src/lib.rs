@@ -1,0 +1,1 @@
+//! Topology JSON, wiring checks, scheduling, algebraic loops, the run loop and the recorder.
