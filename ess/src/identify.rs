@@ -1,0 +1,1 @@
+//! Identification of cell parameters from HPPC and OCV tests (to be written).
