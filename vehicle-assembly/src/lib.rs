@@ -1,1 +1,29 @@
-//! Topology JSON, wiring checks, scheduling, algebraic loops, the run loop and the recorder.
+//! # plant-vehicle-assembly
+//!
+//! Turns a topology JSON into a checked, scheduled assembly and runs it:
+//!
+//! - every component built through the registry from its (resolved) parameters;
+//! - every port resolved, quantities checked, every input driven exactly once (by a
+//!   connection, a log signal, or left at its start value when optional);
+//! - the output-port graph with the declared direct feedthrough, its strongly connected
+//!   components, an evaluation order, and algebraic loops torn and solved each step (secant or
+//!   Newton, warm-started), or broken by an explicit `"delay": 1` connection;
+//! - external inputs bound to log columns or a cycle, sampled with cursors;
+//! - a step loop with no heap allocation, string lookup or map (indices resolved at build);
+//! - the recorded columns, read after each evaluation and streamed by the caller.
+//!
+//! Components are found through `plant_core`'s registry only: this crate depends on no
+//! component crate.
+
+pub mod assembly;
+pub mod error;
+pub mod resolve;
+mod schedule;
+pub mod series;
+pub mod topology;
+
+pub use assembly::{Assembly, BuildOptions, LoopStats, NoSignals, RecordColumn, SignalSource};
+pub use error::AssemblyError;
+pub use resolve::{FileResolver, parse_value};
+pub use series::{Sampler, Series};
+pub use topology::{Connection, ComponentSpec, InputBinding, Interp, RecordSpec, Topology};

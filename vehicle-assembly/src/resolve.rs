@@ -1,0 +1,202 @@
+//! Parameter-file resolution and `--set` overrides.
+
+use serde_json::Value;
+
+use crate::AssemblyError;
+
+/// Reads the parameter files a topology references. `base` is the location of the topology
+/// (a directory path or `builtin:<dir>`), `reference` the string in the topology.
+pub trait FileResolver {
+    /// The JSON text of `reference` seen from `base`, and the resolved name used in errors.
+    fn read(&self, base: &str, reference: &str) -> Result<(String, String), String>;
+}
+
+/// Joins a reference with a base: `builtin:` and absolute paths stand alone.
+pub fn join(base: &str, reference: &str) -> String {
+    if reference.starts_with("builtin:") || reference.starts_with('/') || base.is_empty() {
+        return reference.to_string();
+    }
+    let sep = if base.ends_with('/') || base.ends_with(':') { "" } else { "/" };
+    format!("{base}{sep}{reference}")
+}
+
+/// The directory part of a resolved file name (`builtin:wsu_p2/ess.json` -> `builtin:wsu_p2`).
+pub fn dir_of(name: &str) -> String {
+    match name.rfind('/') {
+        Some(i) => name[..i].to_string(),
+        None => match name.strip_prefix("builtin:") {
+            Some(_) => "builtin:".to_string(),
+            None => String::new(),
+        },
+    }
+}
+
+fn load(resolver: &dyn FileResolver, id: &str, base: &str, reference: &str) -> Result<(Value, String), AssemblyError> {
+    let (text, name) = resolver
+        .read(base, reference)
+        .map_err(|message| AssemblyError::ParamFile { id: id.to_string(), file: reference.to_string(), message })?;
+    let v: Value = serde_json::from_str(&text)
+        .map_err(|e| AssemblyError::ParamFile { id: id.to_string(), file: name.clone(), message: e.to_string() })?;
+    Ok((v, name))
+}
+
+fn merge(base: &mut Value, over: Value) {
+    match (base, over) {
+        (Value::Object(b), Value::Object(o)) => {
+            for (k, v) in o {
+                match b.get_mut(&k) {
+                    Some(slot) if slot.is_object() && v.is_object() => merge(slot, v),
+                    _ => {
+                        b.insert(k, v);
+                    }
+                }
+            }
+        }
+        (b, o) => *b = o,
+    }
+}
+
+/// Resolves a component's `params` to one JSON object (rules in [`crate::topology`]).
+/// Returns the value and the name of the main file (for error messages; empty when inline).
+pub fn resolve_params(
+    resolver: &dyn FileResolver,
+    id: &str,
+    base: &str,
+    params: &Value,
+) -> Result<(Value, String), AssemblyError> {
+    resolve_depth(resolver, id, base, params, 0)
+}
+
+fn resolve_depth(
+    resolver: &dyn FileResolver,
+    id: &str,
+    base: &str,
+    params: &Value,
+    depth: usize,
+) -> Result<(Value, String), AssemblyError> {
+    if depth > 8 {
+        return Err(AssemblyError::ParamFile {
+            id: id.into(),
+            file: String::new(),
+            message: "parameter references nest too deep (a file including itself?)".into(),
+        });
+    }
+    match params {
+        Value::String(reference) => {
+            let (v, name) = load(resolver, id, base, reference)?;
+            let (v, _) = resolve_depth(resolver, id, &dir_of(&name), &v, depth + 1)?;
+            Ok((v, name))
+        }
+        Value::Object(map) => {
+            let mut out = Value::Object(Default::default());
+            let mut file = String::new();
+            if let Some(Value::String(reference)) = map.get("$base") {
+                let (v, name) = load(resolver, id, base, reference)?;
+                let (v, _) = resolve_depth(resolver, id, &dir_of(&name), &v, depth + 1)?;
+                out = v;
+                file = name;
+            }
+            let mut rest = serde_json::Map::new();
+            for (k, v) in map {
+                if k == "$base" {
+                    continue;
+                }
+                let v = match v {
+                    Value::String(s) if s.ends_with(".json") => resolve_depth(resolver, id, base, v, depth + 1)?.0,
+                    _ => v.clone(),
+                };
+                rest.insert(k.clone(), v);
+            }
+            merge(&mut out, Value::Object(rest));
+            Ok((out, file))
+        }
+        other => Ok((other.clone(), String::new())),
+    }
+}
+
+/// Sets `path` (dot-separated, e.g. `thermal.mass_kg` or `gear_ratios.0`) in `params` to
+/// `value`. The path must already exist: an unknown path is an error listing the keys there.
+pub fn set_path(params: &mut Value, path: &str, value: Value) -> Result<(), String> {
+    let mut cur = params;
+    let parts: Vec<&str> = path.split('.').collect();
+    for (n, part) in parts.iter().enumerate() {
+        let last = n + 1 == parts.len();
+        match cur {
+            Value::Object(map) => {
+                if !map.contains_key(*part) {
+                    let mut keys: Vec<&String> = map.keys().collect();
+                    keys.sort();
+                    let keys: Vec<&str> = keys.iter().map(|s| s.as_str()).collect();
+                    return Err(format!("no parameter \"{part}\" here; parameters: {}", keys.join(", ")));
+                }
+                let slot = map.get_mut(*part).ok_or_else(|| format!("no parameter \"{part}\""))?;
+                if last {
+                    *slot = value;
+                    return Ok(());
+                }
+                cur = slot;
+            }
+            Value::Array(items) => {
+                let i: usize = part.parse().map_err(|_| format!("\"{part}\" is not an index into a list"))?;
+                let len = items.len();
+                let slot = items.get_mut(i).ok_or_else(|| format!("index {i} is past the end of a list of {len}"))?;
+                if last {
+                    *slot = value;
+                    return Ok(());
+                }
+                cur = slot;
+            }
+            _ => return Err(format!("\"{part}\" is inside a value that has no fields")),
+        }
+    }
+    Ok(())
+}
+
+/// Parses a `--set` value: JSON when it parses (numbers, booleans, lists), else a string.
+pub fn parse_value(text: &str) -> Value {
+    serde_json::from_str(text).unwrap_or_else(|_| Value::String(text.to_string()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::collections::HashMap;
+
+    struct Mem(HashMap<String, String>);
+    impl FileResolver for Mem {
+        fn read(&self, base: &str, reference: &str) -> Result<(String, String), String> {
+            let name = join(base, reference);
+            self.0.get(&name).cloned().map(|t| (t, name.clone())).ok_or(format!("{name}: no such file"))
+        }
+    }
+
+    #[test]
+    fn resolves_strings_bases_and_nested_files() {
+        let mut m = HashMap::new();
+        m.insert("builtin:ref/a.json".to_string(), r#"{"x": 1, "sub": {"y": 2, "z": 3}}"#.to_string());
+        m.insert("builtin:ref/b.json".to_string(), r#"{"w": 4}"#.to_string());
+        let r = Mem(m);
+        let (v, f) = resolve_params(&r, "c", "builtin:ref", &Value::String("a.json".into())).unwrap();
+        assert_eq!(v["sub"]["z"], 3);
+        assert_eq!(f, "builtin:ref/a.json");
+        let p = serde_json::json!({"$base": "a.json", "sub": {"z": 9}, "other": "b.json"});
+        let (v, _) = resolve_params(&r, "c", "builtin:ref", &p).unwrap();
+        assert_eq!(v["sub"]["y"], 2);
+        assert_eq!(v["sub"]["z"], 9);
+        assert_eq!(v["other"]["w"], 4);
+        let e = resolve_params(&r, "c", "builtin:ref", &Value::String("nope.json".into())).unwrap_err();
+        assert!(e.to_string().contains("nope.json"), "{e}");
+    }
+
+    #[test]
+    fn set_path_requires_an_existing_parameter() {
+        let mut v = serde_json::json!({"mass_kg": 1.0, "ratios": [1.0, 2.0], "t": {"a": 1}});
+        set_path(&mut v, "mass_kg", parse_value("2.5")).unwrap();
+        set_path(&mut v, "ratios.1", parse_value("3")).unwrap();
+        set_path(&mut v, "t.a", parse_value("7")).unwrap();
+        assert_eq!(v["mass_kg"], 2.5);
+        assert_eq!(v["ratios"][1], 3);
+        let e = set_path(&mut v, "masss_kg", parse_value("1")).unwrap_err();
+        assert!(e.contains("mass_kg"), "{e}");
+    }
+}

@@ -1,0 +1,409 @@
+//! Scheduling: the output-port graph with declared feedthrough, its strongly connected
+//! components (Tarjan), an evaluation order, and algebraic loops torn and solved each step.
+
+use plant_core::OutputPort;
+
+use crate::assembly::Env;
+
+/// One entry of the per-step schedule.
+#[derive(Debug, Clone)]
+pub(crate) enum Block {
+    /// Evaluate one component.
+    Compute(usize),
+    /// Solve an algebraic loop.
+    Loop(LoopBlock),
+}
+
+/// The schedule.
+pub(crate) struct Plan {
+    pub(crate) blocks: Vec<Block>,
+}
+
+#[derive(Debug, Clone)]
+struct LoopEntry {
+    comp: usize,
+    tear: Option<usize>,
+}
+
+/// An algebraic loop: the outputs in `tears` are guessed, the loop evaluated, and the guesses
+/// corrected until the outputs reproduce them (secant for one tear variable, Newton with a
+/// finite-difference Jacobian for several), warm-started from the last step.
+#[derive(Debug, Clone)]
+pub(crate) struct LoopBlock {
+    seq: Vec<LoopEntry>,
+    slots: Vec<usize>,
+    x: Vec<f64>,
+    g: Vec<f64>,
+    slope: f64,
+}
+
+const MAX_ITER: usize = 40;
+
+fn tol(x: f64) -> f64 {
+    1e-10 * x.abs().max(1.0)
+}
+
+impl LoopBlock {
+    fn eval(&mut self, env: &mut Env<'_>, x: &[f64]) {
+        for (k, &s) in self.slots.iter().enumerate() {
+            env.bus[s] = x[k];
+        }
+        for e in &self.seq {
+            env.compute(e.comp);
+            if let Some(k) = e.tear {
+                self.g[k] = env.bus[self.slots[k]];
+            }
+            for (k, &s) in self.slots.iter().enumerate() {
+                env.bus[s] = x[k];
+            }
+        }
+    }
+
+    /// Solves the loop; returns (evaluations, converged).
+    pub(crate) fn solve(&mut self, env: &mut Env<'_>) -> (usize, bool) {
+        if self.slots.len() == 1 {
+            self.solve_scalar(env)
+        } else {
+            self.solve_newton(env)
+        }
+    }
+
+    fn solve_scalar(&mut self, env: &mut Env<'_>) -> (usize, bool) {
+        let mut x0 = self.x[0];
+        if !x0.is_finite() {
+            x0 = 0.0;
+        }
+        self.eval(env, &[x0]);
+        let mut evals = 1;
+        let mut r0 = self.g[0] - x0;
+        let mut best = (r0.abs(), x0);
+        if r0.abs() <= tol(x0) {
+            self.x[0] = x0;
+            return (evals, true);
+        }
+        // First step: Newton with the slope remembered from the last step, else fixed point.
+        let mut x1 = if self.slope.is_finite() && self.slope.abs() > 1e-12 { x0 - r0 / self.slope } else { self.g[0] };
+        let mut ok = false;
+        for _ in 0..MAX_ITER {
+            self.eval(env, &[x1]);
+            evals += 1;
+            let r1 = self.g[0] - x1;
+            if r1.abs() < best.0 {
+                best = (r1.abs(), x1);
+            }
+            if r1.abs() <= tol(x1) {
+                ok = true;
+                break;
+            }
+            let denom = r1 - r0;
+            let x2 = if denom != 0.0 && (x1 - x0) != 0.0 {
+                self.slope = denom / (x1 - x0);
+                x1 - r1 / self.slope
+            } else {
+                self.g[0]
+            };
+            if !x2.is_finite() {
+                break;
+            }
+            x0 = x1;
+            r0 = r1;
+            x1 = x2;
+        }
+        let x = if ok { x1 } else { best.1 };
+        if !ok {
+            self.eval(env, &[x]);
+            evals += 1;
+        }
+        self.x[0] = x;
+        (evals, ok)
+    }
+
+    fn solve_newton(&mut self, env: &mut Env<'_>) -> (usize, bool) {
+        let n = self.slots.len();
+        let mut x = self.x.clone();
+        for v in &mut x {
+            if !v.is_finite() {
+                *v = 0.0;
+            }
+        }
+        let mut evals = 0;
+        let mut ok = false;
+        for _ in 0..MAX_ITER {
+            self.eval(env, &x);
+            evals += 1;
+            let r: Vec<f64> = (0..n).map(|k| self.g[k] - x[k]).collect();
+            if r.iter().zip(&x).all(|(ri, xi)| ri.abs() <= tol(*xi)) {
+                ok = true;
+                break;
+            }
+            let mut jac = nalgebra::DMatrix::<f64>::zeros(n, n);
+            for j in 0..n {
+                let h = 1e-7 * x[j].abs().max(1.0);
+                let mut xp = x.clone();
+                xp[j] += h;
+                self.eval(env, &xp);
+                evals += 1;
+                for i in 0..n {
+                    let rp = self.g[i] - xp[i];
+                    jac[(i, j)] = (rp - r[i]) / h;
+                }
+            }
+            let rhs = nalgebra::DVector::from_vec(r.iter().map(|v| -v).collect());
+            match jac.lu().solve(&rhs) {
+                Some(dx) => {
+                    for k in 0..n {
+                        x[k] += dx[k];
+                    }
+                }
+                None => {
+                    x.clone_from(&self.g);
+                }
+            }
+        }
+        self.eval(env, &x);
+        evals += 1;
+        self.x = x;
+        (evals, ok)
+    }
+}
+
+/// Builds the schedule. `direct[c][i] = Some((src_comp, src_output))` for inputs driven by an
+/// undelayed connection.
+pub(crate) fn plan(out_ports: &[Vec<OutputPort>], direct: &[Vec<Option<(usize, usize)>>], out_base: &[usize]) -> Plan {
+    let n_nodes: usize = out_ports.iter().map(|p| p.len()).sum();
+    let mut comp_of = vec![0usize; n_nodes];
+    for (c, ports) in out_ports.iter().enumerate() {
+        for o in 0..ports.len() {
+            comp_of[out_base[c] + o] = c;
+        }
+    }
+    let mut succ: Vec<Vec<usize>> = vec![Vec::new(); n_nodes];
+    for (c2, ports) in out_ports.iter().enumerate() {
+        for (o2, p) in ports.iter().enumerate() {
+            for &i in &p.feedthrough {
+                if let Some(Some((c1, o1))) = direct[c2].get(i) {
+                    succ[out_base[*c1] + o1].push(out_base[c2] + o2);
+                }
+            }
+        }
+    }
+    for s in &mut succ {
+        s.sort_unstable();
+        s.dedup();
+    }
+    let sccs = tarjan(&succ);
+    let mut scc_of = vec![0usize; n_nodes];
+    for (k, s) in sccs.iter().enumerate() {
+        for &v in s {
+            scc_of[v] = k;
+        }
+    }
+    // Condensation graph and Kahn order, preferring to stay on the component computed last.
+    let m = sccs.len();
+    let mut indeg = vec![0usize; m];
+    let mut csucc: Vec<Vec<usize>> = vec![Vec::new(); m];
+    for v in 0..n_nodes {
+        for &w in &succ[v] {
+            let (a, b) = (scc_of[v], scc_of[w]);
+            if a != b {
+                csucc[a].push(b);
+            }
+        }
+    }
+    for s in &mut csucc {
+        s.sort_unstable();
+        s.dedup();
+        for &b in s.iter() {
+            indeg[b] += 1;
+        }
+    }
+    // Outputs of a component are needed only once their feedthrough inputs are ready; a
+    // component whose outputs all depend on state only needs a single evaluation.
+    let mut ready: Vec<usize> = (0..m).filter(|&k| indeg[k] == 0).collect();
+    let mut blocks: Vec<Block> = Vec::new();
+    let mut last_comp: Option<usize> = None;
+    while !ready.is_empty() {
+        // Prefer an SCC that is a single node of the last component, then the lowest
+        // component index (keeps the topology order where there is a choice).
+        let pick = ready
+            .iter()
+            .position(|&k| sccs[k].len() == 1 && Some(comp_of[sccs[k][0]]) == last_comp)
+            .unwrap_or_else(|| {
+                let mut best = 0;
+                for (j, &k) in ready.iter().enumerate() {
+                    let ck = sccs[k].iter().map(|&v| comp_of[v]).min().unwrap_or(0);
+                    let cb = sccs[ready[best]].iter().map(|&v| comp_of[v]).min().unwrap_or(0);
+                    if ck < cb {
+                        best = j;
+                    }
+                }
+                best
+            });
+        let k = ready.swap_remove(pick);
+        let nodes = &sccs[k];
+        let self_loop = nodes.len() == 1 && succ[nodes[0]].contains(&nodes[0]);
+        if nodes.len() == 1 && !self_loop {
+            let c = comp_of[nodes[0]];
+            if last_comp != Some(c) {
+                blocks.push(Block::Compute(c));
+                last_comp = Some(c);
+            }
+        } else {
+            blocks.push(Block::Loop(make_loop(nodes, &succ, &comp_of)));
+            last_comp = None;
+        }
+        for &b in &csucc[k] {
+            indeg[b] -= 1;
+            if indeg[b] == 0 {
+                ready.push(b);
+            }
+        }
+    }
+    // Components with no outputs at all still need no compute; those with outputs appear
+    // above. (Every output node belongs to exactly one SCC, so every component with outputs
+    // is computed at least once.)
+    Plan { blocks }
+}
+
+fn make_loop(nodes: &[usize], succ: &[Vec<usize>], comp_of: &[usize]) -> LoopBlock {
+    let inside = |v: usize| nodes.contains(&v);
+    let mut tears: Vec<usize> = Vec::new();
+    // Greedy feedback vertex set: tear the node with most in*out edges until acyclic.
+    loop {
+        let order = topo_order(nodes, succ, &tears);
+        if let Some(order) = order {
+            let seq = order
+                .iter()
+                .map(|&v| LoopEntry { comp: comp_of[v], tear: tears.iter().position(|&t| t == v) })
+                .collect();
+            let slots = tears.clone();
+            let k = slots.len();
+            return LoopBlock { seq, slots, x: vec![0.0; k], g: vec![0.0; k], slope: f64::NAN };
+        }
+        let mut best = (0usize, usize::MAX);
+        for &v in nodes {
+            if tears.contains(&v) {
+                continue;
+            }
+            let outd = succ[v].iter().filter(|&&w| inside(w)).count();
+            let ind = nodes.iter().filter(|&&u| !tears.contains(&u) && succ[u].contains(&v)).count();
+            let score = outd * ind;
+            if best.1 == usize::MAX || score > best.0 {
+                best = (score, v);
+            }
+        }
+        tears.push(best.1);
+    }
+}
+
+/// Topological order of `nodes` ignoring edges out of `tears`; `None` if cyclic.
+fn topo_order(nodes: &[usize], succ: &[Vec<usize>], tears: &[usize]) -> Option<Vec<usize>> {
+    let inside = |v: usize| nodes.contains(&v);
+    let mut indeg: Vec<usize> = vec![0; nodes.len()];
+    let pos = |v: usize| nodes.iter().position(|&u| u == v);
+    for &u in nodes {
+        if tears.contains(&u) {
+            continue;
+        }
+        for &w in &succ[u] {
+            if inside(w) {
+                if let Some(p) = pos(w) {
+                    indeg[p] += 1;
+                }
+            }
+        }
+    }
+    let mut ready: Vec<usize> = nodes.iter().copied().filter(|&v| pos(v).map(|p| indeg[p] == 0).unwrap_or(false)).collect();
+    let mut order = Vec::new();
+    while let Some(v) = ready.pop() {
+        order.push(v);
+        if tears.contains(&v) {
+            continue;
+        }
+        for &w in &succ[v] {
+            if let Some(p) = pos(w) {
+                indeg[p] -= 1;
+                if indeg[p] == 0 {
+                    ready.push(w);
+                }
+            }
+        }
+    }
+    // Torn nodes last: their components produce the new guesses.
+    let (mut torn, mut rest): (Vec<usize>, Vec<usize>) = order.into_iter().partition(|v| tears.contains(v));
+    if rest.len() + torn.len() != nodes.len() {
+        return None;
+    }
+    rest.append(&mut torn);
+    Some(rest)
+}
+
+/// Tarjan's strongly connected components (iterative).
+fn tarjan(succ: &[Vec<usize>]) -> Vec<Vec<usize>> {
+    let n = succ.len();
+    let mut index = vec![usize::MAX; n];
+    let mut low = vec![0usize; n];
+    let mut on_stack = vec![false; n];
+    let mut stack = Vec::new();
+    let mut out = Vec::new();
+    let mut next = 0usize;
+    for root in 0..n {
+        if index[root] != usize::MAX {
+            continue;
+        }
+        let mut call: Vec<(usize, usize)> = vec![(root, 0)];
+        index[root] = next;
+        low[root] = next;
+        next += 1;
+        stack.push(root);
+        on_stack[root] = true;
+        while let Some(&mut (v, ref mut i)) = call.last_mut() {
+            if *i < succ[v].len() {
+                let w = succ[v][*i];
+                *i += 1;
+                if index[w] == usize::MAX {
+                    index[w] = next;
+                    low[w] = next;
+                    next += 1;
+                    stack.push(w);
+                    on_stack[w] = true;
+                    call.push((w, 0));
+                } else if on_stack[w] {
+                    low[v] = low[v].min(index[w]);
+                }
+            } else {
+                call.pop();
+                if let Some(&(u, _)) = call.last() {
+                    low[u] = low[u].min(low[v]);
+                }
+                if low[v] == index[v] {
+                    let mut comp = Vec::new();
+                    while let Some(w) = stack.pop() {
+                        on_stack[w] = false;
+                        comp.push(w);
+                        if w == v {
+                            break;
+                        }
+                    }
+                    out.push(comp);
+                }
+            }
+        }
+    }
+    out
+}
+
+/// One line per block, for `p2sim` diagnostics.
+pub(crate) fn summary(blocks: &[Block], ids: &[String]) -> String {
+    let mut parts = Vec::new();
+    for b in blocks {
+        match b {
+            Block::Compute(c) => parts.push(ids[*c].clone()),
+            Block::Loop(l) => {
+                let members: Vec<&str> = l.seq.iter().map(|e| ids[e.comp].as_str()).collect();
+                parts.push(format!("loop[{} tear(s): {}]", l.slots.len(), members.join(" -> ")));
+            }
+        }
+    }
+    parts.join(", ")
+}

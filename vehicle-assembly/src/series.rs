@@ -1,0 +1,122 @@
+//! Time series feeding external inputs, sampled with a cursor (no search in the step loop).
+
+use std::sync::Arc;
+
+use crate::topology::Interp;
+
+/// A sampled signal in SI bus units: strictly increasing times, one value each.
+#[derive(Debug, Clone)]
+pub struct Series {
+    time: Arc<[f64]>,
+    values: Arc<[f64]>,
+}
+
+impl Series {
+    /// A series from times (s, strictly increasing) and values (bus units). Returns `None` when
+    /// the lengths differ or there is no sample.
+    pub fn new(time: Arc<[f64]>, values: Arc<[f64]>) -> Option<Self> {
+        if time.is_empty() || time.len() != values.len() {
+            return None;
+        }
+        Some(Series { time, values })
+    }
+
+    /// A constant.
+    pub fn constant(value: f64) -> Self {
+        Series { time: Arc::from(vec![0.0]), values: Arc::from(vec![value]) }
+    }
+
+    /// Sample times.
+    pub fn time(&self) -> &[f64] {
+        &self.time
+    }
+
+    /// Sample values.
+    pub fn values(&self) -> &[f64] {
+        &self.values
+    }
+}
+
+/// A series with a cursor for sequential sampling at increasing times.
+#[derive(Debug, Clone)]
+pub struct Sampler {
+    series: Series,
+    cursor: usize,
+}
+
+impl Sampler {
+    /// A sampler at the start of `series`.
+    pub fn new(series: Series) -> Self {
+        Sampler { series, cursor: 0 }
+    }
+
+    /// Moves the cursor so that `time[cursor] <= t < time[cursor + 1]` (or to an end). Moves
+    /// back when `t` decreases, so any order of calls is correct; forward calls are O(1).
+    #[inline]
+    fn seek(&mut self, t: f64) {
+        let ts = &self.series.time;
+        while self.cursor > 0 && ts[self.cursor] > t {
+            self.cursor -= 1;
+        }
+        while self.cursor + 1 < ts.len() && ts[self.cursor + 1] <= t {
+            self.cursor += 1;
+        }
+    }
+
+    /// The value at `t` by `interp`. Before the first sample: the first value (slope of the
+    /// first segment); after the last: the last value (slope of the last segment).
+    #[inline]
+    pub fn sample(&mut self, t: f64, interp: Interp) -> f64 {
+        self.seek(t);
+        let ts = &self.series.time;
+        let vs = &self.series.values;
+        let n = ts.len();
+        let i = self.cursor;
+        match interp {
+            Interp::Hold => {
+                if t < ts[0] {
+                    vs[0]
+                } else {
+                    vs[i]
+                }
+            }
+            Interp::Linear => {
+                if n == 1 || t <= ts[0] {
+                    vs[0]
+                } else if i + 1 >= n {
+                    vs[n - 1]
+                } else {
+                    let w = (t - ts[i]) / (ts[i + 1] - ts[i]);
+                    vs[i] + w * (vs[i + 1] - vs[i])
+                }
+            }
+            Interp::Slope => {
+                if n < 2 {
+                    0.0
+                } else {
+                    let j = i.min(n - 2);
+                    (vs[j + 1] - vs[j]) / (ts[j + 1] - ts[j])
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn hold_linear_slope() {
+        let s = Series::new(Arc::from(vec![0.0, 1.0, 3.0]), Arc::from(vec![0.0, 2.0, 2.0])).unwrap();
+        let mut a = Sampler::new(s);
+        assert_eq!(a.sample(0.5, Interp::Hold), 0.0);
+        assert_eq!(a.sample(0.5, Interp::Linear), 1.0);
+        assert_eq!(a.sample(0.5, Interp::Slope), 2.0);
+        assert_eq!(a.sample(1.0, Interp::Slope), 0.0);
+        assert_eq!(a.sample(5.0, Interp::Linear), 2.0);
+        assert_eq!(a.sample(5.0, Interp::Slope), 0.0);
+        assert_eq!(a.sample(0.25, Interp::Linear), 0.5);
+        assert_eq!(a.sample(-1.0, Interp::Hold), 0.0);
+    }
+}
