@@ -1,1 +1,438 @@
-//! soft_ecus.tcm (to be written).
+//! `soft_ecus.tcm`: shift schedule (SPEC S1-S5) and torque-converter lock-up logic (T7).
+//!
+//! Inputs: vehicle speed `V` (km/h at the boundary), accelerator pedal `p` and brake pedal, and
+//! the turbine speed `N_t = V/3.6 / r * i_fd * i_g(g) * 60 / (2 pi)` of the engaged gear `g`.
+//!
+//! Each decision:
+//! - (S1) a shift in progress advances its timer; when it reaches `shift_duration_s` the ratio
+//!   steps to the target and the time in gear restarts at 0; no other decision that step.
+//!   Otherwise the time in gear advances by `dt`, then (S2)-(S3) decide.
+//! - (S2) kickdown (`p > kickdown_accel_pedal_pct`, ignoring the minimum time in gear):
+//!   upshift when `N_t >= kickdown_upshift_turbine_speed_rpm[g-1]`, else downshift to the
+//!   lowest `g' < g` with `N_t i_g(g') / i_g(g) <= kickdown_downshift_max_turbine_speed_rpm`.
+//! - (S3) otherwise, once the time in gear is `>= min_time_in_gear_s`: upshift one gear when
+//!   `V > upshift_speed(g, p)`; else when `V < downshift_speed(g, p)` downshift to the highest
+//!   `g'` in `2..g-1` with `V >= downshift_speed(g', p)`, or to 1.
+//! - (S5) a decision starts the shift timer; with `shift_duration_s = 0` the ratio steps at once.
+//! - (T7) after the shift logic, with the engaged gear: open -> locked when
+//!   `gear >= min_gear`, `V > engage_speed_kmh` and `brake < engage_brake_pedal_max_pct`;
+//!   locked -> open when `V < release_speed_kmh` or `gear < min_gear` (braking does not open).
+//!
+//! Timers are compared with a tolerance of 1e-9 s. The TCM starts in gear 1, clutch open, no
+//! shift, time in gear expired.
+//!
+//! Timing in the component framework (ARCHITECTURE.md): the SPEC runs the TCM after the Euler
+//! update of step k with `V(t_k+1)` and the pedals of step k. Here it is evaluated in step k+1
+//! from `vehicle_speed` (the chassis state at t_k+1) and the pedals connected with
+//! `"delay": 1`: [`Component::outputs`] computes this step's decision from the state and the
+//! inputs, and [`Component::update`] commits exactly the same decision. At step 0 the initial
+//! state is output and no decision is taken (timers do not advance).
+
+use plant_core::params::{check_non_negative, check_positive, check_range};
+use plant_core::{Component, InputPort, Inputs, OutputPort, Outputs, ParamError, StepCtx, Table2D};
+use serde::Deserialize;
+
+/// Number of forward gears.
+pub const NUM_GEARS: usize = 8;
+/// Timer comparison tolerance, s.
+pub const TIME_TOL_S: f64 = 1e-9;
+
+/// `tcm.json` (SPEC 3.5), keys as in the file.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TcmParams {
+    /// Human text (not used).
+    #[serde(default)]
+    pub description: Option<String>,
+    /// V threshold for g -> g+1, from_gear 1..7 x accel_pedal % -> km/h (S3, S4).
+    pub upshift_speed: Table2D,
+    /// V threshold for g -> g-1, from_gear 2..8 x accel_pedal % -> km/h (S3, S4).
+    pub downshift_speed: Table2D,
+    /// Per pair 1-2..7-8: upshift minus downshift line, km/h (S4).
+    pub downshift_hysteresis_kmh: Vec<f64>,
+    /// Minimum time in gear for (S3), s.
+    pub min_time_in_gear_s: f64,
+    /// Delay from decision to ratio step (S1), s.
+    pub shift_duration_s: f64,
+    /// Kickdown above this accelerator pedal (S2), %.
+    pub kickdown_accel_pedal_pct: f64,
+    /// Per from-gear 1..7: kickdown upshift turbine speed (S2), rpm.
+    pub kickdown_upshift_turbine_speed_rpm: Vec<f64>,
+    /// Kickdown selects the lowest gear at or below this turbine speed (S2), rpm.
+    pub kickdown_downshift_max_turbine_speed_rpm: f64,
+    /// Design check only (S6), rpm.
+    pub check_locked_speed_min_rpm: f64,
+    /// Design check only (S6), rpm.
+    pub check_speed_max_rpm: f64,
+}
+
+/// The fields of `driveline.json` the TCM needs (other fields ignored).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+pub struct DrivelineView {
+    /// i_g for gears 1..8, -.
+    pub gear_ratios: Vec<f64>,
+    /// i_fd, -.
+    pub final_drive_ratio: f64,
+}
+
+/// The `lockup` fields of `torque_converter.json` (T7).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+pub struct LockupView {
+    /// Lowest gear in which the clutch may lock, -.
+    pub min_gear: f64,
+    /// Lock when V above this, km/h.
+    pub engage_speed_kmh: f64,
+    /// Lock only while the brake pedal is below this, %.
+    pub engage_brake_pedal_max_pct: f64,
+    /// Open when V below this, km/h.
+    pub release_speed_kmh: f64,
+}
+
+/// The fields of `torque_converter.json` the TCM needs.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+pub struct TorqueConverterView {
+    /// Lock-up logic (T7).
+    pub lockup: LockupView,
+}
+
+/// The fields of `chassis.json` the TCM needs.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+pub struct ChassisView {
+    /// Rolling radius r, m.
+    pub wheel_rolling_radius_m: f64,
+}
+
+/// Parameters of `soft_ecus.tcm`: one key per reference file.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TcmBuildParams {
+    /// `tcm.json`.
+    pub tcm: TcmParams,
+    /// `driveline.json`.
+    pub driveline: DrivelineView,
+    /// `torque_converter.json`.
+    pub torque_converter: TorqueConverterView,
+    /// `chassis.json`.
+    pub chassis: ChassisView,
+}
+
+/// The controller state: engaged gear, shift in progress, timers, clutch.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TcmState {
+    /// Engaged gear 1..8.
+    pub gear: u8,
+    /// Target gear of the shift in progress (= gear when none).
+    pub target: u8,
+    /// A shift is in progress (decided, ratio not yet stepped).
+    pub shifting: bool,
+    /// Time since the shift decision, s.
+    pub shift_timer: f64,
+    /// Time since the last ratio step, s.
+    pub time_in_gear: f64,
+    /// Lock-up clutch locked.
+    pub locked: bool,
+}
+
+/// The TCM: shift schedule and lock-up logic.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Tcm {
+    up: Table2D,
+    down: Table2D,
+    min_time_in_gear: f64,
+    shift_duration: f64,
+    kickdown_pedal: f64,
+    kickdown_up_rpm: [f64; NUM_GEARS - 1],
+    kickdown_down_rpm: f64,
+    ratios: [f64; NUM_GEARS],
+    /// rpm of the turbine per m/s of vehicle speed and unit gear ratio.
+    rpm_per_mps: f64,
+    lock_min_gear: u8,
+    lock_engage_kmh: f64,
+    lock_brake_max: f64,
+    lock_release_kmh: f64,
+    state: TcmState,
+}
+
+fn check_gear_axis(path: &str, axis: &[f64], first: usize) -> Result<(), ParamError> {
+    let ok = axis.len() == NUM_GEARS - 1 && axis.iter().enumerate().all(|(i, &g)| g == (first + i) as f64);
+    if ok {
+        Ok(())
+    } else {
+        Err(ParamError::new(
+            path,
+            format!("from_gear axis must be {}..{} in steps of 1, found {axis:?}", first, first + NUM_GEARS - 2),
+        ))
+    }
+}
+
+impl Tcm {
+    /// A TCM from its parameters, in its initial state (gear 1, open, time in gear expired).
+    pub fn new(p: &TcmBuildParams) -> Result<Self, ParamError> {
+        let t = &p.tcm;
+        check_gear_axis("tcm.upshift_speed.axes[0].values", t.upshift_speed.x(), 1)?;
+        check_gear_axis("tcm.downshift_speed.axes[0].values", t.downshift_speed.x(), 2)?;
+        if t.downshift_hysteresis_kmh.len() != NUM_GEARS - 1 {
+            return Err(ParamError::new(
+                "tcm.downshift_hysteresis_kmh",
+                format!("needs {} values (pairs 1-2..7-8), found {}", NUM_GEARS - 1, t.downshift_hysteresis_kmh.len()),
+            ));
+        }
+        for (i, &h) in t.downshift_hysteresis_kmh.iter().enumerate() {
+            check_non_negative(&format!("tcm.downshift_hysteresis_kmh[{i}]"), h)?;
+        }
+        // (S4): downshift line = upshift line of the same pair minus the hysteresis, checked at
+        // the pedal points when both tables share the pedal axis.
+        if t.upshift_speed.y() == t.downshift_speed.y() {
+            for pair in 0..NUM_GEARS - 1 {
+                for (j, _) in t.upshift_speed.y().iter().enumerate() {
+                    let want = t.upshift_speed.at(pair, j) - t.downshift_hysteresis_kmh[pair];
+                    let got = t.downshift_speed.at(pair, j);
+                    if (want - got).abs() > 1e-6 {
+                        return Err(ParamError::new(
+                            format!("tcm.downshift_speed.values[{pair}][{j}]"),
+                            format!("must equal upshift_speed minus downshift_hysteresis_kmh ({want}) (S4), found {got}"),
+                        ));
+                    }
+                }
+            }
+        }
+        check_non_negative("tcm.min_time_in_gear_s", t.min_time_in_gear_s)?;
+        check_non_negative("tcm.shift_duration_s", t.shift_duration_s)?;
+        check_range("tcm.kickdown_accel_pedal_pct", t.kickdown_accel_pedal_pct, 0.0, 100.0)?;
+        if t.kickdown_upshift_turbine_speed_rpm.len() != NUM_GEARS - 1 {
+            return Err(ParamError::new(
+                "tcm.kickdown_upshift_turbine_speed_rpm",
+                format!("needs {} values (from gears 1..7), found {}", NUM_GEARS - 1, t.kickdown_upshift_turbine_speed_rpm.len()),
+            ));
+        }
+        let mut kickdown_up_rpm = [0.0; NUM_GEARS - 1];
+        for (i, &n) in t.kickdown_upshift_turbine_speed_rpm.iter().enumerate() {
+            kickdown_up_rpm[i] = check_positive(&format!("tcm.kickdown_upshift_turbine_speed_rpm[{i}]"), n)?;
+        }
+        check_positive("tcm.kickdown_downshift_max_turbine_speed_rpm", t.kickdown_downshift_max_turbine_speed_rpm)?;
+        check_non_negative("tcm.check_locked_speed_min_rpm", t.check_locked_speed_min_rpm)?;
+        check_non_negative("tcm.check_speed_max_rpm", t.check_speed_max_rpm)?;
+
+        let d = &p.driveline;
+        if d.gear_ratios.len() != NUM_GEARS {
+            return Err(ParamError::new(
+                "driveline.gear_ratios",
+                format!("needs {NUM_GEARS} ratios (gears 1..{NUM_GEARS}), found {}", d.gear_ratios.len()),
+            ));
+        }
+        let mut ratios = [0.0; NUM_GEARS];
+        for (i, &r) in d.gear_ratios.iter().enumerate() {
+            ratios[i] = check_positive(&format!("driveline.gear_ratios[{i}]"), r)?;
+        }
+        let i_fd = check_positive("driveline.final_drive_ratio", d.final_drive_ratio)?;
+        let r = check_positive("chassis.wheel_rolling_radius_m", p.chassis.wheel_rolling_radius_m)?;
+
+        let l = &p.torque_converter.lockup;
+        check_range("torque_converter.lockup.min_gear", l.min_gear, 1.0, NUM_GEARS as f64)?;
+        if l.min_gear.fract() != 0.0 {
+            return Err(ParamError::new("torque_converter.lockup.min_gear", format!("must be a whole gear number, found {}", l.min_gear)));
+        }
+        check_non_negative("torque_converter.lockup.engage_speed_kmh", l.engage_speed_kmh)?;
+        check_range("torque_converter.lockup.engage_brake_pedal_max_pct", l.engage_brake_pedal_max_pct, 0.0, 100.0)?;
+        check_non_negative("torque_converter.lockup.release_speed_kmh", l.release_speed_kmh)?;
+
+        Ok(Tcm {
+            up: t.upshift_speed.clone(),
+            down: t.downshift_speed.clone(),
+            min_time_in_gear: t.min_time_in_gear_s,
+            shift_duration: t.shift_duration_s,
+            kickdown_pedal: t.kickdown_accel_pedal_pct,
+            kickdown_up_rpm,
+            kickdown_down_rpm: t.kickdown_downshift_max_turbine_speed_rpm,
+            ratios,
+            rpm_per_mps: i_fd / r * 30.0 / std::f64::consts::PI,
+            lock_min_gear: l.min_gear as u8,
+            lock_engage_kmh: l.engage_speed_kmh,
+            lock_brake_max: l.engage_brake_pedal_max_pct,
+            lock_release_kmh: l.release_speed_kmh,
+            state: Self::initial_state(t.min_time_in_gear_s),
+        })
+    }
+
+    /// Builds from `{"tcm", "driveline", "torque_converter", "chassis"}`; errors name the path.
+    pub fn from_json(v: &serde_json::Value) -> Result<Self, ParamError> {
+        Self::new(&plant_core::params::from_value(v)?)
+    }
+
+    /// The initial state: gear 1, no shift, clutch open, time in gear expired.
+    pub fn initial_state(min_time_in_gear: f64) -> TcmState {
+        TcmState { gear: 1, target: 1, shifting: false, shift_timer: 0.0, time_in_gear: min_time_in_gear, locked: false }
+    }
+
+    /// The present state.
+    pub fn state(&self) -> TcmState {
+        self.state
+    }
+
+    /// Replaces the state (benches).
+    pub fn set_state(&mut self, s: TcmState) {
+        self.state = s;
+    }
+
+    /// i_g of gear 1..8, -.
+    #[inline]
+    pub fn ratio(&self, gear: u8) -> f64 {
+        self.ratios[(gear.clamp(1, NUM_GEARS as u8) - 1) as usize]
+    }
+
+    /// Turbine speed in gear `gear` at vehicle speed `v_mps` m/s, rpm.
+    #[inline]
+    pub fn turbine_speed_rpm(&self, v_mps: f64, gear: u8) -> f64 {
+        v_mps * self.rpm_per_mps * self.ratio(gear)
+    }
+
+    /// Upshift line g -> g+1 at pedal `p` % (g in 1..7), km/h.
+    #[inline]
+    pub fn upshift_speed(&self, gear: u8, pedal: f64) -> f64 {
+        self.up.eval(gear as f64, pedal)
+    }
+
+    /// Downshift line g -> g-1 at pedal `p` % (g in 2..8), km/h.
+    #[inline]
+    pub fn downshift_speed(&self, gear: u8, pedal: f64) -> f64 {
+        self.down.eval(gear as f64, pedal)
+    }
+
+    /// Target gear of (S2)-(S3) from gear `g` (not shifting), or `None`.
+    #[inline]
+    pub fn select(&self, g: u8, time_in_gear: f64, v_mps: f64, pedal: f64) -> Option<u8> {
+        let top = NUM_GEARS as u8;
+        if pedal > self.kickdown_pedal {
+            // (S2)
+            let n_t = self.turbine_speed_rpm(v_mps, g);
+            if g < top && n_t >= self.kickdown_up_rpm[(g - 1) as usize] {
+                return Some(g + 1);
+            }
+            let i_g = self.ratio(g);
+            return (1..g).find(|&gp| n_t * self.ratio(gp) / i_g <= self.kickdown_down_rpm);
+        }
+        // (S3)
+        if time_in_gear < self.min_time_in_gear - TIME_TOL_S {
+            return None;
+        }
+        let v_kmh = v_mps * 3.6;
+        if g < top && v_kmh > self.upshift_speed(g, pedal) {
+            return Some(g + 1);
+        }
+        if g > 1 && v_kmh < self.downshift_speed(g, pedal) {
+            let target = (2..g).rev().find(|&gp| v_kmh >= self.downshift_speed(gp, pedal)).unwrap_or(1);
+            return Some(target);
+        }
+        None
+    }
+
+    /// One decision (S1-S5, then T7) from state `s`, vehicle speed `v_mps` m/s, accelerator and
+    /// brake pedals % and step `dt` s: the new state. Pure.
+    pub fn decide(&self, s: &TcmState, v_mps: f64, accel_pedal: f64, brake_pedal: f64, dt: f64) -> TcmState {
+        let mut n = *s;
+        n.gear = n.gear.clamp(1, NUM_GEARS as u8);
+        n.target = n.target.clamp(1, NUM_GEARS as u8);
+        let v_mps = if v_mps.is_finite() { v_mps.max(0.0) } else { 0.0 };
+        let pedal = if accel_pedal.is_nan() { 0.0 } else { accel_pedal };
+        if n.shifting {
+            // (S1)
+            n.shift_timer += dt;
+            if n.shift_timer >= self.shift_duration - TIME_TOL_S {
+                n.gear = n.target;
+                n.shifting = false;
+                n.shift_timer = 0.0;
+                n.time_in_gear = 0.0;
+            }
+        } else {
+            n.time_in_gear += dt;
+            if let Some(target) = self.select(n.gear, n.time_in_gear, v_mps, pedal) {
+                // (S5)
+                n.target = target;
+                n.shift_timer = 0.0;
+                if self.shift_duration <= TIME_TOL_S {
+                    n.gear = target;
+                    n.time_in_gear = 0.0;
+                } else {
+                    n.shifting = true;
+                }
+            }
+        }
+        // (T7) with the engaged gear.
+        let v_kmh = v_mps * 3.6;
+        if n.locked {
+            if v_kmh < self.lock_release_kmh || n.gear < self.lock_min_gear {
+                n.locked = false;
+            }
+        } else if n.gear >= self.lock_min_gear && v_kmh > self.lock_engage_kmh && brake_pedal < self.lock_brake_max {
+            n.locked = true;
+        }
+        n
+    }
+
+    /// Plain API: takes one decision and commits it; returns the new state.
+    pub fn step(&mut self, v_mps: f64, accel_pedal: f64, brake_pedal: f64, dt: f64) -> TcmState {
+        self.state = self.decide(&self.state, v_mps, accel_pedal, brake_pedal, dt);
+        self.state
+    }
+}
+
+mod ports {
+    plant_core::ports! {
+        inputs {
+            /// Vehicle speed V at the start of the step (chassis state), m/s.
+            vehicle_speed: Velocity = 0.0;
+            /// Accelerator pedal of the previous step (delay 1), %.
+            accel_pedal: Percent = 0.0;
+            /// Brake pedal of the previous step (delay 1), %.
+            brake_pedal: Percent = 0.0;
+        }
+        outputs {
+            /// Engaged gear 1..8 for this step.
+            gear: Index = 1.0 => [vehicle_speed, accel_pedal, brake_pedal];
+            /// Lock-up clutch locked for this step (T7), flag.
+            tc_lockup: Flag = 0.0 => [vehicle_speed, accel_pedal, brake_pedal];
+            /// A shift is in progress (decided, ratio not yet stepped), flag.
+            shifting: Flag = 0.0 => [vehicle_speed, accel_pedal, brake_pedal];
+        }
+    }
+}
+pub use ports::{input, output};
+
+impl Tcm {
+    fn step_state(&self, ctx: &StepCtx, u: &Inputs<'_>) -> TcmState {
+        if ctx.step == 0 {
+            self.state
+        } else {
+            self.decide(&self.state, u.get(input::vehicle_speed), u.get(input::accel_pedal), u.get(input::brake_pedal), ctx.dt)
+        }
+    }
+}
+
+impl Component for Tcm {
+    fn kind(&self) -> &'static str {
+        "soft_ecus.tcm"
+    }
+    fn input_ports(&self) -> Vec<InputPort> {
+        ports::input_ports()
+    }
+    fn output_ports(&self) -> Vec<OutputPort> {
+        ports::output_ports()
+    }
+    fn outputs(&self, ctx: &StepCtx, u: Inputs<'_>, mut y: Outputs<'_>) {
+        let s = self.step_state(ctx, &u);
+        y.set(output::gear, s.gear as f64);
+        y.set(output::tc_lockup, if s.locked { 1.0 } else { 0.0 });
+        y.set(output::shifting, if s.shifting { 1.0 } else { 0.0 });
+    }
+    fn update(&mut self, ctx: &StepCtx, u: Inputs<'_>) {
+        self.state = self.step_state(ctx, &u);
+    }
+    fn clone_box(&self) -> Box<dyn Component> {
+        Box::new(self.clone())
+    }
+}
+
+fn build(_ctx: &plant_core::BuildCtx<'_>, params: &serde_json::Value) -> Result<Box<dyn Component>, ParamError> {
+    Ok(Box::new(Tcm::from_json(params)?))
+}
+plant_core::register_component!("soft_ecus.tcm", "Shift schedule (S1-S5) and torque-converter lock-up logic (T7)", build);
