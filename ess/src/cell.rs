@@ -1,0 +1,360 @@
+//! One Thevenin cell: OCV(SOC), series resistance R0, one (B2-B3) or two (B6) RC polarisation
+//! branches, coulomb counting (B1).
+//!
+//! Sign convention: cell current `i` in A, positive = discharge. Voltages in V, SOC in %,
+//! temperature in K at the API (the tables are over degC: converted here).
+//!
+//! Discretisation of [`Cell::step`] (SPEC 3.9, section 2): the coefficients (OCV, R0, R_k, C_k)
+//! are read once per step at the state of `t_k`; with the current held over the step each RC
+//! branch is advanced exactly, `V <- V e^(-dt/tau) + R i (1 - e^(-dt/tau))`, `tau = R C`, and
+//! the SOC is integrated exactly (it is linear in the held current).
+
+use plant_core::{ParamError, Table1D, Table2D};
+
+use crate::params::ModelKind;
+
+/// 0 degC in K.
+pub const ZERO_DEGC_K: f64 = 273.15;
+
+/// Tables of one RC polarisation branch over (SOC %, cell temperature degC).
+#[derive(Debug, Clone, PartialEq)]
+pub struct RcBranch {
+    /// Branch resistance, ohm (> 0).
+    pub r: Table2D,
+    /// Branch capacitance, F (> 0).
+    pub c: Table2D,
+}
+
+/// Everything a cell looks up, with the model extensions already applied.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CellTables {
+    /// OCV over SOC (%), V.
+    pub ocv: Table1D,
+    /// Additive OCV offset at 0 % SOC, V (linear in SOC up to `ocv_offset_high_v` at 100 %).
+    pub ocv_offset_low_v: f64,
+    /// Additive OCV offset at 100 % SOC, V.
+    pub ocv_offset_high_v: f64,
+    /// Series resistance over (SOC %, degC), ohm.
+    pub r0: Table2D,
+    /// One (1-RC) or two (2-RC) polarisation branches.
+    pub branches: Vec<RcBranch>,
+}
+
+/// Cell coefficients evaluated at one state (SOC, T): what a step reads at `t_k`.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct CellCoeffs {
+    /// Open-circuit voltage (with the extension offset), V.
+    pub ocv_v: f64,
+    /// Series resistance, ohm.
+    pub r0_ohm: f64,
+    /// Branch resistances, ohm (unused branch: 0).
+    pub r_ohm: [f64; 2],
+    /// Branch capacitances, F (unused branch: 0).
+    pub c_f: [f64; 2],
+    /// Branch time constants R C, s (unused branch: 0).
+    pub tau_s: [f64; 2],
+}
+
+/// Energies of one cell over one step, J (positive = leaving the chemistry / entering the
+/// named sink). Exact for the held current and the coefficients of `t_k`:
+/// `chemical = terminal + joule + rc_stored_delta` and `chemical = terminal + heat_b5`
+/// up to the difference between the exact branch integral and B5's value at `t_k`.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct StepEnergy {
+    /// `OCV(t_k) i dt`: chemical energy released.
+    pub chemical_j: f64,
+    /// `integral of v_cell i dt` (exact over the step): energy delivered at the terminals.
+    pub terminal_j: f64,
+    /// `integral of (i^2 R0 + sum V_k^2 / R_k) dt` (exact): resistive dissipation.
+    pub joule_j: f64,
+    /// `sum 0.5 C_k (V_k(t_k+1)^2 - V_k(t_k)^2)`: change of the energy held in the capacitors.
+    pub rc_stored_delta_j: f64,
+    /// `Q dt` with B5's `Q = i^2 R0 + sum V_k i` at `t_k`: the heat the thermal model receives.
+    pub heat_b5_j: f64,
+}
+
+/// Advances one RC branch exactly over `dt` (s) with the current `i` (A) held:
+/// `v e^(-dt/tau) + r i (1 - e^(-dt/tau))`. Returns the new branch voltage, V.
+#[inline]
+pub fn rc_exact_step(v: f64, r_ohm: f64, tau_s: f64, i: f64, dt: f64) -> f64 {
+    let one_minus_e = -(-dt / tau_s).exp_m1();
+    v + (r_ohm * i - v) * one_minus_e
+}
+
+/// A Thevenin cell (1-RC or 2-RC) with its state: SOC (%), branch voltages (V) and the cell
+/// temperature (K) at which its tables are read.
+///
+/// SOC bound: the integrated SOC is clamped to [0, 100] %. The plant does not limit the current
+/// (the BMS/HSC do); the clamp only keeps coulomb counting physical when a profile would push
+/// the charge past empty or full (the voltage keeps following the tables, clamped at their ends).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Cell {
+    tables: CellTables,
+    n: usize,
+    capacity_ah: f64,
+    coulombic_efficiency: f64,
+    soc_pct: f64,
+    v_rc: [f64; 2],
+    temp_k: f64,
+    coeffs: CellCoeffs,
+}
+
+impl Cell {
+    /// A cell at `soc_pct` (%), `temp_k` (K), branch voltages 0 (B7).
+    /// `capacity_ah` > 0, `coulombic_efficiency` in (0, 1] (applied while charging), one or two
+    /// branches.
+    pub fn new(
+        tables: CellTables,
+        capacity_ah: f64,
+        coulombic_efficiency: f64,
+        soc_pct: f64,
+        temp_k: f64,
+    ) -> Result<Self, ParamError> {
+        plant_core::params::check_positive("cell_capacity_Ah", capacity_ah)?;
+        plant_core::params::check_efficiency("coulombic_efficiency", coulombic_efficiency)?;
+        plant_core::params::check_range("initial_soc_pct", soc_pct, 0.0, 100.0)?;
+        plant_core::params::check_positive("temperature_K", temp_k)?;
+        let n = tables.branches.len();
+        if !(1..=2).contains(&n) {
+            return Err(ParamError::new(
+                "branches",
+                format!("a cell has 1 or 2 RC branches, found {n}"),
+            ));
+        }
+        let mut cell = Cell {
+            tables,
+            n,
+            capacity_ah,
+            coulombic_efficiency,
+            soc_pct,
+            v_rc: [0.0; 2],
+            temp_k,
+            coeffs: CellCoeffs::default(),
+        };
+        cell.refresh();
+        Ok(cell)
+    }
+
+    /// Re-reads the coefficients at the present state.
+    fn refresh(&mut self) {
+        let soc = self.soc_pct;
+        let tc = self.temp_k - ZERO_DEGC_K;
+        let t = &self.tables;
+        let ocv = t.ocv.eval(soc)
+            + t.ocv_offset_low_v
+            + (t.ocv_offset_high_v - t.ocv_offset_low_v) * soc / 100.0;
+        let mut c = CellCoeffs {
+            ocv_v: ocv,
+            r0_ohm: t.r0.eval(soc, tc),
+            ..CellCoeffs::default()
+        };
+        for (k, b) in t.branches.iter().enumerate() {
+            let r = b.r.eval(soc, tc);
+            let cap = b.c.eval(soc, tc);
+            c.r_ohm[k] = r;
+            c.c_f[k] = cap;
+            c.tau_s[k] = r * cap;
+        }
+        self.coeffs = c;
+    }
+
+    /// 1-RC or 2-RC.
+    pub fn model(&self) -> ModelKind {
+        if self.n == 2 {
+            ModelKind::Rc2
+        } else {
+            ModelKind::Rc1
+        }
+    }
+
+    /// The tables (extensions applied).
+    pub fn tables(&self) -> &CellTables {
+        &self.tables
+    }
+
+    /// Cell capacity, Ah (extension applied).
+    pub fn capacity_ah(&self) -> f64 {
+        self.capacity_ah
+    }
+
+    /// Coulombic efficiency k_c (applied while charging).
+    pub fn coulombic_efficiency(&self) -> f64 {
+        self.coulombic_efficiency
+    }
+
+    /// State of charge, % (in [0, 100]).
+    pub fn soc_pct(&self) -> f64 {
+        self.soc_pct
+    }
+
+    /// Cell temperature used for the table lookups, K.
+    pub fn temp_k(&self) -> f64 {
+        self.temp_k
+    }
+
+    /// Branch polarisation voltages `[V1, V2]`, V, positive for a discharge history
+    /// (`V2 = 0` with 1-RC).
+    pub fn polarisation_voltages(&self) -> [f64; 2] {
+        self.v_rc
+    }
+
+    /// Sum of the branch voltages `V1 + V2`, V.
+    pub fn polarisation_voltage(&self) -> f64 {
+        self.v_rc[0] + self.v_rc[1]
+    }
+
+    /// Coefficients at the present state (OCV, R0, R_k, C_k, tau_k).
+    pub fn coeffs(&self) -> &CellCoeffs {
+        &self.coeffs
+    }
+
+    /// Open-circuit voltage at the present SOC, V.
+    pub fn ocv(&self) -> f64 {
+        self.coeffs.ocv_v
+    }
+
+    /// Series resistance R0 at the present (SOC, T), ohm.
+    pub fn r0(&self) -> f64 {
+        self.coeffs.r0_ohm
+    }
+
+    /// Terminal voltage `OCV - i R0 - V1 - V2`, V, for the cell current `i` (A, + discharge)
+    /// at the present state (B3/B6).
+    #[inline]
+    pub fn terminal_voltage(&self, i: f64) -> f64 {
+        self.coeffs.ocv_v - i * self.coeffs.r0_ohm - self.v_rc[0] - self.v_rc[1]
+    }
+
+    /// B5/B6 heat of one cell `i^2 R0 + (V1 + V2) i`, W, at the present state.
+    #[inline]
+    pub fn heat(&self, i: f64) -> f64 {
+        i * i * self.coeffs.r0_ohm + (self.v_rc[0] + self.v_rc[1]) * i
+    }
+
+    /// Energy stored in the branch capacitors `sum 0.5 C_k V_k^2`, J (C at the present state).
+    pub fn stored_rc_energy_j(&self) -> f64 {
+        let c = &self.coeffs;
+        0.5 * (c.c_f[0] * self.v_rc[0] * self.v_rc[0] + c.c_f[1] * self.v_rc[1] * self.v_rc[1])
+    }
+
+    /// Sets the temperature at which the tables are read, K (re-reads the coefficients).
+    pub fn set_temp_k(&mut self, temp_k: f64) {
+        self.temp_k = temp_k;
+        self.refresh();
+    }
+
+    /// Sets SOC (%, clamped to [0, 100]) and branch voltages (V).
+    pub fn set_state(&mut self, soc_pct: f64, v_rc: [f64; 2]) {
+        self.soc_pct = soc_pct.clamp(0.0, 100.0);
+        self.v_rc = if self.n == 2 { v_rc } else { [v_rc[0], 0.0] };
+        self.refresh();
+    }
+
+    /// Advances SOC (B1) and the branches (B2/B6) over `dt` s with the cell current `i` (A,
+    /// + discharge) held, coefficients of the present state; the temperature is left alone (the
+    /// pack's thermal model owns it). Returns the step's energies. SOC is clamped to [0, 100].
+    pub fn step(&mut self, dt: f64, i: f64) -> StepEnergy {
+        let c = self.coeffs;
+        let k_c = if i < 0.0 {
+            self.coulombic_efficiency
+        } else {
+            1.0
+        };
+        let dsoc = -100.0 * i * k_c * dt / (3600.0 * self.capacity_ah);
+
+        let mut e = StepEnergy {
+            chemical_j: c.ocv_v * i * dt,
+            joule_j: i * i * c.r0_ohm * dt,
+            heat_b5_j: (i * i * c.r0_ohm + (self.v_rc[0] + self.v_rc[1]) * i) * dt,
+            ..StepEnergy::default()
+        };
+        let mut int_v = 0.0;
+        for k in 0..self.n {
+            let (v0, r, tau, cap) = (self.v_rc[k], c.r_ohm[k], c.tau_s[k], c.c_f[k]);
+            let v_inf = r * i;
+            let a = v0 - v_inf;
+            let om1 = -(-dt / tau).exp_m1();
+            let om2 = -(-2.0 * dt / tau).exp_m1();
+            let v1 = v0 + (v_inf - v0) * om1;
+            int_v += v_inf * dt + a * tau * om1;
+            let int_v2 = v_inf * v_inf * dt + 2.0 * v_inf * a * tau * om1 + 0.5 * a * a * tau * om2;
+            e.joule_j += int_v2 / r;
+            e.rc_stored_delta_j += 0.5 * cap * (v1 * v1 - v0 * v0);
+            self.v_rc[k] = v1;
+        }
+        e.terminal_j = (c.ocv_v - i * c.r0_ohm) * i * dt - i * int_v;
+        self.soc_pct = (self.soc_pct + dsoc).clamp(0.0, 100.0);
+        self.refresh();
+        e
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn const_cell(branches: &[(f64, f64)]) -> Cell {
+        let tables = CellTables {
+            ocv: Table1D::new(vec![0.0, 100.0], vec![3.0, 4.2]).unwrap(),
+            ocv_offset_low_v: 0.0,
+            ocv_offset_high_v: 0.0,
+            r0: Table2D::constant(0.002),
+            branches: branches
+                .iter()
+                .map(|&(r, c)| RcBranch {
+                    r: Table2D::constant(r),
+                    c: Table2D::constant(c),
+                })
+                .collect(),
+        };
+        Cell::new(tables, 10.0, 1.0, 50.0, 298.15).unwrap()
+    }
+
+    #[test]
+    fn exact_step_matches_exponential() {
+        let (r, tau, i) = (0.001, 20.0, 50.0);
+        let mut v = 0.0;
+        for _ in 0..1000 {
+            v = rc_exact_step(v, r, tau, i, 0.01);
+        }
+        let exact = r * i * (1.0 - (-10.0f64 / tau).exp());
+        assert!((v - exact).abs() <= 1e-12 * exact, "{v} vs {exact}");
+    }
+
+    #[test]
+    fn step_energy_identity_is_exact() {
+        let mut cell = const_cell(&[(0.001, 3000.0), (0.002, 30000.0)]);
+        for (i, n) in [(40.0, 300), (-25.0, 200), (0.0, 400)] {
+            for _ in 0..n {
+                let e = cell.step(0.5, i);
+                let lhs = e.chemical_j;
+                let rhs = e.terminal_j + e.joule_j + e.rc_stored_delta_j;
+                assert!(
+                    (lhs - rhs).abs() <= 1e-9 * (lhs.abs() + 1.0),
+                    "{lhs} vs {rhs}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn rejects_three_branches() {
+        let tables = CellTables {
+            ocv: Table1D::constant(3.7),
+            ocv_offset_low_v: 0.0,
+            ocv_offset_high_v: 0.0,
+            r0: Table2D::constant(0.002),
+            branches: vec![
+                RcBranch {
+                    r: Table2D::constant(1e-3),
+                    c: Table2D::constant(1e3)
+                };
+                3
+            ],
+        };
+        assert_eq!(
+            Cell::new(tables, 10.0, 1.0, 50.0, 298.15).unwrap_err().path,
+            "branches"
+        );
+    }
+}

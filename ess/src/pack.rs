@@ -1,0 +1,413 @@
+//! The pack: `Ns` x `Np` identical [`Cell`]s, the lumped thermal model (B5) and the
+//! `ess.thevenin` component.
+//!
+//! Sign convention: pack current `I` in A, positive = discharge; cell current `i = I / Np`;
+//! pack voltage `V = Ns v_cell`. Temperatures in K at the API (degC in the parameter file).
+//!
+//! One step ([`Pack::step`]) reads every coefficient once at the state of `t_k` and then
+//! advances: RC branches exactly for the held current, SOC exactly (B1, clamped to [0, 100] %),
+//! cell temperature by forward Euler of `m cp dT/dt = Q - hA (T - T_amb)` with B5's Q at `t_k`.
+
+use plant_core::{Component, InputPort, Inputs, OutputPort, Outputs, ParamError, StepCtx};
+
+use crate::cell::{Cell, CellCoeffs, CellTables, RcBranch, StepEnergy, ZERO_DEGC_K};
+use crate::params::{EssParams, ModelKind};
+
+/// Default initial cell temperature when neither `initial_temp_degC` nor an ambient is known
+/// yet: the `ambient_temp` port start value, 298.15 K (25 degC).
+pub const DEFAULT_AMBIENT_K: f64 = 298.15;
+
+/// Running energy bookkeeping of a pack, J (pack totals, all `Ns Np` cells), since the last
+/// reset. With the held current and the coefficients of `t_k` of every step:
+///
+/// - `chemical_j = terminal_j + joule_j + rc_stored_delta_j` (exact, every step);
+/// - `heat_b5_j` is what the thermal model received (B5's Q at `t_k` times dt); it differs from
+///   `joule_j + rc_stored_delta_j` only by the rectangle rule on `V_k i` (O(dt / tau)).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct EnergyLedger {
+    /// Chemical energy released, `sum Ns Np OCV(t_k) i dt`, J (negative when charging).
+    pub chemical_j: f64,
+    /// Energy delivered at the terminals, `integral of V I dt` (exact within each step), J.
+    pub terminal_j: f64,
+    /// Resistive dissipation, `integral of Ns Np (i^2 R0 + sum V_k^2 / R_k) dt`, J.
+    pub joule_j: f64,
+    /// Change of the energy held in the RC capacitors, `sum Ns Np 0.5 C_k (V_k+^2 - V_k^2)`
+    /// with C of each step, J.
+    pub rc_stored_delta_j: f64,
+    /// Heat handed to the thermal model, `sum Q(t_k) dt` (B5/B6), J.
+    pub heat_b5_j: f64,
+    /// Heat lost to ambient, `sum hA (T_k - T_amb) dt`, J.
+    pub heat_to_ambient_j: f64,
+    /// Integrated time, s.
+    pub time_s: f64,
+}
+
+impl EnergyLedger {
+    fn add(&mut self, e: &StepEnergy, cells: f64, to_ambient_j: f64, dt: f64) {
+        self.chemical_j += cells * e.chemical_j;
+        self.terminal_j += cells * e.terminal_j;
+        self.joule_j += cells * e.joule_j;
+        self.rc_stored_delta_j += cells * e.rc_stored_delta_j;
+        self.heat_b5_j += cells * e.heat_b5_j;
+        self.heat_to_ambient_j += to_ambient_j;
+        self.time_s += dt;
+    }
+}
+
+/// A battery pack of `Ns x Np` Thevenin cells with a lumped thermal model; also the
+/// `ess.thevenin` component.
+///
+/// ```
+/// # use plant_ess::Pack;
+/// let json = include_str!("../../data/reference/wsu_p2/ess.json");
+/// let mut pack = Pack::from_json_str(json).unwrap();
+/// let v = pack.terminal_voltage(30.5); // V at 30.5 A discharge, state of t_k
+/// pack.step(1.0, 30.5, 298.15);        // dt s, current A, ambient K
+/// assert!(pack.soc_pct() < 90.0 && v > 300.0);
+/// ```
+///
+/// Initial state (B7): SOC `initial_soc_pct`, branch voltages 0, cell temperature
+/// `initial_temp_degC` when given, else the ambient: the ambient of the first [`Pack::step`]
+/// (or of [`Pack::reset_with_ambient`]) is adopted as the initial temperature. Until then the
+/// temperature is [`DEFAULT_AMBIENT_K`] (so the state-only `cell_temp` output of step 0 reads
+/// 298.15 K when the ambient differs: give `initial_temp_degC` to avoid that).
+#[derive(Debug, Clone)]
+pub struct Pack {
+    params: EssParams,
+    cell: Cell,
+    ns: f64,
+    np: f64,
+    heat_capacity_j_per_k: f64,
+    ha_w_per_k: f64,
+    temp_pending: bool,
+    ledger: EnergyLedger,
+}
+
+fn table_err(path: &str) -> impl Fn(plant_core::TableError) -> ParamError + '_ {
+    move |e| ParamError::new(path, e.to_string())
+}
+
+impl Pack {
+    /// A pack from validated parameters (validation is repeated here).
+    pub fn new(params: EssParams) -> Result<Self, ParamError> {
+        params.validate()?;
+        let x = &params.ext;
+        let r0 = params.r0.map(|v| v * x.r0_scale).map_err(table_err("r0"))?;
+        let c_factor = x.tau_scale / x.r1_scale;
+        let branch = |path: &str,
+                      r: &plant_core::Table2D,
+                      c: &plant_core::Table2D|
+         -> Result<RcBranch, ParamError> {
+            Ok(RcBranch {
+                r: r.map(|v| v * x.r1_scale).map_err(table_err(path))?,
+                c: c.map(|v| v * c_factor).map_err(table_err(path))?,
+            })
+        };
+        let branches = match params.model {
+            ModelKind::Rc1 => vec![branch("r1", &params.r1, &params.c1)?],
+            ModelKind::Rc2 => {
+                let dp = params.dual_polarization.as_ref().ok_or_else(|| {
+                    ParamError::new("dual_polarization", "required by model \"rc2\"")
+                })?;
+                vec![
+                    branch("dual_polarization.r1", &dp.r1, &dp.c1)?,
+                    branch("dual_polarization.r2", &dp.r2, &dp.c2)?,
+                ]
+            }
+        };
+        let tables = CellTables {
+            ocv: params.ocv.clone(),
+            ocv_offset_low_v: x.ocv_offset_low_v,
+            ocv_offset_high_v: x.ocv_offset_high_v,
+            r0,
+            branches,
+        };
+        let temp_k = params
+            .initial_temp_degc
+            .map_or(DEFAULT_AMBIENT_K, |t| t + ZERO_DEGC_K);
+        let cell = Cell::new(
+            tables,
+            params.cell_capacity_ah * x.capacity_scale,
+            params.coulombic_efficiency,
+            params.initial_soc_pct,
+            temp_k,
+        )?;
+        Ok(Pack {
+            ns: f64::from(params.cells_series),
+            np: f64::from(params.cells_parallel),
+            heat_capacity_j_per_k: params.thermal.mass_kg
+                * params.thermal.specific_heat_j_per_kg_k
+                * x.heat_capacity_scale,
+            ha_w_per_k: params.thermal.heat_transfer_to_ambient_w_per_k * x.heat_transfer_scale,
+            temp_pending: params.initial_temp_degc.is_none(),
+            cell,
+            params,
+            ledger: EnergyLedger::default(),
+        })
+    }
+
+    /// A pack from a parameter struct (cloned).
+    pub fn from_params(params: &EssParams) -> Result<Self, ParamError> {
+        Self::new(params.clone())
+    }
+
+    /// A pack from the JSON of `ess.json` (+ `model`, `initial_temp_degC`, `ext`).
+    pub fn from_json(value: &serde_json::Value) -> Result<Self, ParamError> {
+        Self::new(plant_core::params::from_value(value)?)
+    }
+
+    /// A pack from JSON text.
+    pub fn from_json_str(text: &str) -> Result<Self, ParamError> {
+        Self::new(EssParams::from_json_str(text)?)
+    }
+
+    /// Back to the initial state (B7); the temperature again waits for the first ambient
+    /// unless `initial_temp_degC` is set. Clears the ledger.
+    pub fn reset(&mut self) {
+        self.cell.set_state(self.params.initial_soc_pct, [0.0; 2]);
+        self.temp_pending = self.params.initial_temp_degc.is_none();
+        self.cell.set_temp_k(
+            self.params
+                .initial_temp_degc
+                .map_or(DEFAULT_AMBIENT_K, |t| t + ZERO_DEGC_K),
+        );
+        self.ledger = EnergyLedger::default();
+    }
+
+    /// Back to the initial state with the cell temperature set to `ambient_k` (K) unless
+    /// `initial_temp_degC` is set (B7).
+    pub fn reset_with_ambient(&mut self, ambient_k: f64) {
+        self.reset();
+        if self.temp_pending {
+            self.cell.set_temp_k(ambient_k);
+            self.temp_pending = false;
+        }
+    }
+
+    /// The parameters the pack was built from.
+    pub fn params(&self) -> &EssParams {
+        &self.params
+    }
+
+    /// The underlying cell (state and coefficients).
+    pub fn cell(&self) -> &Cell {
+        &self.cell
+    }
+
+    /// 1-RC or 2-RC.
+    pub fn model(&self) -> ModelKind {
+        self.cell.model()
+    }
+
+    /// Cells in series Ns.
+    pub fn cells_series(&self) -> f64 {
+        self.ns
+    }
+
+    /// Cells in parallel Np.
+    pub fn cells_parallel(&self) -> f64 {
+        self.np
+    }
+
+    /// Cell current for the pack current `current_a`: `I / Np`, A (+ discharge).
+    #[inline]
+    pub fn cell_current(&self, current_a: f64) -> f64 {
+        current_a / self.np
+    }
+
+    /// Pack terminal voltage `Ns (OCV - R0 I / Np - V1 - V2)`, V, for the pack current
+    /// `current_a` (A, + discharge) at the present state (B3-B4, B6).
+    #[inline]
+    pub fn terminal_voltage(&self, current_a: f64) -> f64 {
+        self.ns * self.cell.terminal_voltage(current_a / self.np)
+    }
+
+    /// Pack heat Q (B5/B6) `Ns Np (i^2 R0 + (V1 + V2) i)`, W, for the pack current `current_a`
+    /// (A, + discharge) at the present state.
+    #[inline]
+    pub fn heat(&self, current_a: f64) -> f64 {
+        self.ns * self.np * self.cell.heat(current_a / self.np)
+    }
+
+    /// State of charge, % (coulomb counted, kept in [0, 100]).
+    pub fn soc_pct(&self) -> f64 {
+        self.cell.soc_pct()
+    }
+
+    /// Cell (pack) temperature, K.
+    pub fn cell_temp_k(&self) -> f64 {
+        self.cell.temp_k()
+    }
+
+    /// Cell (pack) temperature, degC.
+    pub fn cell_temp_degc(&self) -> f64 {
+        self.cell.temp_k() - ZERO_DEGC_K
+    }
+
+    /// Pack open-circuit voltage `Ns OCV(SOC)`, V.
+    pub fn ocv(&self) -> f64 {
+        self.ns * self.cell.ocv()
+    }
+
+    /// Cell open-circuit voltage `OCV(SOC)`, V.
+    pub fn cell_ocv(&self) -> f64 {
+        self.cell.ocv()
+    }
+
+    /// Pack zero-current voltage `Ns (OCV - V1 - V2)`, V (the `ocv_voltage` output, read by the
+    /// BMS).
+    pub fn ocv_voltage(&self) -> f64 {
+        self.ns * (self.cell.ocv() - self.cell.polarisation_voltage())
+    }
+
+    /// Cell branch voltages `[V1, V2]`, V (+ after discharge; `V2 = 0` with 1-RC).
+    pub fn polarisation_voltages(&self) -> [f64; 2] {
+        self.cell.polarisation_voltages()
+    }
+
+    /// Cell series resistance R0 at the present (SOC, T), ohm.
+    pub fn r0(&self) -> f64 {
+        self.cell.r0()
+    }
+
+    /// Pack series resistance `Ns R0 / Np`, ohm.
+    pub fn pack_r0(&self) -> f64 {
+        self.ns * self.cell.r0() / self.np
+    }
+
+    /// Cell coefficients at the present state (OCV, R0, R_k, C_k, tau_k).
+    pub fn coeffs(&self) -> &CellCoeffs {
+        self.cell.coeffs()
+    }
+
+    /// Lumped heat capacity `m cp` (extension applied), J/K.
+    pub fn heat_capacity_j_per_k(&self) -> f64 {
+        self.heat_capacity_j_per_k
+    }
+
+    /// Heat transfer to ambient `hA` (extension applied), W/K.
+    pub fn heat_transfer_w_per_k(&self) -> f64 {
+        self.ha_w_per_k
+    }
+
+    /// HV isolation resistance, ohm.
+    pub fn insulation_resistance_ohm(&self) -> f64 {
+        self.params.insulation_resistance_ohm
+    }
+
+    /// Energy held in the RC capacitors of all cells, `Ns Np sum 0.5 C_k V_k^2`, J.
+    pub fn stored_rc_energy_j(&self) -> f64 {
+        self.ns * self.np * self.cell.stored_rc_energy_j()
+    }
+
+    /// Energy bookkeeping since construction / the last reset.
+    pub fn ledger(&self) -> &EnergyLedger {
+        &self.ledger
+    }
+
+    /// Overrides SOC (%, clamped to [0, 100]) and the cell branch voltages (V) (benches).
+    pub fn set_state(&mut self, soc_pct: f64, v_rc: [f64; 2]) {
+        self.cell.set_state(soc_pct, v_rc);
+    }
+
+    /// Overrides the cell temperature, K (benches); the ambient rule no longer applies.
+    pub fn set_cell_temp_k(&mut self, temp_k: f64) {
+        self.cell.set_temp_k(temp_k);
+        self.temp_pending = false;
+    }
+
+    /// Advances the pack over `dt` s with the pack current `current_a` (A, + discharge) held
+    /// and the ambient `ambient_k` (K): B1 (SOC, clamped to [0, 100] %), B2/B6 (exact RC
+    /// update), B5 (forward Euler). Every coefficient is read at the state of `t_k`.
+    pub fn step(&mut self, dt: f64, current_a: f64, ambient_k: f64) {
+        if self.temp_pending {
+            // B7: the cell starts at the ambient.
+            self.cell.set_temp_k(ambient_k);
+            self.temp_pending = false;
+        }
+        let t0 = self.cell.temp_k();
+        let q = self.heat(current_a);
+        let loss = self.ha_w_per_k * (t0 - ambient_k);
+        let e = self.cell.step(dt, current_a / self.np);
+        self.ledger.add(&e, self.ns * self.np, loss * dt, dt);
+        // Forward Euler with Q and T of t_k; set_temp_k re-reads the coefficients at the new
+        // (SOC, T).
+        self.cell
+            .set_temp_k(t0 + dt * (q - loss) / self.heat_capacity_j_per_k);
+    }
+}
+
+mod ports {
+    plant_core::ports! {
+        inputs {
+            /// Pack current, A, positive discharging.
+            current: Current = 0.0;
+            /// Ambient temperature, K.
+            ambient_temp: Temperature = 298.15, optional;
+        }
+        outputs {
+            /// Pack terminal voltage Ns (OCV - i R0 - V1 - V2), V.
+            voltage: Voltage = 0.0 => [current];
+            /// State of charge, % (0..100).
+            soc: Percent = 0.0 => [];
+            /// Cell (pack) temperature, K.
+            cell_temp: Temperature = 298.15 => [];
+            /// Zero-current pack voltage Ns (OCV - V1 - V2), V.
+            ocv_voltage: Voltage = 0.0 => [];
+            /// Pack open-circuit voltage Ns OCV(SOC), V.
+            ocv: Voltage = 0.0 => [];
+            /// Pack heat Q of B5/B6, W (positive heating the pack).
+            heat: Power = 0.0 => [current];
+            /// HV isolation resistance, ohm.
+            insulation_resistance: Resistance = 5.0e6 => [];
+        }
+    }
+}
+
+impl Component for Pack {
+    fn kind(&self) -> &'static str {
+        "ess.thevenin"
+    }
+    fn input_ports(&self) -> Vec<InputPort> {
+        ports::input_ports()
+    }
+    fn output_ports(&self) -> Vec<OutputPort> {
+        ports::output_ports()
+    }
+    fn outputs(&self, _ctx: &StepCtx, u: Inputs<'_>, mut y: Outputs<'_>) {
+        let i = u.get(ports::input::current);
+        y.set(ports::output::voltage, self.terminal_voltage(i));
+        y.set(ports::output::soc, self.soc_pct());
+        y.set(ports::output::cell_temp, self.cell_temp_k());
+        y.set(ports::output::ocv_voltage, self.ocv_voltage());
+        y.set(ports::output::ocv, self.ocv());
+        y.set(ports::output::heat, self.heat(i));
+        y.set(
+            ports::output::insulation_resistance,
+            self.params.insulation_resistance_ohm,
+        );
+    }
+    fn update(&mut self, ctx: &StepCtx, u: Inputs<'_>) {
+        self.step(
+            ctx.dt,
+            u.get(ports::input::current),
+            u.get(ports::input::ambient_temp),
+        );
+    }
+    fn clone_box(&self) -> Box<dyn Component> {
+        Box::new(self.clone())
+    }
+}
+
+fn build_thevenin(
+    _ctx: &plant_core::BuildCtx<'_>,
+    params: &serde_json::Value,
+) -> Result<Box<dyn Component>, ParamError> {
+    Ok(Box::new(Pack::from_json(params)?))
+}
+
+plant_core::register_component!(
+    "ess.thevenin",
+    "Thevenin 1-RC / 2-RC cell model scaled to a pack, coulomb counting, lumped thermal model",
+    build_thevenin
+);
