@@ -1,1 +1,744 @@
-//! Map-based e-machine and inverter: torque limits, efficiency map, DC current, winding thermal model.
+//! # plant-emachine
+//!
+//! Map-based e-machine and inverter, registered as the component kind `emachine.map`
+//! (reference specification `data/reference/wsu_p2/SPEC.md`, equations M1-M5 and U1-U2):
+//!
+//! - (M1) torque limits from the peak / continuous curves, read at the field-weakened speed
+//!   `N_v = N max(1, V_ref / V_dc)`, derated linearly with the winding temperature, motoring
+//!   limit 0 above `max_speed_rpm`;
+//! - (M2-M4) mechanical power and electrical power through the efficiency map (bilinear,
+//!   clamped), with the efficiency floor; maps with zeros are reproduced, not repaired;
+//! - (U1-U2) inverter efficiency and DC current `P_dc / V_bus`;
+//! - (M5) lumped winding thermal model, forward Euler, `T_w(0) = coolant`.
+//!
+//! Signs (SPEC 1.3): torque and mechanical power positive when motoring, negative when
+//! generating; electrical / DC power and DC current positive when the machine draws from the
+//! DC bus. Every port value is SI (rad/s, Nm, W, A, V, K); parameters stay in the units of their
+//! files (rpm, degC) and are converted here.
+//!
+//! The model is also a plain Rust type, [`EMachine`]; [`advisor`] turns ADVISOR CSV maps into
+//! parameters of this component.
+
+// Parameter fields carry the unit-suffixed keys of the reference files (`coolant_temp_degC`).
+#![allow(non_snake_case)]
+
+use plant_core::params::{check_efficiency, check_finite, check_non_negative, check_positive};
+use plant_core::{
+    BuildCtx, Component, InputPort, Inputs, OutputPort, Outputs, ParamError, StepCtx, Table1D,
+    Table2D,
+};
+use serde::{Deserialize, Serialize};
+
+pub mod advisor;
+
+/// rpm per rad/s (`N = w * 30 / pi`).
+pub const RPM_PER_RAD_S: f64 = 30.0 / std::f64::consts::PI;
+/// Kelvin at 0 degC.
+pub const ZERO_CELSIUS_K: f64 = 273.15;
+/// The only value of `mcu.torque_command_saturation` the specification defines (SPEC 3.8).
+pub const TORQUE_COMMAND_SATURATION: &str =
+    "emachine.peak_torque_motoring / emachine.peak_torque_generating";
+/// Below this bus voltage, V, the DC current is reported as 0 (U2 would divide by ~0).
+pub const MIN_BUS_VOLTAGE_FOR_CURRENT_V: f64 = 1.0;
+/// Smallest voltage, V, used in the field-weakening ratio `V_ref / V_dc` (guards the division
+/// for `V_dc <= 0`; there the curves are read at their last speed point).
+pub const MIN_CURVE_VOLTAGE_V: f64 = 1.0;
+
+// ---------------------------------------------------------------------------------------------
+// Parameters
+// ---------------------------------------------------------------------------------------------
+
+/// `thermal` block of `emachine.json` (M1 derating, M5).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ThermalParams {
+    /// Lumped winding / stator heat capacity C_w, J/K (> 0).
+    pub heat_capacity_J_per_K: f64,
+    /// Winding-to-coolant thermal resistance R_w, K/W (> 0).
+    pub thermal_resistance_K_per_W: f64,
+    /// Coolant temperature (constant) and initial winding temperature, degC.
+    pub coolant_temp_degC: f64,
+    /// Winding temperature where the limits start falling to the continuous curves, degC.
+    pub derate_start_degC: f64,
+    /// Winding temperature where the limits reach the continuous curves, degC (> start).
+    pub derate_end_degC: f64,
+}
+
+/// `loss_model` block of `emachine.json`: how the reference efficiency table was generated.
+/// Accepted and checked for finiteness, not used by the model (the map is the model).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LossModelParams {
+    /// Human text (not used).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub description: Option<String>,
+    /// Copper loss coefficient, W/Nm^2.
+    pub k_copper_W_per_Nm2: f64,
+    /// Iron loss coefficient, W/(rad/s)^1.5.
+    pub k_iron_W_per_rad_s_pow_1p5: f64,
+    /// Windage coefficient, W/(rad/s)^3.
+    pub k_windage_W_per_rad_s_pow_3: f64,
+    /// Constant loss, W.
+    pub p_const_W: f64,
+}
+
+/// The e-machine file (`emachine.json`, SPEC 3.7).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MachineParams {
+    /// Human text (not used).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub description: Option<String>,
+    /// Maximum speed, rpm; the motoring limit is 0 above it (M1).
+    pub max_speed_rpm: f64,
+    /// Rotor inertia, kg m2: part of the shaft inertia of the driveline (parameter only).
+    pub rotor_inertia_kg_m2: f64,
+    /// Peak torque below base speed, Nm (information: generated the curves).
+    pub peak_torque_Nm: f64,
+    /// Constant power above base speed, W (information).
+    pub peak_power_W: f64,
+    /// Base speed, rpm (information).
+    pub base_speed_rpm: f64,
+    /// Upper torque limit vs speed [rpm] -> Nm (>= 0) (M1).
+    pub peak_torque_motoring: Table1D,
+    /// Lower torque limit vs speed [rpm] -> Nm (<= 0) (M1).
+    pub peak_torque_generating: Table1D,
+    /// Upper limit when hot, speed [rpm] -> Nm (>= 0) (M1).
+    pub continuous_torque_motoring: Table1D,
+    /// Lower limit when hot, speed [rpm] -> Nm (<= 0) (M1).
+    pub continuous_torque_generating: Table1D,
+    /// Efficiency eta(speed [rpm], torque [Nm]) in [0, 1] (M3). Zeros are allowed (measured
+    /// maps); they are reproduced through the bilinear interpolation and only the floor acts.
+    pub efficiency: Table2D,
+    /// Lower limit of the looked-up efficiency, in (0, 1] (M3).
+    pub efficiency_floor: f64,
+    /// DC voltage at and above which the torque curves hold, V (M1).
+    pub curve_reference_dc_voltage_V: f64,
+    /// Winding thermal model and derating.
+    pub thermal: ThermalParams,
+    /// Generating loss model (not used).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub loss_model: Option<LossModelParams>,
+}
+
+/// The inverter / motor-controller file (`mcu.json`, SPEC 3.8). The e-machine uses
+/// `inverter_efficiency` (U1); the protections are the MCU's (`soft_ecus.mcu`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct InverterParams {
+    /// Human text (not used).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub description: Option<String>,
+    /// Inverter efficiency eta_inv in (0, 1] (U1).
+    pub inverter_efficiency: f64,
+    /// Below this DC voltage the MCU commands no torque, V (U3).
+    pub dc_voltage_min_V: f64,
+    /// Upper end of the operating range, V (U3).
+    pub dc_voltage_max_V: f64,
+    /// Curves the torque command is clamped to; must be [`TORQUE_COMMAND_SATURATION`].
+    pub torque_command_saturation: String,
+    /// Over-voltage warning level, V (U3).
+    pub over_voltage_warning_V: f64,
+    /// Over-voltage severe-warning level, V (U3).
+    pub over_voltage_severe_warning_V: f64,
+    /// Over-voltage fault level, V (U3).
+    pub over_voltage_fault_V: f64,
+    /// Over-speed fault level, rpm (U3).
+    pub over_speed_fault_rpm: f64,
+    /// Winding over-temperature fault level, degC (U3).
+    pub over_temperature_fault_degC: f64,
+    /// DC-link capacitance, F (precharge, Q1).
+    pub dc_link_capacitance_F: f64,
+}
+
+/// Model extensions (`ext`), neutral by default.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EMachineExt {
+    /// Scale s >= 0 of the machine losses: `P_elec = P_mech + s (P_elec_map - P_mech)`
+    /// (default 1). The winding heat (M5) is the scaled loss.
+    #[serde(default = "one")]
+    pub loss_scale: f64,
+}
+
+fn one() -> f64 {
+    1.0
+}
+
+impl Default for EMachineExt {
+    fn default() -> Self {
+        EMachineExt { loss_scale: 1.0 }
+    }
+}
+
+/// Parameters of `emachine.map`: `{"machine": emachine.json, "inverter": mcu.json, "ext": {..}}`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EMachineParams {
+    /// The e-machine file.
+    pub machine: MachineParams,
+    /// The inverter (MCU) file.
+    pub inverter: InverterParams,
+    /// Optional extensions.
+    #[serde(default)]
+    pub ext: EMachineExt,
+}
+
+impl EMachineParams {
+    /// Deserializes the parameter object; the error names the JSON path of the failing field
+    /// (for a missing field, the path ends with the field's name).
+    pub fn from_json(value: &serde_json::Value) -> Result<Self, ParamError> {
+        from_value_named(value)
+    }
+}
+
+/// [`plant_core::params::from_value`], with the name of a missing field appended to the path.
+pub fn from_value_named<T: serde::de::DeserializeOwned>(
+    value: &serde_json::Value,
+) -> Result<T, ParamError> {
+    plant_core::params::from_value(value).map_err(|e| {
+        let missing = e
+            .message
+            .strip_prefix("missing field `")
+            .and_then(|rest| rest.split('`').next())
+            .map(str::to_string);
+        match missing {
+            Some(field) => ParamError::new(field, e.message.clone()).within(&e.path),
+            None => e,
+        }
+    })
+}
+
+fn check_curve(path: &str, t: &Table1D, motoring: bool) -> Result<(), ParamError> {
+    if t.axis_unit() != "rpm" {
+        return Err(ParamError::new(
+            format!("{path}.axes[0].unit"),
+            format!("must be \"rpm\", found \"{}\"", t.axis_unit()),
+        ));
+    }
+    if t.unit() != "Nm" {
+        return Err(ParamError::new(
+            format!("{path}.unit"),
+            format!("must be \"Nm\", found \"{}\"", t.unit()),
+        ));
+    }
+    for (i, &v) in t.y().iter().enumerate() {
+        if (motoring && v < 0.0) || (!motoring && v > 0.0) {
+            let want = if motoring {
+                "not be negative (motoring)"
+            } else {
+                "not be positive (generating)"
+            };
+            return Err(ParamError::new(
+                format!("{path}.values[{i}]"),
+                format!("must {want}, found {v}"),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// Checks the e-machine file (ranges, signs, units, axes); paths relative to the file.
+pub fn validate_machine(m: &MachineParams) -> Result<(), ParamError> {
+    check_positive("max_speed_rpm", m.max_speed_rpm)?;
+    check_non_negative("rotor_inertia_kg_m2", m.rotor_inertia_kg_m2)?;
+    check_positive("peak_torque_Nm", m.peak_torque_Nm)?;
+    check_positive("peak_power_W", m.peak_power_W)?;
+    check_positive("base_speed_rpm", m.base_speed_rpm)?;
+    check_curve("peak_torque_motoring", &m.peak_torque_motoring, true)?;
+    check_curve("peak_torque_generating", &m.peak_torque_generating, false)?;
+    check_curve(
+        "continuous_torque_motoring",
+        &m.continuous_torque_motoring,
+        true,
+    )?;
+    check_curve(
+        "continuous_torque_generating",
+        &m.continuous_torque_generating,
+        false,
+    )?;
+    let e = &m.efficiency;
+    if e.axis_units() != ["rpm", "Nm"] {
+        return Err(ParamError::new(
+            "efficiency.axes",
+            format!(
+                "units must be [\"rpm\", \"Nm\"] (speed, torque), found {:?}",
+                e.axis_units()
+            ),
+        ));
+    }
+    if e.unit() != "-" {
+        return Err(ParamError::new(
+            "efficiency.unit",
+            format!("must be \"-\", found \"{}\"", e.unit()),
+        ));
+    }
+    let ny = e.y().len();
+    for (k, &v) in e.values().iter().enumerate() {
+        if !(0.0..=1.0).contains(&v) {
+            return Err(ParamError::new(
+                format!("efficiency.values[{}][{}]", k / ny, k % ny),
+                format!(
+                    "an efficiency must lie in [0, 1] (0 only as a map's fill value), found {v}"
+                ),
+            ));
+        }
+    }
+    check_efficiency("efficiency_floor", m.efficiency_floor)?;
+    check_positive(
+        "curve_reference_dc_voltage_V",
+        m.curve_reference_dc_voltage_V,
+    )?;
+    let t = &m.thermal;
+    check_positive("thermal.heat_capacity_J_per_K", t.heat_capacity_J_per_K)?;
+    check_positive(
+        "thermal.thermal_resistance_K_per_W",
+        t.thermal_resistance_K_per_W,
+    )?;
+    check_finite("thermal.coolant_temp_degC", t.coolant_temp_degC)?;
+    check_finite("thermal.derate_start_degC", t.derate_start_degC)?;
+    check_finite("thermal.derate_end_degC", t.derate_end_degC)?;
+    if t.derate_end_degC <= t.derate_start_degC {
+        return Err(ParamError::new(
+            "thermal.derate_end_degC",
+            format!(
+                "must exceed derate_start_degC ({}), found {}",
+                t.derate_start_degC, t.derate_end_degC
+            ),
+        ));
+    }
+    if let Some(l) = &m.loss_model {
+        check_finite("loss_model.k_copper_W_per_Nm2", l.k_copper_W_per_Nm2)?;
+        check_finite(
+            "loss_model.k_iron_W_per_rad_s_pow_1p5",
+            l.k_iron_W_per_rad_s_pow_1p5,
+        )?;
+        check_finite(
+            "loss_model.k_windage_W_per_rad_s_pow_3",
+            l.k_windage_W_per_rad_s_pow_3,
+        )?;
+        check_finite("loss_model.p_const_W", l.p_const_W)?;
+    }
+    Ok(())
+}
+
+/// Checks the inverter file as far as the e-machine reads it; paths relative to the file.
+pub fn validate_inverter(i: &InverterParams) -> Result<(), ParamError> {
+    check_efficiency("inverter_efficiency", i.inverter_efficiency)?;
+    if i.torque_command_saturation != TORQUE_COMMAND_SATURATION {
+        return Err(ParamError::new(
+            "torque_command_saturation",
+            format!(
+                "the specification defines only \"{TORQUE_COMMAND_SATURATION}\", found \"{}\"",
+                i.torque_command_saturation
+            ),
+        ));
+    }
+    check_non_negative("dc_voltage_min_V", i.dc_voltage_min_V)?;
+    check_positive("dc_voltage_max_V", i.dc_voltage_max_V)?;
+    check_positive("over_voltage_warning_V", i.over_voltage_warning_V)?;
+    check_positive(
+        "over_voltage_severe_warning_V",
+        i.over_voltage_severe_warning_V,
+    )?;
+    check_positive("over_voltage_fault_V", i.over_voltage_fault_V)?;
+    check_positive("over_speed_fault_rpm", i.over_speed_fault_rpm)?;
+    check_finite("over_temperature_fault_degC", i.over_temperature_fault_degC)?;
+    check_non_negative("dc_link_capacitance_F", i.dc_link_capacitance_F)?;
+    Ok(())
+}
+
+// ---------------------------------------------------------------------------------------------
+// Model
+// ---------------------------------------------------------------------------------------------
+
+/// Torque limits of (M1) at one operating point, Nm (`min <= 0 <= max`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TorqueLimits {
+    /// Upper (motoring) limit, Nm, >= 0.
+    pub max: f64,
+    /// Lower (generating) limit, Nm, <= 0.
+    pub min: f64,
+}
+
+/// Everything (M1-M4, U1) gives for one torque command.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct OperatingPoint {
+    /// Delivered (saturated) torque, Nm, positive motoring.
+    pub torque: f64,
+    /// Upper limit used, Nm.
+    pub torque_max: f64,
+    /// Lower limit used, Nm.
+    pub torque_min: f64,
+    /// Shaft power `T w`, W, positive motoring.
+    pub mech_power: f64,
+    /// Electrical power at the machine terminals (AC side), W, positive drawn.
+    pub elec_power: f64,
+    /// DC power of the inverter, W, positive drawn from the bus.
+    pub dc_power: f64,
+    /// Machine loss `P_elec - P_mech` >= 0, W (the winding heat of M5).
+    pub machine_loss: f64,
+    /// Inverter loss `P_dc - P_elec` >= 0, W.
+    pub inverter_loss: f64,
+}
+
+/// The map-based e-machine and inverter (plain Rust API of `emachine.map`).
+///
+/// Units: speed rad/s, torque Nm, power W, voltage V, temperature K.
+#[derive(Debug, Clone)]
+pub struct EMachine {
+    peak_m: Table1D,
+    peak_g: Table1D,
+    cont_m: Table1D,
+    cont_g: Table1D,
+    eff: Table2D,
+    floor: f64,
+    max_speed_rpm: f64,
+    v_ref: f64,
+    derate_start_k: f64,
+    derate_span_k: f64,
+    eta_inv: f64,
+    loss_scale: f64,
+    heat_capacity: f64,
+    thermal_resistance: f64,
+    coolant_k: f64,
+    rotor_inertia: f64,
+    /// Winding temperature, K (state).
+    winding_k: f64,
+}
+
+impl EMachine {
+    /// Validates the parameters and builds the model, winding at the coolant temperature.
+    pub fn new(p: EMachineParams) -> Result<Self, ParamError> {
+        validate_machine(&p.machine).map_err(|e| e.within("machine"))?;
+        validate_inverter(&p.inverter).map_err(|e| e.within("inverter"))?;
+        check_non_negative("ext.loss_scale", p.ext.loss_scale)?;
+        let m = p.machine;
+        let coolant_k = m.thermal.coolant_temp_degC + ZERO_CELSIUS_K;
+        Ok(EMachine {
+            peak_m: m.peak_torque_motoring,
+            peak_g: m.peak_torque_generating,
+            cont_m: m.continuous_torque_motoring,
+            cont_g: m.continuous_torque_generating,
+            eff: m.efficiency,
+            floor: m.efficiency_floor,
+            max_speed_rpm: m.max_speed_rpm,
+            v_ref: m.curve_reference_dc_voltage_V,
+            derate_start_k: m.thermal.derate_start_degC + ZERO_CELSIUS_K,
+            derate_span_k: m.thermal.derate_end_degC - m.thermal.derate_start_degC,
+            eta_inv: p.inverter.inverter_efficiency,
+            loss_scale: p.ext.loss_scale,
+            heat_capacity: m.thermal.heat_capacity_J_per_K,
+            thermal_resistance: m.thermal.thermal_resistance_K_per_W,
+            coolant_k,
+            rotor_inertia: m.rotor_inertia_kg_m2,
+            winding_k: coolant_k,
+        })
+    }
+
+    /// Builds the model from the JSON parameter object of `emachine.map`.
+    pub fn from_json(value: &serde_json::Value) -> Result<Self, ParamError> {
+        Self::new(EMachineParams::from_json(value)?)
+    }
+
+    /// (M1) torque limits at shaft speed `speed` (rad/s), DC voltage `v_dc` (V, the voltage
+    /// for the curves) and winding temperature `winding_temp` (K).
+    ///
+    /// The curves are read at `N_v = |N| max(1, V_ref / V_dc)` (with `V_dc` floored at
+    /// [`MIN_CURVE_VOLTAGE_V`]), blended from peak to continuous by the derating fraction
+    /// `x = clamp((T_w - start) / (end - start), 0, 1)`; the motoring limit is 0 above
+    /// `max_speed_rpm`.
+    #[inline]
+    pub fn limits(&self, speed: f64, v_dc: f64, winding_temp: f64) -> TorqueLimits {
+        let n = speed.abs() * RPM_PER_RAD_S;
+        let v = if v_dc > MIN_CURVE_VOLTAGE_V {
+            v_dc
+        } else {
+            MIN_CURVE_VOLTAGE_V
+        };
+        let nv = n * (self.v_ref / v).max(1.0);
+        let x = self.derate_fraction(winding_temp);
+        let max = if n > self.max_speed_rpm {
+            0.0
+        } else {
+            (1.0 - x) * self.peak_m.eval(nv) + x * self.cont_m.eval(nv)
+        };
+        let min = (1.0 - x) * self.peak_g.eval(nv) + x * self.cont_g.eval(nv);
+        TorqueLimits { max, min }
+    }
+
+    /// Derating fraction x in [0, 1] at winding temperature `winding_temp` (K): 0 = peak
+    /// curves, 1 = continuous curves (0 for a NaN temperature).
+    #[inline]
+    pub fn derate_fraction(&self, winding_temp: f64) -> f64 {
+        let x = (winding_temp - self.derate_start_k) / self.derate_span_k;
+        if x > 0.0 {
+            x.min(1.0)
+        } else {
+            0.0
+        }
+    }
+
+    /// (M3) efficiency used at shaft speed `speed` (rad/s) and torque `torque` (Nm):
+    /// `max(map(|N|, T sign(w)), floor)` (the map's torque axis is signed for forward rotation,
+    /// negative = generating; reverse rotation mirrors it).
+    #[inline]
+    pub fn efficiency(&self, torque: f64, speed: f64) -> f64 {
+        let n = speed * RPM_PER_RAD_S;
+        let t = if n < 0.0 { -torque } else { torque };
+        self.eff.eval(n.abs(), t).max(self.floor)
+    }
+
+    /// (M2-M4, with `ext.loss_scale`) electrical power at the machine terminals, W, positive
+    /// drawn, for torque `torque` (Nm, positive motoring) at speed `speed` (rad/s).
+    #[inline]
+    pub fn electrical_power(&self, torque: f64, speed: f64) -> f64 {
+        let p_mech = torque * speed;
+        let p_map = if p_mech > 0.0 {
+            p_mech / self.efficiency(torque, speed)
+        } else if p_mech < 0.0 {
+            p_mech * self.efficiency(torque, speed)
+        } else {
+            return 0.0;
+        };
+        p_mech + self.loss_scale * (p_map - p_mech)
+    }
+
+    /// (U1) DC power of the inverter, W, positive drawn from the bus, for terminal power
+    /// `elec_power` (W).
+    #[inline]
+    pub fn dc_power_from_elec(&self, elec_power: f64) -> f64 {
+        if elec_power > 0.0 {
+            elec_power / self.eta_inv
+        } else if elec_power < 0.0 {
+            elec_power * self.eta_inv
+        } else {
+            0.0
+        }
+    }
+
+    /// (U2) DC current, A, positive drawn from the bus: `P_dc / V_bus`, 0 when
+    /// `V_bus < 1 V` (or NaN).
+    #[inline]
+    pub fn dc_current(dc_power: f64, bus_voltage: f64) -> f64 {
+        if bus_voltage >= MIN_BUS_VOLTAGE_FOR_CURRENT_V {
+            dc_power / bus_voltage
+        } else {
+            0.0
+        }
+    }
+
+    /// (M1-M4, U1) operating point for torque command `torque_cmd` (Nm) at speed `speed`
+    /// (rad/s), curve voltage `v_dc_limit` (V) and the present winding temperature.
+    #[inline]
+    pub fn operate(&self, torque_cmd: f64, speed: f64, v_dc_limit: f64) -> OperatingPoint {
+        self.operate_at(torque_cmd, speed, v_dc_limit, self.winding_k)
+    }
+
+    /// [`operate`](Self::operate) at winding temperature `winding_temp` (K).
+    #[inline]
+    pub fn operate_at(
+        &self,
+        torque_cmd: f64,
+        speed: f64,
+        v_dc_limit: f64,
+        winding_temp: f64,
+    ) -> OperatingPoint {
+        let lim = self.limits(speed, v_dc_limit, winding_temp);
+        let torque = torque_cmd.max(lim.min).min(lim.max);
+        let mech_power = torque * speed;
+        let elec_power = self.electrical_power(torque, speed);
+        let dc_power = self.dc_power_from_elec(elec_power);
+        OperatingPoint {
+            torque,
+            torque_max: lim.max,
+            torque_min: lim.min,
+            mech_power,
+            elec_power,
+            dc_power,
+            machine_loss: elec_power - mech_power,
+            inverter_loss: dc_power - elec_power,
+        }
+    }
+
+    /// (M5) winding temperature derivative, K/s, for loss `loss` (W) at the present state.
+    #[inline]
+    pub fn winding_temp_rate(&self, loss: f64) -> f64 {
+        (loss - (self.winding_k - self.coolant_k) / self.thermal_resistance) / self.heat_capacity
+    }
+
+    /// (M5) forward-Euler step of the winding temperature over `dt` (s) with loss `loss` (W).
+    #[inline]
+    pub fn advance_thermal(&mut self, dt: f64, loss: f64) {
+        self.winding_k += dt * self.winding_temp_rate(loss);
+    }
+
+    /// One step: the operating point at the winding temperature of the start of the step,
+    /// then the thermal update with its machine loss. Returns the operating point.
+    pub fn step(
+        &mut self,
+        dt: f64,
+        torque_cmd: f64,
+        speed: f64,
+        v_dc_limit: f64,
+    ) -> OperatingPoint {
+        let op = self.operate(torque_cmd, speed, v_dc_limit);
+        self.advance_thermal(dt, op.machine_loss);
+        op
+    }
+
+    /// Winding temperature, K.
+    pub fn winding_temp(&self) -> f64 {
+        self.winding_k
+    }
+
+    /// Sets the winding temperature, K.
+    pub fn set_winding_temp(&mut self, temp: f64) {
+        self.winding_k = temp;
+    }
+
+    /// Coolant temperature, K.
+    pub fn coolant_temp(&self) -> f64 {
+        self.coolant_k
+    }
+
+    /// Winding-to-coolant thermal resistance R_w, K/W.
+    pub fn thermal_resistance(&self) -> f64 {
+        self.thermal_resistance
+    }
+
+    /// Winding heat capacity C_w, J/K.
+    pub fn heat_capacity(&self) -> f64 {
+        self.heat_capacity
+    }
+
+    /// Rotor inertia, kg m2 (belongs to the shaft inertia; not used by this model).
+    pub fn rotor_inertia(&self) -> f64 {
+        self.rotor_inertia
+    }
+
+    /// Inverter efficiency (U1).
+    pub fn inverter_efficiency(&self) -> f64 {
+        self.eta_inv
+    }
+
+    /// The efficiency map (as loaded, without the floor).
+    pub fn efficiency_map(&self) -> &Table2D {
+        &self.eff
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Component
+// ---------------------------------------------------------------------------------------------
+
+/// Port declarations of `emachine.map`.
+pub mod ports {
+    plant_core::ports! {
+        inputs {
+            /// Torque command, Nm, positive motoring.
+            torque_cmd: Torque = 0.0;
+            /// Shaft speed, rad/s.
+            speed: AngularVelocity = 0.0;
+            /// Bus voltage of this step, V, for the DC current (U2).
+            dc_voltage: Voltage = 0.0;
+            /// DC voltage for the torque curves (M1), V (previous step's bus voltage in the vehicle).
+            dc_voltage_limit: Voltage = 0.0;
+        }
+        outputs {
+            /// Delivered torque, Nm, positive motoring (M1).
+            torque: Torque = 0.0 => [torque_cmd, speed, dc_voltage_limit];
+            /// DC power, W, positive drawn from the bus (U1).
+            dc_power: Power = 0.0 => [torque_cmd, speed, dc_voltage_limit];
+            /// DC current, A, positive drawn from the bus (U2); 0 below 1 V.
+            dc_current: Current = 0.0 => [torque_cmd, speed, dc_voltage, dc_voltage_limit];
+            /// Winding temperature, K (M5 state).
+            motor_temp: Temperature = 338.15 => [];
+            /// Machine loss P_elec - P_mech, W, >= 0 (heat of M5).
+            machine_loss: Power = 0.0 => [torque_cmd, speed, dc_voltage_limit];
+            /// Inverter loss P_dc - P_elec, W, >= 0.
+            inverter_loss: Power = 0.0 => [torque_cmd, speed, dc_voltage_limit];
+            /// Upper torque limit, Nm (M1).
+            torque_max: Torque = 0.0 => [speed, dc_voltage_limit];
+            /// Lower torque limit, Nm (M1), <= 0.
+            torque_min: Torque = 0.0 => [speed, dc_voltage_limit];
+        }
+    }
+}
+use ports::{input, output};
+
+impl Component for EMachine {
+    fn kind(&self) -> &'static str {
+        "emachine.map"
+    }
+    fn input_ports(&self) -> Vec<InputPort> {
+        ports::input_ports()
+    }
+    fn output_ports(&self) -> Vec<OutputPort> {
+        let mut v = ports::output_ports();
+        v[output::motor_temp.index()].start = self.coolant_k;
+        v
+    }
+    fn outputs(&self, _ctx: &StepCtx, u: Inputs<'_>, mut y: Outputs<'_>) {
+        let op = self.operate(
+            u.get(input::torque_cmd),
+            u.get(input::speed),
+            u.get(input::dc_voltage_limit),
+        );
+        y.set(output::torque, op.torque);
+        y.set(output::dc_power, op.dc_power);
+        y.set(
+            output::dc_current,
+            EMachine::dc_current(op.dc_power, u.get(input::dc_voltage)),
+        );
+        y.set(output::motor_temp, self.winding_k);
+        y.set(output::machine_loss, op.machine_loss);
+        y.set(output::inverter_loss, op.inverter_loss);
+        y.set(output::torque_max, op.torque_max);
+        y.set(output::torque_min, op.torque_min);
+    }
+    fn update(&mut self, ctx: &StepCtx, u: Inputs<'_>) {
+        self.step(
+            ctx.dt,
+            u.get(input::torque_cmd),
+            u.get(input::speed),
+            u.get(input::dc_voltage_limit),
+        );
+    }
+    fn clone_box(&self) -> Box<dyn Component> {
+        Box::new(self.clone())
+    }
+}
+
+/// Build function of `emachine.map`: `{"machine": emachine.json, "inverter": mcu.json,
+/// "ext": {"loss_scale": s}}`.
+pub fn build(
+    _ctx: &BuildCtx<'_>,
+    params: &serde_json::Value,
+) -> Result<Box<dyn Component>, ParamError> {
+    Ok(Box::new(EMachine::from_json(params)?))
+}
+
+plant_core::register_component!(
+    "emachine.map",
+    "Map-based e-machine and inverter: torque curves with field weakening and derating, efficiency map, DC current, winding thermal model",
+    build
+);
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn registered() {
+        let k = plant_core::find_kind("emachine.map").expect("registered");
+        let p = serde_json::json!({
+            "machine": serde_json::from_str::<serde_json::Value>(include_str!("../../data/reference/wsu_p2/emachine.json")).unwrap(),
+            "inverter": serde_json::from_str::<serde_json::Value>(include_str!("../../data/reference/wsu_p2/mcu.json")).unwrap(),
+        });
+        let c = (k.build)(&BuildCtx { id: "em", dt: 0.01 }, &p).unwrap();
+        assert_eq!(c.kind(), "emachine.map");
+        assert_eq!(c.output_ports()[output::motor_temp.index()].start, 338.15);
+    }
+}
