@@ -1,0 +1,1 @@
+//! ADVISOR maps (todo).

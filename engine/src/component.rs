@@ -1,0 +1,107 @@
+//! The registered component `engine.mean_value` (ports as in docs/ARCHITECTURE.md).
+
+use plant_core::{BuildCtx, Component, InputPort, Inputs, OutputPort, Outputs, ParamError, StepCtx};
+
+use crate::model::Engine;
+
+/// Port declarations of `engine.mean_value`.
+pub mod ports {
+    plant_core::ports! {
+        inputs {
+            /// Throttle command, % (0..100).
+            throttle: Percent = 0.0;
+            /// Fuelling decision of the ECM, flag (1 fuelled).
+            fuel_on: Flag = 0.0;
+            /// Engine (shaft) speed, rad/s, >= 0.
+            speed: AngularVelocity = 0.0;
+            /// Ambient temperature, K.
+            ambient_temp: Temperature = 298.15, optional;
+            /// Ambient pressure, Pa.
+            ambient_pressure: Pressure = 101325.0, optional;
+        }
+        outputs {
+            /// Shaft torque, Nm, positive driving: T_b fuelled (E7), -T_f unfuelled (E9), 0 at rest.
+            torque: Torque = 0.0 => [fuel_on, speed];
+            /// Reported torque (E14), Nm: T_b if the previous step was fuelled, else -T_f(N).
+            reported_torque: Torque = 0.0 => [speed];
+            /// Friction torque T_f(N) >= 0 (E8), Nm, also at N = 0 (the shaft's static friction limit).
+            friction_torque: Torque = 0.0 => [speed];
+            /// Intake manifold pressure (state), Pa.
+            manifold_pressure: Pressure = 101325.0 => [];
+            /// Air flow into the cylinders (E4), kg/s.
+            air_mass_flow: MassFlow = 0.0 => [speed];
+            /// Fuel rate (E10), kg/s.
+            fuel_rate: MassFlow = 0.0 => [fuel_on, speed];
+            /// Fuel used (state), kg.
+            fuel_used: Mass = 0.0 => [];
+            /// Fuel power = fuel rate x LHV, W.
+            fuel_power: Power = 0.0 => [fuel_on, speed];
+            /// Engine-out CO2 (E11), kg/s.
+            co2_rate: MassFlow = 0.0 => [fuel_on, speed];
+            /// Engine-out CO (E11), kg/s.
+            co_rate: MassFlow = 0.0 => [fuel_on, speed];
+            /// Engine-out HC (E11), kg/s.
+            hc_rate: MassFlow = 0.0 => [fuel_on, speed];
+            /// Engine-out NOx (E11), kg/s.
+            nox_rate: MassFlow = 0.0 => [fuel_on, speed];
+        }
+    }
+}
+use ports::{input, output};
+
+/// `engine.mean_value` as a [`Component`]: a thin wrapper around [`Engine`].
+#[derive(Debug, Clone)]
+pub struct MeanValueEngine {
+    /// The model.
+    pub engine: Engine,
+}
+
+impl Component for MeanValueEngine {
+    fn kind(&self) -> &'static str {
+        "engine.mean_value"
+    }
+    fn input_ports(&self) -> Vec<InputPort> {
+        ports::input_ports()
+    }
+    fn output_ports(&self) -> Vec<OutputPort> {
+        ports::output_ports()
+    }
+    fn outputs(&self, _ctx: &StepCtx, u: Inputs<'_>, mut y: Outputs<'_>) {
+        let o = self.engine.outputs(u.flag(input::fuel_on), u.get(input::speed));
+        y.set(output::torque, o.torque);
+        y.set(output::reported_torque, o.reported_torque);
+        y.set(output::friction_torque, o.friction_torque);
+        y.set(output::manifold_pressure, o.manifold_pressure);
+        y.set(output::air_mass_flow, o.air_mass_flow);
+        y.set(output::fuel_rate, o.fuel_rate);
+        y.set(output::fuel_used, o.fuel_used);
+        y.set(output::fuel_power, o.fuel_power);
+        y.set(output::co2_rate, o.co2_rate);
+        y.set(output::co_rate, o.co_rate);
+        y.set(output::hc_rate, o.hc_rate);
+        y.set(output::nox_rate, o.nox_rate);
+    }
+    fn update(&mut self, ctx: &StepCtx, u: Inputs<'_>) {
+        self.engine.update(
+            ctx.dt,
+            u.get(input::throttle),
+            u.flag(input::fuel_on),
+            u.get(input::speed),
+            u.get(input::ambient_temp),
+            u.get(input::ambient_pressure),
+        );
+    }
+    fn clone_box(&self) -> Box<dyn Component> {
+        Box::new(self.clone())
+    }
+}
+
+fn build(_ctx: &BuildCtx<'_>, params: &serde_json::Value) -> Result<Box<dyn Component>, ParamError> {
+    Ok(Box::new(MeanValueEngine { engine: Engine::from_json(params)? }))
+}
+
+plant_core::register_component!(
+    "engine.mean_value",
+    "Mean-value engine: backward-Euler manifold, speed-density air, torque/fuel/emission maps (SPEC 3.6)",
+    build
+);
