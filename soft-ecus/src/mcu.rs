@@ -1,1 +1,823 @@
-//! soft_ecus.mcu (to be written).
+//! `soft_ecus.mcu`: the motor controller's protections and torque-command saturation (SPEC
+//! 3.8, U3).
+//!
+//! Each evaluation, from the torque request `T_req` (Nm, positive motoring), the shaft speed,
+//! the DC voltage `V` (the bus voltage of the previous step in the vehicle), the winding
+//! temperature `T_w` and the enable flag:
+//!
+//! - saturation at the (M1) curves of the machine for the present speed, DC voltage and
+//!   winding temperature: `T = clamp(T_req, T_min, T_max)`; the MCU knows the curves from the
+//!   e-machine file (`emachine.peak_torque_*`, `continuous_torque_*`, field weakening
+//!   `N_v = N max(1, V_ref / V)`, derating between `derate_start_degC` and `derate_end_degC`,
+//!   motoring limit 0 above `max_speed_rpm`);
+//! - `V < dc_voltage_min_V`: command 0 while it lasts (not latched);
+//! - `V >= over_voltage_warning_V`: warning flag, `V >= over_voltage_severe_warning_V`:
+//!   severe-warning flag (indications only, not latched);
+//! - `V >= over_voltage_fault_V`, `|N| >= over_speed_fault_rpm`, or
+//!   `T_w >= over_temperature_fault_degC`: latched fault, command 0 and a shutdown request
+//!   to the BMS;
+//! - `enable = 0`: command 0 (not latched);
+//! - extension `ext.torque_slew_Nm_per_s` (default 0 = none, the reference): the delivered
+//!   command moves towards the saturated request by at most `rate * dt` per step (the real
+//!   controller's torque ramp, about 1500 Nm/s in the thesis), then stays within the present
+//!   limits. A cut (fault, under-voltage, disable) sets the command to 0 at once and the ramp
+//!   restarts from 0.
+//!
+//! Timing: [`Component::outputs`] is pure; a fault condition met by the present inputs
+//! already zeroes the present command, and [`Component::update`] latches it. The `fault` and
+//! `shutdown_request` outputs depend on the latched state only (no feedthrough), so they rise
+//! one step after the condition.
+
+// Parameter fields carry the unit-suffixed keys of the reference files (`dc_voltage_min_V`).
+#![allow(non_snake_case)]
+
+use plant_core::params::{check_efficiency, check_finite, check_non_negative, check_positive};
+use plant_core::{
+    BuildCtx, Component, InputPort, Inputs, OutputPort, Outputs, ParamError, StepCtx, Table1D,
+};
+use serde::Deserialize;
+
+/// rpm per rad/s.
+const RPM_PER_RAD_S: f64 = 30.0 / std::f64::consts::PI;
+/// Kelvin at 0 degC.
+const ZERO_CELSIUS_K: f64 = 273.15;
+/// Smallest voltage, V, in the field-weakening ratio `V_ref / V` (guards the division).
+pub const MIN_CURVE_VOLTAGE_V: f64 = 1.0;
+/// The only value of `torque_command_saturation` the specification defines (SPEC 3.8).
+pub const TORQUE_COMMAND_SATURATION: &str =
+    "emachine.peak_torque_motoring / emachine.peak_torque_generating";
+
+/// Fault bit: DC over-voltage (`V >= over_voltage_fault_V`).
+pub const FAULT_OVER_VOLTAGE: u8 = 1;
+/// Fault bit: over-speed (`|N| >= over_speed_fault_rpm`).
+pub const FAULT_OVER_SPEED: u8 = 2;
+/// Fault bit: winding over-temperature (`T_w >= over_temperature_fault_degC`).
+pub const FAULT_OVER_TEMPERATURE: u8 = 4;
+
+/// `mcu.json` (SPEC 3.8), keys as in the file.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct McuParams {
+    /// Human text (not used).
+    #[serde(default)]
+    pub description: Option<String>,
+    /// Inverter efficiency (U1; used by the e-machine, checked here), in (0, 1].
+    pub inverter_efficiency: f64,
+    /// Below this DC voltage the command is 0 (not latched), V.
+    pub dc_voltage_min_V: f64,
+    /// Upper end of the operating range (= fault level), V.
+    pub dc_voltage_max_V: f64,
+    /// Curves the command is clamped to; must be [`TORQUE_COMMAND_SATURATION`].
+    pub torque_command_saturation: String,
+    /// Over-voltage warning flag level, V.
+    pub over_voltage_warning_V: f64,
+    /// Over-voltage severe-warning flag level, V.
+    pub over_voltage_severe_warning_V: f64,
+    /// Over-voltage latched-fault level, V.
+    pub over_voltage_fault_V: f64,
+    /// Over-speed latched-fault level, rpm.
+    pub over_speed_fault_rpm: f64,
+    /// Winding over-temperature latched-fault level, degC.
+    pub over_temperature_fault_degC: f64,
+    /// DC-link capacitance (precharge, Q1; not used here), F.
+    pub dc_link_capacitance_F: f64,
+}
+
+/// The `thermal` fields of `emachine.json` the MCU reads (others ignored).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+pub struct ThermalView {
+    /// Derating starts, degC (M1).
+    pub derate_start_degC: f64,
+    /// Derating reaches the continuous curves, degC (M1).
+    pub derate_end_degC: f64,
+}
+
+/// The fields of `emachine.json` the MCU reads as its saturation knowledge (others ignored).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+pub struct EMachineView {
+    /// Motoring limit 0 above this speed, rpm.
+    pub max_speed_rpm: f64,
+    /// Upper limit vs speed [rpm] -> Nm.
+    pub peak_torque_motoring: Table1D,
+    /// Lower limit vs speed [rpm] -> Nm.
+    pub peak_torque_generating: Table1D,
+    /// Upper limit when hot, speed [rpm] -> Nm.
+    pub continuous_torque_motoring: Table1D,
+    /// Lower limit when hot, speed [rpm] -> Nm.
+    pub continuous_torque_generating: Table1D,
+    /// DC voltage at and above which the curves hold, V.
+    pub curve_reference_dc_voltage_V: f64,
+    /// Derating temperatures.
+    pub thermal: ThermalView,
+}
+
+/// Model extensions (`ext`), neutral by default.
+#[derive(Debug, Clone, PartialEq, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct McuExt {
+    /// Torque ramp of the delivered command, Nm/s (>= 0; 0 = no limit, the reference).
+    #[serde(default)]
+    pub torque_slew_Nm_per_s: f64,
+}
+
+/// Parameters of `soft_ecus.mcu`: `{"mcu": mcu.json, "emachine": emachine.json, "ext": {..}}`.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct McuComponentParams {
+    /// The MCU file.
+    pub mcu: McuParams,
+    /// The e-machine file (curves).
+    pub emachine: EMachineView,
+    /// Optional extensions.
+    #[serde(default)]
+    pub ext: McuExt,
+}
+
+/// [`plant_core::params::from_value`], with the name of a missing field appended to the path.
+fn from_value_named<T: serde::de::DeserializeOwned>(
+    value: &serde_json::Value,
+) -> Result<T, ParamError> {
+    plant_core::params::from_value(value).map_err(|e| {
+        let missing = e
+            .message
+            .strip_prefix("missing field `")
+            .and_then(|r| r.split('`').next())
+            .map(str::to_string);
+        match missing {
+            Some(field) => ParamError::new(field, e.message.clone()).within(&e.path),
+            None => e,
+        }
+    })
+}
+
+fn check_curve(path: &str, t: &Table1D, motoring: bool) -> Result<(), ParamError> {
+    if t.axis_unit() != "rpm" {
+        return Err(ParamError::new(
+            format!("{path}.axes[0].unit"),
+            format!("must be \"rpm\", found \"{}\"", t.axis_unit()),
+        ));
+    }
+    if t.unit() != "Nm" {
+        return Err(ParamError::new(
+            format!("{path}.unit"),
+            format!("must be \"Nm\", found \"{}\"", t.unit()),
+        ));
+    }
+    for (i, &v) in t.y().iter().enumerate() {
+        if (motoring && v < 0.0) || (!motoring && v > 0.0) {
+            let want = if motoring {
+                "not be negative (motoring)"
+            } else {
+                "not be positive (generating)"
+            };
+            return Err(ParamError::new(
+                format!("{path}.values[{i}]"),
+                format!("must {want}, found {v}"),
+            ));
+        }
+    }
+    Ok(())
+}
+
+impl McuComponentParams {
+    /// Deserializes and validates; errors name the JSON path (`mcu.over_voltage_fault_V`).
+    pub fn from_json(value: &serde_json::Value) -> Result<Self, ParamError> {
+        let p: Self = from_value_named(value)?;
+        p.validate()?;
+        Ok(p)
+    }
+
+    /// Range, order and unit checks.
+    pub fn validate(&self) -> Result<(), ParamError> {
+        let m = &self.mcu;
+        let w = |e: ParamError| e.within("mcu");
+        check_efficiency("inverter_efficiency", m.inverter_efficiency).map_err(w)?;
+        if m.torque_command_saturation != TORQUE_COMMAND_SATURATION {
+            return Err(ParamError::new(
+                "mcu.torque_command_saturation",
+                format!(
+                    "the specification defines only \"{TORQUE_COMMAND_SATURATION}\", found \"{}\"",
+                    m.torque_command_saturation
+                ),
+            ));
+        }
+        check_non_negative("dc_voltage_min_V", m.dc_voltage_min_V).map_err(w)?;
+        check_positive("dc_voltage_max_V", m.dc_voltage_max_V).map_err(w)?;
+        if m.dc_voltage_max_V <= m.dc_voltage_min_V {
+            return Err(ParamError::new(
+                "mcu.dc_voltage_max_V",
+                format!(
+                    "must exceed dc_voltage_min_V ({}), found {}",
+                    m.dc_voltage_min_V, m.dc_voltage_max_V
+                ),
+            ));
+        }
+        check_positive("over_voltage_warning_V", m.over_voltage_warning_V).map_err(w)?;
+        check_positive(
+            "over_voltage_severe_warning_V",
+            m.over_voltage_severe_warning_V,
+        )
+        .map_err(w)?;
+        check_positive("over_voltage_fault_V", m.over_voltage_fault_V).map_err(w)?;
+        if m.over_voltage_severe_warning_V < m.over_voltage_warning_V {
+            return Err(ParamError::new(
+                "mcu.over_voltage_severe_warning_V",
+                format!(
+                    "must not be below over_voltage_warning_V ({})",
+                    m.over_voltage_warning_V
+                ),
+            ));
+        }
+        if m.over_voltage_fault_V < m.over_voltage_severe_warning_V {
+            return Err(ParamError::new(
+                "mcu.over_voltage_fault_V",
+                format!(
+                    "must not be below over_voltage_severe_warning_V ({})",
+                    m.over_voltage_severe_warning_V
+                ),
+            ));
+        }
+        check_positive("over_speed_fault_rpm", m.over_speed_fault_rpm).map_err(w)?;
+        check_finite("over_temperature_fault_degC", m.over_temperature_fault_degC).map_err(w)?;
+        check_non_negative("dc_link_capacitance_F", m.dc_link_capacitance_F).map_err(w)?;
+
+        let e = &self.emachine;
+        let w = |e: ParamError| e.within("emachine");
+        check_positive("max_speed_rpm", e.max_speed_rpm).map_err(w)?;
+        check_curve("peak_torque_motoring", &e.peak_torque_motoring, true).map_err(w)?;
+        check_curve("peak_torque_generating", &e.peak_torque_generating, false).map_err(w)?;
+        check_curve(
+            "continuous_torque_motoring",
+            &e.continuous_torque_motoring,
+            true,
+        )
+        .map_err(w)?;
+        check_curve(
+            "continuous_torque_generating",
+            &e.continuous_torque_generating,
+            false,
+        )
+        .map_err(w)?;
+        check_positive(
+            "curve_reference_dc_voltage_V",
+            e.curve_reference_dc_voltage_V,
+        )
+        .map_err(w)?;
+        check_finite("thermal.derate_start_degC", e.thermal.derate_start_degC).map_err(w)?;
+        check_finite("thermal.derate_end_degC", e.thermal.derate_end_degC).map_err(w)?;
+        if e.thermal.derate_end_degC <= e.thermal.derate_start_degC {
+            return Err(ParamError::new(
+                "emachine.thermal.derate_end_degC",
+                format!(
+                    "must exceed derate_start_degC ({})",
+                    e.thermal.derate_start_degC
+                ),
+            ));
+        }
+        check_non_negative("ext.torque_slew_Nm_per_s", self.ext.torque_slew_Nm_per_s)?;
+        Ok(())
+    }
+}
+
+/// Inputs of one MCU evaluation (SI).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct McuInputs {
+    /// Torque request, Nm, positive motoring.
+    pub torque_request: f64,
+    /// Shaft speed, rad/s.
+    pub speed: f64,
+    /// DC voltage, V (previous step's bus voltage in the vehicle).
+    pub dc_voltage: f64,
+    /// Winding temperature, K.
+    pub motor_temp: f64,
+    /// Inverter enabled.
+    pub enable: bool,
+}
+
+/// Result of one MCU evaluation.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct McuOutput {
+    /// Delivered torque command, Nm, positive motoring.
+    pub torque_cmd: f64,
+    /// Upper saturation limit (M1), Nm.
+    pub torque_max: f64,
+    /// Lower saturation limit (M1), Nm.
+    pub torque_min: f64,
+    /// Fault latched before this evaluation.
+    pub fault: bool,
+    /// Fault bits met by these inputs (latched by [`Mcu::step`]).
+    pub new_faults: u8,
+    /// Over-voltage warning flag.
+    pub ov_warning: bool,
+    /// Over-voltage severe-warning flag.
+    pub ov_severe: bool,
+    /// HV shutdown request to the BMS (= latched fault).
+    pub shutdown_request: bool,
+}
+
+/// The soft MCU (plain Rust API of `soft_ecus.mcu`). Units: Nm, rad/s, V, K, s.
+#[derive(Debug, Clone)]
+pub struct Mcu {
+    peak_m: Table1D,
+    peak_g: Table1D,
+    cont_m: Table1D,
+    cont_g: Table1D,
+    max_speed_rpm: f64,
+    v_ref: f64,
+    derate_start_k: f64,
+    derate_span_k: f64,
+    v_min: f64,
+    v_warn: f64,
+    v_severe: f64,
+    v_fault: f64,
+    speed_fault_rpm: f64,
+    temp_fault_k: f64,
+    slew: f64,
+    /// Latched fault bits (state).
+    faults: u8,
+    /// Last delivered command, Nm (state of the ramp).
+    last_cmd: f64,
+}
+
+impl Mcu {
+    /// Validates the parameters and builds the MCU, no fault latched, last command 0.
+    pub fn new(p: McuComponentParams) -> Result<Self, ParamError> {
+        p.validate()?;
+        let (m, e) = (p.mcu, p.emachine);
+        Ok(Mcu {
+            peak_m: e.peak_torque_motoring,
+            peak_g: e.peak_torque_generating,
+            cont_m: e.continuous_torque_motoring,
+            cont_g: e.continuous_torque_generating,
+            max_speed_rpm: e.max_speed_rpm,
+            v_ref: e.curve_reference_dc_voltage_V,
+            derate_start_k: e.thermal.derate_start_degC + ZERO_CELSIUS_K,
+            derate_span_k: e.thermal.derate_end_degC - e.thermal.derate_start_degC,
+            v_min: m.dc_voltage_min_V,
+            v_warn: m.over_voltage_warning_V,
+            v_severe: m.over_voltage_severe_warning_V,
+            v_fault: m.over_voltage_fault_V,
+            speed_fault_rpm: m.over_speed_fault_rpm,
+            temp_fault_k: m.over_temperature_fault_degC + ZERO_CELSIUS_K,
+            slew: p.ext.torque_slew_Nm_per_s,
+            faults: 0,
+            last_cmd: 0.0,
+        })
+    }
+
+    /// Builds the MCU from the JSON parameter object of `soft_ecus.mcu`.
+    pub fn from_json(value: &serde_json::Value) -> Result<Self, ParamError> {
+        Self::new(McuComponentParams::from_json(value)?)
+    }
+
+    /// (M1) saturation limits `(T_max, T_min)`, Nm, at speed `speed` (rad/s), DC voltage
+    /// `v_dc` (V, floored at [`MIN_CURVE_VOLTAGE_V`]) and winding temperature `motor_temp` (K).
+    #[inline]
+    pub fn limits(&self, speed: f64, v_dc: f64, motor_temp: f64) -> (f64, f64) {
+        let n = speed.abs() * RPM_PER_RAD_S;
+        let v = if v_dc > MIN_CURVE_VOLTAGE_V {
+            v_dc
+        } else {
+            MIN_CURVE_VOLTAGE_V
+        };
+        let nv = n * (self.v_ref / v).max(1.0);
+        let x = (motor_temp - self.derate_start_k) / self.derate_span_k;
+        let x = if x > 0.0 { x.min(1.0) } else { 0.0 };
+        let max = if n > self.max_speed_rpm {
+            0.0
+        } else {
+            (1.0 - x) * self.peak_m.eval(nv) + x * self.cont_m.eval(nv)
+        };
+        let min = (1.0 - x) * self.peak_g.eval(nv) + x * self.cont_g.eval(nv);
+        (max, min)
+    }
+
+    /// Fault bits met by speed `speed` (rad/s), DC voltage `v_dc` (V) and winding temperature
+    /// `motor_temp` (K).
+    #[inline]
+    pub fn fault_conditions(&self, speed: f64, v_dc: f64, motor_temp: f64) -> u8 {
+        let mut f = 0;
+        if v_dc >= self.v_fault {
+            f |= FAULT_OVER_VOLTAGE;
+        }
+        if speed.abs() * RPM_PER_RAD_S >= self.speed_fault_rpm {
+            f |= FAULT_OVER_SPEED;
+        }
+        if motor_temp >= self.temp_fault_k {
+            f |= FAULT_OVER_TEMPERATURE;
+        }
+        f
+    }
+
+    /// (U3) one evaluation over a step of `dt` (s); pure (the state does not change).
+    #[inline]
+    pub fn evaluate(&self, dt: f64, u: &McuInputs) -> McuOutput {
+        let new_faults = self.fault_conditions(u.speed, u.dc_voltage, u.motor_temp);
+        let (tmax, tmin) = self.limits(u.speed, u.dc_voltage, u.motor_temp);
+        // `!(v >= v_min)` also cuts for a NaN voltage
+        let cut = self.faults != 0 || new_faults != 0 || !u.enable || !(u.dc_voltage >= self.v_min);
+        let torque_cmd = if cut {
+            0.0
+        } else {
+            let target = u.torque_request.max(tmin).min(tmax);
+            if self.slew > 0.0 {
+                let d = self.slew * dt;
+                let ramped = self.last_cmd + (target - self.last_cmd).max(-d).min(d);
+                ramped.max(tmin).min(tmax)
+            } else {
+                target
+            }
+        };
+        McuOutput {
+            torque_cmd,
+            torque_max: tmax,
+            torque_min: tmin,
+            fault: self.faults != 0,
+            new_faults,
+            ov_warning: u.dc_voltage >= self.v_warn,
+            ov_severe: u.dc_voltage >= self.v_severe,
+            shutdown_request: self.faults != 0,
+        }
+    }
+
+    /// One step: [`evaluate`](Self::evaluate), then latch the faults met and store the command
+    /// for the ramp. Returns the evaluation (with the flags before the latch).
+    pub fn step(&mut self, dt: f64, u: &McuInputs) -> McuOutput {
+        let out = self.evaluate(dt, u);
+        self.faults |= out.new_faults;
+        self.last_cmd = out.torque_cmd;
+        out
+    }
+
+    /// A fault is latched.
+    pub fn is_faulted(&self) -> bool {
+        self.faults != 0
+    }
+
+    /// Latched fault bits ([`FAULT_OVER_VOLTAGE`], [`FAULT_OVER_SPEED`],
+    /// [`FAULT_OVER_TEMPERATURE`]).
+    pub fn fault_bits(&self) -> u8 {
+        self.faults
+    }
+
+    /// Clears the latched faults (a controller power cycle; not used by the reference run).
+    pub fn clear_faults(&mut self) {
+        self.faults = 0;
+    }
+
+    /// Last delivered command, Nm.
+    pub fn last_command(&self) -> f64 {
+        self.last_cmd
+    }
+}
+
+/// Port declarations of `soft_ecus.mcu`.
+pub mod ports {
+    plant_core::ports! {
+        inputs {
+            /// Torque request, Nm, positive motoring.
+            torque_request: Torque = 0.0;
+            /// Shaft speed, rad/s.
+            speed: AngularVelocity = 0.0;
+            /// DC voltage, V (previous step's bus voltage in the vehicle: delay 1).
+            dc_voltage: Voltage = 0.0;
+            /// Winding temperature, K.
+            motor_temp: Temperature = 338.15;
+            /// Inverter enable, 0/1 (unconnected: 1).
+            enable: Flag = 1.0, optional;
+        }
+        outputs {
+            /// Delivered torque command, Nm, positive motoring.
+            torque_cmd: Torque = 0.0 => [torque_request, speed, dc_voltage, motor_temp, enable];
+            /// Latched fault, 0/1 (state only).
+            fault: Flag = 0.0 => [];
+            /// Over-voltage warning, 0/1.
+            ov_warning: Flag = 0.0 => [dc_voltage];
+            /// Over-voltage severe warning, 0/1.
+            ov_severe: Flag = 0.0 => [dc_voltage];
+            /// HV shutdown request to the BMS, 0/1 (= latched fault, state only).
+            shutdown_request: Flag = 0.0 => [];
+        }
+    }
+}
+use ports::{input, output};
+
+#[inline]
+fn read(u: &Inputs<'_>) -> McuInputs {
+    McuInputs {
+        torque_request: u.get(input::torque_request),
+        speed: u.get(input::speed),
+        dc_voltage: u.get(input::dc_voltage),
+        motor_temp: u.get(input::motor_temp),
+        enable: u.flag(input::enable),
+    }
+}
+
+#[inline]
+fn flag(b: bool) -> f64 {
+    if b {
+        1.0
+    } else {
+        0.0
+    }
+}
+
+impl Component for Mcu {
+    fn kind(&self) -> &'static str {
+        "soft_ecus.mcu"
+    }
+    fn input_ports(&self) -> Vec<InputPort> {
+        ports::input_ports()
+    }
+    fn output_ports(&self) -> Vec<OutputPort> {
+        ports::output_ports()
+    }
+    fn outputs(&self, ctx: &StepCtx, u: Inputs<'_>, mut y: Outputs<'_>) {
+        let o = self.evaluate(ctx.dt, &read(&u));
+        y.set(output::torque_cmd, o.torque_cmd);
+        y.set(output::fault, flag(o.fault));
+        y.set(output::ov_warning, flag(o.ov_warning));
+        y.set(output::ov_severe, flag(o.ov_severe));
+        y.set(output::shutdown_request, flag(o.shutdown_request));
+    }
+    fn update(&mut self, ctx: &StepCtx, u: Inputs<'_>) {
+        self.step(ctx.dt, &read(&u));
+    }
+    fn clone_box(&self) -> Box<dyn Component> {
+        Box::new(self.clone())
+    }
+}
+
+fn build(
+    _ctx: &BuildCtx<'_>,
+    params: &serde_json::Value,
+) -> Result<Box<dyn Component>, ParamError> {
+    Ok(Box::new(Mcu::from_json(params)?))
+}
+
+plant_core::register_component!(
+    "soft_ecus.mcu",
+    "Motor controller: torque saturation at the machine curves, voltage / speed / temperature protections, optional torque ramp",
+    build
+);
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    use super::*;
+    use serde_json::{json, Value};
+
+    fn params() -> Value {
+        json!({
+            "mcu": serde_json::from_str::<Value>(include_str!("../../data/reference/wsu_p2/mcu.json")).unwrap(),
+            "emachine": serde_json::from_str::<Value>(include_str!("../../data/reference/wsu_p2/emachine.json")).unwrap(),
+        })
+    }
+    fn mcu() -> Mcu {
+        Mcu::from_json(&params()).unwrap()
+    }
+    fn rad(rpm: f64) -> f64 {
+        rpm / RPM_PER_RAD_S
+    }
+    fn k(c: f64) -> f64 {
+        c + ZERO_CELSIUS_K
+    }
+    fn inp(req: f64, rpm: f64, v: f64, temp_c: f64) -> McuInputs {
+        McuInputs {
+            torque_request: req,
+            speed: rad(rpm),
+            dc_voltage: v,
+            motor_temp: k(temp_c),
+            enable: true,
+        }
+    }
+
+    #[test]
+    fn registered_with_contract_ports() {
+        let kind = plant_core::find_kind("soft_ecus.mcu").unwrap();
+        let c = (kind.build)(
+            &BuildCtx {
+                id: "mcu",
+                dt: 0.01,
+            },
+            &params(),
+        )
+        .unwrap();
+        let names: Vec<_> = c
+            .output_ports()
+            .iter()
+            .map(|p| p.name.to_string())
+            .collect();
+        assert_eq!(
+            names,
+            [
+                "torque_cmd",
+                "fault",
+                "ov_warning",
+                "ov_severe",
+                "shutdown_request"
+            ]
+        );
+        let ins: Vec<_> = c.input_ports().iter().map(|p| p.name.to_string()).collect();
+        assert_eq!(
+            ins,
+            [
+                "torque_request",
+                "speed",
+                "dc_voltage",
+                "motor_temp",
+                "enable"
+            ]
+        );
+        assert!(c.input_ports()[4].optional && c.input_ports()[4].start == 1.0);
+        assert_eq!(c.output_ports()[0].feedthrough, vec![0, 1, 2, 3, 4]);
+        assert!(c.output_ports()[1].feedthrough.is_empty());
+        assert_eq!(c.output_ports()[2].feedthrough, vec![2]);
+    }
+
+    #[test]
+    fn request_above_curve_is_saturated() {
+        let m = mcu();
+        let o = m.evaluate(0.01, &inp(1e4, 1000.0, 360.0, 65.0));
+        assert_eq!(o.torque_cmd, 200.0);
+        let o = m.evaluate(0.01, &inp(1e4, 5000.0, 360.0, 65.0));
+        assert!((o.torque_cmd - 122.231).abs() < 1e-9);
+        let o = m.evaluate(0.01, &inp(-1e4, 5000.0, 360.0, 65.0));
+        assert!((o.torque_cmd + 122.231).abs() < 1e-9);
+        let o = m.evaluate(0.01, &inp(80.0, 5000.0, 360.0, 65.0));
+        assert_eq!(o.torque_cmd, 80.0);
+        // field weakening at 300 V: 3000 rpm read at 3500 rpm
+        let o = m.evaluate(0.01, &inp(1e4, 3000.0, 300.0, 65.0));
+        assert!((o.torque_cmd - 174.616).abs() < 1e-9, "{}", o.torque_cmd);
+        // derating half way (137.5 degC) at 1000 rpm: (200 + 110) / 2
+        let o = m.evaluate(0.01, &inp(1e4, 1000.0, 360.0, 137.5));
+        assert!((o.torque_cmd - 155.0).abs() < 1e-9);
+        // above max speed (below over-speed): no motoring, generating allowed
+        let o = m.evaluate(0.01, &inp(50.0, 8100.0, 360.0, 65.0));
+        assert_eq!(o.torque_cmd, 0.0);
+        let o = m.evaluate(0.01, &inp(-50.0, 8100.0, 360.0, 65.0));
+        assert_eq!(o.torque_cmd, -50.0);
+    }
+
+    fn run(m: &mut Mcu, u: McuInputs, n: usize) -> McuOutput {
+        let mut o = m.step(0.01, &u);
+        for _ in 1..n {
+            o = m.step(0.01, &u);
+        }
+        o
+    }
+
+    #[test]
+    fn over_voltage_latches_and_warnings_do_not() {
+        let mut m = mcu();
+        let o = m.step(0.01, &inp(100.0, 2000.0, 385.0, 65.0));
+        assert!(o.ov_warning && !o.ov_severe && o.torque_cmd == 100.0);
+        let o = m.step(0.01, &inp(100.0, 2000.0, 395.0, 65.0));
+        assert!(o.ov_warning && o.ov_severe && o.torque_cmd == 100.0 && !m.is_faulted());
+        let o = m.step(0.01, &inp(100.0, 2000.0, 360.0, 65.0));
+        assert!(!o.ov_warning && !o.ov_severe);
+        // 400 V: command 0 at once, latched by the update
+        let o = m.step(0.01, &inp(100.0, 2000.0, 400.0, 65.0));
+        assert_eq!(o.torque_cmd, 0.0);
+        assert!(!o.fault && o.new_faults == FAULT_OVER_VOLTAGE);
+        assert!(m.is_faulted());
+        let o = run(&mut m, inp(100.0, 2000.0, 350.0, 65.0), 100);
+        assert_eq!(o.torque_cmd, 0.0);
+        assert!(o.fault && o.shutdown_request);
+        assert_eq!(m.fault_bits(), FAULT_OVER_VOLTAGE);
+    }
+
+    #[test]
+    fn over_speed_and_over_temperature_latch() {
+        let mut m = mcu();
+        let o = m.step(0.01, &inp(-50.0, 8199.0, 360.0, 65.0));
+        assert_eq!(o.torque_cmd, -50.0);
+        assert!(!m.is_faulted());
+        m.step(0.01, &inp(-50.0, 8200.0, 360.0, 65.0));
+        assert_eq!(m.fault_bits(), FAULT_OVER_SPEED);
+        let o = run(&mut m, inp(-50.0, 2000.0, 360.0, 65.0), 10);
+        assert!(o.torque_cmd == 0.0 && o.fault && o.shutdown_request);
+
+        let mut m = mcu();
+        let o = m.step(0.01, &inp(50.0, 2000.0, 360.0, 149.9));
+        assert_eq!(o.torque_cmd, 50.0);
+        m.step(0.01, &inp(50.0, 2000.0, 360.0, 150.0));
+        assert_eq!(m.fault_bits(), FAULT_OVER_TEMPERATURE);
+        let o = run(&mut m, inp(50.0, 2000.0, 360.0, 80.0), 10);
+        assert!(o.torque_cmd == 0.0 && o.fault);
+        m.clear_faults();
+        assert_eq!(
+            m.step(0.01, &inp(50.0, 2000.0, 360.0, 80.0)).torque_cmd,
+            50.0
+        );
+    }
+
+    #[test]
+    fn min_voltage_and_disable_cut_without_latch() {
+        let mut m = mcu();
+        let o = run(&mut m, inp(100.0, 2000.0, 249.9, 65.0), 5);
+        assert!(o.torque_cmd == 0.0 && !o.fault && !m.is_faulted());
+        let o = m.step(0.01, &inp(100.0, 2000.0, 250.0, 65.0));
+        assert_eq!(o.torque_cmd, 100.0);
+        let mut u = inp(100.0, 2000.0, 300.0, 65.0);
+        u.enable = false;
+        let o = run(&mut m, u, 5);
+        assert!(o.torque_cmd == 0.0 && !m.is_faulted());
+        u.enable = true;
+        assert_eq!(m.step(0.01, &u).torque_cmd, 100.0);
+        // NaN voltage cuts too
+        assert_eq!(
+            m.evaluate(0.01, &inp(100.0, 2000.0, f64::NAN, 65.0))
+                .torque_cmd,
+            0.0
+        );
+    }
+
+    #[test]
+    fn slew_limit_ramps_a_step_at_the_set_rate() {
+        let mut p = params();
+        p["ext"] = json!({"torque_slew_Nm_per_s": 1500.0});
+        let mut m = Mcu::from_json(&p).unwrap();
+        let dt = 0.01;
+        // 0 -> 150 Nm: 15 Nm per step, reached after 10 steps
+        let mut got = Vec::new();
+        for _ in 0..12 {
+            got.push(m.step(dt, &inp(150.0, 2000.0, 360.0, 65.0)).torque_cmd);
+        }
+        for (i, v) in got.iter().enumerate() {
+            let want = (15.0 * (i + 1) as f64).min(150.0);
+            assert!((v - want).abs() < 1e-9, "step {i}: {v} vs {want}");
+        }
+        // 150 -> -150 Nm: 20 steps down
+        let mut v = 0.0;
+        for i in 0..20 {
+            v = m.step(dt, &inp(-150.0, 2000.0, 360.0, 65.0)).torque_cmd;
+            assert!(
+                (v - (150.0 - 15.0 * (i + 1) as f64)).abs() < 1e-9,
+                "{i}: {v}"
+            );
+        }
+        assert!((v + 150.0).abs() < 1e-9);
+        // the ramped command never leaves the present limits: at 7000 rpm -150 + 15 Nm is below
+        // the generating curve (-87.308 Nm), so the command is held at the curve
+        let o = m.step(dt, &inp(1e4, 7000.0, 360.0, 65.0));
+        assert!((o.torque_cmd - (-87.308)).abs() < 1e-9, "{}", o.torque_cmd);
+        let o = m.step(dt, &inp(1e4, 7000.0, 360.0, 65.0));
+        assert!((o.torque_cmd - (-72.308)).abs() < 1e-9, "{}", o.torque_cmd);
+        // a cut is immediate and the ramp restarts from 0
+        m.step(dt, &inp(100.0, 2000.0, 200.0, 65.0));
+        assert_eq!(m.last_command(), 0.0);
+        assert!((m.step(dt, &inp(100.0, 2000.0, 360.0, 65.0)).torque_cmd - 15.0).abs() < 1e-9);
+        // through the component interface the ramp uses ctx.dt
+        let mut c: Box<dyn Component> = Box::new(Mcu::from_json(&p).unwrap());
+        let ctx = StepCtx {
+            t: 0.0,
+            dt: 0.02,
+            step: 0,
+        };
+        let u = [100.0, rad(2000.0), 360.0, k(65.0), 1.0];
+        let mut y = [0.0; output::COUNT];
+        c.outputs(&ctx, Inputs(&u), Outputs(&mut y));
+        assert!((y[output::torque_cmd.index()] - 30.0).abs() < 1e-9);
+        c.update(&ctx, Inputs(&u));
+        c.outputs(&ctx, Inputs(&u), Outputs(&mut y));
+        assert!((y[output::torque_cmd.index()] - 60.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn bad_parameters_name_the_field() {
+        let err = |p: &Value| Mcu::from_json(p).err().expect("bad parameters accepted");
+        let mut p = params();
+        p["mcu"]["torque_command_saturation"] = json!("emachine.continuous_torque_motoring");
+        assert_eq!(err(&p).path, "mcu.torque_command_saturation");
+        let mut p = params();
+        p["mcu"]["over_voltage_warning_V"] = json!(395.0);
+        assert_eq!(err(&p).path, "mcu.over_voltage_severe_warning_V");
+        let mut p = params();
+        p["mcu"]["inverter_efficiency"] = json!(1.5);
+        assert_eq!(err(&p).path, "mcu.inverter_efficiency");
+        let mut p = params();
+        p["mcu"]["extra_V"] = json!(1.0);
+        assert!(err(&p).message.contains("extra_V"));
+        let mut p = params();
+        p["emachine"]
+            .as_object_mut()
+            .unwrap()
+            .remove("peak_torque_motoring");
+        let e = err(&p);
+        assert_eq!(e.path, "emachine.peak_torque_motoring", "{e}");
+        let mut p = params();
+        p["emachine"]["peak_torque_generating"]["axes"][0]["values"][3] = json!(100.0);
+        assert!(err(&p).path.starts_with("emachine.peak_torque_generating"));
+        let mut p = params();
+        p["emachine"]["thermal"]["derate_end_degC"] = json!(120.0);
+        assert_eq!(err(&p).path, "emachine.thermal.derate_end_degC");
+        let mut p = params();
+        p["ext"] = json!({"torque_slew_Nm_per_s": -1.0});
+        assert_eq!(err(&p).path, "ext.torque_slew_Nm_per_s");
+        // unknown fields of the machine file are the machine's business
+        let mut p = params();
+        p["emachine"]["something_new"] = json!(1.0);
+        assert!(Mcu::from_json(&p).is_ok());
+    }
+}
