@@ -19,6 +19,10 @@
 //! value, i.e. `w_t` of the ratio engaged during the previous step at the present speed
 //! (`turbine_speed * ratio_prev / ratio_now`, which differs from `turbine_speed` when the
 //! release comes with a ratio step); with the clutch open a ratio step leaves `w_p` unchanged.
+//!
+//! Neutral: a `gear_ratio` input <= 0 (the transmission's `ratio` in neutral) means the turbine
+//! runs free: no converter torque (T_p = T_t = 0), the clutch is treated as open whatever
+//! `locked` says, and the shaft follows (T5) with its own torques only.
 
 use plant_core::params::{check_non_negative, check_range};
 use plant_core::{Component, InputPort, Inputs, OutputPort, Outputs, ParamError, StepCtx, Table1D};
@@ -115,9 +119,9 @@ mod ports {
             engine_friction: Torque = 0.0;
             /// Turbine (transmission input) speed w_t, rad/s.
             turbine_speed: AngularVelocity = 0.0;
-            /// Ratio i_g engaged in this step (from the transmission), -.
+            /// Ratio i_g engaged in this step (from the transmission; 0 = neutral), -.
             gear_ratio: Dimensionless = 1.0;
-            /// Lock-up clutch locked (TCM, T7), flag.
+            /// Lock-up clutch locked (TCM, T7), flag (ignored in neutral).
             locked: Flag = 0.0;
         }
         outputs {
@@ -125,8 +129,8 @@ mod ports {
             shaft_speed: AngularVelocity = 0.0 => [turbine_speed, locked, gear_ratio];
             /// Torque into the transmission T_t (T2/T3 open, T_eng + T_mot locked), Nm.
             turbine_torque: Torque = 0.0 => [engine_torque, motor_torque, engine_friction, turbine_speed, gear_ratio, locked];
-            /// J_shaft when locked (at the turbine), 0 when open, kg m2.
-            reflected_inertia: Inertia = 0.0 => [locked];
+            /// J_shaft when locked (at the turbine), 0 when open or in neutral, kg m2.
+            reflected_inertia: Inertia = 0.0 => [locked, gear_ratio];
             /// Torque taken from the shaft T_p (T2/T3 open; T_eng + T_mot locked), Nm.
             pump_torque: Torque = 0.0 => [engine_torque, motor_torque, turbine_speed, gear_ratio, locked];
             /// Converter loss T_p w_p - T_t w_t when open, 0 locked, W (>= 0).
@@ -223,13 +227,24 @@ impl TorqueConverter {
         }
     }
 
+    /// Open-clutch torques at ratio `ratio`: (T1-T4), or zero in neutral (`ratio <= 0`).
+    #[inline]
+    pub fn open_torques(&self, w_p: f64, w_t: f64, ratio: f64) -> ConverterTorques {
+        if ratio <= 0.0 {
+            ConverterTorques { pump: 0.0, turbine: 0.0 }
+        } else {
+            self.torques(w_p, w_t)
+        }
+    }
+
     /// Shaft speed of this step, rad/s: `w_t` when locked; on release the last locked value
     /// `w_t * ratio_prev / ratio_now`; otherwise the state.
     #[inline]
     pub fn shaft_speed(&self, locked: bool, turbine_speed: f64, ratio_now: f64) -> f64 {
-        if locked {
+        let neutral = ratio_now <= 0.0;
+        if locked && !neutral {
             turbine_speed
-        } else if self.was_locked {
+        } else if self.was_locked && !neutral {
             if ratio_now > 0.0 && self.ratio_prev > 0.0 {
                 (turbine_speed * self.ratio_prev / ratio_now).max(0.0)
             } else {
@@ -260,26 +275,23 @@ impl TorqueConverter {
     /// and advances the state by `dt` s. `drive` = T_eng + T_mot, Nm.
     pub fn step(&mut self, dt: f64, drive: f64, static_friction: f64, turbine_speed: f64, ratio: f64, locked: bool) -> (f64, f64, f64) {
         let w_p = self.shaft_speed(locked, turbine_speed, ratio);
-        let (t_t, t_p) = if locked {
-            (drive, drive)
-        } else {
-            let t = self.torques(w_p, turbine_speed);
-            (t.turbine, t.pump)
-        };
+        let t = self.open_torques(w_p, turbine_speed, ratio);
+        let (t_t, t_p) = if locked && ratio > 0.0 { (drive, drive) } else { (t.turbine, t.pump) };
         self.advance(dt, drive, static_friction, turbine_speed, ratio, locked);
         (w_p, t_t, t_p)
     }
 
     fn advance(&mut self, dt: f64, drive: f64, static_friction: f64, turbine_speed: f64, ratio: f64, locked: bool) {
         let w_p = self.shaft_speed(locked, turbine_speed, ratio);
-        if locked {
+        let neutral = ratio <= 0.0;
+        if locked && !neutral {
             self.w_p = w_p;
         } else {
-            let t_p = self.torques(w_p, turbine_speed).pump;
+            let t_p = self.open_torques(w_p, turbine_speed, ratio).pump;
             let net = Self::net_shaft_torque(w_p, drive, t_p, static_friction);
             self.w_p = (w_p + dt * net / self.shaft_inertia).max(0.0);
         }
-        self.was_locked = locked;
+        self.was_locked = locked && !neutral;
         self.ratio_prev = ratio;
     }
 }
@@ -295,9 +307,10 @@ impl Component for TorqueConverter {
         ports::output_ports()
     }
     fn outputs(&self, _ctx: &StepCtx, u: Inputs<'_>, mut y: Outputs<'_>) {
-        let locked = u.flag(input::locked);
+        let ratio = u.get(input::gear_ratio);
+        let locked = u.flag(input::locked) && ratio > 0.0;
         let w_t = u.get(input::turbine_speed);
-        let w_p = self.shaft_speed(locked, w_t, u.get(input::gear_ratio));
+        let w_p = self.shaft_speed(locked, w_t, ratio);
         let drive = u.get(input::engine_torque) + u.get(input::motor_torque);
         y.set(output::shaft_speed, w_p);
         if locked {
@@ -306,7 +319,7 @@ impl Component for TorqueConverter {
             y.set(output::reflected_inertia, self.shaft_inertia);
             y.set(output::loss_power, 0.0);
         } else {
-            let t = self.torques(w_p, w_t);
+            let t = self.open_torques(w_p, w_t, ratio);
             y.set(output::turbine_torque, t.turbine);
             y.set(output::pump_torque, t.pump);
             y.set(output::reflected_inertia, 0.0);

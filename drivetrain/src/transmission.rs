@@ -8,12 +8,11 @@
 //! ```
 //!
 //! Gear input: an `Index`, rounded to the nearest integer and clamped to 8 at the top.
-//! Gear 0 (or below, or NaN) is **neutral**: the output torque is 0 and no reflected inertia
-//! reaches the output; the input (turbine) speed is still `w_out * i_g(1)` and the `ratio`
-//! output is `i_g(1)`, so that an open converter upstream sees a defined, continuous turbine
-//! speed (the turbine is taken as dragged by the first-gear clutch pack). In neutral no spin
-//! loss is applied and everything the input delivers is dissipated (`loss_power = T_t w_t`).
-//! The SPEC has no neutral in drive; neutral is for benches (coast-down).
+//! Gear 0 (or below, or NaN) is **neutral** (the SPEC has no neutral in drive; neutral is for
+//! benches such as a coast-down): the input is disconnected from the output, so the output
+//! torque, the input speed, the `ratio` output, the reflected inertia and the loss are all 0.
+//! A `ratio` of 0 tells `drivetrain.torque_converter` that its turbine runs free (no converter
+//! torque, clutch treated as open).
 
 use plant_core::{Component, InputPort, Inputs, OutputPort, Outputs, ParamError, StepCtx};
 
@@ -35,11 +34,11 @@ mod ports {
             input_inertia: Inertia = 0.0, optional;
         }
         outputs {
-            /// Input (turbine) speed w_t = w_out * i_g (D1), rad/s.
+            /// Input (turbine) speed w_t = w_out * i_g (D1; 0 in neutral), rad/s.
             input_speed: AngularVelocity = 0.0 => [gear, output_speed];
             /// Output torque T_out (D3), Nm, positive driving.
             output_torque: Torque = 0.0 => [input_torque, gear, output_speed, input_inertia];
-            /// Ratio i_g of the engaged gear (i_g(1) in neutral), -.
+            /// Ratio i_g of the engaged gear (0 in neutral), -.
             ratio: Dimensionless = 1.0 => [gear];
             /// (J_trans_in + input_inertia) i_g^2 at the output, kg m2 (0 in neutral).
             reflected_inertia: Inertia = 0.0 => [gear, input_inertia];
@@ -104,10 +103,21 @@ impl Transmission {
         }
     }
 
-    /// Ratio i_g of gear 1..8 (gear 0, neutral: i_g(1)), -.
+    /// Ratio i_g of gear 1..8 (clamped into 1..8; see [`Transmission::ratio_output`] for
+    /// neutral), -.
     #[inline]
     pub fn ratio(&self, gear: usize) -> f64 {
         self.ratios[gear.clamp(1, NUM_GEARS) - 1]
+    }
+
+    /// The `ratio` output: i_g of gear 1..8, 0 in neutral (gear 0), -.
+    #[inline]
+    pub fn ratio_output(&self, gear: usize) -> f64 {
+        if gear == 0 {
+            0.0
+        } else {
+            self.ratio(gear)
+        }
     }
 
     /// Mesh efficiency eta_g of gear 1..8 (neutral: that of gear 1), -.
@@ -140,13 +150,14 @@ impl Transmission {
     }
 
     /// D1-D3 for gear `gear` (0..8), input torque `t_in` Nm and output speed `w_out` rad/s.
+    /// Neutral (gear 0) gives all zeros.
     #[inline]
     pub fn evaluate(&self, gear: usize, t_in: f64, w_out: f64) -> TransmissionOutput {
+        if gear == 0 {
+            return TransmissionOutput { input_speed: 0.0, output_torque: 0.0, spin_torque: 0.0, loss_power: 0.0 };
+        }
         let i_g = self.ratio(gear);
         let w_t = w_out * i_g;
-        if gear == 0 {
-            return TransmissionOutput { input_speed: w_t, output_torque: 0.0, spin_torque: 0.0, loss_power: t_in * w_t };
-        }
         let spin = self.spin_loss(w_t);
         let t_n = t_in - spin;
         let eta = self.efficiency(gear);
@@ -170,7 +181,7 @@ impl Component for Transmission {
         let r = self.evaluate(gear, u.get(input::input_torque), u.get(input::output_speed));
         y.set(output::input_speed, r.input_speed);
         y.set(output::output_torque, r.output_torque);
-        y.set(output::ratio, self.ratio(gear));
+        y.set(output::ratio, self.ratio_output(gear));
         y.set(output::reflected_inertia, self.reflected_inertia(gear, u.get(input::input_inertia)));
         y.set(output::loss_power, r.loss_power);
     }
@@ -225,8 +236,8 @@ mod tests {
         assert!((r.output_torque - 0.66 * 10.0 * 0.975).abs() < 1e-12);
         // Neutral.
         let r = t.evaluate(0, 50.0, 20.0);
-        assert_eq!(r.output_torque, 0.0);
-        assert!((r.input_speed - 20.0 * 4.62).abs() < 1e-12);
+        assert_eq!((r.output_torque, r.input_speed, r.loss_power), (0.0, 0.0, 0.0));
+        assert_eq!(t.ratio_output(0), 0.0);
         assert_eq!(t.reflected_inertia(0, 0.25), 0.0);
         assert!((t.reflected_inertia(2, 0.25) - 0.3 * 3.04 * 3.04).abs() < 1e-12);
     }
