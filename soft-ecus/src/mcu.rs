@@ -414,8 +414,12 @@ impl Mcu {
     pub fn evaluate(&self, dt: f64, u: &McuInputs) -> McuOutput {
         let new_faults = self.fault_conditions(u.speed, u.dc_voltage, u.motor_temp);
         let (tmax, tmin) = self.limits(u.speed, u.dc_voltage, u.motor_temp);
-        // `!(v >= v_min)` also cuts for a NaN voltage
-        let cut = self.faults != 0 || new_faults != 0 || !u.enable || !(u.dc_voltage >= self.v_min);
+        // a NaN voltage cuts too
+        let cut = self.faults != 0
+            || new_faults != 0
+            || !u.enable
+            || u.dc_voltage.is_nan()
+            || u.dc_voltage < self.v_min;
         let torque_cmd = if cut {
             0.0
         } else {
@@ -786,7 +790,7 @@ mod tests {
 
     #[test]
     fn bad_parameters_name_the_field() {
-        let err = |p: &Value| Mcu::from_json(p).err().expect("bad parameters accepted");
+        let err = |p: &Value| Mcu::from_json(p).expect_err("bad parameters accepted");
         let mut p = params();
         p["mcu"]["torque_command_saturation"] = json!("emachine.continuous_torque_motoring");
         assert_eq!(err(&p).path, "mcu.torque_command_saturation");
