@@ -1,1 +1,1331 @@
-//! Identification of cell parameters from HPPC and OCV tests (to be written).
+//! Identification of Thevenin cell parameters from HPPC and OCV (C/20) tests.
+//!
+//! [`identify`] turns one or more HPPC logs (one per temperature) and an optional slow
+//! discharge/charge log into a complete cell-level parameter set in the `ess.json` format of
+//! the reference (SPEC 3.9: `cells_series = cells_parallel = 1`, OCV, R0/R1/C1 tables over
+//! (SOC %, cell temperature degC), the `dual_polarization` 2-RC tables, thermal block), and an
+//! [`IdentifyReport`] with the per-pulse and per-SOC results.
+//!
+//! # Conventions
+//!
+//! - Current in amperes, **positive = discharge** (the sign of SPEC B1-B3). Loggers that count
+//!   discharge negative (the Panasonic 18650PF data, for one) must be negated by the caller.
+//! - Voltage V, time s (non-decreasing; repeated stamps are allowed and carry no charge),
+//!   temperature degC, charge Ah, resistance ohm, capacitance F, time constant s.
+//! - SOC in % of the identified capacity, 100 % at the start of the HPPC log (the usual HPPC
+//!   protocol starts right after a full CC-CV charge; override with
+//!   [`IdentifyOptions::hppc_start_soc_pct`]).
+//!
+//! # Method
+//!
+//! 1. **Charge counting.** The discharged charge `q(t)` (Ah) of each log comes from its own
+//!    amp-hour counter when it has one ([`CellTest::ah`]; the counter's sign is detected from
+//!    its correlation with the current, its scale is checked), else from the trapezoidal
+//!    integral of the current. Logs from which protocol steps were cut (the Panasonic HPPC
+//!    files hold only the pulses and rests; the 0.3C discharges between the SOC steps are
+//!    missing) show a time gap: the amp-hour counter keeps counting across it (it jumps by
+//!    the missing 0.145 Ah / 0.29 Ah steps), so `q` stays right. Without a counter the charge
+//!    of a gap is unknown: the SOC after a gap is then re-anchored on the OCV curve from the
+//!    rest voltage that follows the gap (a warning is reported), or held if there is no OCV.
+//! 2. **Capacity.** [`IdentifyOptions::capacity_ah`] if given, else the charge discharged
+//!    from the start to the deepest point of the OCV test (the C/20 discharge), else the
+//!    largest discharged charge of the HPPC logs (an underestimate: the HPPC stops at the
+//!    voltage limit under the 6C pulses).
+//! 3. **OCV(SOC)** on [`IdentifyOptions::ocv_soc_grid`], see [`OcvMethod`]. The default,
+//!    [`OcvMethod::HppcAnchored`], takes the C/20 branch average for the shape and corrects
+//!    its level to the relaxed HPPC rest voltages (see the enum for why).
+//! 4. **Pulses** are runs of `|i| > threshold` lasting `min_pulse_s..=max_pulse_s`. R0 is the
+//!    mean of `-dV/dI` over the first sample at the leading edge and at the trailing edge.
+//! 5. **RC branches.** Each pulse and the relaxation after it (until the next pulse, a time
+//!    gap, or `relaxation_window_s`) is fitted by Levenberg-Marquardt with the exact
+//!    exponential discretisation of (B2)/(B6), R0 fixed, the OCV moving with the charge of the
+//!    pulse (slope of the OCV curve), the OCV at the pulse start, R1, tau1 (and R2, tau2)
+//!    free. Both the 1-RC and the 2-RC fits are always made.
+//! 6. **Aggregation.** Pulses are grouped into SOC points (a new point starts when the SOC has
+//!    moved more than 3 % from the first pulse of the point); a point's value is the median
+//!    over its pulses (of R0, R, tau; C = tau / R). The points are interpolated linearly onto
+//!    [`IdentifyOptions::soc_grid`] and held constant beyond the first and last point.
+//!    Each HPPC log gives one `cell_temp` axis point: its mean measured cell temperature
+//!    during the pulses (logs within 1 degC are merged). With a single log the axis has one
+//!    point, which the plant-core tables evaluate as constant in temperature.
+//! 7. **Thermal.** `mass_kg` and `specific_heat_J_per_kg_K` from [`ThermalDefaults`] (a
+//!    0.0475 kg 18650, 900 J/kgK); `hA` fitted to the measured cell temperature of the HPPC
+//!    logs by the lumped model (B5) with the heat `i (OCV - v)`, if the logs heat the cell by
+//!    at least 0.3 K, else the default 0.05 W/K (h ~ 12 W/m2K on the 0.0042 m2 of an 18650).
+
+mod fit;
+mod ocv;
+
+use plant_core::{Table1D, Table2D};
+use serde::{Deserialize, Serialize};
+use serde_json::json;
+
+use fit::{fit_rc, Window};
+use ocv::{branch_average, interp, interp_extend, make_increasing, sort_merge};
+
+/// One measured test log, in the canonical sign and units.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct CellTest {
+    /// Time, s, non-decreasing.
+    pub time_s: Vec<f64>,
+    /// Cell current, A, **positive = discharge**.
+    pub current_a: Vec<f64>,
+    /// Terminal voltage, V.
+    pub voltage_v: Vec<f64>,
+    /// Cell (case) temperature, degC.
+    pub temp_c: Vec<f64>,
+    /// Ambient (chamber) temperature, degC, if logged.
+    pub ambient_c: Option<Vec<f64>>,
+    /// The logger's amp-hour counter, if it has one, **in the log's own sign** (the sign is
+    /// detected from the current); Ah.
+    pub ah: Option<Vec<f64>>,
+}
+
+/// Number of RC branches of the model written as `"model"`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum RcOrder {
+    /// Thevenin 1-RC (SPEC B2-B3), model key `"rc1"`.
+    #[default]
+    Rc1,
+    /// Dual polarisation 2-RC (SPEC B6), model key `"rc2"`.
+    Rc2,
+}
+
+impl RcOrder {
+    /// The model key written to the parameter file.
+    pub fn key(self) -> &'static str {
+        match self {
+            RcOrder::Rc1 => "rc1",
+            RcOrder::Rc2 => "rc2",
+        }
+    }
+}
+
+/// How the OCV curve is built.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum OcvMethod {
+    /// The C/20 branch average (shape, dense in SOC) shifted, SOC by SOC, to the relaxed HPPC
+    /// rest voltages (level): `OCV(s) = avg(s) + d(s)`, `d` interpolated linearly between the
+    /// per-SOC-point means of `rest - avg` and held beyond them. The model has no hysteresis
+    /// state, so it must use the branch the HPPC pulses and their rests live on: on the
+    /// Panasonic 18650PF the relaxed rests after discharge lie 40-130 mV below the C/20 branch
+    /// average (within +-15 mV of the C/20 discharge branch above 25 % SOC), a hysteresis an
+    /// R/RC model cannot represent. The rests used are those of the HPPC log closest to
+    /// 25 degC. Falls back to [`OcvMethod::BranchAverage`] without rest points and to
+    /// [`OcvMethod::HppcRest`] without an OCV test.
+    #[default]
+    HppcAnchored,
+    /// The mean of the C/20 discharge and charge branches (falls back to the HPPC rests
+    /// without an OCV test).
+    BranchAverage,
+    /// The relaxed HPPC rest voltages only, interpolated linearly, extended linearly to
+    /// 0 and 100 % (coarse; the only choice without a slow test).
+    HppcRest,
+}
+
+/// Thermal block of the output (SPEC B5). Cell-level values.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ThermalDefaults {
+    /// Cell mass, kg (an 18650: 0.0475).
+    pub mass_kg: f64,
+    /// Specific heat, J/(kg K) (Li-ion 18650: ~900).
+    pub specific_heat_j_per_kg_k: f64,
+    /// hA used when it cannot be fitted from the temperature data, W/K.
+    pub default_ha_w_per_k: f64,
+    /// Fit hA from the HPPC temperature data (else always use the default).
+    pub fit_ha: bool,
+}
+
+impl Default for ThermalDefaults {
+    fn default() -> Self {
+        ThermalDefaults {
+            mass_kg: 0.0475,
+            specific_heat_j_per_kg_k: 900.0,
+            default_ha_w_per_k: 0.05,
+            fit_ha: true,
+        }
+    }
+}
+
+/// Options of [`identify`]. `IdentifyOptions::default()` suits a standard HPPC at 0.1 s.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct IdentifyOptions {
+    /// Model written as `"model"` (both the 1-RC and the 2-RC tables are always written).
+    pub order: RcOrder,
+    /// Cell capacity, Ah; overrides the measured one when given.
+    pub capacity_ah: Option<f64>,
+    /// SOC at the first sample of every HPPC log, % (default 100: after a full charge).
+    pub hppc_start_soc_pct: f64,
+    /// SOC at the first sample of the OCV test, % (default 100).
+    pub ocv_start_soc_pct: f64,
+    /// OCV construction.
+    pub ocv_method: OcvMethod,
+    /// |current| above which a sample belongs to a pulse, A. `None`: 5 % of the largest
+    /// |current| of the log, at least 0.05 A.
+    pub pulse_threshold_a: Option<f64>,
+    /// Shortest pulse, s.
+    pub min_pulse_s: f64,
+    /// Longest pulse, s (longer runs are discharges between SOC steps, not pulses).
+    pub max_pulse_s: f64,
+    /// Largest sample interval at a pulse edge for the R0 step, s.
+    pub max_edge_dt_s: f64,
+    /// Relaxation fitted after each pulse, at most, s.
+    pub relaxation_window_s: f64,
+    /// Shortest relaxation for an RC fit, s (shorter: R0 only).
+    pub min_relaxation_s: f64,
+    /// A sample interval longer than this is a gap (protocol steps cut from the log), s.
+    pub gap_s: f64,
+    /// Rest (time since the last pulse) before a sample for it to count as relaxed, s.
+    pub min_rest_s: f64,
+    /// Least number of pulses with an RC fit in a log.
+    pub min_pulses: usize,
+    /// SOC axis of the R/C tables, %, increasing.
+    pub soc_grid: Vec<f64>,
+    /// SOC axis of the OCV table, %, increasing.
+    pub ocv_soc_grid: Vec<f64>,
+    /// Thermal block.
+    pub thermal: ThermalDefaults,
+    /// `description` of the output; `None`: generated.
+    pub description: Option<String>,
+}
+
+impl Default for IdentifyOptions {
+    fn default() -> Self {
+        IdentifyOptions {
+            order: RcOrder::Rc1,
+            capacity_ah: None,
+            hppc_start_soc_pct: 100.0,
+            ocv_start_soc_pct: 100.0,
+            ocv_method: OcvMethod::HppcAnchored,
+            pulse_threshold_a: None,
+            min_pulse_s: 2.0,
+            max_pulse_s: 60.0,
+            max_edge_dt_s: 1.0,
+            relaxation_window_s: 600.0,
+            min_relaxation_s: 30.0,
+            gap_s: 30.0,
+            min_rest_s: 600.0,
+            min_pulses: 3,
+            soc_grid: (0..=20).map(|k| 5.0 * k as f64).collect(),
+            ocv_soc_grid: vec![
+                0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 8.0, 10.0, 12.5, 15.0, 17.5, 20.0, 25.0, 30.0,
+                35.0, 40.0, 45.0, 50.0, 55.0, 60.0, 65.0, 70.0, 75.0, 80.0, 85.0, 90.0, 92.5, 95.0,
+                97.5, 100.0,
+            ],
+            thermal: ThermalDefaults::default(),
+            description: None,
+        }
+    }
+}
+
+/// Errors of [`identify`].
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum IdentifyError {
+    /// No HPPC log given.
+    #[error("no HPPC log given")]
+    NoHppc,
+    /// Columns of a log differ in length.
+    #[error("{log}: column {column} has {len} samples, time has {expected}")]
+    Length {
+        /// Which log.
+        log: String,
+        /// Column name.
+        column: &'static str,
+        /// Its length.
+        len: usize,
+        /// Length of `time_s`.
+        expected: usize,
+    },
+    /// Too few samples.
+    #[error("{log}: only {len} samples")]
+    TooShort {
+        /// Which log.
+        log: String,
+        /// Samples.
+        len: usize,
+    },
+    /// NaN or infinite value.
+    #[error("{log}: column {column} is not finite at sample {index}")]
+    NonFinite {
+        /// Which log.
+        log: String,
+        /// Column name.
+        column: &'static str,
+        /// Sample index.
+        index: usize,
+    },
+    /// Time goes backwards.
+    #[error("{log}: time is not increasing at sample {index} ({previous} s -> {value} s)")]
+    NonIncreasingTime {
+        /// Which log.
+        log: String,
+        /// Sample index.
+        index: usize,
+        /// Previous time, s.
+        previous: f64,
+        /// Time at `index`, s.
+        value: f64,
+    },
+    /// Not enough usable pulses.
+    #[error("{log}: {found} usable pulses (pulse with a rest before it, sharp edges and >= {min_relaxation_s} s of relaxation after it), at least {needed} needed; check the current sign (+ = discharge) and the pulse threshold")]
+    NotEnoughPulses {
+        /// Which log.
+        log: String,
+        /// Usable pulses found.
+        found: usize,
+        /// Needed.
+        needed: usize,
+        /// Relaxation needed, s.
+        min_relaxation_s: f64,
+    },
+    /// No rest in the log.
+    #[error("{log}: no rest (|current| below {threshold_a} A) before any pulse")]
+    NoRest {
+        /// Which log.
+        log: String,
+        /// Threshold, A.
+        threshold_a: f64,
+    },
+    /// The capacity cannot be determined or is not positive.
+    #[error("cell capacity unknown or not positive ({0} Ah): give IdentifyOptions::capacity_ah")]
+    Capacity(f64),
+    /// The OCV test has no discharge.
+    #[error("OCV test: no discharge (positive current) found")]
+    OcvNoDischarge,
+    /// An option is invalid.
+    #[error("invalid option: {0}")]
+    Option(String),
+    /// Building a table failed.
+    #[error("table: {0}")]
+    Table(String),
+}
+
+/// Result of one pulse.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PulseResult {
+    /// Time of the leading edge, s.
+    pub t_start_s: f64,
+    /// Duration, s.
+    pub duration_s: f64,
+    /// Mean current, A (+ = discharge).
+    pub current_a: f64,
+    /// SOC at the middle of the pulse, %.
+    pub soc_pct: f64,
+    /// Mean cell temperature over the pulse, degC.
+    pub temp_c: f64,
+    /// R0 from the leading edge, ohm.
+    pub r0_start_ohm: f64,
+    /// R0 from the trailing edge, ohm.
+    pub r0_end_ohm: f64,
+    /// R0 used (mean of the edges), ohm.
+    pub r0_ohm: f64,
+    /// 1-RC fit: R1, ohm; tau1, s; RMSE, mV. `None` without enough relaxation.
+    pub rc1: Option<(f64, f64, f64)>,
+    /// 2-RC fit: R1, tau1, R2, tau2, RMSE mV (fast branch first).
+    pub rc2: Option<(f64, f64, f64, f64, f64)>,
+}
+
+/// Aggregated values at one SOC point of one temperature.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SocPoint {
+    /// Mean SOC of the pulses, %.
+    pub soc_pct: f64,
+    /// Mean cell temperature, degC.
+    pub temp_c: f64,
+    /// Pulses of the point (with an R0).
+    pub n_pulses: usize,
+    /// Pulses with an RC fit.
+    pub n_fitted: usize,
+    /// R0, ohm.
+    pub r0_ohm: f64,
+    /// 1-RC: R1, ohm.
+    pub r1_ohm: f64,
+    /// 1-RC: tau1, s.
+    pub tau1_s: f64,
+    /// 1-RC: C1 = tau1 / R1, F.
+    pub c1_f: f64,
+    /// 1-RC fit RMSE (median over the pulses), mV.
+    pub rmse_rc1_mv: f64,
+    /// 2-RC: fast R1, ohm.
+    pub dp_r1_ohm: f64,
+    /// 2-RC: fast tau1, s.
+    pub dp_tau1_s: f64,
+    /// 2-RC: slow R2, ohm.
+    pub dp_r2_ohm: f64,
+    /// 2-RC: slow tau2, s.
+    pub dp_tau2_s: f64,
+    /// 2-RC fit RMSE (median over the pulses), mV.
+    pub rmse_rc2_mv: f64,
+}
+
+/// Results of one HPPC log.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TemperatureReport {
+    /// Index of the log in the `hppc` slice.
+    pub log_index: usize,
+    /// Cell temperature of the table axis point, degC.
+    pub temp_c: f64,
+    /// How the SOC was reconstructed.
+    pub soc_source: String,
+    /// SOC at the end of the log, %.
+    pub final_soc_pct: f64,
+    /// SOC implied by the first voltage through the OCV curve, % (a check of the start SOC).
+    pub start_soc_from_ocv_pct: f64,
+    /// Per-SOC points, increasing SOC.
+    pub points: Vec<SocPoint>,
+    /// Every pulse.
+    pub pulses: Vec<PulseResult>,
+}
+
+/// What [`identify`] found.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct IdentifyReport {
+    /// Capacity, Ah.
+    pub capacity_ah: f64,
+    /// Where the capacity came from.
+    pub capacity_source: String,
+    /// OCV method actually used.
+    pub ocv_method: String,
+    /// Relaxed rest points used for the OCV, (SOC %, V).
+    pub rest_points: Vec<(f64, f64)>,
+    /// hA, W/K.
+    pub ha_w_per_k: f64,
+    /// Where hA came from.
+    pub ha_source: String,
+    /// One entry per HPPC log.
+    pub temperatures: Vec<TemperatureReport>,
+    /// Things to check.
+    pub warnings: Vec<String>,
+}
+
+/// Output of [`identify`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct Identified {
+    /// The cell-level parameter set in the `ess.json` format (plus `"model"`).
+    pub params: serde_json::Value,
+    /// The per-temperature and per-SOC results.
+    pub report: IdentifyReport,
+}
+
+// ---------------------------------------------------------------------------------------------
+// Log preparation
+
+/// A validated log with its discharged-charge series.
+struct Prepared<'a> {
+    name: String,
+    log: &'a CellTest,
+    /// Discharged charge since the first sample, Ah (gaps included when known).
+    q: Vec<f64>,
+    /// Indices `k` with `t[k] - t[k-1] > gap_s`.
+    gaps: Vec<usize>,
+    /// True when `q` came from the amp-hour counter.
+    from_counter: bool,
+    threshold: f64,
+    /// Gap threshold of this log, s.
+    gap_s: f64,
+}
+
+fn validate(name: &str, log: &CellTest) -> Result<(), IdentifyError> {
+    let n = log.time_s.len();
+    let cols: [(&'static str, Option<&Vec<f64>>); 6] = [
+        ("time_s", Some(&log.time_s)),
+        ("current_a", Some(&log.current_a)),
+        ("voltage_v", Some(&log.voltage_v)),
+        ("temp_c", Some(&log.temp_c)),
+        ("ambient_c", log.ambient_c.as_ref()),
+        ("ah", log.ah.as_ref()),
+    ];
+    if n < 10 {
+        return Err(IdentifyError::TooShort {
+            log: name.into(),
+            len: n,
+        });
+    }
+    for (column, c) in cols {
+        let Some(c) = c else { continue };
+        if c.len() != n {
+            return Err(IdentifyError::Length {
+                log: name.into(),
+                column,
+                len: c.len(),
+                expected: n,
+            });
+        }
+        if let Some(index) = c.iter().position(|v| !v.is_finite()) {
+            return Err(IdentifyError::NonFinite {
+                log: name.into(),
+                column,
+                index,
+            });
+        }
+    }
+    for k in 1..n {
+        if log.time_s[k] < log.time_s[k - 1] {
+            return Err(IdentifyError::NonIncreasingTime {
+                log: name.into(),
+                index: k,
+                previous: log.time_s[k - 1],
+                value: log.time_s[k],
+            });
+        }
+    }
+    Ok(())
+}
+
+fn prepare<'a>(
+    name: String,
+    log: &'a CellTest,
+    opts: &IdentifyOptions,
+) -> Result<Prepared<'a>, IdentifyError> {
+    validate(&name, log)?;
+    let n = log.time_s.len();
+    let t = &log.time_s;
+    let i = &log.current_a;
+    let imax = i.iter().fold(0.0_f64, |a, b| a.max(b.abs()));
+    let threshold = opts.pulse_threshold_a.unwrap_or((0.05 * imax).max(0.05));
+    // A gap: an interval longer than gap_s and than 10 times the median interval (a C/20
+    // log sampled every 60 s has no gaps).
+    let mut dts: Vec<f64> = (1..n).map(|k| t[k] - t[k - 1]).collect();
+    let gap_s = opts.gap_s.max(10.0 * median(&mut dts));
+    let gaps: Vec<usize> = (1..n).filter(|&k| t[k] - t[k - 1] > gap_s).collect();
+    // Integrated current (trapezoid), no charge over gaps.
+    let mut qi = vec![0.0; n];
+    for k in 1..n {
+        let dt = t[k] - t[k - 1];
+        let dq = if dt > gap_s {
+            0.0
+        } else {
+            0.5 * (i[k] + i[k - 1]) * dt / 3600.0
+        };
+        qi[k] = qi[k - 1] + dq;
+    }
+    let mut from_counter = false;
+    let mut q = qi.clone();
+    if let Some(ah) = &log.ah {
+        // Sign and scale of the counter from the steps that are not gaps.
+        let (mut sxy, mut sxx, mut syy) = (0.0, 0.0, 0.0);
+        for k in 1..n {
+            // Skip gaps and pulse edges (where the trapezoid misplaces the current step).
+            if t[k] - t[k - 1] > gap_s || (i[k] - i[k - 1]).abs() > threshold {
+                continue;
+            }
+            let x = qi[k] - qi[k - 1];
+            let y = ah[k] - ah[k - 1];
+            sxy += x * y;
+            sxx += x * x;
+            syy += y * y;
+        }
+        if sxx > 0.0 && syy > 0.0 {
+            let slope = sxy / sxx;
+            let corr = sxy / (sxx * syy).sqrt();
+            if (0.8..=1.25).contains(&slope.abs()) && corr.abs() > 0.9 {
+                let s = slope.signum();
+                q = ah.iter().map(|a| (a - ah[0]) * s).collect();
+                from_counter = true;
+            }
+        }
+    }
+    Ok(Prepared {
+        name,
+        log,
+        q,
+        gaps,
+        gap_s,
+        from_counter,
+        threshold,
+    })
+}
+
+// ---------------------------------------------------------------------------------------------
+// Pulses
+
+struct RawPulse {
+    s: usize,
+    e: usize,
+}
+
+fn find_pulses(p: &Prepared, opts: &IdentifyOptions) -> Vec<RawPulse> {
+    let t = &p.log.time_s;
+    let i = &p.log.current_a;
+    let n = t.len();
+    let mut out = Vec::new();
+    let mut k = 0;
+    while k < n {
+        if i[k].abs() <= p.threshold {
+            k += 1;
+            continue;
+        }
+        let s = k;
+        let sign = i[k].signum();
+        while k + 1 < n
+            && i[k + 1].abs() > p.threshold
+            && i[k + 1].signum() == sign
+            && t[k + 1] - t[k] <= p.gap_s
+        {
+            k += 1;
+        }
+        let e = k;
+        k += 1;
+        let dur = t[e] - t[s];
+        if s == 0 || e + 1 >= n || dur < opts.min_pulse_s || dur > opts.max_pulse_s {
+            continue;
+        }
+        out.push(RawPulse { s, e });
+    }
+    out
+}
+
+fn median(v: &mut [f64]) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v.sort_by(|a, b| a.total_cmp(b));
+    let n = v.len();
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
+}
+
+/// Time since the last pulse sample before `k` (counting gaps), s; infinite before the first.
+fn rest_before(p: &Prepared, k: usize) -> f64 {
+    let i = &p.log.current_a;
+    let t = &p.log.time_s;
+    let mut j = k;
+    while j > 0 {
+        j -= 1;
+        if i[j].abs() > p.threshold {
+            return t[k] - t[j];
+        }
+    }
+    f64::INFINITY
+}
+
+/// Relaxed rest points (SOC %, V): the last sample before each pulse whose rest lasted at
+/// least `min_rest_s`, and the first sample if the log starts at rest.
+fn rest_points(
+    p: &Prepared,
+    soc: &[f64],
+    pulses: &[RawPulse],
+    opts: &IdentifyOptions,
+) -> Vec<(f64, f64)> {
+    let v = &p.log.voltage_v;
+    let mut pts = Vec::new();
+    for pu in pulses {
+        let k = pu.s - 1;
+        if p.log.current_a[k].abs() <= p.threshold && rest_before(p, k) >= opts.min_rest_s {
+            pts.push((soc[k], v[k]));
+        }
+    }
+    pts
+}
+
+// ---------------------------------------------------------------------------------------------
+// Main entry
+
+/// Identifies a cell parameter set from HPPC logs (one per temperature) and an optional slow
+/// OCV test (C/20 discharge, then charge). See the module documentation for the method.
+///
+/// # Errors
+/// [`IdentifyError`] for malformed logs (lengths, NaN, time going backwards), logs without
+/// rest or with too few usable pulses, an unknown capacity, and invalid options.
+pub fn identify(
+    hppc: &[CellTest],
+    ocv_test: Option<&CellTest>,
+    opts: &IdentifyOptions,
+) -> Result<Identified, IdentifyError> {
+    if hppc.is_empty() {
+        return Err(IdentifyError::NoHppc);
+    }
+    for (name, g) in [
+        ("soc_grid", &opts.soc_grid),
+        ("ocv_soc_grid", &opts.ocv_soc_grid),
+    ] {
+        if g.is_empty() || g.windows(2).any(|w| w[1] <= w[0]) || g.iter().any(|x| !x.is_finite()) {
+            return Err(IdentifyError::Option(format!(
+                "{name} must be non-empty, finite and strictly increasing"
+            )));
+        }
+    }
+    if !(opts.relaxation_window_s > 0.0
+        && opts.min_pulse_s >= 0.0
+        && opts.max_pulse_s > opts.min_pulse_s)
+    {
+        return Err(IdentifyError::Option(
+            "relaxation_window_s > 0 and max_pulse_s > min_pulse_s >= 0 needed".into(),
+        ));
+    }
+    let mut warnings = Vec::new();
+    let preps: Vec<Prepared> = hppc
+        .iter()
+        .enumerate()
+        .map(|(k, l)| prepare(format!("HPPC log {k}"), l, opts))
+        .collect::<Result<_, _>>()?;
+    let ocv_prep = match ocv_test {
+        Some(l) => Some(prepare("OCV test".into(), l, opts)?),
+        None => None,
+    };
+
+    // Capacity.
+    let (capacity, capacity_source) = if let Some(c) = opts.capacity_ah {
+        (c, "IdentifyOptions::capacity_ah".to_string())
+    } else if let Some(op) = &ocv_prep {
+        let qmax = op.q.iter().fold(f64::NEG_INFINITY, |a, b| a.max(*b));
+        let c = qmax / (opts.ocv_start_soc_pct / 100.0).max(1e-9);
+        (
+            c,
+            format!(
+                "OCV test: {qmax:.4} Ah discharged from {} % to its deepest point",
+                opts.ocv_start_soc_pct
+            ),
+        )
+    } else {
+        let qmax = preps
+            .iter()
+            .flat_map(|p| p.q.iter())
+            .fold(f64::NEG_INFINITY, |a, b| a.max(*b));
+        warnings.push("capacity from the HPPC discharged charge: an underestimate (the HPPC stops at the voltage limit under load)".into());
+        (qmax, "HPPC: largest discharged charge".to_string())
+    };
+    if !(capacity.is_finite() && capacity > 0.0) {
+        return Err(IdentifyError::Capacity(capacity));
+    }
+
+    // OCV shape from the slow test.
+    let shape: Option<Vec<f64>> = match &ocv_prep {
+        Some(op) => Some(ocv_shape(op, capacity, opts)?),
+        None => None,
+    };
+    let grid = &opts.ocv_soc_grid;
+
+    // SOC of the HPPC logs (counter or integral; re-anchored after gaps without a counter).
+    let mut socs = Vec::new();
+    let mut soc_sources = Vec::new();
+    for p in &preps {
+        let mut soc: Vec<f64> =
+            p.q.iter()
+                .map(|q| opts.hppc_start_soc_pct - 100.0 * q / capacity)
+                .collect();
+        let src = if p.from_counter {
+            "amp-hour counter (continuous across the gaps of the log)".to_string()
+        } else if p.gaps.is_empty() {
+            "integrated current (no gaps in the log)".to_string()
+        } else if let Some(sh) = &shape {
+            // Re-anchor after each gap on the OCV curve from the voltage after the gap.
+            let n = soc.len();
+            for (gi, &g) in p.gaps.iter().enumerate() {
+                let end = p.gaps.get(gi + 1).copied().unwrap_or(n);
+                if p.log.current_a[g].abs() > p.threshold {
+                    continue;
+                }
+                let s_new = soc_from_ocv(grid, sh, p.log.voltage_v[g]);
+                let d = s_new - soc[g];
+                for s in soc.iter_mut().take(end).skip(g) {
+                    *s += d;
+                }
+            }
+            warnings.push(format!(
+                "{}: no amp-hour counter and {} time gaps: SOC re-anchored after each gap on the OCV of the rest voltage",
+                p.name,
+                p.gaps.len()
+            ));
+            "integrated current, re-anchored on the OCV curve after each gap".to_string()
+        } else {
+            warnings.push(format!(
+                "{}: no amp-hour counter, {} time gaps of unknown charge and no OCV test: SOC held across the gaps (likely wrong)",
+                p.name,
+                p.gaps.len()
+            ));
+            "integrated current, held across gaps".to_string()
+        };
+        socs.push(soc);
+        soc_sources.push(src);
+    }
+
+    // Pulses and rest points.
+    let raw: Vec<Vec<RawPulse>> = preps.iter().map(|p| find_pulses(p, opts)).collect();
+    for (p, r) in preps.iter().zip(&raw) {
+        if r.is_empty() {
+            let any_rest = p.log.current_a.iter().any(|c| c.abs() <= p.threshold);
+            if !any_rest {
+                return Err(IdentifyError::NoRest {
+                    log: p.name.clone(),
+                    threshold_a: p.threshold,
+                });
+            }
+        }
+    }
+    let anchor_log = preps
+        .iter()
+        .enumerate()
+        .min_by(|a, b| {
+            let ta = mean(&a.1.log.temp_c);
+            let tb = mean(&b.1.log.temp_c);
+            (ta - 25.0).abs().total_cmp(&(tb - 25.0).abs())
+        })
+        .map(|x| x.0)
+        .unwrap_or(0);
+    let rests = rest_points(
+        &preps[anchor_log],
+        &socs[anchor_log],
+        &raw[anchor_log],
+        opts,
+    );
+
+    // OCV table values.
+    let (mut ocv_v, ocv_used) = build_ocv(
+        shape.as_deref(),
+        &rests,
+        grid,
+        opts.ocv_method,
+        &mut warnings,
+    );
+    make_increasing(&mut ocv_v, 1e-4);
+
+    // Per-pulse fits.
+    let mut temps = Vec::new();
+    for (li, (p, rp)) in preps.iter().zip(&raw).enumerate() {
+        let soc = &socs[li];
+        let mut pulses = Vec::new();
+        for pu in rp {
+            if let Some(r) = analyse_pulse(p, soc, pu, grid, &ocv_v, capacity, opts) {
+                pulses.push(r);
+            }
+        }
+        let fitted = pulses.iter().filter(|r| r.rc1.is_some()).count();
+        if fitted < opts.min_pulses {
+            if !p.log.current_a.iter().any(|c| c.abs() <= p.threshold) {
+                return Err(IdentifyError::NoRest {
+                    log: p.name.clone(),
+                    threshold_a: p.threshold,
+                });
+            }
+            return Err(IdentifyError::NotEnoughPulses {
+                log: p.name.clone(),
+                found: fitted,
+                needed: opts.min_pulses,
+                min_relaxation_s: opts.min_relaxation_s,
+            });
+        }
+        let points = aggregate(&pulses);
+        let temp_c = mean(&pulses.iter().map(|r| r.temp_c).collect::<Vec<_>>());
+        let start_soc_from_ocv_pct = soc_from_ocv(grid, &ocv_v, p.log.voltage_v[0]);
+        if (start_soc_from_ocv_pct - opts.hppc_start_soc_pct).abs() > 5.0 {
+            warnings.push(format!(
+                "{}: the first voltage {:.4} V means {:.1} % SOC on the OCV curve, the log is assumed to start at {} %",
+                p.name, p.log.voltage_v[0], start_soc_from_ocv_pct, opts.hppc_start_soc_pct
+            ));
+        }
+        temps.push(TemperatureReport {
+            log_index: li,
+            temp_c,
+            soc_source: soc_sources[li].clone(),
+            final_soc_pct: soc[soc.len() - 1],
+            start_soc_from_ocv_pct,
+            points,
+            pulses,
+        });
+    }
+
+    // Thermal.
+    let (ha, ha_source) = fit_ha(&preps, &socs, grid, &ocv_v, opts, &mut warnings);
+
+    let params = build_params(&temps, grid, &ocv_v, capacity, ha, opts, &ocv_used)?;
+    let report = IdentifyReport {
+        capacity_ah: capacity,
+        capacity_source,
+        ocv_method: ocv_used,
+        rest_points: rests,
+        ha_w_per_k: ha,
+        ha_source,
+        temperatures: temps,
+        warnings,
+    };
+    Ok(Identified { params, report })
+}
+
+fn mean(v: &[f64]) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v.iter().sum::<f64>() / v.len() as f64
+}
+
+/// SOC (%) at which the OCV table reaches `v` (clamped to the grid).
+fn soc_from_ocv(grid: &[f64], ocv_v: &[f64], v: f64) -> f64 {
+    let mut ys = ocv_v.to_vec();
+    make_increasing(&mut ys, 1e-9);
+    interp(&ys, grid, v)
+}
+
+/// The C/20 branch average on the OCV grid.
+fn ocv_shape(
+    op: &Prepared,
+    capacity: f64,
+    opts: &IdentifyOptions,
+) -> Result<Vec<f64>, IdentifyError> {
+    let log = op.log;
+    let n = log.time_s.len();
+    // Branches split at the deepest point.
+    let kmax = (0..n)
+        .max_by(|&a, &b| op.q[a].total_cmp(&op.q[b]))
+        .unwrap_or(0);
+    let imin = 0.2 * log.current_a.iter().fold(0.0_f64, |a, b| a.max(b.abs()));
+    let soc = |k: usize| opts.ocv_start_soc_pct - 100.0 * op.q[k] / capacity;
+    let dis: Vec<(f64, f64)> = (0..=kmax)
+        .filter(|&k| log.current_a[k] > imin)
+        .map(|k| (soc(k), log.voltage_v[k]))
+        .collect();
+    let chg: Vec<(f64, f64)> = (kmax..n)
+        .filter(|&k| log.current_a[k] < -imin)
+        .map(|k| (soc(k), log.voltage_v[k]))
+        .collect();
+    if dis.len() < 2 {
+        return Err(IdentifyError::OcvNoDischarge);
+    }
+    Ok(branch_average(&dis, &chg, &opts.ocv_soc_grid))
+}
+
+fn build_ocv(
+    shape: Option<&[f64]>,
+    rests: &[(f64, f64)],
+    grid: &[f64],
+    method: OcvMethod,
+    warnings: &mut Vec<String>,
+) -> (Vec<f64>, String) {
+    let rest_curve = || {
+        let (x, y) = sort_merge(rests.to_vec(), 1.0);
+        grid.iter()
+            .map(|&s| interp_extend(&x, &y, s))
+            .collect::<Vec<f64>>()
+    };
+    match (method, shape) {
+        (OcvMethod::HppcRest, _)
+        | (OcvMethod::HppcAnchored, None)
+        | (OcvMethod::BranchAverage, None) => {
+            if shape.is_none() && method != OcvMethod::HppcRest {
+                warnings.push("no OCV test: OCV from the relaxed HPPC rest voltages only".into());
+            }
+            (rest_curve(), "hppc_rest".into())
+        }
+        (OcvMethod::BranchAverage, Some(sh)) => (sh.to_vec(), "branch_average".into()),
+        (OcvMethod::HppcAnchored, Some(sh)) => {
+            if rests.len() < 2 {
+                warnings.push("fewer than 2 relaxed HPPC rests: OCV = C/20 branch average".into());
+                return (sh.to_vec(), "branch_average".into());
+            }
+            // Offsets rest - shape, merged per SOC point (3 % wide).
+            let d: Vec<(f64, f64)> = rests
+                .iter()
+                .map(|&(s, v)| (s, v - interp(grid, sh, s)))
+                .collect();
+            let (dx, dy) = sort_merge(d, 3.0);
+            (
+                grid.iter()
+                    .zip(sh)
+                    .map(|(&s, &v)| v + interp(&dx, &dy, s))
+                    .collect(),
+                "hppc_anchored".into(),
+            )
+        }
+    }
+}
+
+fn analyse_pulse(
+    p: &Prepared,
+    soc: &[f64],
+    pu: &RawPulse,
+    grid: &[f64],
+    ocv_v: &[f64],
+    capacity: f64,
+    opts: &IdentifyOptions,
+) -> Option<PulseResult> {
+    let t = &p.log.time_s;
+    let i = &p.log.current_a;
+    let v = &p.log.voltage_v;
+    let (s, e) = (pu.s, pu.e);
+    // Leading edge: rest sample s-1, first pulse sample s.
+    if i[s - 1].abs() > p.threshold || i[e + 1].abs() > p.threshold {
+        return None;
+    }
+    let r0_start = if t[s] - t[s - 1] <= opts.max_edge_dt_s {
+        (v[s - 1] - v[s]) / (i[s] - i[s - 1])
+    } else {
+        f64::NAN
+    };
+    let r0_end = if t[e + 1] - t[e] <= opts.max_edge_dt_s {
+        (v[e + 1] - v[e]) / (i[e] - i[e + 1])
+    } else {
+        f64::NAN
+    };
+    let r0 = match (
+        r0_start.is_finite() && r0_start > 0.0,
+        r0_end.is_finite() && r0_end > 0.0,
+    ) {
+        (true, true) => 0.5 * (r0_start + r0_end),
+        (true, false) => r0_start,
+        (false, true) => r0_end,
+        _ => return None,
+    };
+    let i_mean = mean(&i[s..=e]);
+    let t_pulse = t[e] - t[s];
+    let soc_mid = 0.5 * (soc[s] + soc[e]);
+    let temp = mean(&p.log.temp_c[s..=e]);
+    // Relaxation end: next pulse sample, a gap, or the window.
+    let n = t.len();
+    let mut r = e + 1;
+    while r + 1 < n
+        && i[r + 1].abs() <= p.threshold
+        && t[r + 1] - t[r] <= p.gap_s
+        && t[r + 1] - t[e + 1] <= opts.relaxation_window_s
+    {
+        r += 1;
+    }
+    let mut res = PulseResult {
+        t_start_s: t[s],
+        duration_s: t_pulse,
+        current_a: i_mean,
+        soc_pct: soc_mid,
+        temp_c: temp,
+        r0_start_ohm: r0_start,
+        r0_end_ohm: r0_end,
+        r0_ohm: r0,
+        rc1: None,
+        rc2: None,
+    };
+    if t[r] - t[e + 1] < opts.min_relaxation_s {
+        return Some(res);
+    }
+    // Window and weights: each sample weighs its time share (half the intervals around it),
+    // so the fit is a time integral of the squared error, independent of the logger's rate.
+    let idx = s - 1..=r;
+    let t0 = t[s - 1];
+    let q0 = p.q[s - 1];
+    let wt: Vec<f64> = idx.clone().map(|k| t[k] - t0).collect();
+    let m = wt.len();
+    let mut w = vec![0.0; m];
+    for k in 0..m {
+        let a = if k > 0 { wt[k] - wt[k - 1] } else { 0.0 };
+        let b = if k + 1 < m { wt[k + 1] - wt[k] } else { 0.0 };
+        w[k] = (0.5 * (a + b)).max(1e-3);
+    }
+    let tot: f64 = w.iter().sum();
+    let w: Vec<f64> = w.iter().map(|x| (x * m as f64 / tot).sqrt()).collect();
+    let win = Window {
+        t: wt,
+        i: i[idx.clone()].to_vec(),
+        v: v[idx.clone()].to_vec(),
+        q: idx.clone().map(|k| p.q[k] - q0).collect(),
+        w,
+    };
+    // OCV slope at the pulse, V per Ah discharged.
+    let ds = 1.0;
+    let slope =
+        (interp(grid, ocv_v, soc_mid + ds) - interp(grid, ocv_v, soc_mid - ds)) / (2.0 * ds);
+    let k_ocv = slope * 100.0 / capacity;
+    if let Some(f) = fit_rc(&win, r0, k_ocv, 1, i_mean, t_pulse) {
+        res.rc1 = Some((f.r[0], f.tau[0], 1e3 * f.rmse_v));
+    }
+    if let Some(f) = fit_rc(&win, r0, k_ocv, 2, i_mean, t_pulse) {
+        res.rc2 = Some((f.r[0], f.tau[0], f.r[1], f.tau[1], 1e3 * f.rmse_v));
+    }
+    Some(res)
+}
+
+fn aggregate(pulses: &[PulseResult]) -> Vec<SocPoint> {
+    let mut groups: Vec<Vec<&PulseResult>> = Vec::new();
+    for pr in pulses {
+        match groups.last_mut() {
+            Some(g) if (g[0].soc_pct - pr.soc_pct).abs() <= 3.0 => g.push(pr),
+            _ => groups.push(vec![pr]),
+        }
+    }
+    let mut pts: Vec<SocPoint> = groups
+        .iter()
+        .filter_map(|g| {
+            let fitted: Vec<&&PulseResult> = g
+                .iter()
+                .filter(|p| p.rc1.is_some() && p.rc2.is_some())
+                .collect();
+            if fitted.is_empty() {
+                return None;
+            }
+            let med = |f: &dyn Fn(&PulseResult) -> f64, all: bool| {
+                let mut v: Vec<f64> = if all {
+                    g.iter().map(|p| f(p)).collect()
+                } else {
+                    fitted.iter().map(|p| f(p)).collect()
+                };
+                median(&mut v)
+            };
+            let rc1 = |p: &PulseResult| p.rc1.unwrap_or((f64::NAN, f64::NAN, f64::NAN));
+            let rc2 = |p: &PulseResult| {
+                p.rc2
+                    .unwrap_or((f64::NAN, f64::NAN, f64::NAN, f64::NAN, f64::NAN))
+            };
+            let r1 = med(&|p| rc1(p).0, false);
+            let tau1 = med(&|p| rc1(p).1, false);
+            Some(SocPoint {
+                soc_pct: mean(&g.iter().map(|p| p.soc_pct).collect::<Vec<_>>()),
+                temp_c: mean(&g.iter().map(|p| p.temp_c).collect::<Vec<_>>()),
+                n_pulses: g.len(),
+                n_fitted: fitted.len(),
+                r0_ohm: med(&|p| p.r0_ohm, true),
+                r1_ohm: r1,
+                tau1_s: tau1,
+                c1_f: tau1 / r1,
+                rmse_rc1_mv: med(&|p| rc1(p).2, false),
+                dp_r1_ohm: med(&|p| rc2(p).0, false),
+                dp_tau1_s: med(&|p| rc2(p).1, false),
+                dp_r2_ohm: med(&|p| rc2(p).2, false),
+                dp_tau2_s: med(&|p| rc2(p).3, false),
+                rmse_rc2_mv: med(&|p| rc2(p).4, false),
+            })
+        })
+        .collect();
+    pts.sort_by(|a, b| a.soc_pct.total_cmp(&b.soc_pct));
+    pts
+}
+
+/// Fits hA of the lumped model `m cp dT/dt = i (OCV - v) - hA (T - T_amb)` to the cell
+/// temperature of the HPPC logs (golden-section search on log hA, the model restarted from the
+/// measured temperature after each gap).
+fn fit_ha(
+    preps: &[Prepared],
+    socs: &[Vec<f64>],
+    grid: &[f64],
+    ocv_v: &[f64],
+    opts: &IdentifyOptions,
+    warnings: &mut Vec<String>,
+) -> (f64, String) {
+    let th = &opts.thermal;
+    let mcp = th.mass_kg * th.specific_heat_j_per_kg_k;
+    let default = (
+        th.default_ha_w_per_k,
+        "default (ThermalDefaults::default_ha_w_per_k)".to_string(),
+    );
+    if !th.fit_ha || !(mcp > 0.0) {
+        return default;
+    }
+    // Ambient: logged (offset so that the first, resting sample is in equilibrium) or the
+    // first cell temperature.
+    let amb: Vec<Vec<f64>> = preps
+        .iter()
+        .map(|p| {
+            let t0 = p.log.temp_c[0];
+            match &p.log.ambient_c {
+                Some(a) => a.iter().map(|x| x + (t0 - a[0])).collect(),
+                None => vec![t0; p.log.temp_c.len()],
+            }
+        })
+        .collect();
+    let rise = preps
+        .iter()
+        .zip(&amb)
+        .map(|(p, a)| {
+            p.log
+                .temp_c
+                .iter()
+                .zip(a)
+                .fold(0.0_f64, |m, (t, a)| m.max(t - a))
+        })
+        .fold(0.0_f64, f64::max);
+    if rise < 0.3 {
+        warnings.push(format!(
+            "cell temperature rises only {rise:.2} K: hA not fitted, default used"
+        ));
+        return default;
+    }
+    let cost = |ha: f64| -> f64 {
+        let mut s = 0.0;
+        for ((p, soc), a) in preps.iter().zip(socs).zip(&amb) {
+            let l = p.log;
+            let mut tc = l.temp_c[0];
+            for k in 1..l.time_s.len() {
+                let dt = l.time_s[k] - l.time_s[k - 1];
+                if dt > p.gap_s {
+                    tc = l.temp_c[k];
+                    continue;
+                }
+                let q = l.current_a[k] * (interp(grid, ocv_v, soc[k]) - l.voltage_v[k]);
+                // Exact step for constant heat and ambient.
+                let tinf = a[k] + q / ha;
+                tc = tinf + (tc - tinf) * (-dt * ha / mcp).exp();
+                s += (tc - l.temp_c[k]).powi(2) * dt;
+            }
+        }
+        s
+    };
+    let (mut lo, mut hi) = ((1e-3_f64).ln(), (2.0_f64).ln());
+    let g = 0.5 * (5.0_f64.sqrt() - 1.0);
+    let mut x1 = hi - g * (hi - lo);
+    let mut x2 = lo + g * (hi - lo);
+    let mut f1 = cost(x1.exp());
+    let mut f2 = cost(x2.exp());
+    for _ in 0..40 {
+        if f1 < f2 {
+            hi = x2;
+            x2 = x1;
+            f2 = f1;
+            x1 = hi - g * (hi - lo);
+            f1 = cost(x1.exp());
+        } else {
+            lo = x1;
+            x1 = x2;
+            f1 = f2;
+            x2 = lo + g * (hi - lo);
+            f2 = cost(x2.exp());
+        }
+    }
+    let ha = (0.5 * (lo + hi)).exp();
+    if ha < 1.1e-3 || ha > 1.9 {
+        warnings.push(format!("hA fit at its bound ({ha:.4} W/K): default used"));
+        return default;
+    }
+    (
+        ha,
+        format!("fitted to the HPPC cell temperature (m cp = {mcp:.2} J/K, heat i (OCV - v))"),
+    )
+}
+
+fn table2(
+    name_unit: &str,
+    soc: &[f64],
+    temps: &[f64],
+    rows: Vec<Vec<f64>>,
+) -> Result<serde_json::Value, IdentifyError> {
+    let t = Table2D::with_names(
+        ["soc", "cell_temp"],
+        ["%", "degC"],
+        name_unit,
+        soc.to_vec(),
+        temps.to_vec(),
+        rows,
+    )
+    .map_err(|e| IdentifyError::Table(e.to_string()))?;
+    serde_json::to_value(&t).map_err(|e| IdentifyError::Table(e.to_string()))
+}
+
+fn build_params(
+    temps: &[TemperatureReport],
+    ocv_grid: &[f64],
+    ocv_v: &[f64],
+    capacity: f64,
+    ha: f64,
+    opts: &IdentifyOptions,
+    ocv_used: &str,
+) -> Result<serde_json::Value, IdentifyError> {
+    // Temperature axis: logs sorted by temperature, those within 1 degC merged.
+    let mut order: Vec<usize> = (0..temps.len()).collect();
+    order.sort_by(|&a, &b| temps[a].temp_c.total_cmp(&temps[b].temp_c));
+    let mut groups: Vec<Vec<usize>> = Vec::new();
+    for k in order {
+        match groups.last_mut() {
+            Some(g) if (temps[k].temp_c - temps[g[0]].temp_c).abs() < 1.0 => g.push(k),
+            _ => groups.push(vec![k]),
+        }
+    }
+    let t_axis: Vec<f64> = groups
+        .iter()
+        .map(|g| {
+            (mean(&g.iter().map(|&k| temps[k].temp_c).collect::<Vec<_>>()) * 10.0).round() / 10.0
+        })
+        .collect();
+    let soc = &opts.soc_grid;
+    // value(soc, group) for one quantity.
+    let column = |f: &dyn Fn(&SocPoint) -> f64, g: &[usize]| -> Vec<f64> {
+        soc.iter()
+            .map(|&s| {
+                let vals: Vec<f64> = g
+                    .iter()
+                    .map(|&k| {
+                        let pts = &temps[k].points;
+                        let xs: Vec<f64> = pts.iter().map(|p| p.soc_pct).collect();
+                        let ys: Vec<f64> = pts.iter().map(f).collect();
+                        interp(&xs, &ys, s)
+                    })
+                    .collect();
+                mean(&vals)
+            })
+            .collect()
+    };
+    let table = |f: &dyn Fn(&SocPoint) -> f64| -> Vec<Vec<f64>> {
+        let cols: Vec<Vec<f64>> = groups.iter().map(|g| column(f, g)).collect();
+        (0..soc.len())
+            .map(|i| cols.iter().map(|c| round_sig(c[i], 6)).collect())
+            .collect()
+    };
+    let r0 = table(&|p| p.r0_ohm);
+    let r1 = table(&|p| p.r1_ohm);
+    let c1 = table(&|p| p.tau1_s / p.r1_ohm);
+    let dr1 = table(&|p| p.dp_r1_ohm);
+    let dc1 = table(&|p| p.dp_tau1_s / p.dp_r1_ohm);
+    let dr2 = table(&|p| p.dp_r2_ohm);
+    let dc2 = table(&|p| p.dp_tau2_s / p.dp_r2_ohm);
+    let ocv_t = Table1D::with_names(
+        "soc",
+        "%",
+        "V",
+        ocv_grid.to_vec(),
+        ocv_v.iter().map(|v| round_sig(*v, 7)).collect(),
+    )
+    .map_err(|e| IdentifyError::Table(e.to_string()))?;
+    let ocv_json = serde_json::to_value(&ocv_t).map_err(|e| IdentifyError::Table(e.to_string()))?;
+    // Nominal voltage: mean OCV over SOC (trapezoid).
+    let mut e = 0.0;
+    for k in 1..ocv_grid.len() {
+        e += 0.5 * (ocv_v[k] + ocv_v[k - 1]) * (ocv_grid[k] - ocv_grid[k - 1]);
+    }
+    let span = ocv_grid[ocv_grid.len() - 1] - ocv_grid[0];
+    let nominal = if span > 0.0 { e / span } else { ocv_v[0] };
+    let description = opts.description.clone().unwrap_or_else(|| {
+        format!(
+            "Cell identified from HPPC at {:?} degC (p2sim identify, OCV {ocv_used}); Thevenin {} per cell, 1s1p.",
+            t_axis,
+            opts.order.key()
+        )
+    });
+    let th = &opts.thermal;
+    Ok(json!({
+        "description": description,
+        "model": opts.order.key(),
+        "cells_series": 1,
+        "cells_parallel": 1,
+        "cell_capacity_Ah": round_sig(capacity, 6),
+        "coulombic_efficiency": 1.0,
+        "ocv": ocv_json,
+        "r0": table2("ohm", soc, &t_axis, r0)?,
+        "r1": table2("ohm", soc, &t_axis, r1)?,
+        "c1": table2("F", soc, &t_axis, c1)?,
+        "dual_polarization": {
+            "description": "2-RC model identified from the same HPPC pulses: fast branch r1/c1, slow branch r2/c2; r0 as above",
+            "r1": table2("ohm", soc, &t_axis, dr1)?,
+            "c1": table2("F", soc, &t_axis, dc1)?,
+            "r2": table2("ohm", soc, &t_axis, dr2)?,
+            "c2": table2("F", soc, &t_axis, dc2)?,
+        },
+        "thermal": {
+            "mass_kg": th.mass_kg,
+            "specific_heat_J_per_kg_K": th.specific_heat_j_per_kg_k,
+            "heat_transfer_to_ambient_W_per_K": round_sig(ha, 4),
+        },
+        "soc_min_pct": 10.0,
+        "soc_max_pct": 95.0,
+        "initial_soc_pct": 90.0,
+        "initial_temp_equals_ambient": true,
+        "insulation_resistance_ohm": 5.0e6,
+        "nominal_cell_voltage_V": round_sig(nominal, 4),
+    }))
+}
+
+fn round_sig(x: f64, sig: i32) -> f64 {
+    if x == 0.0 || !x.is_finite() {
+        return x;
+    }
+    let d = sig - 1 - x.abs().log10().floor() as i32;
+    let f = 10f64.powi(d);
+    (x * f).round() / f
+}
