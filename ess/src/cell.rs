@@ -251,8 +251,10 @@ impl Cell {
     }
 
     /// Advances SOC (B1) and the branches (B2/B6) over `dt` s with the cell current `i` (A,
-    /// + discharge) held, coefficients of the present state; the temperature is left alone (the
-    /// pack's thermal model owns it). Returns the step's energies. SOC is clamped to [0, 100].
+    /// positive = discharge) held, coefficients of the present state; the temperature is left alone (the
+    /// pack's thermal model owns it). Returns the step's energies.
+    ///
+    /// SOC is clamped to [0, 100].
     pub fn step(&mut self, dt: f64, i: f64) -> StepEnergy {
         let c = self.coeffs;
         let k_c = if i < 0.0 {
@@ -290,6 +292,7 @@ impl Cell {
 }
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used)]
 mod tests {
     use super::*;
 
