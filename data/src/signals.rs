@@ -117,7 +117,21 @@ pub fn from_bus(name: &str, bus: f64) -> Option<f64> {
     signal(name).map(|s| s.from_bus(bus))
 }
 
+/// Splits a column header into its name and optional bracketed unit:
+/// `vehicle_speed[mph]` -> (`vehicle_speed`, `Some("mph")`), `Time [s]` -> (`Time`, `Some("s")`),
+/// `gear` -> (`gear`, `None`). Blanks around both parts are dropped.
+pub fn split_header(header: &str) -> (&str, Option<&str>) {
+    let h = header.trim();
+    if let Some(body) = h.strip_suffix(']') {
+        if let Some(i) = body.rfind('[') {
+            return (body[..i].trim(), Some(body[i + 1..].trim()));
+        }
+    }
+    (h, None)
+}
+
 #[cfg(test)]
+#[allow(clippy::unwrap_used)]
 mod tests {
     use super::*;
 
@@ -157,17 +171,4 @@ mod tests {
         assert!(signal("nope").is_none());
         assert_eq!(signal("hsc_mode").unwrap().bus_unit(), "-");
     }
-}
-
-/// Splits a column header into its name and optional bracketed unit:
-/// `vehicle_speed[mph]` -> (`vehicle_speed`, `Some("mph")`), `Time [s]` -> (`Time`, `Some("s")`),
-/// `gear` -> (`gear`, `None`). Blanks around both parts are dropped.
-pub fn split_header(header: &str) -> (&str, Option<&str>) {
-    let h = header.trim();
-    if let Some(body) = h.strip_suffix(']') {
-        if let Some(i) = body.rfind('[') {
-            return (body[..i].trim(), Some(body[i + 1..].trim()));
-        }
-    }
-    (h, None)
 }

@@ -1,4 +1,5 @@
 //! Integration tests of the LOG_SCHEMA reader, column maps and writer.
+#![allow(clippy::unwrap_used)]
 
 use std::io::Write;
 use std::path::Path;
