@@ -458,12 +458,22 @@ impl EMachine {
         };
         let nv = n * (self.v_ref / v).max(1.0);
         let x = self.derate_fraction(winding_temp);
+        // x = 0 (cold, the normal case) and x = 1 read one curve each
+        let blend = |peak: &Table1D, cont: &Table1D| {
+            if x <= 0.0 {
+                peak.eval(nv)
+            } else if x >= 1.0 {
+                cont.eval(nv)
+            } else {
+                (1.0 - x) * peak.eval(nv) + x * cont.eval(nv)
+            }
+        };
         let max = if n > self.max_speed_rpm {
             0.0
         } else {
-            (1.0 - x) * self.peak_m.eval(nv) + x * self.cont_m.eval(nv)
+            blend(&self.peak_m, &self.cont_m)
         };
-        let min = (1.0 - x) * self.peak_g.eval(nv) + x * self.cont_g.eval(nv);
+        let min = blend(&self.peak_g, &self.cont_g);
         TorqueLimits { max, min }
     }
 
