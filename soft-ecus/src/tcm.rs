@@ -436,3 +436,275 @@ fn build(_ctx: &plant_core::BuildCtx<'_>, params: &serde_json::Value) -> Result<
     Ok(Box::new(Tcm::from_json(params)?))
 }
 plant_core::register_component!("soft_ecus.tcm", "Shift schedule (S1-S5) and torque-converter lock-up logic (T7)", build);
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+    use serde_json::Value;
+
+    const DT: f64 = 0.01;
+
+    fn params() -> Value {
+        let f = |s: &str| -> Value { serde_json::from_str(s).expect("json") };
+        serde_json::json!({
+            "tcm": f(include_str!("../../data/reference/wsu_p2/tcm.json")),
+            "driveline": f(include_str!("../../data/reference/wsu_p2/driveline.json")),
+            "torque_converter": f(include_str!("../../data/reference/wsu_p2/torque_converter.json")),
+            "chassis": f(include_str!("../../data/reference/wsu_p2/chassis.json")),
+        })
+    }
+
+    fn tcm() -> Tcm {
+        Tcm::from_json(&params()).expect("tcm")
+    }
+
+    fn kmh(v: f64) -> f64 {
+        v / 3.6
+    }
+
+    /// In gear `g`, no shift, time in gear expired, clutch as given.
+    fn in_gear(t: &mut Tcm, g: u8, locked: bool) {
+        t.set_state(TcmState { gear: g, target: g, shifting: false, shift_timer: 0.0, time_in_gear: 1.0, locked });
+    }
+
+    #[test]
+    fn upshift_sequence_on_a_slow_ramp_hits_the_table_speeds() {
+        let mut t = tcm();
+        // Upshift lines at 20 % pedal: 2/3 of the way from the 10 % to the 25 % column.
+        let up10 = [12.0, 22.0, 34.0, 47.0, 58.0, 66.0, 80.0];
+        let up25 = [15.0, 27.0, 41.0, 54.0, 66.0, 78.0, 92.0];
+        let ramp = 0.5 / 100.0; // km/h per step (0.5 km/h/s)
+        let mut v = 0.0;
+        let mut decisions = Vec::new();
+        let mut ratio_steps = Vec::new();
+        let mut prev = t.state();
+        for k in 0..40_000u32 {
+            v += ramp;
+            let s = t.step(kmh(v), 20.0, 0.0, DT);
+            if s.shifting && !prev.shifting {
+                decisions.push((k, prev.gear, s.target, v));
+            }
+            if s.gear != prev.gear {
+                ratio_steps.push((k, s.gear));
+            }
+            prev = s;
+            if s.gear == 8 {
+                break;
+            }
+        }
+        assert_eq!(decisions.len(), 7, "{decisions:?}");
+        for (i, &(k, from, to, v)) in decisions.iter().enumerate() {
+            let line = up10[i] + (up25[i] - up10[i]) * (20.0 - 10.0) / 15.0;
+            assert_eq!((from, to), (i as u8 + 1, i as u8 + 2));
+            assert!(v > line && v <= line + ramp + 1e-9, "{from}->{to} at {v} km/h, line {line}");
+            // The ratio steps 40 steps (0.4 s) after the decision.
+            assert_eq!(ratio_steps[i], (k + 40, to));
+        }
+        assert!((decisions[0].3 - 14.0).abs() < 0.01, "1->2 at 20 % pedal is 14 km/h");
+    }
+
+    #[test]
+    fn downshift_hysteresis_and_skipping() {
+        let mut t = tcm();
+        in_gear(&mut t, 3, false);
+        // Falling slowly from 38 km/h (below the 3->4 line, 38.67) at 20 % pedal: no downshift
+        // at the 2->3 upshift line (25.33 km/h) but at the downshift line 15 + 2/3 * 5 = 18.33.
+        let mut v = 38.0;
+        let decision = loop {
+            v -= 0.005;
+            let s = t.step(kmh(v), 20.0, 0.0, DT);
+            if s.shifting {
+                break (v, s.target);
+            }
+            assert!(v > 18.0, "no downshift");
+        };
+        let line = 15.0 + 5.0 * 10.0 / 15.0;
+        assert_eq!(decision.1, 2);
+        assert!(decision.0 < line && decision.0 >= line - 0.005 - 1e-9, "{decision:?}");
+        // A sudden drop in 6th at 0 % pedal: 20 km/h < 44, highest g' in 2..5 with
+        // V >= downshift(g') is 3 (13 <= 20 < 24).
+        let mut t = tcm();
+        in_gear(&mut t, 6, false);
+        let s = t.step(kmh(20.0), 0.0, 0.0, DT);
+        assert_eq!((s.shifting, s.target), (true, 3));
+        // Below every line: gear 1.
+        let mut t = tcm();
+        in_gear(&mut t, 5, false);
+        assert_eq!(t.step(kmh(2.0), 0.0, 0.0, DT).target, 1);
+    }
+
+    #[test]
+    fn min_time_in_gear_and_shift_duration() {
+        let mut t = tcm();
+        // Far above every upshift line at 20 % pedal: shifts as fast as S1/S3 allow.
+        let mut events = Vec::new();
+        let mut prev = t.state();
+        for k in 0..1000u32 {
+            let s = t.step(kmh(150.0), 20.0, 0.0, DT);
+            if s.shifting && !prev.shifting {
+                events.push(("decision", k));
+            }
+            if s.gear != prev.gear {
+                events.push(("ratio", k));
+            }
+            prev = s;
+        }
+        // Counter starts expired: the first decision in the first step.
+        assert_eq!(events[0], ("decision", 0));
+        for w in events.windows(2) {
+            match (w[0].0, w[1].0) {
+                ("decision", "ratio") => assert_eq!(w[1].1 - w[0].1, 40, "shift duration 0.4 s"),
+                ("ratio", "decision") => assert_eq!(w[1].1 - w[0].1, 100, "min time in gear 1 s"),
+                other => panic!("unexpected order {other:?}"),
+            }
+        }
+        assert_eq!(t.state().gear, 8);
+        // Zero shift duration: the ratio steps in the decision step.
+        let mut p = params();
+        p["tcm"]["shift_duration_s"] = serde_json::json!(0.0);
+        let mut t = Tcm::from_json(&p).expect("tcm");
+        let s = t.step(kmh(150.0), 20.0, 0.0, DT);
+        assert_eq!((s.gear, s.shifting, s.time_in_gear), (2, false, 0.0));
+    }
+
+    #[test]
+    fn kickdown_selects_the_lowest_gear_under_3800_rpm() {
+        let t0 = tcm();
+        let n_t = |v_kmh: f64, i_g: f64| v_kmh / 3.6 / 0.34 * 3.27 * i_g * 60.0 / (2.0 * std::f64::consts::PI);
+        let ratios = [4.62, 3.04, 2.07, 1.66, 1.26, 1.0, 0.85, 0.66];
+        for v in [30.0, 45.0, 60.0, 80.0, 100.0, 120.0] {
+            let mut t = t0.clone();
+            in_gear(&mut t, 8, true);
+            t.set_state(TcmState { time_in_gear: 0.0, ..t.state() }); // kickdown ignores it
+            let expected = (1..8u8).find(|&g| n_t(v, ratios[g as usize - 1]) <= 3800.0);
+            let s = t.step(kmh(v), 95.0, 0.0, DT);
+            match expected {
+                Some(g) => assert_eq!((s.shifting, s.target), (true, g), "{v} km/h"),
+                None => assert!(!s.shifting, "{v} km/h"),
+            }
+            assert!((t.turbine_speed_rpm(kmh(v), 8) - n_t(v, 0.66)).abs() < 1e-9);
+        }
+        // 60 km/h: 7071 / 4653 / 3168 rpm in 1st / 2nd / 3rd -> 3rd.
+        let mut t = t0.clone();
+        in_gear(&mut t, 8, false);
+        assert_eq!(t.step(kmh(60.0), 95.0, 0.0, DT).target, 3);
+        // Kickdown upshift from 2nd at N_t >= 4800 rpm, with the time in gear not expired.
+        let v_up = 4800.0 / n_t(1.0, 3.04);
+        let mut t = t0.clone();
+        t.set_state(TcmState { time_in_gear: 0.0, ..Tcm::initial_state(1.0) });
+        t.set_state(TcmState { gear: 2, target: 2, ..t.state() });
+        assert!(!t.step(kmh(v_up - 0.01), 95.0, 0.0, DT).shifting);
+        let s = t.step(kmh(v_up + 0.01), 95.0, 0.0, DT);
+        assert_eq!((s.shifting, s.target), (true, 3));
+        // Above the kickdown pedal (S3) is skipped even when (S2) finds no shift: in 2nd at
+        // 50 km/h the 95 % upshift line (46.6 km/h) is passed, but N_t = 3877 rpm < 4800 and
+        // 1st would turn 5892 rpm > 3800.
+        let mut t = t0.clone();
+        in_gear(&mut t, 2, false);
+        assert!(!t.step(kmh(50.0), 95.0, 0.0, DT).shifting);
+        assert!(t.step(kmh(50.0), 85.0, 0.0, DT).shifting);
+    }
+
+    #[test]
+    fn lockup_logic() {
+        let t0 = tcm();
+        let lock = |g: u8, locked: bool, v: f64, brake: f64| {
+            let mut t = t0.clone();
+            in_gear(&mut t, g, locked);
+            t.set_state(TcmState { time_in_gear: 0.0, ..t.state() }); // no shift decisions
+            t.step(kmh(v), 20.0, brake, DT).locked
+        };
+        assert!(lock(3, false, 30.5, 0.0));
+        assert!(!lock(3, false, 29.99, 0.0), "only above 30 km/h");
+        assert!(!lock(2, false, 50.0, 0.0), "not below min_gear");
+        assert!(!lock(3, false, 35.0, 5.0), "brake >= 5 %");
+        assert!(lock(3, false, 35.0, 4.9));
+        assert!(lock(4, true, 35.0, 80.0), "braking does not open a locked clutch");
+        assert!(lock(4, true, 25.0, 0.0), "hysteresis: still locked at 25 km/h");
+        assert!(!lock(4, true, 24.9, 0.0), "release below 25 km/h");
+        assert!(!lock(2, true, 60.0, 0.0), "gear below min_gear opens");
+        // A ratio step to 2nd opens the clutch in the same decision.
+        let mut t = t0.clone();
+        t.set_state(TcmState { gear: 3, target: 2, shifting: true, shift_timer: 0.39, time_in_gear: 0.0, locked: true });
+        let s = t.step(kmh(40.0), 20.0, 0.0, DT);
+        assert_eq!((s.gear, s.locked), (2, false));
+    }
+
+    #[test]
+    fn component_timing() {
+        let mut t = tcm();
+        let u = [kmh(150.0), 20.0, 0.0];
+        let mut y = [0.0; 3];
+        let ctx0 = StepCtx { t: 0.0, dt: DT, step: 0 };
+        t.outputs(&ctx0, Inputs(&u), Outputs(&mut y));
+        assert_eq!(y, [1.0, 0.0, 0.0]);
+        t.update(&ctx0, Inputs(&u));
+        assert_eq!(t.state(), Tcm::initial_state(1.0), "no decision, no timer at step 0");
+        for k in 1..200u64 {
+            let ctx = StepCtx { t: k as f64 * DT, dt: DT, step: k };
+            t.outputs(&ctx, Inputs(&u), Outputs(&mut y));
+            let y2 = y;
+            t.outputs(&ctx, Inputs(&u), Outputs(&mut y)); // pure
+            assert_eq!(y, y2);
+            t.update(&ctx, Inputs(&u));
+            let s = t.state();
+            assert_eq!(y, [s.gear as f64, if s.locked { 1.0 } else { 0.0 }, if s.shifting { 1.0 } else { 0.0 }]);
+            if k == 1 {
+                assert_eq!(y, [1.0, 0.0, 1.0], "first decision in step 1");
+            }
+            if k == 41 {
+                assert_eq!(y[0], 2.0);
+            }
+        }
+        let names: Vec<String> = t.output_ports().iter().map(|p| p.name.to_string()).collect();
+        assert_eq!(names, ["gear", "tc_lockup", "shifting"]);
+        let names: Vec<String> = t.input_ports().iter().map(|p| p.name.to_string()).collect();
+        assert_eq!(names, ["vehicle_speed", "accel_pedal", "brake_pedal"]);
+        assert!(plant_core::find_kind("soft_ecus.tcm").is_some());
+    }
+
+    #[test]
+    fn bad_parameters_name_the_field() {
+        let err = |p: &Value| Tcm::from_json(p).err().expect("rejected");
+        let mut p = params();
+        p["tcm"]["downshift_hysteresis_kmh"] = serde_json::json!([6.0, 7.0]);
+        assert_eq!(err(&p).path, "tcm.downshift_hysteresis_kmh");
+        let mut p = params();
+        p["tcm"]["upshift_speed"]["axes"][1]["values"][2] = serde_json::json!(5.0);
+        let e = err(&p);
+        assert!(e.path.starts_with("tcm.upshift_speed") && e.message.contains("strictly increasing"), "{e}");
+        let mut p = params();
+        p["tcm"]["downshift_speed"]["values"][1][1] = serde_json::json!(16.0);
+        assert_eq!(err(&p).path, "tcm.downshift_speed.values[1][1]");
+        let mut p = params();
+        p["driveline"]["gear_ratios"] = serde_json::json!([4.62, 3.04, 2.07]);
+        assert_eq!(err(&p).path, "driveline.gear_ratios");
+        let mut p = params();
+        p["chassis"]["wheel_rolling_radius_m"] = serde_json::json!(-0.3);
+        assert_eq!(err(&p).path, "chassis.wheel_rolling_radius_m");
+        let mut p = params();
+        p["tcm"]["shift_mode"] = serde_json::json!("sport");
+        assert!(err(&p).message.contains("shift_mode"));
+        let mut p = params();
+        p["tcm"]["upshift_speed"]["axes"][0]["values"] = serde_json::json!([0.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0]);
+        assert_eq!(err(&p).path, "tcm.upshift_speed.axes[0].values");
+    }
+
+    proptest! {
+        #[test]
+        fn decisions_never_leave_gears_1_to_8(
+            steps in proptest::collection::vec((0.0f64..260.0, 0.0f64..100.0, 0.0f64..100.0, 1u32..200), 1..40),
+        ) {
+            let mut t = tcm();
+            for (v, p, b, n) in steps {
+                for _ in 0..n {
+                    let s = t.step(kmh(v), p, b, DT);
+                    prop_assert!((1..=8).contains(&s.gear));
+                    prop_assert!((1..=8).contains(&s.target));
+                    prop_assert!(!s.locked || s.gear >= 3);
+                }
+            }
+        }
+    }
+}
