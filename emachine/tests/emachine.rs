@@ -213,7 +213,7 @@ fn efficiency_floor_acts_on_map_with_zeros() {
 #[test]
 fn thermal_steady_state() {
     let mut m = em();
-    // 3000 rpm, 100 Nm: loss about 1.1 kW -> about 107 degC, below the derating
+    // 3000 rpm, 100 Nm (eta 0.9553): loss 1470 W -> 65 + 1470 * 0.038 = 120.9 degC, below the derating
     let (t, w) = (100.0, rad(3000.0));
     let loss = m.operate(t, w, 360.0).machine_loss;
     let dt = 0.01;
@@ -372,7 +372,7 @@ fn bad_parameter_files_name_the_field() {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(64))]
+    #![proptest_config(ProptestConfig::with_cases(256))]
     /// Energy balance: sum P_dc dt == sum (P_mech + machine_loss + inverter_loss) dt, with
     /// non-negative losses, over a random torque / speed / voltage profile (the thermal state
     /// moves, so derating may act).
