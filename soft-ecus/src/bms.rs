@@ -138,7 +138,8 @@ pub struct BmsParams {
 /// BMS state (Q2); the discriminant is the logged id.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum BmsState {
-    /// Contactors open, no current (after a shutdown request here: no HV-on request exists).
+    /// Contactors open, no current. Part of the id contract; this model never enters it (a run
+    /// starts in PRECHARGE, and a shutdown request is handled as a latched fault).
     Off = 0,
     /// Precharge contactor closed, DC link charging through the resistor (Q1).
     Precharge = 1,
