@@ -100,19 +100,31 @@ impl ChassisParams {
         check_non_negative("drag_coefficient", self.drag_coefficient)?;
         check_positive("wheel_rolling_radius_m", self.wheel_rolling_radius_m)?;
         check_non_negative("rolling_resistance_c0", self.rolling_resistance_c0)?;
-        check_non_negative("rolling_resistance_c1_s_per_m", self.rolling_resistance_c1_s_per_m)?;
+        check_non_negative(
+            "rolling_resistance_c1_s_per_m",
+            self.rolling_resistance_c1_s_per_m,
+        )?;
         check_non_negative("wheel_inertia_total_kg_m2", self.wheel_inertia_total_kg_m2)?;
         check_positive("gravity_m_per_s2", self.gravity_m_per_s2)?;
-        check_positive("air_gas_constant_J_per_kg_K", self.air_gas_constant_j_per_kg_k)?;
+        check_positive(
+            "air_gas_constant_J_per_kg_K",
+            self.air_gas_constant_j_per_kg_k,
+        )?;
         check_non_negative("brake_torque_max_Nm", self.brake_torque_max_nm)?;
         check_finite("ext.road_load_a_N", self.ext.road_load_a_n)?;
         check_finite("ext.road_load_b_N_s_per_m", self.ext.road_load_b_n_s_per_m)?;
-        check_finite("ext.road_load_c_N_s2_per_m2", self.ext.road_load_c_n_s2_per_m2)?;
+        check_finite(
+            "ext.road_load_c_N_s2_per_m2",
+            self.ext.road_load_c_n_s2_per_m2,
+        )?;
         check_finite("ext.extra_mass_kg", self.ext.extra_mass_kg)?;
         if self.mass_kg + self.ext.extra_mass_kg <= 0.0 {
             return Err(ParamError::new(
                 "ext.extra_mass_kg",
-                format!("mass_kg + extra_mass_kg must be positive, found {}", self.mass_kg + self.ext.extra_mass_kg),
+                format!(
+                    "mass_kg + extra_mass_kg must be positive, found {}",
+                    self.mass_kg + self.ext.extra_mass_kg
+                ),
             ));
         }
         Ok(())
@@ -290,7 +302,11 @@ impl Chassis {
         if v <= 0.0 {
             return 0.0;
         }
-        rho * self.area_cd_half * v * v + self.mass * self.g * (self.c0 + self.c1 * v) + self.ext_a + self.ext_b * v + self.ext_c * v * v
+        rho * self.area_cd_half * v * v
+            + self.mass * self.g * (self.c0 + self.c1 * v)
+            + self.ext_a
+            + self.ext_b * v
+            + self.ext_c * v * v
     }
 
     /// Forces and acceleration at speed `v` m/s (C1-C7 with the standstill rule).
@@ -300,7 +316,8 @@ impl Chassis {
         let theta = (u.road_grade_pct / 100.0).atan();
         let (sin, cos) = theta.sin_cos();
         let m_eq = self.m_eq(u.drive_inertia);
-        let brake = (u.brake_torque + self.brake_max * u.brake_pedal / 100.0).clamp(0.0, self.brake_max);
+        let brake =
+            (u.brake_torque + self.brake_max * u.brake_pedal / 100.0).clamp(0.0, self.brake_max);
         let grade = self.mass * self.g * sin;
         let r = self.radius;
         if v > 0.0 {
@@ -311,12 +328,30 @@ impl Chassis {
                 + self.ext_c * v * v
                 + u.extra_force;
             let acc = ((u.axle_torque - brake) / r - aero - rolling - grade) / m_eq;
-            ChassisForces { acceleration: acc, m_eq, aero, rolling, grade, brake_torque: brake }
+            ChassisForces {
+                acceleration: acc,
+                m_eq,
+                aero,
+                rolling,
+                grade,
+                brake_torque: brake,
+            }
         } else {
             let drive = u.axle_torque / r - grade - u.extra_force;
             let hold = brake / r + self.mass * self.g * cos * self.c0;
-            let acc = if drive <= hold { 0.0 } else { ((u.axle_torque - brake) / r - grade - u.extra_force) / m_eq };
-            ChassisForces { acceleration: acc, m_eq, aero: 0.0, rolling: u.extra_force, grade, brake_torque: brake }
+            let acc = if drive <= hold {
+                0.0
+            } else {
+                ((u.axle_torque - brake) / r - grade - u.extra_force) / m_eq
+            };
+            ChassisForces {
+                acceleration: acc,
+                m_eq,
+                aero: 0.0,
+                rolling: u.extra_force,
+                grade,
+                brake_torque: brake,
+            }
         }
     }
 
@@ -372,8 +407,15 @@ impl Component for Chassis {
     }
 }
 
-fn build(_ctx: &plant_core::BuildCtx<'_>, params: &serde_json::Value) -> Result<Box<dyn Component>, ParamError> {
+fn build(
+    _ctx: &plant_core::BuildCtx<'_>,
+    params: &serde_json::Value,
+) -> Result<Box<dyn Component>, ParamError> {
     let p = ChassisParams::from_json(params)?;
     Ok(Box::new(Chassis::new(&p)?))
 }
-plant_core::register_component!("drivetrain.chassis", "Road load, friction brakes and longitudinal dynamics with the standstill rule (C1-C8)", build);
+plant_core::register_component!(
+    "drivetrain.chassis",
+    "Road load, friction brakes and longitudinal dynamics with the standstill rule (C1-C8)",
+    build
+);

@@ -78,7 +78,10 @@ impl DrivelineParams {
         if self.gear_ratios.len() != NUM_GEARS {
             return Err(ParamError::new(
                 "gear_ratios",
-                format!("needs {NUM_GEARS} ratios (gears 1..{NUM_GEARS}), found {}", self.gear_ratios.len()),
+                format!(
+                    "needs {NUM_GEARS} ratios (gears 1..{NUM_GEARS}), found {}",
+                    self.gear_ratios.len()
+                ),
             ));
         }
         for (i, &r) in self.gear_ratios.iter().enumerate() {
@@ -87,7 +90,10 @@ impl DrivelineParams {
         if self.gear_efficiency.len() != NUM_GEARS {
             return Err(ParamError::new(
                 "gear_efficiency",
-                format!("needs {NUM_GEARS} efficiencies (gears 1..{NUM_GEARS}), found {}", self.gear_efficiency.len()),
+                format!(
+                    "needs {NUM_GEARS} efficiencies (gears 1..{NUM_GEARS}), found {}",
+                    self.gear_efficiency.len()
+                ),
             ));
         }
         for (i, &e) in self.gear_efficiency.iter().enumerate() {
@@ -98,18 +104,43 @@ impl DrivelineParams {
         check_efficiency("differential_efficiency", self.differential_efficiency)?;
         check_non_negative("spin_loss_a_Nm", self.spin_loss_a_nm)?;
         check_non_negative("spin_loss_b_Nm_s_per_rad", self.spin_loss_b_nm_s_per_rad)?;
-        check_non_negative("transmission_input_inertia_kg_m2", self.transmission_input_inertia_kg_m2)?;
+        check_non_negative(
+            "transmission_input_inertia_kg_m2",
+            self.transmission_input_inertia_kg_m2,
+        )?;
         check_positive("shaft_inertia_kg_m2", self.shaft_inertia_kg_m2)?;
         if let Some(b) = &self.shaft_inertia_breakdown_kg_m2 {
             check_non_negative("shaft_inertia_breakdown_kg_m2.engine", b.engine)?;
             check_non_negative("shaft_inertia_breakdown_kg_m2.rotor", b.rotor)?;
         }
         check_finite("ext.spin_loss_a_Nm", self.ext.spin_loss_a_nm)?;
-        check_finite("ext.spin_loss_b_Nm_s_per_rad", self.ext.spin_loss_b_nm_s_per_rad)?;
-        check_non_negative("ext.spin_loss_a_Nm", self.spin_loss_a_nm + self.ext.spin_loss_a_nm)
-            .map_err(|e| ParamError::new(e.path, format!("spin_loss_a_Nm + ext.spin_loss_a_Nm {}", e.message)))?;
-        check_non_negative("ext.spin_loss_b_Nm_s_per_rad", self.spin_loss_b_nm_s_per_rad + self.ext.spin_loss_b_nm_s_per_rad)
-            .map_err(|e| ParamError::new(e.path, format!("spin_loss_b_Nm_s_per_rad + ext.spin_loss_b_Nm_s_per_rad {}", e.message)))?;
+        check_finite(
+            "ext.spin_loss_b_Nm_s_per_rad",
+            self.ext.spin_loss_b_nm_s_per_rad,
+        )?;
+        check_non_negative(
+            "ext.spin_loss_a_Nm",
+            self.spin_loss_a_nm + self.ext.spin_loss_a_nm,
+        )
+        .map_err(|e| {
+            ParamError::new(
+                e.path,
+                format!("spin_loss_a_Nm + ext.spin_loss_a_Nm {}", e.message),
+            )
+        })?;
+        check_non_negative(
+            "ext.spin_loss_b_Nm_s_per_rad",
+            self.spin_loss_b_nm_s_per_rad + self.ext.spin_loss_b_nm_s_per_rad,
+        )
+        .map_err(|e| {
+            ParamError::new(
+                e.path,
+                format!(
+                    "spin_loss_b_Nm_s_per_rad + ext.spin_loss_b_Nm_s_per_rad {}",
+                    e.message
+                ),
+            )
+        })?;
         Ok(())
     }
 }

@@ -46,7 +46,10 @@ impl FinalDrive {
     /// component rejects a non-neutral one.
     pub fn new(p: &DrivelineParams) -> Result<Self, ParamError> {
         p.validate()?;
-        Ok(FinalDrive { ratio: p.final_drive_ratio, efficiency: p.differential_efficiency })
+        Ok(FinalDrive {
+            ratio: p.final_drive_ratio,
+            efficiency: p.differential_efficiency,
+        })
     }
 
     /// `i_fd`, -.
@@ -103,7 +106,10 @@ impl Component for FinalDrive {
         let w = u.get(input::wheel_speed);
         y.set(output::input_speed, self.input_speed(w));
         y.set(output::axle_torque, self.axle_torque(t_o));
-        y.set(output::reflected_inertia, self.reflected_inertia(u.get(input::input_inertia)));
+        y.set(
+            output::reflected_inertia,
+            self.reflected_inertia(u.get(input::input_inertia)),
+        );
         y.set(output::loss_power, self.loss_power(t_o, w));
     }
     fn update(&mut self, _ctx: &StepCtx, _u: Inputs<'_>) {}
@@ -112,11 +118,18 @@ impl Component for FinalDrive {
     }
 }
 
-fn build(_ctx: &plant_core::BuildCtx<'_>, params: &serde_json::Value) -> Result<Box<dyn Component>, ParamError> {
+fn build(
+    _ctx: &plant_core::BuildCtx<'_>,
+    params: &serde_json::Value,
+) -> Result<Box<dyn Component>, ParamError> {
     let p = DrivelineParams::from_json(params)?;
     if p.ext != DrivelineExt::default() {
         return Err(ParamError::new("ext", "drivetrain.final_drive has no extensions (spin_loss_* belong to drivetrain.transmission)"));
     }
     Ok(Box::new(FinalDrive::new(&p)?))
 }
-plant_core::register_component!("drivetrain.final_drive", "Final drive and differential with efficiency (D4)", build);
+plant_core::register_component!(
+    "drivetrain.final_drive",
+    "Final drive and differential with efficiency (D4)",
+    build
+);

@@ -27,7 +27,9 @@ pub mod transmission;
 pub use chassis::{Chassis, ChassisExt, ChassisForces, ChassisInputs, ChassisParams};
 pub use driveline::{DrivelineExt, DrivelineParams};
 pub use final_drive::FinalDrive;
-pub use torque_converter::{ConverterTorques, LockupParams, TorqueConverter, TorqueConverterParams};
+pub use torque_converter::{
+    ConverterTorques, LockupParams, TorqueConverter, TorqueConverterParams,
+};
 pub use transmission::{Transmission, TransmissionOutput, NUM_GEARS};
 
 /// rad/s per rpm.

@@ -52,19 +52,36 @@ impl LockupParams {
     pub fn validate(&self) -> Result<(), ParamError> {
         check_range("lockup.min_gear", self.min_gear, 1.0, 8.0)?;
         if self.min_gear.fract() != 0.0 {
-            return Err(ParamError::new("lockup.min_gear", format!("must be a whole gear number, found {}", self.min_gear)));
+            return Err(ParamError::new(
+                "lockup.min_gear",
+                format!("must be a whole gear number, found {}", self.min_gear),
+            ));
         }
         check_non_negative("lockup.engage_speed_kmh", self.engage_speed_kmh)?;
-        check_range("lockup.engage_brake_pedal_max_pct", self.engage_brake_pedal_max_pct, 0.0, 100.0)?;
+        check_range(
+            "lockup.engage_brake_pedal_max_pct",
+            self.engage_brake_pedal_max_pct,
+            0.0,
+            100.0,
+        )?;
         check_non_negative("lockup.release_speed_kmh", self.release_speed_kmh)?;
         if self.release_speed_kmh > self.engage_speed_kmh {
             return Err(ParamError::new(
                 "lockup.release_speed_kmh",
-                format!("must not exceed engage_speed_kmh ({}), found {}", self.engage_speed_kmh, self.release_speed_kmh),
+                format!(
+                    "must not exceed engage_speed_kmh ({}), found {}",
+                    self.engage_speed_kmh, self.release_speed_kmh
+                ),
             ));
         }
         if self.locked_slip_rpm != 0.0 {
-            return Err(ParamError::new("lockup.locked_slip_rpm", format!("only 0 (w_p = w_t) is defined, found {}", self.locked_slip_rpm)));
+            return Err(ParamError::new(
+                "lockup.locked_slip_rpm",
+                format!(
+                    "only 0 (w_p = w_t) is defined, found {}",
+                    self.locked_slip_rpm
+                ),
+            ));
         }
         Ok(())
     }
@@ -91,10 +108,16 @@ impl TorqueConverterParams {
     /// Range checks: TR >= 0, K > 0, cutoff >= 0, lock-up fields.
     pub fn validate(&self) -> Result<(), ParamError> {
         if let Some(i) = self.torque_ratio.y().iter().position(|&v| v < 0.0) {
-            return Err(ParamError::new(format!("torque_ratio.values[{i}]"), "a torque ratio must not be negative"));
+            return Err(ParamError::new(
+                format!("torque_ratio.values[{i}]"),
+                "a torque ratio must not be negative",
+            ));
         }
         if let Some(i) = self.capacity_factor.y().iter().position(|&v| v <= 0.0) {
-            return Err(ParamError::new(format!("capacity_factor.values[{i}]"), "a capacity factor must be positive"));
+            return Err(ParamError::new(
+                format!("capacity_factor.values[{i}]"),
+                "a capacity factor must be positive",
+            ));
         }
         check_non_negative("low_speed_cutoff_rpm", self.low_speed_cutoff_rpm)?;
         self.lockup.validate()
@@ -167,7 +190,10 @@ pub struct ConverterTorques {
 impl TorqueConverter {
     /// A converter from its file and the shaft inertia of `driveline.json`; starts at rest,
     /// open (SPEC 2).
-    pub fn new(tc: &TorqueConverterParams, driveline: &DrivelineParams) -> Result<Self, ParamError> {
+    pub fn new(
+        tc: &TorqueConverterParams,
+        driveline: &DrivelineParams,
+    ) -> Result<Self, ParamError> {
         tc.validate().map_err(|e| e.within("torque_converter"))?;
         driveline.validate().map_err(|e| e.within("driveline"))?;
         Ok(TorqueConverter {
@@ -184,8 +210,8 @@ impl TorqueConverter {
     /// Builds from `{"torque_converter": ..., "driveline": ...}`; errors carry the key.
     pub fn from_json(v: &serde_json::Value) -> Result<Self, ParamError> {
         let b: BuildParams = plant_core::params::from_value(v)?;
-        let tc: TorqueConverterParams =
-            plant_core::params::from_value(&b.torque_converter).map_err(|e| e.within("torque_converter"))?;
+        let tc: TorqueConverterParams = plant_core::params::from_value(&b.torque_converter)
+            .map_err(|e| e.within("torque_converter"))?;
         let dl = DrivelineParams::from_json(&b.driveline).map_err(|e| e.within("driveline"))?;
         Self::new(&tc, &dl)
     }
@@ -211,19 +237,31 @@ impl TorqueConverter {
         let n_p = w_p / RPM_TO_RAD_S;
         let n_t = w_t / RPM_TO_RAD_S;
         if n_p < self.cutoff_rpm && n_t < self.cutoff_rpm {
-            return ConverterTorques { pump: 0.0, turbine: 0.0 };
+            return ConverterTorques {
+                pump: 0.0,
+                turbine: 0.0,
+            };
         }
         if w_t <= w_p {
             if w_p <= 0.0 {
-                return ConverterTorques { pump: 0.0, turbine: 0.0 };
+                return ConverterTorques {
+                    pump: 0.0,
+                    turbine: 0.0,
+                };
             }
             let sr = w_t / w_p;
             let x = n_p / self.capacity_factor.eval(sr);
             let t_p = x * x;
-            ConverterTorques { pump: t_p, turbine: self.torque_ratio.eval(sr) * t_p }
+            ConverterTorques {
+                pump: t_p,
+                turbine: self.torque_ratio.eval(sr) * t_p,
+            }
         } else {
             let x = n_t / self.capacity_factor.eval(w_p / w_t);
-            ConverterTorques { pump: -x * x, turbine: -x * x }
+            ConverterTorques {
+                pump: -x * x,
+                turbine: -x * x,
+            }
         }
     }
 
@@ -231,7 +269,10 @@ impl TorqueConverter {
     #[inline]
     pub fn open_torques(&self, w_p: f64, w_t: f64, ratio: f64) -> ConverterTorques {
         if ratio <= 0.0 {
-            ConverterTorques { pump: 0.0, turbine: 0.0 }
+            ConverterTorques {
+                pump: 0.0,
+                turbine: 0.0,
+            }
         } else {
             self.torques(w_p, w_t)
         }
@@ -273,15 +314,35 @@ impl TorqueConverter {
 
     /// One step (plain API): returns this step's `(shaft_speed, turbine_torque, pump_torque)`
     /// and advances the state by `dt` s. `drive` = T_eng + T_mot, Nm.
-    pub fn step(&mut self, dt: f64, drive: f64, static_friction: f64, turbine_speed: f64, ratio: f64, locked: bool) -> (f64, f64, f64) {
+    pub fn step(
+        &mut self,
+        dt: f64,
+        drive: f64,
+        static_friction: f64,
+        turbine_speed: f64,
+        ratio: f64,
+        locked: bool,
+    ) -> (f64, f64, f64) {
         let w_p = self.shaft_speed(locked, turbine_speed, ratio);
         let t = self.open_torques(w_p, turbine_speed, ratio);
-        let (t_t, t_p) = if locked && ratio > 0.0 { (drive, drive) } else { (t.turbine, t.pump) };
+        let (t_t, t_p) = if locked && ratio > 0.0 {
+            (drive, drive)
+        } else {
+            (t.turbine, t.pump)
+        };
         self.advance(dt, drive, static_friction, turbine_speed, ratio, locked);
         (w_p, t_t, t_p)
     }
 
-    fn advance(&mut self, dt: f64, drive: f64, static_friction: f64, turbine_speed: f64, ratio: f64, locked: bool) {
+    fn advance(
+        &mut self,
+        dt: f64,
+        drive: f64,
+        static_friction: f64,
+        turbine_speed: f64,
+        ratio: f64,
+        locked: bool,
+    ) {
         let w_p = self.shaft_speed(locked, turbine_speed, ratio);
         let neutral = ratio <= 0.0;
         if locked && !neutral {
@@ -341,7 +402,10 @@ impl Component for TorqueConverter {
     }
 }
 
-fn build(_ctx: &plant_core::BuildCtx<'_>, params: &serde_json::Value) -> Result<Box<dyn Component>, ParamError> {
+fn build(
+    _ctx: &plant_core::BuildCtx<'_>,
+    params: &serde_json::Value,
+) -> Result<Box<dyn Component>, ParamError> {
     Ok(Box::new(TorqueConverter::from_json(params)?))
 }
 plant_core::register_component!(

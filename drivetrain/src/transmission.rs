@@ -154,15 +154,29 @@ impl Transmission {
     #[inline]
     pub fn evaluate(&self, gear: usize, t_in: f64, w_out: f64) -> TransmissionOutput {
         if gear == 0 {
-            return TransmissionOutput { input_speed: 0.0, output_torque: 0.0, spin_torque: 0.0, loss_power: 0.0 };
+            return TransmissionOutput {
+                input_speed: 0.0,
+                output_torque: 0.0,
+                spin_torque: 0.0,
+                loss_power: 0.0,
+            };
         }
         let i_g = self.ratio(gear);
         let w_t = w_out * i_g;
         let spin = self.spin_loss(w_t);
         let t_n = t_in - spin;
         let eta = self.efficiency(gear);
-        let t_out = if t_n >= 0.0 { i_g * t_n * eta } else { i_g * t_n / eta };
-        TransmissionOutput { input_speed: w_t, output_torque: t_out, spin_torque: spin, loss_power: t_in * w_t - t_out * w_out }
+        let t_out = if t_n >= 0.0 {
+            i_g * t_n * eta
+        } else {
+            i_g * t_n / eta
+        };
+        TransmissionOutput {
+            input_speed: w_t,
+            output_torque: t_out,
+            spin_torque: spin,
+            loss_power: t_in * w_t - t_out * w_out,
+        }
     }
 }
 
@@ -182,7 +196,10 @@ impl Component for Transmission {
         y.set(output::input_speed, r.input_speed);
         y.set(output::output_torque, r.output_torque);
         y.set(output::ratio, self.ratio_output(gear));
-        y.set(output::reflected_inertia, self.reflected_inertia(gear, u.get(input::input_inertia)));
+        y.set(
+            output::reflected_inertia,
+            self.reflected_inertia(gear, u.get(input::input_inertia)),
+        );
         y.set(output::loss_power, r.loss_power);
     }
     fn update(&mut self, _ctx: &StepCtx, _u: Inputs<'_>) {}
@@ -191,11 +208,18 @@ impl Component for Transmission {
     }
 }
 
-fn build(_ctx: &plant_core::BuildCtx<'_>, params: &serde_json::Value) -> Result<Box<dyn Component>, ParamError> {
+fn build(
+    _ctx: &plant_core::BuildCtx<'_>,
+    params: &serde_json::Value,
+) -> Result<Box<dyn Component>, ParamError> {
     let p = DrivelineParams::from_json(params)?;
     Ok(Box::new(Transmission::new(&p)?))
 }
-plant_core::register_component!("drivetrain.transmission", "8-speed transmission: ratio, spin loss and mesh efficiency (D1-D3)", build);
+plant_core::register_component!(
+    "drivetrain.transmission",
+    "8-speed transmission: ratio, spin loss and mesh efficiency (D1-D3)",
+    build
+);
 
 #[cfg(test)]
 mod tests {
@@ -203,7 +227,8 @@ mod tests {
 
     fn trans() -> Transmission {
         let v: serde_json::Value =
-            serde_json::from_str(include_str!("../../data/reference/wsu_p2/driveline.json")).expect("json");
+            serde_json::from_str(include_str!("../../data/reference/wsu_p2/driveline.json"))
+                .expect("json");
         Transmission::new(&DrivelineParams::from_json(&v).expect("params")).expect("trans")
     }
 
@@ -236,7 +261,10 @@ mod tests {
         assert!((r.output_torque - 0.66 * 10.0 * 0.975).abs() < 1e-12);
         // Neutral.
         let r = t.evaluate(0, 50.0, 20.0);
-        assert_eq!((r.output_torque, r.input_speed, r.loss_power), (0.0, 0.0, 0.0));
+        assert_eq!(
+            (r.output_torque, r.input_speed, r.loss_power),
+            (0.0, 0.0, 0.0)
+        );
         assert_eq!(t.ratio_output(0), 0.0);
         assert_eq!(t.reflected_inertia(0, 0.25), 0.0);
         assert!((t.reflected_inertia(2, 0.25) - 0.3 * 3.04 * 3.04).abs() < 1e-12);

@@ -3,7 +3,8 @@
 
 use plant_core::{BuildCtx, Component, Inputs, Outputs, StepCtx};
 use plant_drivetrain::{
-    Chassis, ChassisInputs, ChassisParams, DrivelineParams, FinalDrive, TorqueConverter, TorqueConverterParams, Transmission,
+    Chassis, ChassisInputs, ChassisParams, DrivelineParams, FinalDrive, TorqueConverter,
+    TorqueConverterParams, Transmission,
 };
 use proptest::prelude::*;
 use serde_json::Value;
@@ -11,13 +12,18 @@ use serde_json::Value;
 const DT: f64 = 0.01;
 
 fn chassis_json() -> Value {
-    serde_json::from_str(include_str!("../../data/reference/wsu_p2/chassis.json")).expect("chassis.json")
+    serde_json::from_str(include_str!("../../data/reference/wsu_p2/chassis.json"))
+        .expect("chassis.json")
 }
 fn driveline_json() -> Value {
-    serde_json::from_str(include_str!("../../data/reference/wsu_p2/driveline.json")).expect("driveline.json")
+    serde_json::from_str(include_str!("../../data/reference/wsu_p2/driveline.json"))
+        .expect("driveline.json")
 }
 fn tc_json() -> Value {
-    serde_json::from_str(include_str!("../../data/reference/wsu_p2/torque_converter.json")).expect("torque_converter.json")
+    serde_json::from_str(include_str!(
+        "../../data/reference/wsu_p2/torque_converter.json"
+    ))
+    .expect("torque_converter.json")
 }
 fn tc_params() -> Value {
     serde_json::json!({"torque_converter": tc_json(), "driveline": driveline_json()})
@@ -59,11 +65,19 @@ impl Block {
         }
     }
     fn set(&mut self, name: &str, v: f64) {
-        let i = self.ins.iter().position(|n| n == name).unwrap_or_else(|| panic!("no input {name}"));
+        let i = self
+            .ins
+            .iter()
+            .position(|n| n == name)
+            .unwrap_or_else(|| panic!("no input {name}"));
         self.u[i] = v;
     }
     fn get(&self, name: &str) -> f64 {
-        let i = self.outs.iter().position(|n| n == name).unwrap_or_else(|| panic!("no output {name}"));
+        let i = self
+            .outs
+            .iter()
+            .position(|n| n == name)
+            .unwrap_or_else(|| panic!("no output {name}"));
         self.y[i]
     }
     fn eval(&mut self, ctx: &StepCtx) {
@@ -113,8 +127,21 @@ impl Rig {
 
     /// One step with gear, clutch, engine torque as a function of the shaft speed, motor
     /// torque and brake torque.
-    fn step(&mut self, gear: f64, locked: bool, engine: impl Fn(f64) -> f64, motor: f64, friction: f64, brake: f64, grade: f64) -> Sample {
-        let ctx = StepCtx { t: self.k as f64 * DT, dt: DT, step: self.k };
+    fn step(
+        &mut self,
+        gear: f64,
+        locked: bool,
+        engine: impl Fn(f64) -> f64,
+        motor: f64,
+        friction: f64,
+        brake: f64,
+        grade: f64,
+    ) -> Sample {
+        let ctx = StepCtx {
+            t: self.k as f64 * DT,
+            dt: DT,
+            step: self.k,
+        };
         self.ch.set("brake_torque", brake);
         self.ch.set("road_grade", grade);
         for _ in 0..2 {
@@ -130,16 +157,20 @@ impl Rig {
             self.tc.set("motor_torque", motor);
             self.tc.set("engine_friction", friction);
             self.tc.eval(&ctx);
-            self.tc.set("engine_torque", engine(self.tc.get("shaft_speed")));
+            self.tc
+                .set("engine_torque", engine(self.tc.get("shaft_speed")));
             self.tc.eval(&ctx);
             self.tr.set("input_torque", self.tc.get("turbine_torque"));
-            self.tr.set("input_inertia", self.tc.get("reflected_inertia"));
+            self.tr
+                .set("input_inertia", self.tc.get("reflected_inertia"));
             self.tr.eval(&ctx);
             self.fd.set("input_torque", self.tr.get("output_torque"));
-            self.fd.set("input_inertia", self.tr.get("reflected_inertia"));
+            self.fd
+                .set("input_inertia", self.tr.get("reflected_inertia"));
             self.fd.eval(&ctx);
             self.ch.set("axle_torque", self.fd.get("axle_torque"));
-            self.ch.set("drive_inertia", self.fd.get("reflected_inertia"));
+            self.ch
+                .set("drive_inertia", self.fd.get("reflected_inertia"));
             self.ch.eval(&ctx);
         }
         let w_p = self.tc.get("shaft_speed");
@@ -178,7 +209,10 @@ fn coast_coefficients() -> (f64, f64, f64) {
 fn coast_down_in_neutral_matches_road_load() {
     let (a, b, c) = coast_coefficients();
     // The SPEC's rounded values.
-    assert!((a - 163.3).abs() < 0.05 && (b - 1.815).abs() < 0.001 && (c - 0.4558).abs() < 0.0001, "{a} {b} {c}");
+    assert!(
+        (a - 163.3).abs() < 0.05 && (b - 1.815).abs() < 0.001 && (c - 0.4558).abs() < 0.0001,
+        "{a} {b} {c}"
+    );
     let m_eq = 1850.0 + 4.8 / (0.34 * 0.34);
     let mut rig = Rig::new(100.0 / 3.6, 0.0);
     let mut checked = Vec::new();
@@ -220,10 +254,18 @@ fn eighth_gear_locked_engine_drag_matches_d2_to_d4() {
         assert!((s.w_p - w_t).abs() < 1e-9 && (s.w_t - w_t).abs() < 1e-9);
         assert!((s.m_eq - m_eq).abs() < 1e-9, "{} {}", s.m_eq, m_eq);
         let extra = -s.a * m_eq - (a + b * s.v + c * s.v * s.v);
-        let expected = (heywood_friction(w_t) + 2.0 + 0.01 * w_t) * i_g * i_fd / (eta_g * eta_d) / r;
-        assert!((extra - expected).abs() < 1e-9 * expected, "step {k}: {extra} vs {expected}");
+        let expected =
+            (heywood_friction(w_t) + 2.0 + 0.01 * w_t) * i_g * i_fd / (eta_g * eta_d) / r;
+        assert!(
+            (extra - expected).abs() < 1e-9 * expected,
+            "step {k}: {extra} vs {expected}"
+        );
         if k == 0 {
-            at_100 = Some((extra, heywood_friction(w_t), w_t * 30.0 / std::f64::consts::PI));
+            at_100 = Some((
+                extra,
+                heywood_friction(w_t),
+                w_t * 30.0 / std::f64::consts::PI,
+            ));
         }
     }
     let (extra, t_f, n) = at_100.expect("first step");
@@ -238,7 +280,10 @@ fn k_factor_converter() {
     // Stall.
     let t = tc.torques(2000.0 * rpm, 0.0);
     let t_p = (2000.0f64 / 145.0).powi(2);
-    assert!((t.pump - t_p).abs() < 1e-9 && (t.turbine - 2.1 * t_p).abs() < 1e-9, "{t:?}");
+    assert!(
+        (t.pump - t_p).abs() < 1e-9 && (t.turbine - 2.1 * t_p).abs() < 1e-9,
+        "{t:?}"
+    );
     // Coupling point SR = 0.87: TR = 1, K = 260 + 0.7 * 140 = 358.
     let t = tc.torques(2000.0 * rpm, 0.87 * 2000.0 * rpm);
     assert!((t.pump - (2000.0f64 / 358.0).powi(2)).abs() < 1e-9);
@@ -249,7 +294,10 @@ fn k_factor_converter() {
     // Overrun: turbine faster, both torques negative, K at w_p / w_t.
     let t = tc.torques(1000.0 * rpm, 2000.0 * rpm);
     let k = 167.0;
-    assert!((t.pump + (2000.0f64 / k).powi(2)).abs() < 1e-9 && t.pump == t.turbine, "{t:?}");
+    assert!(
+        (t.pump + (2000.0f64 / k).powi(2)).abs() < 1e-9 && t.pump == t.turbine,
+        "{t:?}"
+    );
     // Shaft at rest, wheels turning: overrun with K(0).
     let t = tc.torques(0.0, 500.0 * rpm);
     assert!((t.pump + (500.0f64 / 145.0).powi(2)).abs() < 1e-9);
@@ -300,7 +348,11 @@ fn standstill_with_brake_holds_below_threshold_and_starts_above() {
     let m_g_c0 = 1850.0 * 9.81 * 0.009;
     let threshold = brake + m_g_c0 * 0.34; // axle torque, Nm
     let m_eq = 1850.0 + 4.8 / (0.34 * 0.34);
-    let u = |t: f64| ChassisInputs { axle_torque: t, brake_torque: brake, ..Default::default() };
+    let u = |t: f64| ChassisInputs {
+        axle_torque: t,
+        brake_torque: brake,
+        ..Default::default()
+    };
     for _ in 0..500 {
         let f = ch.step(DT, &u(threshold - 0.5));
         assert_eq!(f.acceleration, 0.0);
@@ -312,7 +364,12 @@ fn standstill_with_brake_holds_below_threshold_and_starts_above() {
     // Just above: leaves rest with ((T_axle - T_brake) / r) / m_eq, no rolling resistance.
     let f = ch.step(DT, &u(threshold + 0.5));
     let expected = ((threshold + 0.5 - brake) / 0.34) / m_eq;
-    assert!((f.acceleration - expected).abs() < 1e-12, "{} {}", f.acceleration, expected);
+    assert!(
+        (f.acceleration - expected).abs() < 1e-12,
+        "{} {}",
+        f.acceleration,
+        expected
+    );
     assert!((ch.speed() - expected * DT).abs() < 1e-15);
     // Next step, with v > 0, rolling resistance acts and the net force is tiny but the
     // distance grows by v(t_k) dt.
@@ -323,12 +380,24 @@ fn standstill_with_brake_holds_below_threshold_and_starts_above() {
     let mut ch = chassis();
     let theta = (0.1f64).atan();
     let hold = (1850.0 * 9.81 * theta.sin() + 1850.0 * 9.81 * theta.cos() * 0.009) * 0.34 + brake;
-    let ug = |t: f64| ChassisInputs { axle_torque: t, brake_torque: brake, road_grade_pct: 10.0, ..Default::default() };
+    let ug = |t: f64| ChassisInputs {
+        axle_torque: t,
+        brake_torque: brake,
+        road_grade_pct: 10.0,
+        ..Default::default()
+    };
     assert_eq!(ch.step(DT, &ug(hold - 1.0)).acceleration, 0.0);
     assert!(ch.step(DT, &ug(hold + 1.0)).acceleration > 0.0);
     // Pedal-only brake (benches): 100 % pedal = 6000 Nm.
     let ch = chassis();
-    let f = ch.forces(0.0, &ChassisInputs { axle_torque: 6000.0, brake_pedal: 100.0, ..Default::default() });
+    let f = ch.forces(
+        0.0,
+        &ChassisInputs {
+            axle_torque: 6000.0,
+            brake_pedal: 100.0,
+            ..Default::default()
+        },
+    );
     assert_eq!((f.acceleration, f.brake_torque), (0.0, 6000.0));
 }
 
@@ -336,7 +405,10 @@ fn standstill_with_brake_holds_below_threshold_and_starts_above() {
 struct Lcg(u64);
 impl Lcg {
     fn next(&mut self) -> f64 {
-        self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        self.0 = self
+            .0
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
         (self.0 >> 11) as f64 / (1u64 << 53) as f64
     }
 }
@@ -354,7 +426,11 @@ fn energy_balance(gear: f64, locked: bool, seed: u64) -> f64 {
     for k in 0..3000 {
         if k % 50 == 0 {
             motor = -80.0 + 300.0 * rng.next();
-            brake = if rng.next() < 0.3 { 400.0 * rng.next() } else { 0.0 };
+            brake = if rng.next() < 0.3 {
+                400.0 * rng.next()
+            } else {
+                0.0
+            };
         }
         let s = rig.step(gear, locked, |_| 0.0, motor, 0.0, brake, 2.0);
         assert!(s.v > 1.0, "keep away from standstill: {}", s.v);
@@ -368,7 +444,13 @@ fn energy_balance(gear: f64, locked: bool, seed: u64) -> f64 {
     let end = rig.step(gear, locked, |_| 0.0, 0.0, 0.0, 0.0, 2.0);
     let s0 = first.expect("first");
     let _ = last;
-    let shaft_ke = |s: &Sample| if locked { 0.0 } else { 0.5 * 0.25 * s.w_p * s.w_p };
+    let shaft_ke = |s: &Sample| {
+        if locked {
+            0.0
+        } else {
+            0.5 * 0.25 * s.w_p * s.w_p
+        }
+    };
     let ke = |s: &Sample| 0.5 * s.m_eq * s.v * s.v + shaft_ke(s);
     let d_ke = ke(&end) - ke(&s0);
     let err = (w_in - d_ke - losses) / gross;
@@ -385,9 +467,18 @@ fn energy_balance(gear: f64, locked: bool, seed: u64) -> f64 {
 
 #[test]
 fn energy_balance_over_a_random_torque_profile() {
-    for (gear, locked, seed) in [(4.0, true, 1), (4.0, false, 2), (3.0, false, 3), (6.0, true, 4)] {
+    for (gear, locked, seed) in [
+        (4.0, true, 1),
+        (4.0, false, 2),
+        (3.0, false, 3),
+        (6.0, true, 4),
+    ] {
         let err = energy_balance(gear, locked, seed);
-        assert!(err.abs() < 0.005, "gear {gear} locked {locked}: energy error {:.3} %", 100.0 * err);
+        assert!(
+            err.abs() < 0.005,
+            "gear {gear} locked {locked}: energy error {:.3} %",
+            100.0 * err
+        );
     }
 }
 
@@ -408,14 +499,20 @@ fn extensions_change_the_equations() {
     d["ext"] = serde_json::json!({"spin_loss_a_Nm": 1.0, "spin_loss_b_Nm_s_per_rad": 0.02});
     let tr = Transmission::new(&DrivelineParams::from_json(&d).expect("ext")).expect("trans");
     assert!((tr.spin_loss(100.0) - (3.0 + 0.03 * 100.0)).abs() < 1e-12);
-    let fd_build = plant_core::find_kind("drivetrain.final_drive").expect("fd kind").build;
-    let e = fd_build(&BuildCtx { id: "fd", dt: DT }, &d).err().expect("fd has no ext");
+    let fd_build = plant_core::find_kind("drivetrain.final_drive")
+        .expect("fd kind")
+        .build;
+    let e = fd_build(&BuildCtx { id: "fd", dt: DT }, &d)
+        .err()
+        .expect("fd has no ext");
     assert_eq!(e.path, "ext");
 }
 
 fn build_err(kind: &str, params: &Value) -> plant_core::ParamError {
     let k = plant_core::find_kind(kind).unwrap_or_else(|| panic!("kind {kind}"));
-    (k.build)(&BuildCtx { id: "x", dt: DT }, params).err().unwrap_or_else(|| panic!("{kind} accepted bad params"))
+    (k.build)(&BuildCtx { id: "x", dt: DT }, params)
+        .err()
+        .unwrap_or_else(|| panic!("{kind} accepted bad params"))
 }
 
 #[test]
@@ -425,11 +522,16 @@ fn bad_parameters_name_the_field() {
     assert_eq!(build_err("drivetrain.chassis", &c).path, "mass_kg");
     let mut c = chassis_json();
     c["spare_tyre"] = serde_json::json!(1.0);
-    assert!(build_err("drivetrain.chassis", &c).message.contains("spare_tyre"));
+    assert!(build_err("drivetrain.chassis", &c)
+        .message
+        .contains("spare_tyre"));
 
     let mut d = driveline_json();
     d["gear_efficiency"][2] = serde_json::json!(1.02);
-    assert_eq!(build_err("drivetrain.transmission", &d).path, "gear_efficiency[2]");
+    assert_eq!(
+        build_err("drivetrain.transmission", &d).path,
+        "gear_efficiency[2]"
+    );
     let mut d = driveline_json();
     d["gear_ratios"] = serde_json::json!([4.62, 3.04, 2.07, 1.66, 1.26, 1.0, 0.85]);
     let e = build_err("drivetrain.transmission", &d);
@@ -440,47 +542,123 @@ fn bad_parameters_name_the_field() {
     let mut t = tc_params();
     t["torque_converter"]["capacity_factor"]["axes"][0]["values"][3] = serde_json::json!(0.15);
     let e = build_err("drivetrain.torque_converter", &t);
-    assert!(e.path.starts_with("torque_converter.capacity_factor"), "{e}");
+    assert!(
+        e.path.starts_with("torque_converter.capacity_factor"),
+        "{e}"
+    );
     assert!(e.message.contains("strictly increasing"), "{e}");
     let mut t = tc_params();
     t["driveline"]["shaft_inertia_kg_m2"] = serde_json::json!(0.0);
-    assert_eq!(build_err("drivetrain.torque_converter", &t).path, "driveline.shaft_inertia_kg_m2");
+    assert_eq!(
+        build_err("drivetrain.torque_converter", &t).path,
+        "driveline.shaft_inertia_kg_m2"
+    );
     let mut t = tc_params();
     t["torque_converter"]["lockup"]["locked_slip_rpm"] = serde_json::json!(50.0);
-    assert_eq!(build_err("drivetrain.torque_converter", &t).path, "torque_converter.lockup.locked_slip_rpm");
+    assert_eq!(
+        build_err("drivetrain.torque_converter", &t).path,
+        "torque_converter.lockup.locked_slip_rpm"
+    );
 }
 
 #[test]
 fn registered_ports_follow_the_architecture() {
     let names = |kind: &str, p: &Value| {
-        let c = (plant_core::find_kind(kind).expect("kind").build)(&BuildCtx { id: "x", dt: DT }, p).expect("build");
+        let c =
+            (plant_core::find_kind(kind).expect("kind").build)(&BuildCtx { id: "x", dt: DT }, p)
+                .expect("build");
         assert_eq!(c.kind(), kind);
         let i: Vec<String> = c.input_ports().iter().map(|p| p.name.to_string()).collect();
-        let o: Vec<String> = c.output_ports().iter().map(|p| p.name.to_string()).collect();
+        let o: Vec<String> = c
+            .output_ports()
+            .iter()
+            .map(|p| p.name.to_string())
+            .collect();
         (i, o)
     };
     let (i, o) = names("drivetrain.torque_converter", &tc_params());
-    assert_eq!(i, ["engine_torque", "motor_torque", "engine_friction", "turbine_speed", "gear_ratio", "locked"]);
-    assert_eq!(o, ["shaft_speed", "turbine_torque", "reflected_inertia", "pump_torque", "loss_power"]);
-    let (i, o) = names("drivetrain.transmission", &driveline_json());
-    assert_eq!(i, ["input_torque", "gear", "output_speed", "input_inertia"]);
-    assert_eq!(o, ["input_speed", "output_torque", "ratio", "reflected_inertia", "loss_power"]);
-    let (i, o) = names("drivetrain.final_drive", &driveline_json());
-    assert_eq!(i, ["input_torque", "wheel_speed", "input_inertia"]);
-    assert_eq!(o, ["input_speed", "axle_torque", "reflected_inertia", "loss_power"]);
-    let (i, o) = names("drivetrain.chassis", &chassis_json());
     assert_eq!(
         i,
-        ["axle_torque", "brake_torque", "brake_pedal", "drive_inertia", "road_grade", "ambient_temp", "ambient_pressure", "extra_force"]
+        [
+            "engine_torque",
+            "motor_torque",
+            "engine_friction",
+            "turbine_speed",
+            "gear_ratio",
+            "locked"
+        ]
     );
     assert_eq!(
         o,
-        ["vehicle_speed", "wheel_speed", "distance", "acceleration", "aero_power", "rolling_power", "grade_power", "brake_power"]
+        [
+            "shaft_speed",
+            "turbine_torque",
+            "reflected_inertia",
+            "pump_torque",
+            "loss_power"
+        ]
+    );
+    let (i, o) = names("drivetrain.transmission", &driveline_json());
+    assert_eq!(i, ["input_torque", "gear", "output_speed", "input_inertia"]);
+    assert_eq!(
+        o,
+        [
+            "input_speed",
+            "output_torque",
+            "ratio",
+            "reflected_inertia",
+            "loss_power"
+        ]
+    );
+    let (i, o) = names("drivetrain.final_drive", &driveline_json());
+    assert_eq!(i, ["input_torque", "wheel_speed", "input_inertia"]);
+    assert_eq!(
+        o,
+        [
+            "input_speed",
+            "axle_torque",
+            "reflected_inertia",
+            "loss_power"
+        ]
+    );
+    let (i, o) = names("drivetrain.chassis", &chassis_json());
+    assert_eq!(
+        i,
+        [
+            "axle_torque",
+            "brake_torque",
+            "brake_pedal",
+            "drive_inertia",
+            "road_grade",
+            "ambient_temp",
+            "ambient_pressure",
+            "extra_force"
+        ]
+    );
+    assert_eq!(
+        o,
+        [
+            "vehicle_speed",
+            "wheel_speed",
+            "distance",
+            "acceleration",
+            "aero_power",
+            "rolling_power",
+            "grade_power",
+            "brake_power"
+        ]
     );
     // State-only outputs of the chassis declare no feedthrough.
-    let c = (plant_core::find_kind("drivetrain.chassis").expect("kind").build)(&BuildCtx { id: "x", dt: DT }, &chassis_json()).expect("build");
+    let c = (plant_core::find_kind("drivetrain.chassis")
+        .expect("kind")
+        .build)(&BuildCtx { id: "x", dt: DT }, &chassis_json())
+    .expect("build");
     let op = c.output_ports();
-    assert!(op[0].feedthrough.is_empty() && op[1].feedthrough.is_empty() && op[2].feedthrough.is_empty());
+    assert!(
+        op[0].feedthrough.is_empty()
+            && op[1].feedthrough.is_empty()
+            && op[2].feedthrough.is_empty()
+    );
 }
 
 proptest! {

@@ -154,13 +154,21 @@ pub struct Tcm {
 }
 
 fn check_gear_axis(path: &str, axis: &[f64], first: usize) -> Result<(), ParamError> {
-    let ok = axis.len() == NUM_GEARS - 1 && axis.iter().enumerate().all(|(i, &g)| g == (first + i) as f64);
+    let ok = axis.len() == NUM_GEARS - 1
+        && axis
+            .iter()
+            .enumerate()
+            .all(|(i, &g)| g == (first + i) as f64);
     if ok {
         Ok(())
     } else {
         Err(ParamError::new(
             path,
-            format!("from_gear axis must be {}..{} in steps of 1, found {axis:?}", first, first + NUM_GEARS - 2),
+            format!(
+                "from_gear axis must be {}..{} in steps of 1, found {axis:?}",
+                first,
+                first + NUM_GEARS - 2
+            ),
         ))
     }
 }
@@ -170,11 +178,19 @@ impl Tcm {
     pub fn new(p: &TcmBuildParams) -> Result<Self, ParamError> {
         let t = &p.tcm;
         check_gear_axis("tcm.upshift_speed.axes[0].values", t.upshift_speed.x(), 1)?;
-        check_gear_axis("tcm.downshift_speed.axes[0].values", t.downshift_speed.x(), 2)?;
+        check_gear_axis(
+            "tcm.downshift_speed.axes[0].values",
+            t.downshift_speed.x(),
+            2,
+        )?;
         if t.downshift_hysteresis_kmh.len() != NUM_GEARS - 1 {
             return Err(ParamError::new(
                 "tcm.downshift_hysteresis_kmh",
-                format!("needs {} values (pairs 1-2..7-8), found {}", NUM_GEARS - 1, t.downshift_hysteresis_kmh.len()),
+                format!(
+                    "needs {} values (pairs 1-2..7-8), found {}",
+                    NUM_GEARS - 1,
+                    t.downshift_hysteresis_kmh.len()
+                ),
             ));
         }
         for (i, &h) in t.downshift_hysteresis_kmh.iter().enumerate() {
@@ -198,26 +214,45 @@ impl Tcm {
         }
         check_non_negative("tcm.min_time_in_gear_s", t.min_time_in_gear_s)?;
         check_non_negative("tcm.shift_duration_s", t.shift_duration_s)?;
-        check_range("tcm.kickdown_accel_pedal_pct", t.kickdown_accel_pedal_pct, 0.0, 100.0)?;
+        check_range(
+            "tcm.kickdown_accel_pedal_pct",
+            t.kickdown_accel_pedal_pct,
+            0.0,
+            100.0,
+        )?;
         if t.kickdown_upshift_turbine_speed_rpm.len() != NUM_GEARS - 1 {
             return Err(ParamError::new(
                 "tcm.kickdown_upshift_turbine_speed_rpm",
-                format!("needs {} values (from gears 1..7), found {}", NUM_GEARS - 1, t.kickdown_upshift_turbine_speed_rpm.len()),
+                format!(
+                    "needs {} values (from gears 1..7), found {}",
+                    NUM_GEARS - 1,
+                    t.kickdown_upshift_turbine_speed_rpm.len()
+                ),
             ));
         }
         let mut kickdown_up_rpm = [0.0; NUM_GEARS - 1];
         for (i, &n) in t.kickdown_upshift_turbine_speed_rpm.iter().enumerate() {
-            kickdown_up_rpm[i] = check_positive(&format!("tcm.kickdown_upshift_turbine_speed_rpm[{i}]"), n)?;
+            kickdown_up_rpm[i] =
+                check_positive(&format!("tcm.kickdown_upshift_turbine_speed_rpm[{i}]"), n)?;
         }
-        check_positive("tcm.kickdown_downshift_max_turbine_speed_rpm", t.kickdown_downshift_max_turbine_speed_rpm)?;
-        check_non_negative("tcm.check_locked_speed_min_rpm", t.check_locked_speed_min_rpm)?;
+        check_positive(
+            "tcm.kickdown_downshift_max_turbine_speed_rpm",
+            t.kickdown_downshift_max_turbine_speed_rpm,
+        )?;
+        check_non_negative(
+            "tcm.check_locked_speed_min_rpm",
+            t.check_locked_speed_min_rpm,
+        )?;
         check_non_negative("tcm.check_speed_max_rpm", t.check_speed_max_rpm)?;
 
         let d = &p.driveline;
         if d.gear_ratios.len() != NUM_GEARS {
             return Err(ParamError::new(
                 "driveline.gear_ratios",
-                format!("needs {NUM_GEARS} ratios (gears 1..{NUM_GEARS}), found {}", d.gear_ratios.len()),
+                format!(
+                    "needs {NUM_GEARS} ratios (gears 1..{NUM_GEARS}), found {}",
+                    d.gear_ratios.len()
+                ),
             ));
         }
         let mut ratios = [0.0; NUM_GEARS];
@@ -225,16 +260,38 @@ impl Tcm {
             ratios[i] = check_positive(&format!("driveline.gear_ratios[{i}]"), r)?;
         }
         let i_fd = check_positive("driveline.final_drive_ratio", d.final_drive_ratio)?;
-        let r = check_positive("chassis.wheel_rolling_radius_m", p.chassis.wheel_rolling_radius_m)?;
+        let r = check_positive(
+            "chassis.wheel_rolling_radius_m",
+            p.chassis.wheel_rolling_radius_m,
+        )?;
 
         let l = &p.torque_converter.lockup;
-        check_range("torque_converter.lockup.min_gear", l.min_gear, 1.0, NUM_GEARS as f64)?;
+        check_range(
+            "torque_converter.lockup.min_gear",
+            l.min_gear,
+            1.0,
+            NUM_GEARS as f64,
+        )?;
         if l.min_gear.fract() != 0.0 {
-            return Err(ParamError::new("torque_converter.lockup.min_gear", format!("must be a whole gear number, found {}", l.min_gear)));
+            return Err(ParamError::new(
+                "torque_converter.lockup.min_gear",
+                format!("must be a whole gear number, found {}", l.min_gear),
+            ));
         }
-        check_non_negative("torque_converter.lockup.engage_speed_kmh", l.engage_speed_kmh)?;
-        check_range("torque_converter.lockup.engage_brake_pedal_max_pct", l.engage_brake_pedal_max_pct, 0.0, 100.0)?;
-        check_non_negative("torque_converter.lockup.release_speed_kmh", l.release_speed_kmh)?;
+        check_non_negative(
+            "torque_converter.lockup.engage_speed_kmh",
+            l.engage_speed_kmh,
+        )?;
+        check_range(
+            "torque_converter.lockup.engage_brake_pedal_max_pct",
+            l.engage_brake_pedal_max_pct,
+            0.0,
+            100.0,
+        )?;
+        check_non_negative(
+            "torque_converter.lockup.release_speed_kmh",
+            l.release_speed_kmh,
+        )?;
 
         Ok(Tcm {
             up: t.upshift_speed.clone(),
@@ -261,7 +318,14 @@ impl Tcm {
 
     /// The initial state: gear 1, no shift, clutch open, time in gear expired.
     pub fn initial_state(min_time_in_gear: f64) -> TcmState {
-        TcmState { gear: 1, target: 1, shifting: false, shift_timer: 0.0, time_in_gear: min_time_in_gear, locked: false }
+        TcmState {
+            gear: 1,
+            target: 1,
+            shifting: false,
+            shift_timer: 0.0,
+            time_in_gear: min_time_in_gear,
+            locked: false,
+        }
     }
 
     /// The present state.
@@ -320,7 +384,10 @@ impl Tcm {
             return Some(g + 1);
         }
         if g > 1 && v_kmh < self.downshift_speed(g, pedal) {
-            let target = (2..g).rev().find(|&gp| v_kmh >= self.downshift_speed(gp, pedal)).unwrap_or(1);
+            let target = (2..g)
+                .rev()
+                .find(|&gp| v_kmh >= self.downshift_speed(gp, pedal))
+                .unwrap_or(1);
             return Some(target);
         }
         None
@@ -328,12 +395,27 @@ impl Tcm {
 
     /// One decision (S1-S5, then T7) from state `s`, vehicle speed `v_mps` m/s, accelerator and
     /// brake pedals % and step `dt` s: the new state. Pure.
-    pub fn decide(&self, s: &TcmState, v_mps: f64, accel_pedal: f64, brake_pedal: f64, dt: f64) -> TcmState {
+    pub fn decide(
+        &self,
+        s: &TcmState,
+        v_mps: f64,
+        accel_pedal: f64,
+        brake_pedal: f64,
+        dt: f64,
+    ) -> TcmState {
         let mut n = *s;
         n.gear = n.gear.clamp(1, NUM_GEARS as u8);
         n.target = n.target.clamp(1, NUM_GEARS as u8);
-        let v_mps = if v_mps.is_finite() { v_mps.max(0.0) } else { 0.0 };
-        let pedal = if accel_pedal.is_nan() { 0.0 } else { accel_pedal };
+        let v_mps = if v_mps.is_finite() {
+            v_mps.max(0.0)
+        } else {
+            0.0
+        };
+        let pedal = if accel_pedal.is_nan() {
+            0.0
+        } else {
+            accel_pedal
+        };
         if n.shifting {
             // (S1)
             n.shift_timer += dt;
@@ -363,7 +445,10 @@ impl Tcm {
             if v_kmh < self.lock_release_kmh || n.gear < self.lock_min_gear {
                 n.locked = false;
             }
-        } else if n.gear >= self.lock_min_gear && v_kmh > self.lock_engage_kmh && brake_pedal < self.lock_brake_max {
+        } else if n.gear >= self.lock_min_gear
+            && v_kmh > self.lock_engage_kmh
+            && brake_pedal < self.lock_brake_max
+        {
             n.locked = true;
         }
         n
@@ -403,7 +488,13 @@ impl Tcm {
         if ctx.step == 0 {
             self.state
         } else {
-            self.decide(&self.state, u.get(input::vehicle_speed), u.get(input::accel_pedal), u.get(input::brake_pedal), ctx.dt)
+            self.decide(
+                &self.state,
+                u.get(input::vehicle_speed),
+                u.get(input::accel_pedal),
+                u.get(input::brake_pedal),
+                ctx.dt,
+            )
         }
     }
 }
@@ -432,10 +523,17 @@ impl Component for Tcm {
     }
 }
 
-fn build(_ctx: &plant_core::BuildCtx<'_>, params: &serde_json::Value) -> Result<Box<dyn Component>, ParamError> {
+fn build(
+    _ctx: &plant_core::BuildCtx<'_>,
+    params: &serde_json::Value,
+) -> Result<Box<dyn Component>, ParamError> {
     Ok(Box::new(Tcm::from_json(params)?))
 }
-plant_core::register_component!("soft_ecus.tcm", "Shift schedule (S1-S5) and torque-converter lock-up logic (T7)", build);
+plant_core::register_component!(
+    "soft_ecus.tcm",
+    "Shift schedule (S1-S5) and torque-converter lock-up logic (T7)",
+    build
+);
 
 #[cfg(test)]
 mod tests {
@@ -465,7 +563,14 @@ mod tests {
 
     /// In gear `g`, no shift, time in gear expired, clutch as given.
     fn in_gear(t: &mut Tcm, g: u8, locked: bool) {
-        t.set_state(TcmState { gear: g, target: g, shifting: false, shift_timer: 0.0, time_in_gear: 1.0, locked });
+        t.set_state(TcmState {
+            gear: g,
+            target: g,
+            shifting: false,
+            shift_timer: 0.0,
+            time_in_gear: 1.0,
+            locked,
+        });
     }
 
     #[test]
@@ -497,11 +602,17 @@ mod tests {
         for (i, &(k, from, to, v)) in decisions.iter().enumerate() {
             let line = up10[i] + (up25[i] - up10[i]) * (20.0 - 10.0) / 15.0;
             assert_eq!((from, to), (i as u8 + 1, i as u8 + 2));
-            assert!(v > line && v <= line + ramp + 1e-9, "{from}->{to} at {v} km/h, line {line}");
+            assert!(
+                v > line && v <= line + ramp + 1e-9,
+                "{from}->{to} at {v} km/h, line {line}"
+            );
             // The ratio steps 40 steps (0.4 s) after the decision.
             assert_eq!(ratio_steps[i], (k + 40, to));
         }
-        assert!((decisions[0].3 - 14.0).abs() < 0.01, "1->2 at 20 % pedal is 14 km/h");
+        assert!(
+            (decisions[0].3 - 14.0).abs() < 0.01,
+            "1->2 at 20 % pedal is 14 km/h"
+        );
     }
 
     #[test]
@@ -521,7 +632,10 @@ mod tests {
         };
         let line = 15.0 + 5.0 * 10.0 / 15.0;
         assert_eq!(decision.1, 2);
-        assert!(decision.0 < line && decision.0 >= line - 0.005 - 1e-9, "{decision:?}");
+        assert!(
+            decision.0 < line && decision.0 >= line - 0.005 - 1e-9,
+            "{decision:?}"
+        );
         // A sudden drop in 6th at 0 % pedal: 20 km/h < 44, highest g' in 2..5 with
         // V >= downshift(g') is 3 (13 <= 20 < 24).
         let mut t = tcm();
@@ -571,12 +685,17 @@ mod tests {
     #[test]
     fn kickdown_selects_the_lowest_gear_under_3800_rpm() {
         let t0 = tcm();
-        let n_t = |v_kmh: f64, i_g: f64| v_kmh / 3.6 / 0.34 * 3.27 * i_g * 60.0 / (2.0 * std::f64::consts::PI);
+        let n_t = |v_kmh: f64, i_g: f64| {
+            v_kmh / 3.6 / 0.34 * 3.27 * i_g * 60.0 / (2.0 * std::f64::consts::PI)
+        };
         let ratios = [4.62, 3.04, 2.07, 1.66, 1.26, 1.0, 0.85, 0.66];
         for v in [30.0, 45.0, 60.0, 80.0, 100.0, 120.0] {
             let mut t = t0.clone();
             in_gear(&mut t, 8, true);
-            t.set_state(TcmState { time_in_gear: 0.0, ..t.state() }); // kickdown ignores it
+            t.set_state(TcmState {
+                time_in_gear: 0.0,
+                ..t.state()
+            }); // kickdown ignores it
             let expected = (1..8u8).find(|&g| n_t(v, ratios[g as usize - 1]) <= 3800.0);
             let s = t.step(kmh(v), 95.0, 0.0, DT);
             match expected {
@@ -592,8 +711,15 @@ mod tests {
         // Kickdown upshift from 2nd at N_t >= 4800 rpm, with the time in gear not expired.
         let v_up = 4800.0 / n_t(1.0, 3.04);
         let mut t = t0.clone();
-        t.set_state(TcmState { time_in_gear: 0.0, ..Tcm::initial_state(1.0) });
-        t.set_state(TcmState { gear: 2, target: 2, ..t.state() });
+        t.set_state(TcmState {
+            time_in_gear: 0.0,
+            ..Tcm::initial_state(1.0)
+        });
+        t.set_state(TcmState {
+            gear: 2,
+            target: 2,
+            ..t.state()
+        });
         assert!(!t.step(kmh(v_up - 0.01), 95.0, 0.0, DT).shifting);
         let s = t.step(kmh(v_up + 0.01), 95.0, 0.0, DT);
         assert_eq!((s.shifting, s.target), (true, 3));
@@ -612,7 +738,10 @@ mod tests {
         let lock = |g: u8, locked: bool, v: f64, brake: f64| {
             let mut t = t0.clone();
             in_gear(&mut t, g, locked);
-            t.set_state(TcmState { time_in_gear: 0.0, ..t.state() }); // no shift decisions
+            t.set_state(TcmState {
+                time_in_gear: 0.0,
+                ..t.state()
+            }); // no shift decisions
             t.step(kmh(v), 20.0, brake, DT).locked
         };
         assert!(lock(3, false, 30.5, 0.0));
@@ -620,13 +749,26 @@ mod tests {
         assert!(!lock(2, false, 50.0, 0.0), "not below min_gear");
         assert!(!lock(3, false, 35.0, 5.0), "brake >= 5 %");
         assert!(lock(3, false, 35.0, 4.9));
-        assert!(lock(4, true, 35.0, 80.0), "braking does not open a locked clutch");
-        assert!(lock(4, true, 25.0, 0.0), "hysteresis: still locked at 25 km/h");
+        assert!(
+            lock(4, true, 35.0, 80.0),
+            "braking does not open a locked clutch"
+        );
+        assert!(
+            lock(4, true, 25.0, 0.0),
+            "hysteresis: still locked at 25 km/h"
+        );
         assert!(!lock(4, true, 24.9, 0.0), "release below 25 km/h");
         assert!(!lock(2, true, 60.0, 0.0), "gear below min_gear opens");
         // A ratio step to 2nd opens the clutch in the same decision.
         let mut t = t0.clone();
-        t.set_state(TcmState { gear: 3, target: 2, shifting: true, shift_timer: 0.39, time_in_gear: 0.0, locked: true });
+        t.set_state(TcmState {
+            gear: 3,
+            target: 2,
+            shifting: true,
+            shift_timer: 0.39,
+            time_in_gear: 0.0,
+            locked: true,
+        });
         let s = t.step(kmh(40.0), 20.0, 0.0, DT);
         assert_eq!((s.gear, s.locked), (2, false));
     }
@@ -636,20 +778,39 @@ mod tests {
         let mut t = tcm();
         let u = [kmh(150.0), 20.0, 0.0];
         let mut y = [0.0; 3];
-        let ctx0 = StepCtx { t: 0.0, dt: DT, step: 0 };
+        let ctx0 = StepCtx {
+            t: 0.0,
+            dt: DT,
+            step: 0,
+        };
         t.outputs(&ctx0, Inputs(&u), Outputs(&mut y));
         assert_eq!(y, [1.0, 0.0, 0.0]);
         t.update(&ctx0, Inputs(&u));
-        assert_eq!(t.state(), Tcm::initial_state(1.0), "no decision, no timer at step 0");
+        assert_eq!(
+            t.state(),
+            Tcm::initial_state(1.0),
+            "no decision, no timer at step 0"
+        );
         for k in 1..200u64 {
-            let ctx = StepCtx { t: k as f64 * DT, dt: DT, step: k };
+            let ctx = StepCtx {
+                t: k as f64 * DT,
+                dt: DT,
+                step: k,
+            };
             t.outputs(&ctx, Inputs(&u), Outputs(&mut y));
             let y2 = y;
             t.outputs(&ctx, Inputs(&u), Outputs(&mut y)); // pure
             assert_eq!(y, y2);
             t.update(&ctx, Inputs(&u));
             let s = t.state();
-            assert_eq!(y, [s.gear as f64, if s.locked { 1.0 } else { 0.0 }, if s.shifting { 1.0 } else { 0.0 }]);
+            assert_eq!(
+                y,
+                [
+                    s.gear as f64,
+                    if s.locked { 1.0 } else { 0.0 },
+                    if s.shifting { 1.0 } else { 0.0 }
+                ]
+            );
             if k == 1 {
                 assert_eq!(y, [1.0, 0.0, 1.0], "first decision in step 1");
             }
@@ -657,7 +818,11 @@ mod tests {
                 assert_eq!(y[0], 2.0);
             }
         }
-        let names: Vec<String> = t.output_ports().iter().map(|p| p.name.to_string()).collect();
+        let names: Vec<String> = t
+            .output_ports()
+            .iter()
+            .map(|p| p.name.to_string())
+            .collect();
         assert_eq!(names, ["gear", "tc_lockup", "shifting"]);
         let names: Vec<String> = t.input_ports().iter().map(|p| p.name.to_string()).collect();
         assert_eq!(names, ["vehicle_speed", "accel_pedal", "brake_pedal"]);
@@ -666,14 +831,17 @@ mod tests {
 
     #[test]
     fn bad_parameters_name_the_field() {
-        let err = |p: &Value| Tcm::from_json(p).err().expect("rejected");
+        let err = |p: &Value| Tcm::from_json(p).expect_err("rejected");
         let mut p = params();
         p["tcm"]["downshift_hysteresis_kmh"] = serde_json::json!([6.0, 7.0]);
         assert_eq!(err(&p).path, "tcm.downshift_hysteresis_kmh");
         let mut p = params();
         p["tcm"]["upshift_speed"]["axes"][1]["values"][2] = serde_json::json!(5.0);
         let e = err(&p);
-        assert!(e.path.starts_with("tcm.upshift_speed") && e.message.contains("strictly increasing"), "{e}");
+        assert!(
+            e.path.starts_with("tcm.upshift_speed") && e.message.contains("strictly increasing"),
+            "{e}"
+        );
         let mut p = params();
         p["tcm"]["downshift_speed"]["values"][1][1] = serde_json::json!(16.0);
         assert_eq!(err(&p).path, "tcm.downshift_speed.values[1][1]");
@@ -687,7 +855,8 @@ mod tests {
         p["tcm"]["shift_mode"] = serde_json::json!("sport");
         assert!(err(&p).message.contains("shift_mode"));
         let mut p = params();
-        p["tcm"]["upshift_speed"]["axes"][0]["values"] = serde_json::json!([0.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0]);
+        p["tcm"]["upshift_speed"]["axes"][0]["values"] =
+            serde_json::json!([0.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0]);
         assert_eq!(err(&p).path, "tcm.upshift_speed.axes[0].values");
     }
 
