@@ -309,9 +309,17 @@ impl Cycle {
         self.speed.iter().copied().fold(0.0, f64::max)
     }
 
-    /// Speed at `t` (m/s), linear interpolation, clamped outside the cycle.
+    /// Speed at `t` (m/s), linear interpolation, clamped outside the cycle (binary search;
+    /// use [`Cycle::speed_sampler`] for stepping).
     pub fn speed_at(&self, t: f64) -> f64 {
-        Sampler::new(self.time.clone(), self.speed.clone()).linear(t)
+        interp(&self.time, &self.speed, t)
+    }
+
+    /// Grade at `t` (%), linear interpolation, clamped; 0 for a flat cycle.
+    pub fn grade_at(&self, t: f64) -> f64 {
+        self.grade
+            .as_ref()
+            .map_or(0.0, |g| interp(&self.time, g, t))
     }
 
     /// A [`Sampler`] over the speed (m/s) for O(1) sequential sampling (`linear`, and `slope`
@@ -373,13 +381,9 @@ impl Cycle {
     }
 
     /// The cycle as a LOG_SCHEMA log (`vehicle_speed` in km/h, `road_grade` when present).
-    pub fn to_log(&self) -> Log {
-        let mut log = match Log::new(self.name.clone(), self.time.clone()) {
-            Ok(l) => l,
-            Err(_) => {
-                return Log::new(self.name.clone(), vec![0.0]).unwrap_or_else(|_| unreachable!())
-            }
-        };
+    /// Errors only for a cycle whose public fields were made inconsistent.
+    pub fn to_log(&self) -> Result<Log, LogError> {
+        let mut log = Log::new(self.name.clone(), self.time.clone())?;
         let col = |name: &str, values: Vec<f64>| {
             let s = plant_data::signal(name);
             plant_data::Column {
@@ -389,15 +393,32 @@ impl Cycle {
                 values,
             }
         };
-        let _ = log.add_column(col(
+        log.add_column(col(
             "vehicle_speed",
             self.speed.iter().map(|v| v * 3.6).collect(),
-        ));
+        ))?;
         if let Some(g) = &self.grade {
-            let _ = log.add_column(col("road_grade", g.clone()));
+            log.add_column(col("road_grade", g.clone()))?;
         }
-        log
+        Ok(log)
     }
+}
+
+/// Linear interpolation of `values` over `time` at `t`, clamped outside (binary search).
+fn interp(time: &[f64], values: &[f64], t: f64) -> f64 {
+    let n = time.len().min(values.len());
+    if n == 0 {
+        return f64::NAN;
+    }
+    if t <= time[0] || n == 1 {
+        return values[0];
+    }
+    if t >= time[n - 1] {
+        return values[n - 1];
+    }
+    let k = time[..n].partition_point(|&x| x <= t);
+    let (t0, t1) = (time[k - 1], time[k]);
+    values[k - 1] + (t - t0) / (t1 - t0) * (values[k] - values[k - 1])
 }
 
 #[cfg(test)]

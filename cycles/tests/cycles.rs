@@ -97,12 +97,17 @@ fn resample_repeat() {
     let mut s = c.speed_sampler();
     assert_eq!(s.linear(100.5), 0.5 * (c.speed[100] + c.speed[101]));
     assert_eq!(c.speed_at(100.0), c.speed[100]);
+    assert_eq!(
+        c.speed_at(100.25),
+        c.speed[100] + 0.25 * (c.speed[101] - c.speed[100])
+    );
+    assert_eq!(c.grade_at(3.0), 0.0);
 }
 
 #[test]
 fn log_round_trip() {
     let c = Cycle::builtin("us06").unwrap();
-    let log: Log = c.to_log();
+    let log: Log = c.to_log().unwrap();
     let back = Cycle::from_log(&log).unwrap();
     assert_eq!(back.time, c.time);
     for (a, b) in back.speed.iter().zip(&c.speed) {

@@ -8,6 +8,18 @@
 //!   `panasonic_18650pf`, `bmw_i3_tum`, `fastsim_cycle`);
 //! - [`writer`]: [`LogWriter`], a streaming CSV writer the reader round-trips;
 //! - [`reference`]: the embedded `wsu_p2` reference parameter files.
+//!
+//! ```
+//! use plant_data::Log;
+//! let text = "time,vehicle_speed[mph],gear\n0,0,1\n1,10,\n2,20,2\n";
+//! let log = Log::from_reader("demo.csv", text.as_bytes(), None).unwrap();
+//! assert!((log.values("vehicle_speed").unwrap()[1] - 16.09344).abs() < 1e-9); // km/h
+//! assert_eq!(log.values("gear").unwrap(), &[1.0, 1.0, 2.0]); // zero-order hold
+//! let mut s = log.sampler("vehicle_speed").unwrap();
+//! assert!((s.linear(0.5) - 8.04672).abs() < 1e-9);
+//! let e = Log::from_reader("demo.csv", "time,gear\n0,x\n".as_bytes(), None).unwrap_err();
+//! assert_eq!(e.to_string(), "demo.csv: row 2, column gear: \"x\" is not a number");
+//! ```
 
 pub mod error;
 pub mod log;

@@ -266,8 +266,11 @@ impl Log {
     /// The log with column `name` set to the constant `value` (in the signal's canonical unit,
     /// e.g. `with_constant("ambient_temp", 0.0)` for 0 degC), for an input the log lacks. An
     /// existing column of that name is replaced. A name outside the signal table becomes a
-    /// pass-through column of unit `-`.
+    /// pass-through column of unit `-`. `time` cannot be set (the log is returned unchanged).
     pub fn with_constant(mut self, name: &str, value: f64) -> Log {
+        if name == "time" {
+            return self;
+        }
         let (unit, quantity) = match signals::signal(name) {
             Some(s) => (s.unit.to_string(), Some(s.quantity)),
             None => ("-".to_string(), None),

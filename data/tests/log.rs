@@ -590,3 +590,20 @@ fn repeated_time_policy() {
         "{e}"
     );
 }
+
+#[test]
+fn bmw_grade_stats() {
+    let map = ColumnMap::builtin("bmw_i3_tum").unwrap();
+    for trip in ["TripA01", "TripA06"] {
+        let log = Log::read(
+            &measured(&format!("vehicle_bmw_i3_tum_realdriving/{trip}.csv.gz")),
+            Some(&map),
+        )
+        .unwrap();
+        let g = log.values("road_grade").unwrap();
+        let mean_abs = g.iter().map(|x| x.abs()).sum::<f64>() / g.len() as f64;
+        let max = g.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        eprintln!("{trip}: mean |grade| {mean_abs:.2} %, max {max:.1} %");
+        assert!(mean_abs < 6.0, "{trip}: mean |grade| {mean_abs}");
+    }
+}
