@@ -256,6 +256,14 @@ impl Cell {
     ///
     /// SOC is clamped to [0, 100].
     pub fn step(&mut self, dt: f64, i: f64) -> StepEnergy {
+        let t = self.temp_k;
+        self.step_to_temp(dt, i, t)
+    }
+
+    /// As [`Cell::step`], and sets the cell temperature of `t_k+1` to `new_temp_k` (K) before
+    /// the coefficients are re-read (one table pass per step). The step itself uses the
+    /// coefficients of `t_k`.
+    pub fn step_to_temp(&mut self, dt: f64, i: f64, new_temp_k: f64) -> StepEnergy {
         let c = self.coeffs;
         let k_c = if i < 0.0 {
             self.coulombic_efficiency
@@ -276,7 +284,8 @@ impl Cell {
             let v_inf = r * i;
             let a = v0 - v_inf;
             let om1 = -(-dt / tau).exp_m1();
-            let om2 = -(-2.0 * dt / tau).exp_m1();
+            // 1 - e^2 = (1 - e)(1 + e)
+            let om2 = om1 * (2.0 - om1);
             let v1 = v0 + (v_inf - v0) * om1;
             int_v += v_inf * dt + a * tau * om1;
             let int_v2 = v_inf * v_inf * dt + 2.0 * v_inf * a * tau * om1 + 0.5 * a * a * tau * om2;
@@ -286,6 +295,7 @@ impl Cell {
         }
         e.terminal_j = (c.ocv_v - i * c.r0_ohm) * i * dt - i * int_v;
         self.soc_pct = (self.soc_pct + dsoc).clamp(0.0, 100.0);
+        self.temp_k = new_temp_k;
         self.refresh();
         e
     }

@@ -23,7 +23,7 @@ pub mod params;
 
 pub use bus::{Accessory, BusState, HvBus};
 pub use cell::{rc_exact_step, Cell, CellCoeffs, CellTables, RcBranch, StepEnergy};
-pub use pack::{EnergyLedger, Pack};
+pub use pack::{EnergyLedger, Pack, PowerSolution};
 pub use params::{
     AccessoryExt, AccessoryParams, DualPolarizationParams, EssExt, EssParams, ModelKind,
     ThermalParams,

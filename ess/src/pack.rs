@@ -328,13 +328,50 @@ impl Pack {
         let t0 = self.cell.temp_k();
         let q = self.heat(current_a);
         let loss = self.ha_w_per_k * (t0 - ambient_k);
-        let e = self.cell.step(dt, current_a / self.np);
+        // Forward Euler with Q and T of t_k; the cell re-reads its coefficients once, at the
+        // new (SOC, T).
+        let t1 = t0 + dt * (q - loss) / self.heat_capacity_j_per_k;
+        let e = self.cell.step_to_temp(dt, current_a / self.np, t1);
         self.ledger.add(&e, self.ns * self.np, loss * dt, dt);
-        // Forward Euler with Q and T of t_k; set_temp_k re-reads the coefficients at the new
-        // (SOC, T).
-        self.cell
-            .set_temp_k(t0 + dt * (q - loss) / self.heat_capacity_j_per_k);
     }
+
+    /// Solves (B8) for the pack current with the contactors closed: `P_dc = V_pack(I) (I - I_acc)`
+    /// with `V_pack(I) = Ns (OCV - V1 - V2) - (Ns R0 / Np) I` at the present state, taking the
+    /// root of smaller |I|. `p_dc_w` is the inverter DC power, W (+ drawn from the bus),
+    /// `accessory_a` the accessory current, A. Without a real root the demand exceeds what the
+    /// pack can deliver: the vertex current (maximum power) is returned with `limited = true`.
+    pub fn current_for_power(&self, p_dc_w: f64, accessory_a: f64) -> PowerSolution {
+        let e = self.ocv_voltage();
+        let r = self.pack_r0();
+        let b = e + r * accessory_a;
+        let disc = b * b - 4.0 * r * (e * accessory_a + p_dc_w);
+        if disc < 0.0 {
+            let current_a = b / (2.0 * r);
+            return PowerSolution {
+                current_a,
+                voltage_v: e - r * current_a,
+                limited: true,
+            };
+        }
+        // Smaller root, in the cancellation-free form 2c / (b + sqrt(D)).
+        let current_a = 2.0 * (e * accessory_a + p_dc_w) / (b + disc.sqrt());
+        PowerSolution {
+            current_a,
+            voltage_v: e - r * current_a,
+            limited: false,
+        }
+    }
+}
+
+/// Result of [`Pack::current_for_power`] (B8).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PowerSolution {
+    /// Pack current, A (+ discharge), including the accessory current.
+    pub current_a: f64,
+    /// Pack (= bus) voltage at that current, V.
+    pub voltage_v: f64,
+    /// The demanded power exceeded the pack's maximum: `current_a` is the vertex current.
+    pub limited: bool,
 }
 
 mod ports {

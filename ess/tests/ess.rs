@@ -671,3 +671,29 @@ fn accessory_current() {
     let a = Accessory::from_json(&serde_json::from_str(ACC).unwrap()).unwrap();
     assert_eq!(a.current(true, 0.0), 3.0);
 }
+
+#[test]
+fn b8_current_for_power() {
+    let mut pack = Pack::from_json_str(ESS).unwrap();
+    pack.step(10.0, 80.0, T25); // some polarisation
+    let acc = 3.0;
+    for p in [0.0, 50e3, -30e3, 120e3] {
+        let s = pack.current_for_power(p, acc);
+        assert!(!s.limited);
+        let v = pack.terminal_voltage(s.current_a);
+        assert!((s.voltage_v - v).abs() < 1e-9);
+        assert!(
+            (v * (s.current_a - acc) - p).abs() < 1e-6 * (1.0 + p.abs()),
+            "P {p}"
+        );
+        // The smaller root: the other one is beyond the vertex.
+        assert!(s.current_a < pack.ocv_voltage() / (2.0 * pack.pack_r0()));
+    }
+    let s = pack.current_for_power(1e8, acc);
+    assert!(s.limited);
+    let pmax = |i: f64| pack.terminal_voltage(i) * (i - acc);
+    assert!(
+        pmax(s.current_a) >= pmax(s.current_a * 0.99)
+            && pmax(s.current_a) >= pmax(s.current_a * 1.01)
+    );
+}
