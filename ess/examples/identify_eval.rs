@@ -2,7 +2,7 @@
 //! doi:10.17632/wykht8y7tg.1, CC BY 4.0): identify on the C/20 + HPPC files (fit data),
 //! then simulate the held-out drive cycles (current in, voltage out) and print the voltage
 //! error. Run: `cargo run --release -p plant-ess --example identify_eval`.
-#![allow(clippy::unwrap_used)]
+#![allow(clippy::unwrap_used, clippy::needless_range_loop)]
 
 use std::io::Read;
 
@@ -93,7 +93,7 @@ fn simulate(m: &Model, log: &CellTest) -> (f64, f64, usize) {
     };
     let mut vb = vec![0.0; m.r.len()];
     let (mut se, mut emax, mut cnt) = (0.0, 0.0_f64, 0usize);
-    let mut bins = vec![(0.0, 0usize); 11];
+    let mut bins = [(0.0, 0usize); 11];
     let verbose = std::env::var("EVAL_BINS").is_ok();
     for k in 0..n {
         let tc = log.temp_c[k];
@@ -120,7 +120,12 @@ fn simulate(m: &Model, log: &CellTest) -> (f64, f64, usize) {
         }
     }
     if verbose {
-        let b: Vec<String> = bins.iter().enumerate().filter(|b| b.1 .1 > 0).map(|(k, b)| format!("{}%:{:.0}", 10 * k, 1e3 * b.0 / b.1 as f64)).collect();
+        let b: Vec<String> = bins
+            .iter()
+            .enumerate()
+            .filter(|b| b.1 .1 > 0)
+            .map(|(k, b)| format!("{}%:{:.0}", 10 * k, 1e3 * b.0 / b.1 as f64))
+            .collect();
         println!("    mean error (mV) by SOC bin: {}", b.join(" "));
     }
     (1e3 * (se / cnt as f64).sqrt(), 1e3 * emax, cnt)

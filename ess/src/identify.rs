@@ -1026,6 +1026,8 @@ fn analyse_pulse(
     let slope =
         (interp(grid, ocv_v, soc_mid + ds) - interp(grid, ocv_v, soc_mid - ds)) / (2.0 * ds);
     let k_ocv = slope * 100.0 / capacity;
+    // Both fits cover the pulse and its relaxation (a relaxation-only 1-RC fit was tried: it
+    // gives longer tau1 but a worse fit of the pulse and no better validation).
     if let Some(f) = fit_rc(&win, r0, k_ocv, 1, i_mean, t_pulse) {
         res.rc1 = Some((f.r[0], f.tau[0], 1e3 * f.rmse_v));
     }
@@ -1107,7 +1109,7 @@ fn fit_ha(
         th.default_ha_w_per_k,
         "default (ThermalDefaults::default_ha_w_per_k)".to_string(),
     );
-    if !th.fit_ha || !(mcp > 0.0) {
+    if !th.fit_ha || mcp.is_nan() || mcp <= 0.0 {
         return default;
     }
     // Ambient: logged (offset so that the first, resting sample is in equilibrium) or the
@@ -1181,7 +1183,7 @@ fn fit_ha(
         }
     }
     let ha = (0.5 * (lo + hi)).exp();
-    if ha < 1.1e-3 || ha > 1.9 {
+    if !(1.1e-3..=1.9).contains(&ha) {
         warnings.push(format!("hA fit at its bound ({ha:.4} W/K): default used"));
         return default;
     }
