@@ -13,8 +13,10 @@ use crate::topology::{split_path, Interp, Topology};
 
 /// Supplies the log signals that external inputs are bound to.
 pub trait SignalSource {
-    /// The series of `signal` in the bus unit of `quantity`, or `None` when the source lacks it.
-    fn series(&self, signal: &str, quantity: Quantity) -> Result<Option<Series>, String>;
+    /// The series of `signal` and its quantity, in that quantity's bus unit, or `None` when
+    /// the source lacks it. `expected` is the quantity of the input it will feed (used when
+    /// the source does not know the signal's own quantity).
+    fn series(&self, signal: &str, expected: Quantity) -> Result<Option<(Series, Quantity)>, String>;
     /// A value of `signal` in its canonical log unit converted to the bus unit of `quantity`.
     fn to_bus(&self, signal: &str, quantity: Quantity, value: f64) -> Result<f64, String>;
 }
@@ -23,7 +25,7 @@ pub trait SignalSource {
 pub struct NoSignals;
 
 impl SignalSource for NoSignals {
-    fn series(&self, _signal: &str, _quantity: Quantity) -> Result<Option<Series>, String> {
+    fn series(&self, _signal: &str, _expected: Quantity) -> Result<Option<(Series, Quantity)>, String> {
         Ok(None)
     }
     fn to_bus(&self, _signal: &str, _quantity: Quantity, value: f64) -> Result<f64, String> {
@@ -286,7 +288,26 @@ impl Assembly {
                 message,
             })?;
             let series = match (series, b.default) {
-                (Some(s), _) => s,
+                (Some((s, sq)), _) => {
+                    let fits = match b.interp {
+                        Interp::Slope => derivative_of(sq) == Some(q),
+                        _ => sq == q,
+                    };
+                    if !fits {
+                        return Err(AssemblyError::Source {
+                            context: format!("{context} ({})", b.signal),
+                            message: format!(
+                                "signal {} is a {} and cannot feed {} ({}){}",
+                                b.signal,
+                                sq.name(),
+                                b.to,
+                                q.name(),
+                                if b.interp == Interp::Slope { " as a slope" } else { "" }
+                            ),
+                        });
+                    }
+                    s
+                }
                 (None, Some(d)) => Series::constant(
                     signals
                         .to_bus(&b.signal, q, d)
@@ -534,6 +555,18 @@ impl std::fmt::Debug for Assembly {
             .field("step", &self.step)
             .field("schedule", &self.schedule_summary())
             .finish()
+    }
+}
+
+/// The quantity of the time derivative of `q`, where the bus has one.
+pub fn derivative_of(q: Quantity) -> Option<Quantity> {
+    match q {
+        Quantity::Length => Some(Quantity::Velocity),
+        Quantity::Velocity => Some(Quantity::Acceleration),
+        Quantity::Energy => Some(Quantity::Power),
+        Quantity::Charge => Some(Quantity::Current),
+        Quantity::Mass => Some(Quantity::MassFlow),
+        _ => None,
     }
 }
 

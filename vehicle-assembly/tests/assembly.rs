@@ -252,9 +252,9 @@ fn overrides_apply_and_unknown_paths_fail() {
 
 struct OneSignal;
 impl SignalSource for OneSignal {
-    fn series(&self, signal: &str, _q: plant_core::Quantity) -> Result<Option<Series>, String> {
+    fn series(&self, signal: &str, _q: plant_core::Quantity) -> Result<Option<(Series, plant_core::Quantity)>, String> {
         Ok((signal == "extra_power").then(|| {
-            Series::new(vec![0.0, 1.0, 2.0].into(), vec![0.0, 10000.0, 10000.0].into()).unwrap()
+            (Series::new(vec![0.0, 1.0, 2.0].into(), vec![0.0, 10000.0, 10000.0].into()).unwrap(), plant_core::Quantity::Power)
         }))
     }
     fn to_bus(&self, _s: &str, _q: plant_core::Quantity, v: f64) -> Result<f64, String> {

@@ -1,0 +1,238 @@
+//! The `p2sim` command line.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{anyhow, bail, Context, Result};
+use clap::{Args, Parser, Subcommand};
+use plant_data::{ColumnMap, Log};
+use serde_json::Value;
+
+use crate::bench::{self, BenchOptions};
+
+/// p2sim: plant models of hybrid vehicles, validated against measured data.
+#[derive(Debug, Parser)]
+#[command(name = "p2sim", version, about)]
+pub struct Cli {
+    /// What to do.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// Sub-commands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Registered component kinds, benches, shipped parameter sets and data maps.
+    List,
+    /// Run a bench feed-forward on a measured log and compare.
+    Bench(BenchArgs),
+    /// Identify parameters from test data.
+    Identify(IdentifyArgs),
+    /// Run the closed-loop vehicle over a drive cycle (default: wsu_p2 on UDDS, charge
+    /// depleting).
+    Run(RunArgs),
+}
+
+/// `p2sim run`.
+#[derive(Debug, Args)]
+pub struct RunArgs {
+    /// Vehicle: a shipped name (wsu_p2, wsu_p2_stock) or a topology JSON file.
+    #[arg(long, default_value = "wsu_p2")]
+    pub vehicle: String,
+    /// Cycle: a shipped name (udds, hwfet, us06, wltc_3b, wltc_3a, nedc) or a CSV with
+    /// time and vehicle_speed (a measured log's speed trace works too).
+    #[arg(long, default_value = "udds")]
+    pub cycle: String,
+    /// Supervisory mode: cd (charge depleting, the reference strategy), cs, engine-only, ev.
+    #[arg(long, default_value = "cd")]
+    pub mode: String,
+    /// Initial state of charge, %.
+    #[arg(long)]
+    pub soc_init: Option<f64>,
+    /// Drive the cycle N times back to back.
+    #[arg(long, default_value_t = 1)]
+    pub repeat: usize,
+    /// Write every signal of LOG_SCHEMA the vehicle has.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Record every N-th step into --out.
+    #[arg(long, default_value_t = 10)]
+    pub decimate: usize,
+    /// Override one parameter: ID.PARAM=VALUE.
+    #[arg(long = "set", value_name = "ID.PARAM=VALUE")]
+    pub sets: Vec<String>,
+    /// Print one JSON object.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Options shared by the commands that read a measured log.
+#[derive(Debug, Args, Clone)]
+pub struct DataArgs {
+    /// Measured log (LOG_SCHEMA CSV, or any CSV with --map; .csv.gz read transparently).
+    #[arg(long)]
+    pub data: PathBuf,
+    /// Column map: a shipped map's name or a JSON file.
+    #[arg(long)]
+    pub map: Option<String>,
+    /// A signal the log lacks, as a constant in its canonical unit: NAME=VALUE.
+    #[arg(long = "const", value_name = "NAME=VALUE")]
+    pub consts: Vec<String>,
+}
+
+/// `p2sim bench`.
+#[derive(Debug, Args)]
+pub struct BenchArgs {
+    /// Bench name (see `p2sim list`).
+    pub bench: String,
+    /// Log and map.
+    #[command(flatten)]
+    pub data: DataArgs,
+    /// Parameter file for the bench component (default: the reference vehicle's).
+    #[arg(long)]
+    pub params: Option<PathBuf>,
+    /// Override one parameter: ID.PARAM=VALUE.
+    #[arg(long = "set", value_name = "ID.PARAM=VALUE")]
+    pub sets: Vec<String>,
+    /// Write the simulated log (LOG_SCHEMA CSV).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Record every N-th step into --out.
+    #[arg(long, default_value_t = 10)]
+    pub decimate: usize,
+    /// Print one JSON object instead of tables.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// `p2sim identify`.
+#[derive(Debug, Args)]
+pub struct IdentifyArgs {
+    /// What to identify (`ess`).
+    pub what: String,
+    /// HPPC log(s); several files give several temperatures.
+    #[arg(long, required = true)]
+    pub hppc: Vec<PathBuf>,
+    /// Low-rate OCV test (C/20 discharge and charge).
+    #[arg(long)]
+    pub ocv: Option<PathBuf>,
+    /// Column map for the logs.
+    #[arg(long)]
+    pub map: Option<String>,
+    /// Equivalent-circuit order.
+    #[arg(long, default_value = "rc1", value_parser = ["rc1", "rc2"])]
+    pub model: String,
+    /// Output parameter file (cell level, 1s1p).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Print the identification report as JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Runs a parsed command line.
+pub fn run(cli: Cli) -> Result<()> {
+    match cli.command {
+        Command::List => list(),
+        Command::Bench(a) => bench_cmd(a),
+        Command::Identify(a) => crate::identify::identify_cmd(a),
+        Command::Run(a) => run_cmd(a),
+    }
+}
+
+fn list() -> Result<()> {
+    println!("component kinds:");
+    for k in plant_core::kinds() {
+        println!("  {:<30} {}", k.kind, k.summary);
+    }
+    println!("benches:");
+    for b in bench::benches() {
+        println!("  {:<30} {}", b.name, b.summary);
+    }
+    println!("parameter sets:");
+    for p in plant_data::parameter_sets() {
+        println!("  {p}");
+    }
+    println!("data maps:");
+    for m in ColumnMap::builtin_names() {
+        println!("  {m}");
+    }
+    Ok(())
+}
+
+/// Reads a log with an optional map and `--const` values.
+pub fn read_log(path: &Path, map: Option<&str>, consts: &[String]) -> Result<Log> {
+    let map = match map {
+        Some(m) => Some(ColumnMap::load(m)?),
+        None => None,
+    };
+    let mut log = Log::read(path, map.as_ref())?;
+    for c in consts {
+        let (name, value) = c.split_once('=').ok_or_else(|| anyhow!("--const {c}: expected NAME=VALUE"))?;
+        let v: f64 = value.trim().parse().map_err(|_| anyhow!("--const {c}: \"{value}\" is not a number"))?;
+        if !v.is_finite() {
+            bail!("--const {c}: the value must be finite");
+        }
+        log = log.with_constant(name.trim(), v);
+    }
+    Ok(log)
+}
+
+/// Parses `--set ID.PARAM=VALUE` options.
+pub fn parse_sets(sets: &[String]) -> Result<Vec<(String, Value)>> {
+    sets.iter()
+        .map(|s| {
+            let (path, value) = s.split_once('=').ok_or_else(|| anyhow!("--set {s}: expected ID.PARAM=VALUE"))?;
+            Ok((path.trim().to_string(), plant_vehicle_assembly::parse_value(value.trim())))
+        })
+        .collect()
+}
+
+fn bench_cmd(a: BenchArgs) -> Result<()> {
+    let def = bench::bench(&a.bench)?;
+    let log = read_log(&a.data.data, a.data.map.as_deref(), &a.data.consts)?;
+    let opts = BenchOptions {
+        params: a.params.as_ref().map(|p| p.to_string_lossy().into_owned()),
+        overrides: parse_sets(&a.sets)?,
+        out: a.out.clone(),
+        decimate: a.decimate,
+    };
+    let run = bench::run_bench(def, &log, &opts).with_context(|| format!("{} bench", def.name))?;
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&run.to_json())?);
+    } else {
+        print!("{}", run.table());
+        if let Some(o) = &a.out {
+            println!("simulated log written to {}", o.display());
+        }
+    }
+    Ok(())
+}
+
+fn run_cmd(a: RunArgs) -> Result<()> {
+    use crate::run::{load_vehicle, run_vehicle, Mode, RunOptions};
+    if a.repeat == 0 {
+        bail!("--repeat must be at least 1");
+    }
+    let mode = Mode::parse(&a.mode).map_err(|e| anyhow!("--mode: {e}"))?;
+    let topo = load_vehicle(&a.vehicle)?;
+    let cycle = plant_cycles::Cycle::load(&a.cycle)?;
+    let opts = RunOptions {
+        mode,
+        soc_init: a.soc_init,
+        repeat: a.repeat,
+        out: a.out.clone(),
+        decimate: a.decimate,
+        overrides: parse_sets(&a.sets)?,
+        progress: !a.json,
+    };
+    let s = run_vehicle(&topo, &cycle, &opts)?;
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&s)?);
+    } else {
+        print!("{}", s.table());
+        if let Some(o) = &a.out {
+            println!("log written to {}", o.display());
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,21 @@
+//! Where parameter and topology files come from: files on disk, or files shipped inside
+//! p2sim (`builtin:<path>`: the reference parameter sets and the shipped topologies).
+
+use plant_vehicle_assembly::resolve::join;
+use plant_vehicle_assembly::FileResolver;
+
+/// Resolves `builtin:` names through [`crate::builtin`] and everything else on disk.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Resolver;
+
+impl FileResolver for Resolver {
+    fn read(&self, base: &str, reference: &str) -> Result<(String, String), String> {
+        let name = join(base, reference);
+        if let Some(path) = name.strip_prefix("builtin:") {
+            return crate::builtin::file(path).map(|t| (t.to_string(), name.clone())).ok_or_else(|| {
+                format!("{name}: no such shipped file; shipped files: {}", crate::builtin::names().join(", "))
+            });
+        }
+        std::fs::read_to_string(&name).map(|t| (t, name.clone())).map_err(|e| format!("{name}: {e}"))
+    }
+}
