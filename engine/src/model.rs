@@ -10,6 +10,8 @@ use crate::params::EngineParams;
 const RPM_PER_RAD_S: f64 = 30.0 / PI;
 /// Carbon balance factor CO2/C, - (44.01 / 12.011).
 const CO2_PER_C: f64 = 44.01 / 12.011;
+/// Relative tolerance of the manifold solver (on the Newton step or the bracket width).
+const TOL_REL: f64 = 1e-10;
 /// Reference start pressure of the manifold before the first update, Pa.
 pub const START_PRESSURE_PA: f64 = 101_325.0;
 /// Reference start intake temperature before the first update, K.
@@ -427,10 +429,16 @@ impl Engine {
             } else {
                 lo = p;
             }
-            let newton_ok = df > 0.0 && {
-                let pn = p - f / df;
-                pn > lo && pn < hi && (2.0 * f).abs() <= (dx_old * df).abs()
-            };
+            let mut newton_ok = false;
+            if df > 0.0 {
+                let step = f / df;
+                // converged (also catches Newton steps below one ulp of p)
+                if step.abs() <= TOL_REL * p {
+                    return (p - step, evals);
+                }
+                let pn = p - step;
+                newton_ok = pn > lo && pn < hi && (2.0 * f).abs() <= (dx_old * df).abs();
+            }
             dx_old = dx;
             let p_next = if newton_ok {
                 dx = f / df;
@@ -439,7 +447,7 @@ impl Engine {
                 dx = 0.5 * (hi - lo);
                 lo + dx
             };
-            if dx.abs() <= 1e-12 * p_next || hi - lo <= 1e-12 * hi {
+            if hi - lo <= TOL_REL * hi {
                 return (p_next, evals);
             }
             p = p_next;
@@ -453,7 +461,7 @@ impl Engine {
 
     /// One backward-Euler step of (E5): `p_new = p_old + dt (R T_i / V_man) (m_t(p_new) -
     /// m_i(p_new))` with throttle, speed and upstream state held at their step values; the
-    /// fast solver (typically 3-6 residual evaluations, relative tolerance 1e-12).
+    /// fast solver (typically 2-5 residual evaluations, relative tolerance 1e-10).
     pub fn manifold_step(&self, dt: f64, p_old: f64, speed_rad_s: f64, throttle_pct: f64, ambient_k: f64, ambient_pa: f64) -> f64 {
         self.manifold_step_counted(dt, p_old, speed_rad_s, throttle_pct, ambient_k, ambient_pa).0
     }
