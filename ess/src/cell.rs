@@ -87,6 +87,9 @@ pub fn rc_exact_step(v: f64, r_ohm: f64, tau_s: f64, i: f64, dt: f64) -> f64 {
 /// SOC bound: the integrated SOC is clamped to [0, 100] %. The plant does not limit the current
 /// (the BMS/HSC do); the clamp only keeps coulomb counting physical when a profile would push
 /// the charge past empty or full (the voltage keeps following the tables, clamped at their ends).
+/// At the clamp the voltage, heat and energy ledger keep following the held current (OCV at
+/// 0 % or 100 %): a run that reaches it has left the physical range and should be flagged by
+/// its BMS limits.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Cell {
     tables: CellTables,
