@@ -53,7 +53,12 @@ impl AdvisorEngineInfo {
     /// Gasoline engine with the ADVISOR fuel (LHV 42.6 MJ/kg, density 749 kg/m3), AFR 14.7,
     /// carbon fraction 0.866; compression 10, crank inertia 0.1 kg m2; rev limit 6000 rpm;
     /// minimum fuelling speed 400 rpm.
-    pub fn gasoline(description: &str, displacement_m3: f64, cylinders: u32, idle_speed_rpm: f64) -> Self {
+    pub fn gasoline(
+        description: &str,
+        displacement_m3: f64,
+        cylinders: u32,
+        idle_speed_rpm: f64,
+    ) -> Self {
         AdvisorEngineInfo {
             description: description.to_string(),
             displacement_m3,
@@ -78,18 +83,30 @@ impl AdvisorEngineInfo {
 /// Data rows of a `#`-commented CSV with the expected header; each row has `header.len()`
 /// numbers.
 fn csv_rows(text: &str, what: &str, header: &[&str]) -> Result<Vec<Vec<f64>>, ParamError> {
-    let mut lines = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty() && !l.trim_start().starts_with('#'));
-    let (_, h) = lines.next().ok_or_else(|| ParamError::new(what, "no header line"))?;
+    let mut lines = text
+        .lines()
+        .enumerate()
+        .filter(|(_, l)| !l.trim().is_empty() && !l.trim_start().starts_with('#'));
+    let (_, h) = lines
+        .next()
+        .ok_or_else(|| ParamError::new(what, "no header line"))?;
     let names: Vec<&str> = h.split(',').map(str::trim).collect();
     if names != header {
-        return Err(ParamError::new(what, format!("expected header {}, found {h}", header.join(","))));
+        return Err(ParamError::new(
+            what,
+            format!("expected header {}, found {h}", header.join(",")),
+        ));
     }
     let mut rows = Vec::new();
     for (i, l) in lines {
         let row: Result<Vec<f64>, _> = l.split(',').map(|c| c.trim().parse::<f64>()).collect();
-        let row = row.map_err(|e| ParamError::new(format!("{what} line {}", i + 1), e.to_string()))?;
+        let row =
+            row.map_err(|e| ParamError::new(format!("{what} line {}", i + 1), e.to_string()))?;
         if row.len() != header.len() || row.iter().any(|v| !v.is_finite()) {
-            return Err(ParamError::new(format!("{what} line {}", i + 1), format!("expected {} finite numbers", header.len())));
+            return Err(ParamError::new(
+                format!("{what} line {}", i + 1),
+                format!("expected {} finite numbers", header.len()),
+            ));
         }
         rows.push(row);
     }
@@ -100,7 +117,8 @@ fn csv_rows(text: &str, what: &str, header: &[&str]) -> Result<Vec<Vec<f64>>, Pa
 pub fn parse_max_torque(csv: &str) -> Result<Table1D, ParamError> {
     let rows = csv_rows(csv, "max_torque_csv", &["speed_rpm", "max_torque_Nm"])?;
     let (x, y): (Vec<f64>, Vec<f64>) = rows.iter().map(|r| (r[0], r[1])).unzip();
-    Table1D::with_names("speed", "rpm", "Nm", x, y).map_err(|e| ParamError::new("max_torque_csv", e.to_string()))
+    Table1D::with_names("speed", "rpm", "Nm", x, y)
+        .map_err(|e| ParamError::new("max_torque_csv", e.to_string()))
 }
 
 /// The raw fuel grid `speed_rpm,torque_Nm,fuel_g_per_s` (speed-major, rectangular) as a table
@@ -115,7 +133,10 @@ pub fn parse_fuel_map(csv: &str) -> Result<Table2D, ParamError> {
         }
     }
     if speeds.is_empty() || rows.len() % speeds.len() != 0 {
-        return Err(ParamError::new(what, "not a rectangular speed x torque grid"));
+        return Err(ParamError::new(
+            what,
+            "not a rectangular speed x torque grid",
+        ));
     }
     let nt = rows.len() / speeds.len();
     let torques: Vec<f64> = rows[..nt].iter().map(|r| r[1]).collect();
@@ -124,13 +145,23 @@ pub fn parse_fuel_map(csv: &str) -> Result<Table2D, ParamError> {
         let block = &rows[i * nt..(i + 1) * nt];
         for (j, r) in block.iter().enumerate() {
             if r[0] != s || (r[1] - torques[j]).abs() > 1e-9 {
-                return Err(ParamError::new(what, format!("row {} breaks the speed x torque grid", i * nt + j + 1)));
+                return Err(ParamError::new(
+                    what,
+                    format!("row {} breaks the speed x torque grid", i * nt + j + 1),
+                ));
             }
         }
         z.push(block.iter().map(|r| r[2]).collect());
     }
-    Table2D::with_names(["speed", "brake_torque"], ["rpm", "Nm"], "g/s", speeds, torques, z)
-        .map_err(|e| ParamError::new(what, e.to_string()))
+    Table2D::with_names(
+        ["speed", "brake_torque"],
+        ["rpm", "Nm"],
+        "g/s",
+        speeds,
+        torques,
+        z,
+    )
+    .map_err(|e| ParamError::new(what, e.to_string()))
 }
 
 /// Masks the grid points above `wot(N)`: each becomes the fuel at WOT of its row, linear through
@@ -155,8 +186,15 @@ pub fn mask_above_wot(fuel: &Table2D, wot: &Table1D) -> Result<Table2D, ParamErr
             }
         }
     }
-    Table2D::with_names(["speed", "brake_torque"], ["rpm", "Nm"], "g/s", fuel.x().to_vec(), ts, rows)
-        .map_err(|e| ParamError::new("fuel_map_csv", e.to_string()))
+    Table2D::with_names(
+        ["speed", "brake_torque"],
+        ["rpm", "Nm"],
+        "g/s",
+        fuel.x().to_vec(),
+        ts,
+        rows,
+    )
+    .map_err(|e| ParamError::new("fuel_map_csv", e.to_string()))
 }
 
 fn table_err(path: &str) -> impl Fn(plant_core::TableError) -> ParamError + '_ {
@@ -166,37 +204,79 @@ fn table_err(path: &str) -> impl Fn(plant_core::TableError) -> ParamError + '_ {
 /// A valid map-only parameter set of `engine.mean_value` from an ADVISOR fuel map and WOT curve
 /// (see the module text for every assumption). Serialize it with `serde_json::to_value` to get
 /// the JSON form.
-pub fn engine_params_from_maps(fuel_map_csv: &str, max_torque_csv: &str, info: &AdvisorEngineInfo) -> Result<EngineParams, ParamError> {
+pub fn engine_params_from_maps(
+    fuel_map_csv: &str,
+    max_torque_csv: &str,
+    info: &AdvisorEngineInfo,
+) -> Result<EngineParams, ParamError> {
     let wot = parse_max_torque(max_torque_csv)?;
     let raw = parse_fuel_map(fuel_map_csv)?;
     let fuel_rate = mask_above_wot(&raw, &wot)?;
-    let friction = FrictionParams { fmep_c0_bar: 0.97, fmep_c1_bar_per_krpm: 0.15, fmep_c2_bar_per_krpm2: 0.05 };
+    let friction = FrictionParams {
+        fmep_c0_bar: 0.97,
+        fmep_c1_bar_per_krpm: 0.15,
+        fmep_c2_bar_per_krpm2: 0.05,
+    };
     let vd = info.displacement_m3;
     let tf = |n: f64| {
         let k = n.max(0.0) / 1000.0;
-        (friction.fmep_c0_bar + friction.fmep_c1_bar_per_krpm * k + friction.fmep_c2_bar_per_krpm2 * k * k) * 1e5 * vd / (4.0 * PI)
+        (friction.fmep_c0_bar
+            + friction.fmep_c1_bar_per_krpm * k
+            + friction.fmep_c2_bar_per_krpm2 * k * k)
+            * 1e5
+            * vd
+            / (4.0 * PI)
     };
     let ws = wot.x().to_vec();
-    let friction_torque =
-        Table1D::with_names("speed", "rpm", "Nm", ws.clone(), ws.iter().map(|&n| tf(n)).collect()).map_err(table_err("friction_torque"))?;
-    let motoring_torque =
-        Table1D::with_names("speed", "rpm", "Nm", ws.clone(), ws.iter().map(|&n| -tf(n)).collect()).map_err(table_err("motoring_torque"))?;
+    let friction_torque = Table1D::with_names(
+        "speed",
+        "rpm",
+        "Nm",
+        ws.clone(),
+        ws.iter().map(|&n| tf(n)).collect(),
+    )
+    .map_err(table_err("friction_torque"))?;
+    let motoring_torque = Table1D::with_names(
+        "speed",
+        "rpm",
+        "Nm",
+        ws.clone(),
+        ws.iter().map(|&n| -tf(n)).collect(),
+    )
+    .map_err(table_err("motoring_torque"))?;
     // throttle_for_torque on the fuel-map speeds and a torque axis from the largest motoring
     // torque to the largest WOT torque
     let speeds = fuel_rate.x().to_vec();
-    let t_lo = -speeds.iter().chain(ws.iter()).map(|&n| tf(n)).fold(0.0, f64::max).ceil();
+    let t_lo = -speeds
+        .iter()
+        .chain(ws.iter())
+        .map(|&n| tf(n))
+        .fold(0.0, f64::max)
+        .ceil();
     let t_hi = wot.max().ceil();
     let nt = 25;
-    let taxis: Vec<f64> = (0..nt).map(|j| t_lo + (t_hi - t_lo) * j as f64 / (nt - 1) as f64).collect();
+    let taxis: Vec<f64> = (0..nt)
+        .map(|j| t_lo + (t_hi - t_lo) * j as f64 / (nt - 1) as f64)
+        .collect();
     let tft_rows: Vec<Vec<f64>> = speeds
         .iter()
         .map(|&n| {
             let (f, w) = (tf(n), wot.eval(n));
-            taxis.iter().map(|&t| (100.0 * (t + f) / (w + f)).clamp(0.0, 100.0)).collect()
+            taxis
+                .iter()
+                .map(|&t| (100.0 * (t + f) / (w + f)).clamp(0.0, 100.0))
+                .collect()
         })
         .collect();
-    let throttle_for_torque = Table2D::with_names(["speed", "brake_torque"], ["rpm", "Nm"], "%", speeds.clone(), taxis, tft_rows)
-        .map_err(table_err("throttle_for_torque"))?;
+    let throttle_for_torque = Table2D::with_names(
+        ["speed", "brake_torque"],
+        ["rpm", "Nm"],
+        "%",
+        speeds.clone(),
+        taxis,
+        tft_rows,
+    )
+    .map_err(table_err("throttle_for_torque"))?;
     let pedal = Table2D::with_names(
         ["speed", "accel_pedal"],
         ["rpm", "%"],

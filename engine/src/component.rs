@@ -1,6 +1,8 @@
 //! The registered component `engine.mean_value` (ports as in docs/ARCHITECTURE.md).
 
-use plant_core::{BuildCtx, Component, InputPort, Inputs, OutputPort, Outputs, ParamError, StepCtx};
+use plant_core::{
+    BuildCtx, Component, InputPort, Inputs, OutputPort, Outputs, ParamError, StepCtx,
+};
 
 use crate::model::Engine;
 
@@ -67,7 +69,9 @@ impl Component for MeanValueEngine {
         ports::output_ports()
     }
     fn outputs(&self, _ctx: &StepCtx, u: Inputs<'_>, mut y: Outputs<'_>) {
-        let o = self.engine.outputs(u.flag(input::fuel_on), u.get(input::speed));
+        let o = self
+            .engine
+            .outputs(u.flag(input::fuel_on), u.get(input::speed));
         y.set(output::torque, o.torque);
         y.set(output::reported_torque, o.reported_torque);
         y.set(output::friction_torque, o.friction_torque);
@@ -96,8 +100,13 @@ impl Component for MeanValueEngine {
     }
 }
 
-fn build(_ctx: &BuildCtx<'_>, params: &serde_json::Value) -> Result<Box<dyn Component>, ParamError> {
-    Ok(Box::new(MeanValueEngine { engine: Engine::from_json(params)? }))
+fn build(
+    _ctx: &BuildCtx<'_>,
+    params: &serde_json::Value,
+) -> Result<Box<dyn Component>, ParamError> {
+    Ok(Box::new(MeanValueEngine {
+        engine: Engine::from_json(params)?,
+    }))
 }
 
 plant_core::register_component!(

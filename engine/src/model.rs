@@ -105,8 +105,50 @@ impl<'a> Row<'a> {
         let c0 = a0 + self.wx * (b0 - a0);
         let c1 = a1 + self.wx * (b1 - a1);
         let v = c0 + wy * (c1 - c0);
-        let d = if inside { (c1 - c0) / (ys[j1] - ys[j]) } else { 0.0 };
+        let d = if inside {
+            (c1 - c0) / (ys[j1] - ys[j])
+        } else {
+            0.0
+        };
         (v, d)
+    }
+}
+
+/// A located cell of a 2-D table (flat indices of its corners and the weights), reusable on
+/// every table with the same axes; same arithmetic as `Table2D::eval`.
+#[derive(Clone, Copy)]
+struct Cell {
+    z00: usize,
+    z01: usize,
+    z10: usize,
+    z11: usize,
+    wx: f64,
+    wy: f64,
+}
+
+impl Cell {
+    #[inline]
+    fn at(t: &Table2D, x: f64, y: f64) -> Cell {
+        let ny = t.y().len();
+        let (i, wx, _) = locate(t.x(), x);
+        let (j, wy, _) = locate(t.y(), y);
+        let i1 = if t.x().len() > 1 { i + 1 } else { i };
+        let j1 = if ny > 1 { j + 1 } else { j };
+        Cell {
+            z00: i * ny + j,
+            z01: i * ny + j1,
+            z10: i1 * ny + j,
+            z11: i1 * ny + j1,
+            wx,
+            wy,
+        }
+    }
+    #[inline]
+    fn eval(&self, t: &Table2D) -> f64 {
+        let z = t.values();
+        let a = z[self.z00] + self.wy * (z[self.z01] - z[self.z00]);
+        let b = z[self.z10] + self.wy * (z[self.z11] - z[self.z10]);
+        a + self.wx * (b - a)
     }
 }
 
@@ -154,6 +196,7 @@ pub struct Engine {
     psi_c: f64,
     e1: f64,
     e2: f64,
+    inv_k: f64,
     /// T_f = FMEP[bar] * tf_factor.
     tf_factor: f64,
     c0: f64,
@@ -171,6 +214,8 @@ pub struct Engine {
     bt: Table2D,
     pr: Option<Table2D>,
     emis: Option<[Table2D; 4]>,
+    /// The emission maps share the axes of `fuel_rate` (one cell lookup for all five).
+    emis_shared: bool,
     // state
     p_map: f64,
     t_intake: f64,
@@ -198,11 +243,33 @@ impl Engine {
             ),
             _ => (1.4, 287.05, 0.0, 1.0, Table1D::constant(0.0)),
         };
-        let ve = if map_only { None } else { params.volumetric_efficiency.clone() };
-        let bt = if map_only { None } else { params.brake_torque.clone() };
-        let pr = if map_only { None } else { params.boost.as_ref().map(|b| b.pressure_ratio.clone()) };
-        let boost_rise = params.boost.as_ref().map_or(0.0, |b| b.charge_air_temp_rise_K_per_unit_pr);
-        let emis = params.emissions.as_ref().map(|e| [e.co2.clone(), e.co.clone(), e.hc.clone(), e.nox.clone()]);
+        let ve = if map_only {
+            None
+        } else {
+            params.volumetric_efficiency.clone()
+        };
+        let bt = if map_only {
+            None
+        } else {
+            params.brake_torque.clone()
+        };
+        let pr = if map_only {
+            None
+        } else {
+            params.boost.as_ref().map(|b| b.pressure_ratio.clone())
+        };
+        let boost_rise = params
+            .boost
+            .as_ref()
+            .map_or(0.0, |b| b.charge_air_temp_rise_K_per_unit_pr);
+        let emis = params
+            .emissions
+            .as_ref()
+            .map(|e| [e.co2.clone(), e.co.clone(), e.hc.clone(), e.nox.clone()]);
+        let emis_shared = emis.as_ref().is_some_and(|ts| {
+            ts.iter()
+                .all(|t| t.x() == params.fuel_rate.x() && t.y() == params.fuel_rate.y())
+        });
         let pr_crit = (2.0 / (k + 1.0)).powf(k / (k - 1.0));
         let psi_choked = k.sqrt() * (2.0 / (k + 1.0)).powf((k + 1.0) / (2.0 * (k - 1.0)));
         Ok(Engine {
@@ -218,6 +285,7 @@ impl Engine {
             psi_c: 2.0 * k / (k - 1.0),
             e1: 2.0 / k,
             e2: (k + 1.0) / k,
+            inv_k: 1.0 / k,
             tf_factor: 1e5 * params.displacement_m3 / (4.0 * PI),
             c0: params.friction.fmep_c0_bar,
             c1: params.friction.fmep_c1_bar_per_krpm,
@@ -227,12 +295,16 @@ impl Engine {
             w_c: params.fuel.carbon_mass_fraction,
             fuel_scale: params.ext.fuel_scale,
             boost_rise,
-            tau_map: params.map_only.as_ref().map_or(0.0, |m| m.torque_time_constant_s),
+            tau_map: params
+                .map_only
+                .as_ref()
+                .map_or(0.0, |m| m.torque_time_constant_s),
             area,
             ve: ve.unwrap_or_else(|| Table2D::constant(1.0)),
             bt: bt.unwrap_or_else(|| Table2D::constant(0.0)),
             pr,
             emis,
+            emis_shared,
             p_map: START_PRESSURE_PA,
             t_intake: START_TEMPERATURE_K,
             p_amb_state: START_PRESSURE_PA,
@@ -328,7 +400,7 @@ impl Engine {
     }
 
     /// Compressible-flow function Psi(Pr) of (E3) and dPsi/dPr; Psi(>= 1) = 0 (no reverse
-    /// flow), choked constant below Pr_crit. Pr^(2/k) and Pr^((k+1)/k) from one ln, two exp.
+    /// flow), choked constant below Pr_crit. Pr^(2/k) and Pr^((k+1)/k) from one ln and one exp.
     #[inline]
     pub fn psi(&self, pr: f64) -> (f64, f64) {
         if pr >= 1.0 {
@@ -337,9 +409,10 @@ impl Engine {
         if pr <= self.pr_crit {
             return (self.psi_choked, 0.0);
         }
-        let l = pr.ln();
-        let a = (self.e1 * l).exp();
-        let b = (self.e2 * l).exp();
+        // Pr^(1/k) from one ln and one exp: Pr^(2/k) = t^2, Pr^((k+1)/k) = Pr t
+        let t = (pr.ln() * self.inv_k).exp();
+        let a = t * t;
+        let b = pr * t;
         let s = self.psi_c * (a - b);
         if s <= 0.0 {
             return (0.0, 0.0);
@@ -352,7 +425,13 @@ impl Engine {
     /// Upstream pressure (Pa) and temperature (K) of (E1): ambient for the naturally aspirated
     /// engine; `PR(N, throttle)` boost for the turbo engine.
     #[inline]
-    pub fn upstream(&self, speed_rad_s: f64, throttle_pct: f64, ambient_k: f64, ambient_pa: f64) -> (f64, f64) {
+    pub fn upstream(
+        &self,
+        speed_rad_s: f64,
+        throttle_pct: f64,
+        ambient_k: f64,
+        ambient_pa: f64,
+    ) -> (f64, f64) {
         match &self.pr {
             Some(t) => {
                 let pr = t.eval(speed_rad_s * RPM_PER_RAD_S, throttle_pct);
@@ -363,7 +442,13 @@ impl Engine {
     }
 
     #[inline]
-    fn conditions(&self, speed_rad_s: f64, throttle_pct: f64, ambient_k: f64, ambient_pa: f64) -> StepConditions {
+    fn conditions(
+        &self,
+        speed_rad_s: f64,
+        throttle_pct: f64,
+        ambient_k: f64,
+        ambient_pa: f64,
+    ) -> StepConditions {
         let w = speed_rad_s.max(0.0);
         let (p_up, t_up) = self.upstream(w, throttle_pct, ambient_k, ambient_pa);
         let a_eff = self.cd_area * self.area.eval(throttle_pct);
@@ -378,7 +463,14 @@ impl Engine {
     }
 
     /// Throttle mass flow (E2-E3), kg/s, >= 0.
-    pub fn throttle_flow(&self, p_map: f64, speed_rad_s: f64, throttle_pct: f64, ambient_k: f64, ambient_pa: f64) -> f64 {
+    pub fn throttle_flow(
+        &self,
+        p_map: f64,
+        speed_rad_s: f64,
+        throttle_pct: f64,
+        ambient_k: f64,
+        ambient_pa: f64,
+    ) -> f64 {
         let c = self.conditions(speed_rad_s, throttle_pct, ambient_k, ambient_pa);
         c.c_t * self.psi((p_map / c.p_up).min(1.0)).0
     }
@@ -396,7 +488,14 @@ impl Engine {
 
     /// Residual `a (p - p_old) + m_i(p) - m_t(p)` and its derivative, kg/s and kg/(s Pa).
     #[inline]
-    fn residual(&self, c: &StepConditions, row: &Row<'_>, a: f64, p_old: f64, p: f64) -> (f64, f64) {
+    fn residual(
+        &self,
+        c: &StepConditions,
+        row: &Row<'_>,
+        a: f64,
+        p_old: f64,
+        p: f64,
+    ) -> (f64, f64) {
         let (ve, dve) = row.eval(p / 1000.0);
         let m_i = c.c_i * p * ve;
         let dm_i = c.c_i * (ve + p * dve / 1000.0);
@@ -462,20 +561,46 @@ impl Engine {
     /// One backward-Euler step of (E5): `p_new = p_old + dt (R T_i / V_man) (m_t(p_new) -
     /// m_i(p_new))` with throttle, speed and upstream state held at their step values; the
     /// fast solver (typically 2-5 residual evaluations, relative tolerance 1e-10).
-    pub fn manifold_step(&self, dt: f64, p_old: f64, speed_rad_s: f64, throttle_pct: f64, ambient_k: f64, ambient_pa: f64) -> f64 {
-        self.manifold_step_counted(dt, p_old, speed_rad_s, throttle_pct, ambient_k, ambient_pa).0
+    pub fn manifold_step(
+        &self,
+        dt: f64,
+        p_old: f64,
+        speed_rad_s: f64,
+        throttle_pct: f64,
+        ambient_k: f64,
+        ambient_pa: f64,
+    ) -> f64 {
+        self.manifold_step_counted(dt, p_old, speed_rad_s, throttle_pct, ambient_k, ambient_pa)
+            .0
     }
 
-    fn manifold_step_counted(&self, dt: f64, p_old: f64, speed_rad_s: f64, throttle_pct: f64, ambient_k: f64, ambient_pa: f64) -> (f64, u32) {
+    fn manifold_step_counted(
+        &self,
+        dt: f64,
+        p_old: f64,
+        speed_rad_s: f64,
+        throttle_pct: f64,
+        ambient_k: f64,
+        ambient_pa: f64,
+    ) -> (f64, u32, f64) {
         let c = self.conditions(speed_rad_s, throttle_pct, ambient_k, ambient_pa);
         let a = self.v_man / (dt * self.r * c.t_up);
-        self.solve(&c, a, p_old, p_old)
+        let (p, evals) = self.solve(&c, a, p_old, p_old);
+        (p, evals, c.t_up)
     }
 
     /// The SPEC's reference solution of the same backward-Euler step: 50 halvings of
     /// [1 Pa, 1.5 max(p_up, p_old)] on `p - p_old - dt (R T_i / V_man)(m_t(p) - m_i(p))`
     /// (slow; for tests).
-    pub fn manifold_step_bisection(&self, dt: f64, p_old: f64, speed_rad_s: f64, throttle_pct: f64, ambient_k: f64, ambient_pa: f64) -> f64 {
+    pub fn manifold_step_bisection(
+        &self,
+        dt: f64,
+        p_old: f64,
+        speed_rad_s: f64,
+        throttle_pct: f64,
+        ambient_k: f64,
+        ambient_pa: f64,
+    ) -> f64 {
         let c = self.conditions(speed_rad_s, throttle_pct, ambient_k, ambient_pa);
         let g = dt * self.r * c.t_up / self.v_man;
         let (mut lo, mut hi) = (1.0_f64, 1.5 * c.p_up.max(p_old));
@@ -494,13 +619,25 @@ impl Engine {
 
     /// Steady manifold pressure where `m_t = m_i` (speed-density equilibrium), Pa, at
     /// `speed_rad_s`, `throttle_pct` and ambient `ambient_k`, `ambient_pa`.
-    pub fn steady_manifold_pressure(&self, speed_rad_s: f64, throttle_pct: f64, ambient_k: f64, ambient_pa: f64) -> f64 {
+    pub fn steady_manifold_pressure(
+        &self,
+        speed_rad_s: f64,
+        throttle_pct: f64,
+        ambient_k: f64,
+        ambient_pa: f64,
+    ) -> f64 {
         let c = self.conditions(speed_rad_s, throttle_pct, ambient_k, ambient_pa);
         self.solve(&c, 0.0, c.p_up, 0.5 * c.p_up).0
     }
 
     /// Steady brake torque (E1-E7 at the speed-density equilibrium, fuelled), Nm.
-    pub fn steady_torque(&self, speed_rad_s: f64, throttle_pct: f64, ambient_k: f64, ambient_pa: f64) -> f64 {
+    pub fn steady_torque(
+        &self,
+        speed_rad_s: f64,
+        throttle_pct: f64,
+        ambient_k: f64,
+        ambient_pa: f64,
+    ) -> f64 {
         if self.map_only {
             let tf = self.friction_torque(speed_rad_s);
             let x = (throttle_pct / 100.0).clamp(0.0, 1.0);
@@ -530,7 +667,11 @@ impl Engine {
     /// Fuel map lookup (g/s -> kg/s, unscaled).
     #[inline]
     fn fuel_map(&self, n: f64, t_b: f64) -> f64 {
-        let t = if self.map_only { t_b.min(self.params.wot_torque.eval(n)) } else { t_b };
+        let t = if self.map_only {
+            t_b.min(self.params.wot_torque.eval(n))
+        } else {
+            t_b
+        };
         self.params.fuel_rate.eval(n, t).max(0.0) / 1000.0
     }
 
@@ -555,22 +696,55 @@ impl Engine {
             torque,
             reported_torque,
             friction_torque: tf,
-            manifold_pressure: if self.map_only { self.p_amb_state } else { self.p_map },
-            air_mass_flow: if self.map_only { if turning { self.fuel_map(n, t_b) * self.afr } else { 0.0 } } else { m_i },
+            manifold_pressure: if self.map_only {
+                self.p_amb_state
+            } else {
+                self.p_map
+            },
+            air_mass_flow: if self.map_only {
+                if turning {
+                    self.fuel_map(n, t_b) * self.afr
+                } else {
+                    0.0
+                }
+            } else {
+                m_i
+            },
             fuel_used: self.fuel_used,
             ..EngineOutputs::default()
         };
         if fuelled {
             let s = self.fuel_scale;
-            let m_f = self.fuel_map(n, t_b) * s;
+            let t = if self.map_only {
+                t_b.min(self.params.wot_torque.eval(n))
+            } else {
+                t_b
+            };
+            let cell = Cell::at(&self.params.fuel_rate, n, t);
+            let m_f = cell.eval(&self.params.fuel_rate).max(0.0) * 1e-3 * s;
             o.fuel_rate = m_f;
             o.fuel_power = m_f * self.lhv;
             match &self.emis {
-                Some([co2, co, hc, nox]) => {
-                    o.co2_rate = co2.eval(n, t_b).max(0.0) * 1e-3 * s;
-                    o.co_rate = co.eval(n, t_b).max(0.0) * 1e-3 * s;
-                    o.hc_rate = hc.eval(n, t_b).max(0.0) * 1e-3 * s;
-                    o.nox_rate = nox.eval(n, t_b).max(0.0) * 1e-3 * s;
+                Some(ts) => {
+                    let [co2, co, hc, nox] = if self.emis_shared {
+                        [
+                            cell.eval(&ts[0]),
+                            cell.eval(&ts[1]),
+                            cell.eval(&ts[2]),
+                            cell.eval(&ts[3]),
+                        ]
+                    } else {
+                        [
+                            ts[0].eval(n, t),
+                            ts[1].eval(n, t),
+                            ts[2].eval(n, t),
+                            ts[3].eval(n, t),
+                        ]
+                    };
+                    o.co2_rate = co2.max(0.0) * 1e-3 * s;
+                    o.co_rate = co.max(0.0) * 1e-3 * s;
+                    o.hc_rate = hc.max(0.0) * 1e-3 * s;
+                    o.nox_rate = nox.max(0.0) * 1e-3 * s;
                 }
                 None => o.co2_rate = CO2_PER_C * self.w_c * m_f,
             }
@@ -582,12 +756,43 @@ impl Engine {
     /// (explicit Euler with the rates of [`outputs`](Engine::outputs)), the manifold pressure
     /// (backward Euler, E5), the intake temperature and the E14 fuelling state. In the first
     /// update the manifold starts at `ambient_pa` (unless set explicitly).
-    pub fn update(&mut self, dt: f64, throttle_pct: f64, fuel_on: bool, speed_rad_s: f64, ambient_k: f64, ambient_pa: f64) {
+    pub fn update(
+        &mut self,
+        dt: f64,
+        throttle_pct: f64,
+        fuel_on: bool,
+        speed_rad_s: f64,
+        ambient_k: f64,
+        ambient_pa: f64,
+    ) {
         if !self.initialized {
             self.p_map = ambient_pa;
             self.initialized = true;
         }
         let o = self.outputs(fuel_on, speed_rad_s);
+        self.advance(
+            &o,
+            dt,
+            throttle_pct,
+            fuel_on,
+            speed_rad_s,
+            ambient_k,
+            ambient_pa,
+        );
+    }
+
+    /// The state update of [`update`](Engine::update) with the step's outputs `o` already
+    /// computed.
+    fn advance(
+        &mut self,
+        o: &EngineOutputs,
+        dt: f64,
+        throttle_pct: f64,
+        fuel_on: bool,
+        speed_rad_s: f64,
+        ambient_k: f64,
+        ambient_pa: f64,
+    ) {
         self.fuel_used += o.fuel_rate * dt;
         self.totals.co2 += o.co2_rate * dt;
         self.totals.co += o.co_rate * dt;
@@ -595,27 +800,54 @@ impl Engine {
         self.totals.nox += o.nox_rate * dt;
         if self.map_only {
             let target = (throttle_pct / 100.0).clamp(0.0, 1.0);
-            let f = if self.tau_map > 0.0 { 1.0 - (-dt / self.tau_map).exp() } else { 1.0 };
+            let f = if self.tau_map > 0.0 {
+                1.0 - (-dt / self.tau_map).exp()
+            } else {
+                1.0
+            };
             self.load_state += f * (target - self.load_state);
             self.p_amb_state = ambient_pa;
             self.t_intake = ambient_k;
         } else {
-            let (p, evals) = self.manifold_step_counted(dt, self.p_map, speed_rad_s, throttle_pct, ambient_k, ambient_pa);
+            let (p, evals, t_up) = self.manifold_step_counted(
+                dt,
+                self.p_map,
+                speed_rad_s,
+                throttle_pct,
+                ambient_k,
+                ambient_pa,
+            );
             self.p_map = p;
             self.last_evals = evals;
-            self.t_intake = self.upstream(speed_rad_s.max(0.0), throttle_pct, ambient_k, ambient_pa).1;
+            self.t_intake = t_up;
         }
         self.fuelled_prev = fuel_on;
     }
 
     /// One step: the outputs at the state of t_k (returned), then the update to t_k + dt.
-    pub fn step(&mut self, dt: f64, throttle_pct: f64, fuel_on: bool, speed_rad_s: f64, ambient_k: f64, ambient_pa: f64) -> EngineOutputs {
+    pub fn step(
+        &mut self,
+        dt: f64,
+        throttle_pct: f64,
+        fuel_on: bool,
+        speed_rad_s: f64,
+        ambient_k: f64,
+        ambient_pa: f64,
+    ) -> EngineOutputs {
         if !self.initialized {
             self.p_map = ambient_pa;
             self.initialized = true;
         }
         let o = self.outputs(fuel_on, speed_rad_s);
-        self.update(dt, throttle_pct, fuel_on, speed_rad_s, ambient_k, ambient_pa);
+        self.advance(
+            &o,
+            dt,
+            throttle_pct,
+            fuel_on,
+            speed_rad_s,
+            ambient_k,
+            ambient_pa,
+        );
         o
     }
 
@@ -630,5 +862,72 @@ impl Engine {
     /// Heat capacity ratio k used by the throttle model, -.
     pub fn heat_capacity_ratio(&self) -> f64 {
         self.k
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const LEA: &str = include_str!("../../data/reference/wsu_p2/engine_lea.json");
+
+    fn lea() -> Engine {
+        Engine::from_json(&serde_json::from_str(LEA).expect("json")).expect("loads")
+    }
+
+    #[test]
+    fn psi_function_of_the_spec() {
+        let e = lea();
+        assert!((e.pr_crit - 0.5283).abs() < 1e-4);
+        assert!((e.psi_choked - 0.6847).abs() < 1e-4);
+        assert_eq!(e.psi(1.0), (0.0, 0.0));
+        assert_eq!(e.psi(1.2).0, 0.0, "no reverse flow");
+        assert_eq!(e.psi(0.1).0, e.psi_choked);
+        // continuous at the critical ratio, equal to the power-law form
+        let below = e.psi(e.pr_crit * (1.0 - 1e-9)).0;
+        let above = e.psi(e.pr_crit * (1.0 + 1e-9)).0;
+        assert!((below - above).abs() < 1e-6);
+        let pr: f64 = 0.8;
+        let direct = (7.0 * (pr.powf(2.0 / 1.4) - pr.powf(2.4 / 1.4))).sqrt();
+        assert!((e.psi(pr).0 - direct).abs() < 1e-14);
+        // derivative against a central difference
+        let h = 1e-7;
+        let fd = (e.psi(pr + h).0 - e.psi(pr - h).0) / (2.0 * h);
+        assert!((e.psi(pr).1 - fd).abs() < 1e-6 * fd.abs());
+    }
+
+    #[test]
+    fn residual_derivative_matches_finite_difference() {
+        let e = lea();
+        for &(rpm, thr, p) in &[
+            (800.0, 3.0, 26_789.0),
+            (3000.0, 40.0, 72_345.0),
+            (5000.0, 100.0, 99_123.0),
+        ] {
+            let c = e.conditions(rpm * PI / 30.0, thr, 298.15, 101_325.0);
+            let row = Row::new(&e.ve, c.n);
+            let a = 1e-6;
+            let h = 1e-3;
+            let (_, d) = e.residual(&c, &row, a, 50_000.0, p);
+            let fd = (e.residual(&c, &row, a, 50_000.0, p + h).0
+                - e.residual(&c, &row, a, 50_000.0, p - h).0)
+                / (2.0 * h);
+            assert!(
+                (d - fd).abs() < 1e-5 * fd.abs(),
+                "{rpm} {thr} {p}: {d} vs {fd}"
+            );
+            // the row cut equals the bilinear table
+            let (v, _) = row.eval(p / 1000.0);
+            assert!((v - e.ve.eval(rpm, p / 1000.0)).abs() < 1e-14);
+        }
+    }
+
+    #[test]
+    fn friction_formula_e8() {
+        let e = lea();
+        let tf = e.friction_torque(3000.0 * PI / 30.0);
+        let fmep = 0.97 + 0.15 * 3.0 + 0.05 * 9.0;
+        assert!((tf - fmep * 1e5 * 0.002384 / (4.0 * PI)).abs() < 1e-12);
+        assert!((tf - e.params().friction_torque.eval(3000.0)).abs() < 0.01);
     }
 }

@@ -50,7 +50,7 @@ pub struct IntakeParams {
 }
 
 /// Heywood friction correlation (`friction` block, E8):
-/// FMEP [bar] = c0 + c1 (N/1000) + c2 (N/1000)^2.
+/// FMEP (bar) = c0 + c1 (N/1000) + c2 (N/1000)^2.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct FrictionParams {
@@ -178,7 +178,10 @@ pub struct EngineExt {
 
 impl Default for EngineExt {
     fn default() -> Self {
-        EngineExt { fuel_scale: 1.0, manifold_volume_scale: 1.0 }
+        EngineExt {
+            fuel_scale: 1.0,
+            manifold_volume_scale: 1.0,
+        }
     }
 }
 
@@ -256,12 +259,25 @@ fn missing(path: &str) -> ParamError {
     ParamError::new(path, "missing field (required unless `map_only` is given)")
 }
 
-fn check_table_range(path: &str, values: &[f64], lo: f64, hi: f64, lo_open: bool) -> Result<(), ParamError> {
+fn check_table_range(
+    path: &str,
+    values: &[f64],
+    lo: f64,
+    hi: f64,
+    lo_open: bool,
+) -> Result<(), ParamError> {
     for (i, &v) in values.iter().enumerate() {
-        let ok = if lo_open { v > lo && v <= hi } else { v >= lo && v <= hi };
+        let ok = if lo_open {
+            v > lo && v <= hi
+        } else {
+            v >= lo && v <= hi
+        };
         if !ok {
             let l = if lo_open { "(" } else { "[" };
-            return Err(ParamError::new(path, format!("value {v} at flat index {i} is outside {l}{lo}, {hi}]")));
+            return Err(ParamError::new(
+                path,
+                format!("value {v} at flat index {i} is outside {l}{lo}, {hi}]"),
+            ));
         }
     }
     Ok(())
@@ -279,7 +295,10 @@ impl EngineParams {
     pub fn validate(&self) -> Result<(), ParamError> {
         let f = &self.fuel;
         check_positive("fuel.stoichiometric_afr", f.stoichiometric_afr)?;
-        check_positive("fuel.lower_heating_value_J_per_kg", f.lower_heating_value_J_per_kg)?;
+        check_positive(
+            "fuel.lower_heating_value_J_per_kg",
+            f.lower_heating_value_J_per_kg,
+        )?;
         check_positive("fuel.density_kg_per_m3", f.density_kg_per_m3)?;
         check_efficiency("fuel.carbon_mass_fraction", f.carbon_mass_fraction)?;
         check_positive("displacement_m3", self.displacement_m3)?;
@@ -291,18 +310,47 @@ impl EngineParams {
         check_positive("compression_ratio", self.compression_ratio)?;
         check_non_negative("crank_inertia_kg_m2", self.crank_inertia_kg_m2)?;
         check_non_negative("friction.fmep_c0_bar", self.friction.fmep_c0_bar)?;
-        check_finite("friction.fmep_c1_bar_per_krpm", self.friction.fmep_c1_bar_per_krpm)?;
-        check_finite("friction.fmep_c2_bar_per_krpm2", self.friction.fmep_c2_bar_per_krpm2)?;
-        check_table_range("fuel_rate", self.fuel_rate.values(), 0.0, f64::INFINITY, false)?;
-        check_table_range("throttle_for_torque", self.throttle_for_torque.values(), 0.0, 100.0, false)?;
+        check_finite(
+            "friction.fmep_c1_bar_per_krpm",
+            self.friction.fmep_c1_bar_per_krpm,
+        )?;
+        check_finite(
+            "friction.fmep_c2_bar_per_krpm2",
+            self.friction.fmep_c2_bar_per_krpm2,
+        )?;
+        check_table_range(
+            "fuel_rate",
+            self.fuel_rate.values(),
+            0.0,
+            f64::INFINITY,
+            false,
+        )?;
+        check_table_range(
+            "throttle_for_torque",
+            self.throttle_for_torque.values(),
+            0.0,
+            100.0,
+            false,
+        )?;
         if !self.ecm.is_object() {
             return Err(ParamError::new("ecm", "must be an object"));
         }
         check_positive("ext.fuel_scale", self.ext.fuel_scale)?;
         check_positive("ext.manifold_volume_scale", self.ext.manifold_volume_scale)?;
         if let Some(e) = &self.emissions {
-            for (name, t) in [("co2", &e.co2), ("nox", &e.nox), ("co", &e.co), ("hc", &e.hc)] {
-                check_table_range(&format!("emissions.{name}"), t.values(), 0.0, f64::INFINITY, false)?;
+            for (name, t) in [
+                ("co2", &e.co2),
+                ("nox", &e.nox),
+                ("co", &e.co),
+                ("hc", &e.hc),
+            ] {
+                check_table_range(
+                    &format!("emissions.{name}"),
+                    t.values(),
+                    0.0,
+                    f64::INFINITY,
+                    false,
+                )?;
             }
         }
         if let Some(m) = &self.map_only {
@@ -312,7 +360,10 @@ impl EngineParams {
         let i = self.intake.as_ref().ok_or_else(|| missing("intake"))?;
         check_positive("intake.manifold_volume_m3", i.manifold_volume_m3)?;
         check_positive("intake.throttle_bore_m", i.throttle_bore_m)?;
-        check_efficiency("intake.throttle_discharge_coefficient", i.throttle_discharge_coefficient)?;
+        check_efficiency(
+            "intake.throttle_discharge_coefficient",
+            i.throttle_discharge_coefficient,
+        )?;
         check_finite("intake.heat_capacity_ratio", i.heat_capacity_ratio)?;
         if i.heat_capacity_ratio <= 1.0 {
             return Err(ParamError::new(
@@ -321,19 +372,42 @@ impl EngineParams {
             ));
         }
         check_positive("intake.gas_constant_J_per_kg_K", i.gas_constant_J_per_kg_K)?;
-        check_table_range("intake.throttle_area_fraction", i.throttle_area_fraction.y(), 0.0, 1.0, false)?;
-        let ve = self.volumetric_efficiency.as_ref().ok_or_else(|| missing("volumetric_efficiency"))?;
+        check_table_range(
+            "intake.throttle_area_fraction",
+            i.throttle_area_fraction.y(),
+            0.0,
+            1.0,
+            false,
+        )?;
+        let ve = self
+            .volumetric_efficiency
+            .as_ref()
+            .ok_or_else(|| missing("volumetric_efficiency"))?;
         // VE above 1 is physical for tuned intakes; 1.5 catches unit mistakes (% instead of -).
         check_table_range("volumetric_efficiency", ve.values(), 0.0, 1.5, true)?;
-        let eta = self.indicated_efficiency.as_ref().ok_or_else(|| missing("indicated_efficiency"))?;
+        let eta = self
+            .indicated_efficiency
+            .as_ref()
+            .ok_or_else(|| missing("indicated_efficiency"))?;
         check_table_range("indicated_efficiency", eta.values(), 0.0, 1.0, true)?;
-        self.brake_torque.as_ref().ok_or_else(|| missing("brake_torque"))?;
+        self.brake_torque
+            .as_ref()
+            .ok_or_else(|| missing("brake_torque"))?;
         if self.emissions.is_none() {
             return Err(missing("emissions"));
         }
         if let Some(b) = &self.boost {
-            check_table_range("boost.pressure_ratio", b.pressure_ratio.values(), 0.0, 10.0, true)?;
-            check_non_negative("boost.charge_air_temp_rise_K_per_unit_pr", b.charge_air_temp_rise_K_per_unit_pr)?;
+            check_table_range(
+                "boost.pressure_ratio",
+                b.pressure_ratio.values(),
+                0.0,
+                10.0,
+                true,
+            )?;
+            check_non_negative(
+                "boost.charge_air_temp_rise_K_per_unit_pr",
+                b.charge_air_temp_rise_K_per_unit_pr,
+            )?;
         }
         Ok(())
     }

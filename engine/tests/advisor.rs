@@ -5,10 +5,17 @@ use std::f64::consts::PI;
 use plant_engine::advisor::{engine_params_from_maps, parse_fuel_map, AdvisorEngineInfo};
 use plant_engine::Engine;
 
-const INSIGHT_FUEL: &str = include_str!("../../data/measured/component_maps_advisor/engine_honda_insight_1L0_fuel_map.csv");
-const INSIGHT_WOT: &str = include_str!("../../data/measured/component_maps_advisor/engine_honda_insight_1L0_max_torque.csv");
-const SATURN_FUEL: &str = include_str!("../../data/measured/component_maps_advisor/engine_saturn_1L9_dohc_fuel_map.csv");
-const SATURN_WOT: &str = include_str!("../../data/measured/component_maps_advisor/engine_saturn_1L9_dohc_max_torque.csv");
+const INSIGHT_FUEL: &str = include_str!(
+    "../../data/measured/component_maps_advisor/engine_honda_insight_1L0_fuel_map.csv"
+);
+const INSIGHT_WOT: &str = include_str!(
+    "../../data/measured/component_maps_advisor/engine_honda_insight_1L0_max_torque.csv"
+);
+const SATURN_FUEL: &str =
+    include_str!("../../data/measured/component_maps_advisor/engine_saturn_1L9_dohc_fuel_map.csv");
+const SATURN_WOT: &str = include_str!(
+    "../../data/measured/component_maps_advisor/engine_saturn_1L9_dohc_max_torque.csv"
+);
 
 fn rad(rpm: f64) -> f64 {
     rpm * PI / 30.0
@@ -16,8 +23,23 @@ fn rad(rpm: f64) -> f64 {
 
 fn cases() -> Vec<(&'static str, &'static str, &'static str, AdvisorEngineInfo)> {
     vec![
-        ("insight", INSIGHT_FUEL, INSIGHT_WOT, AdvisorEngineInfo::gasoline("Honda Insight 1.0 L (ADVISOR FC_INSIGHT)", 0.000995, 3, 800.0)),
-        ("saturn", SATURN_FUEL, SATURN_WOT, AdvisorEngineInfo::gasoline("Saturn 1.9 L DOHC (ADVISOR FC_SI95)", 0.0019, 4, 800.0)),
+        (
+            "insight",
+            INSIGHT_FUEL,
+            INSIGHT_WOT,
+            AdvisorEngineInfo::gasoline(
+                "Honda Insight 1.0 L (ADVISOR FC_INSIGHT)",
+                0.000995,
+                3,
+                800.0,
+            ),
+        ),
+        (
+            "saturn",
+            SATURN_FUEL,
+            SATURN_WOT,
+            AdvisorEngineInfo::gasoline("Saturn 1.9 L DOHC (ADVISOR FC_SI95)", 0.0019, 4, 800.0),
+        ),
     ]
 }
 
@@ -49,9 +71,17 @@ fn advisor_maps_load_and_run() {
                     e.step(0.01, throttle, true, w, 298.15, 101_325.0);
                 }
                 let o = e.outputs(true, w);
-                assert!((o.torque - t).abs() < 1e-9, "{name} {n} rpm: torque {} vs {t}", o.torque);
+                assert!(
+                    (o.torque - t).abs() < 1e-9,
+                    "{name} {n} rpm: torque {} vs {t}",
+                    o.torque
+                );
                 let want = raw.at(i, j) / 1000.0;
-                assert!((o.fuel_rate - want).abs() < 1e-12, "{name} {n} rpm {t} Nm: fuel {} vs map {want}", o.fuel_rate);
+                assert!(
+                    (o.fuel_rate - want).abs() < 1e-12,
+                    "{name} {n} rpm {t} Nm: fuel {} vs map {want}",
+                    o.fuel_rate
+                );
                 assert!((o.fuel_power - want * 42.6e6).abs() < 1e-6);
                 assert!((o.co2_rate - 44.01 / 12.011 * 0.866 * want).abs() < 1e-12);
                 checked += 1;
@@ -65,7 +95,11 @@ fn advisor_maps_load_and_run() {
             let t_wot = p.wot_torque.eval(n);
             let above: Vec<usize> = (0..raw.y().len()).filter(|&j| raw.y()[j] > t_wot).collect();
             for w in above.windows(2) {
-                assert_eq!(p.fuel_rate.at(i, w[0]), p.fuel_rate.at(i, w[1]), "{name} {n} rpm: masked values equal");
+                assert_eq!(
+                    p.fuel_rate.at(i, w[0]),
+                    p.fuel_rate.at(i, w[1]),
+                    "{name} {n} rpm: masked values equal"
+                );
             }
             masked += above.len();
             let w = rad(n);
@@ -90,6 +124,7 @@ fn advisor_bad_csv_is_reported() {
     let bad = INSIGHT_FUEL.replacen("800.0,15.185,0.1269", "800.0,15.185,abc", 1);
     let e = engine_params_from_maps(&bad, INSIGHT_WOT, &info).expect_err("bad number");
     assert!(e.path.starts_with("fuel_map_csv line"), "{e}");
-    let e = engine_params_from_maps(INSIGHT_FUEL, "speed,torque\n1,2\n", &info).expect_err("bad header");
+    let e = engine_params_from_maps(INSIGHT_FUEL, "speed,torque\n1,2\n", &info)
+        .expect_err("bad header");
     assert_eq!(e.path, "max_torque_csv");
 }

@@ -23,7 +23,12 @@ fn engine(s: &str) -> Engine {
 }
 
 /// Runs the dynamic model at a held speed and throttle until the manifold is steady.
-fn run_steady(e: &mut Engine, rpm: f64, throttle: f64, seconds: f64) -> plant_engine::EngineOutputs {
+fn run_steady(
+    e: &mut Engine,
+    rpm: f64,
+    throttle: f64,
+    seconds: f64,
+) -> plant_engine::EngineOutputs {
     let dt = 0.01;
     let n = (seconds / dt) as usize;
     for _ in 0..n {
@@ -49,13 +54,26 @@ fn wot_torque_matches_reference_table() {
             let o = run_steady(&mut e, rpm, 100.0, 1.0);
             let reference = e.params().wot_torque.eval(rpm);
             let err = (o.torque - reference) / reference;
-            println!("{name} {rpm} rpm: dynamic {:.2} Nm, table {:.2} Nm, error {:+.3} %", o.torque, reference, 100.0 * err);
+            println!(
+                "{name} {rpm} rpm: dynamic {:.2} Nm, table {:.2} Nm, error {:+.3} %",
+                o.torque,
+                reference,
+                100.0 * err
+            );
             worst = worst.max(err.abs());
             // the steady helper agrees with the dynamic run
             let st = e.wot_torque_steady(rad(rpm), T_AMB, P_AMB);
-            assert!((st - o.torque).abs() < 1e-3 * reference.abs(), "{st} vs {}", o.torque);
+            assert!(
+                (st - o.torque).abs() < 1e-3 * reference.abs(),
+                "{st} vs {}",
+                o.torque
+            );
         }
-        assert!(worst < 0.015, "{name}: worst WOT error {:.3} %", 100.0 * worst);
+        assert!(
+            worst < 0.015,
+            "{name}: worst WOT error {:.3} %",
+            100.0 * worst
+        );
     }
 }
 
@@ -67,7 +85,11 @@ fn manifold_settles_to_speed_density_equilibrium_after_throttle_step() {
         run_steady(&mut e, 2000.0, 10.0, 1.0);
         let o = run_steady(&mut e, 2000.0, 35.0, 2.0);
         let p_eq = e.steady_manifold_pressure(w, 35.0, T_AMB, P_AMB);
-        assert!((o.manifold_pressure - p_eq).abs() < 1e-6 * p_eq, "{} vs {p_eq}", o.manifold_pressure);
+        assert!(
+            (o.manifold_pressure - p_eq).abs() < 1e-6 * p_eq,
+            "{} vs {p_eq}",
+            o.manifold_pressure
+        );
         // at the equilibrium throttle flow equals cylinder flow
         let m_t = e.throttle_flow(p_eq, w, 35.0, T_AMB, P_AMB);
         let (_, t_up) = e.upstream(w, 35.0, T_AMB, P_AMB);
@@ -117,12 +139,23 @@ fn torque_friction_and_reported_torque() {
     let o = e.outputs(true, 0.0);
     assert_eq!(o.torque, 0.0);
     let tf0 = 0.97e5 * 0.002384 / (4.0 * PI);
-    assert!((o.friction_torque - tf0).abs() < 1e-9, "{}", o.friction_torque);
-    assert!((o.reported_torque + tf0).abs() < 1e-9, "rest reports -T_f(0)");
+    assert!(
+        (o.friction_torque - tf0).abs() < 1e-9,
+        "{}",
+        o.friction_torque
+    );
+    assert!(
+        (o.reported_torque + tf0).abs() < 1e-9,
+        "rest reports -T_f(0)"
+    );
     assert_eq!(o.fuel_rate, 0.0);
     // unfuelled turning: -T_f(N), friction matches the stored table at the grid points
     let o = e.outputs(false, rad(3000.0));
-    assert!((o.torque + e.params().friction_torque.eval(3000.0)).abs() < 0.01, "{}", o.torque);
+    assert!(
+        (o.torque + e.params().friction_torque.eval(3000.0)).abs() < 0.01,
+        "{}",
+        o.torque
+    );
     assert_eq!((o.fuel_rate, o.co2_rate), (0.0, 0.0));
     // E14 follows the fuelling of the previous step
     let o = run_steady(&mut e, 3000.0, 30.0, 1.0);
@@ -149,7 +182,11 @@ fn manifold_starts_at_ambient() {
     assert_eq!(e.manifold_pressure(), P_AMB);
     // engine stopped, lazily initialised from the ambient input of the first update
     e.update(0.01, 0.0, false, 0.0, T_AMB, 90_000.0);
-    assert!((e.manifold_pressure() - 90_000.0).abs() < 1e-3, "{}", e.manifold_pressure());
+    assert!(
+        (e.manifold_pressure() - 90_000.0).abs() < 1e-3,
+        "{}",
+        e.manifold_pressure()
+    );
 }
 
 #[test]
@@ -188,12 +225,18 @@ fn expect_error(edit: impl Fn(&mut serde_json::Value)) -> plant_core::ParamError
 fn bad_parameter_files_name_the_field() {
     let e = expect_error(|v| v["displacement_m3"] = serde_json::json!(-0.002));
     assert_eq!(e.path, "displacement_m3");
-    assert!(e.to_string().contains("displacement_m3: must be positive"), "{e}");
-    let e = expect_error(|v| v["intake"]["throttle_discharge_coefficient"] = serde_json::json!(1.2));
+    assert!(
+        e.to_string().contains("displacement_m3: must be positive"),
+        "{e}"
+    );
+    let e =
+        expect_error(|v| v["intake"]["throttle_discharge_coefficient"] = serde_json::json!(1.2));
     assert_eq!(e.path, "intake.throttle_discharge_coefficient");
     let e = expect_error(|v| v["indicated_efficiency"]["values"][3][4] = serde_json::json!(1.3));
     assert_eq!(e.path, "indicated_efficiency");
-    let e = expect_error(|v| v["volumetric_efficiency"]["axes"][0]["values"][2] = serde_json::json!(500.0));
+    let e = expect_error(|v| {
+        v["volumetric_efficiency"]["axes"][0]["values"][2] = serde_json::json!(500.0)
+    });
     assert_eq!(e.path, "volumetric_efficiency");
     assert!(e.to_string().contains("not strictly increasing"), "{e}");
     let e = expect_error(|v| {
@@ -220,19 +263,52 @@ fn bad_parameter_files_name_the_field() {
 #[test]
 fn registered_component_has_the_contract_ports() {
     let kind = plant_core::find_kind("engine.mean_value").expect("registered");
-    let ctx = plant_core::BuildCtx { id: "engine", dt: 0.01 };
+    let ctx = plant_core::BuildCtx {
+        id: "engine",
+        dt: 0.01,
+    };
     let c = (kind.build)(&ctx, &json(STOCK)).expect("builds");
     let ins: Vec<String> = c.input_ports().iter().map(|p| p.name.to_string()).collect();
-    assert_eq!(ins, ["throttle", "fuel_on", "speed", "ambient_temp", "ambient_pressure"]);
-    let outs: Vec<String> = c.output_ports().iter().map(|p| p.name.to_string()).collect();
+    assert_eq!(
+        ins,
+        [
+            "throttle",
+            "fuel_on",
+            "speed",
+            "ambient_temp",
+            "ambient_pressure"
+        ]
+    );
+    let outs: Vec<String> = c
+        .output_ports()
+        .iter()
+        .map(|p| p.name.to_string())
+        .collect();
     assert_eq!(
         outs,
         [
-            "torque", "reported_torque", "friction_torque", "manifold_pressure", "air_mass_flow", "fuel_rate",
-            "fuel_used", "fuel_power", "co2_rate", "co_rate", "hc_rate", "nox_rate"
+            "torque",
+            "reported_torque",
+            "friction_torque",
+            "manifold_pressure",
+            "air_mass_flow",
+            "fuel_rate",
+            "fuel_used",
+            "fuel_power",
+            "co2_rate",
+            "co_rate",
+            "hc_rate",
+            "nox_rate"
         ]
     );
-    let ft = |name: &str| c.output_ports().iter().find(|p| p.name == name).expect("port").feedthrough.clone();
+    let ft = |name: &str| {
+        c.output_ports()
+            .iter()
+            .find(|p| p.name == name)
+            .expect("port")
+            .feedthrough
+            .clone()
+    };
     assert_eq!(ft("torque"), vec![1, 2]);
     assert_eq!(ft("reported_torque"), vec![2]);
     assert!(ft("manifold_pressure").is_empty());

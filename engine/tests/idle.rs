@@ -24,7 +24,9 @@ fn run_idle(file: &str, torque_request: f64) -> (IdleResult, serde_json::Value) 
     let mut engine = Engine::from_json(&v).expect("engine");
     let mut ecm = Ecm::from_json(&v).expect("ecm");
     let idle = ecm.idle_speed_rpm();
-    let step = v["ecm"]["idle_pi_check"]["load_step_Nm"].as_f64().expect("load step");
+    let step = v["ecm"]["idle_pi_check"]["load_step_Nm"]
+        .as_f64()
+        .expect("load step");
     let (dt, j, t_step, t_end) = (0.01, 0.25, 2.0, 8.5);
     let mut w = idle * PI / 30.0;
     // steady start: manifold at the equilibrium of the open-loop idle throttle (0 Nm request)
@@ -36,7 +38,8 @@ fn run_idle(file: &str, torque_request: f64) -> (IdleResult, serde_json::Value) 
     ecm.set_integrator(thr_idle);
     engine.set_fuelled_prev(true);
     let n_steps = (t_end / dt) as usize;
-    let (mut min_n, mut max_n, mut last_out, mut err6) = (f64::INFINITY, f64::NEG_INFINITY, 0.0, f64::NAN);
+    let (mut min_n, mut max_n, mut last_out, mut err6) =
+        (f64::INFINITY, f64::NEG_INFINITY, 0.0, f64::NAN);
     let (mut thr_before, mut thr_after) = (0.0, 0.0);
     for k in 0..n_steps {
         let t = k as f64 * dt;
@@ -46,14 +49,24 @@ fn run_idle(file: &str, torque_request: f64) -> (IdleResult, serde_json::Value) 
             if n < idle - 1.0 || min_n < idle - 1.0 {
                 max_n = max_n.max(n);
             }
-            if (n - idle).abs() > v["ecm"]["idle_pi_check"]["band_rpm"].as_f64().expect("band") {
+            if (n - idle).abs()
+                > v["ecm"]["idle_pi_check"]["band_rpm"]
+                    .as_f64()
+                    .expect("band")
+            {
                 last_out = t - t_step;
             }
             if (t - t_step - 6.0).abs() < 0.5 * dt {
                 err6 = (n - idle).abs();
             }
         }
-        let u = EcmInputs { engine_on: true, torque_request_nm: torque_request, accel_pedal_pct: 0.0, engine_speed_rad_s: w, crank_active: false };
+        let u = EcmInputs {
+            engine_on: true,
+            torque_request_nm: torque_request,
+            accel_pedal_pct: 0.0,
+            engine_speed_rad_s: w,
+            crank_active: false,
+        };
         let d = ecm.step(dt, &u);
         assert!(d.fuel_on, "DFCO must not cut at idle (t = {t}, N = {n})");
         if (t - (t_step - dt)).abs() < 0.5 * dt {
@@ -95,7 +108,12 @@ fn steady_zero_torque_throttle(e: &Engine, w: f64) -> f64 {
 fn idle_pi_holds_idle_against_load_step() {
     // (name, file, torque request): 0 Nm (the HSC's request at idle: open-loop map + PI) and
     // -80 Nm (throttle_for_torque = 0: "throttle from the PI alone", the reference's check)
-    for (name, file, t_req) in [("lea", LEA, 0.0), ("lea PI alone", LEA, -80.0), ("stock PI alone", STOCK, -80.0), ("stock", STOCK, 0.0)] {
+    for (name, file, t_req) in [
+        ("lea", LEA, 0.0),
+        ("lea PI alone", LEA, -80.0),
+        ("stock PI alone", STOCK, -80.0),
+        ("stock", STOCK, 0.0),
+    ] {
         let (r, v) = run_idle(file, t_req);
         let c = &v["ecm"]["idle_pi_check"];
         let b = |k: &str| c[k].as_f64().expect("bound");
@@ -104,9 +122,21 @@ fn idle_pi_holds_idle_against_load_step() {
             r.dip, r.overshoot, r.settle, r.error_6s, r.throttle_before, r.throttle_after
         );
         assert!(r.dip <= b("max_dip_rpm"), "{name}: dip {}", r.dip);
-        assert!(r.overshoot <= b("max_overshoot_rpm"), "{name}: overshoot {}", r.overshoot);
-        assert!(r.settle <= b("settle_time_max_s"), "{name}: settle {}", r.settle);
-        assert!(r.error_6s <= b("steady_error_max_rpm"), "{name}: error {}", r.error_6s);
+        assert!(
+            r.overshoot <= b("max_overshoot_rpm"),
+            "{name}: overshoot {}",
+            r.overshoot
+        );
+        assert!(
+            r.settle <= b("settle_time_max_s"),
+            "{name}: settle {}",
+            r.settle
+        );
+        assert!(
+            r.error_6s <= b("steady_error_max_rpm"),
+            "{name}: error {}",
+            r.error_6s
+        );
         // the reference's own results (SPEC section 5) for its setup, the PI alone
         let reference = match name {
             "lea PI alone" => Some((57.0, 32.0, 1.39)),
@@ -114,9 +144,21 @@ fn idle_pi_holds_idle_against_load_step() {
             _ => None,
         };
         if let Some((dip, over, settle)) = reference {
-            assert!((r.dip - dip).abs() < 3.0, "{name}: dip {} vs reference {dip}", r.dip);
-            assert!((r.overshoot - over).abs() < 3.0, "{name}: overshoot {} vs reference {over}", r.overshoot);
-            assert!((r.settle - settle).abs() < 0.1, "{name}: settle {} vs reference {settle}", r.settle);
+            assert!(
+                (r.dip - dip).abs() < 3.0,
+                "{name}: dip {} vs reference {dip}",
+                r.dip
+            );
+            assert!(
+                (r.overshoot - over).abs() < 3.0,
+                "{name}: overshoot {} vs reference {over}",
+                r.overshoot
+            );
+            assert!(
+                (r.settle - settle).abs() < 0.1,
+                "{name}: settle {} vs reference {settle}",
+                r.settle
+            );
         }
     }
 }
