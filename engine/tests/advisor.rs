@@ -114,6 +114,24 @@ fn advisor_maps_load_and_run() {
         // unfuelled: motoring torque, no fuel
         let o = e.outputs(false, rad(2000.0));
         assert!(o.torque < 0.0 && o.fuel_rate == 0.0);
+        // the ECM reads the same parameter set (its ecm block and maps)
+        let ecm =
+            plant_soft_ecus::ecm::Ecm::from_json(&v).expect("ECM reads the ADVISOR parameter set");
+        let d = ecm.decide(&plant_soft_ecus::ecm::EcmInputs {
+            engine_on: true,
+            torque_request_nm: 40.0,
+            accel_pedal_pct: 0.0,
+            engine_speed_rad_s: rad(2000.0),
+            crank_active: false,
+        });
+        let w = rad(2000.0);
+        let tf = e.friction_torque(w);
+        assert!(d.fuel_on);
+        assert!(
+            (d.throttle_pct - 100.0 * (40.0 + tf) / (e.wot_torque(w) + tf)).abs() < 0.5,
+            "{}",
+            d.throttle_pct
+        );
         println!("{name}: {checked} grid points checked, {masked} grid points masked above WOT");
     }
 }
