@@ -313,8 +313,10 @@ impl Chassis {
     #[inline]
     pub fn forces(&self, v: f64, u: &ChassisInputs) -> ChassisForces {
         let rho = self.air_density(u.ambient_temp_k, u.ambient_pressure_pa);
-        let theta = (u.road_grade_pct / 100.0).atan();
-        let (sin, cos) = theta.sin_cos();
+        // sin and cos of theta = atan(g): exact identities, without the trigonometric calls.
+        let g = u.road_grade_pct / 100.0;
+        let cos = 1.0 / (1.0 + g * g).sqrt();
+        let sin = g * cos;
         let m_eq = self.m_eq(u.drive_inertia);
         let brake =
             (u.brake_torque + self.brake_max * u.brake_pedal / 100.0).clamp(0.0, self.brake_max);

@@ -650,8 +650,9 @@ pub mod ports {
             torque_cmd: Torque = 0.0;
             /// Shaft speed, rad/s.
             speed: AngularVelocity = 0.0;
-            /// Bus voltage of this step, V, for the DC current (U2).
-            dc_voltage: Voltage = 0.0;
+            /// Bus voltage of this step, V, for the DC current (U2). Optional: a vehicle that
+            /// feeds `dc_power` to the bus junction leaves it unconnected (dc_current then 0).
+            dc_voltage: Voltage = 0.0, optional;
             /// DC voltage for the torque curves (M1), V (previous step's bus voltage in the vehicle).
             dc_voltage_limit: Voltage = 0.0;
         }

@@ -60,6 +60,16 @@ impl HvBus {
         }
     }
 
+    /// Current drawn by a power `p_w` at bus voltage `v`, A (0 at or below 1 V).
+    #[inline]
+    pub fn power_current(p_w: f64, v: f64) -> f64 {
+        if v > 1.0 {
+            p_w / v
+        } else {
+            0.0
+        }
+    }
+
     /// Bus voltage, V: the pack voltage when closed, the precharge (DC-link) voltage in
     /// precharge, 0 when open.
     #[inline]
@@ -85,8 +95,13 @@ mod bus_ports {
             precharge_voltage: Voltage = 0.0;
             /// Pack terminal voltage, V.
             pack_voltage: Voltage = 0.0;
-            /// Inverter DC current, A (+ drawn from the bus).
-            mcu_current: Current = 0.0;
+            /// Inverter DC current, A (+ drawn from the bus); leave unconnected when the
+            /// inverter is connected by its DC power instead.
+            mcu_current: Current = 0.0, optional;
+            /// Inverter DC power, W (+ drawn from the bus): drawn as `P / V_bus` (U2). Lets the
+            /// e-machine stay outside the pack-current loop, whose only members are then the
+            /// pack, this junction and the accessories.
+            mcu_power: Power = 0.0, optional;
             /// Accessory (DC-DC) current, A (+ drawn from the bus).
             accessory_current: Current = 0.0;
             /// Extra bus load current, A (+ drawn from the bus).
@@ -94,9 +109,12 @@ mod bus_ports {
         }
         outputs {
             /// Pack current, A (+ discharge).
-            pack_current: Current = 0.0 => [bms_state, contactors_closed, precharge_current, precharge_voltage, mcu_current, accessory_current, extra_current];
+            pack_current: Current = 0.0 => [bms_state, contactors_closed, precharge_current, precharge_voltage, pack_voltage, mcu_current, mcu_power, accessory_current, extra_current];
             /// Bus voltage, V.
             bus_voltage: Voltage = 0.0 => [contactors_closed, bms_state, pack_voltage, precharge_voltage];
+            /// Inverter DC current, A (+ drawn from the bus): `mcu_current + mcu_power / V_bus`
+            /// (the power term only above 1 V).
+            mcu_dc_current: Current = 0.0 => [contactors_closed, bms_state, pack_voltage, precharge_voltage, mcu_current, mcu_power];
         }
     }
 }
@@ -114,18 +132,21 @@ impl Component for HvBus {
     fn outputs(&self, _ctx: &StepCtx, u: Inputs<'_>, mut y: Outputs<'_>) {
         use bus_ports::{input as i, output as o};
         let s = HvBus::state(u.get(i::bms_state), u.flag(i::contactors_closed));
+        let v_bus = HvBus::bus_voltage(s, u.get(i::precharge_voltage), u.get(i::pack_voltage));
+        let mcu = match s {
+            BusState::Closed => u.get(i::mcu_current) + HvBus::power_current(u.get(i::mcu_power), v_bus),
+            _ => 0.0,
+        };
         let current = HvBus::pack_current(
             s,
             u.get(i::precharge_current),
-            u.get(i::mcu_current),
+            mcu,
             u.get(i::accessory_current),
             u.get(i::extra_current),
         );
         y.set(o::pack_current, current);
-        y.set(
-            o::bus_voltage,
-            HvBus::bus_voltage(s, u.get(i::precharge_voltage), u.get(i::pack_voltage)),
-        );
+        y.set(o::bus_voltage, v_bus);
+        y.set(o::mcu_dc_current, mcu);
     }
     fn update(&mut self, _ctx: &StepCtx, _u: Inputs<'_>) {}
     fn clone_box(&self) -> Box<dyn Component> {

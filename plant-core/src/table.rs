@@ -72,16 +72,37 @@ fn check_values(v: &[f64]) -> Result<(), TableError> {
     }
 }
 
+/// `1 / step` of an evenly spaced axis (steps equal within 1e-9 relative), else 0.
+fn uniform_inverse_step(xs: &[f64]) -> f64 {
+    if xs.len() < 3 {
+        return if xs.len() == 2 { 1.0 / (xs[1] - xs[0]) } else { 0.0 };
+    }
+    let h = (xs[xs.len() - 1] - xs[0]) / (xs.len() - 1) as f64;
+    let even = xs.windows(2).all(|w| ((w[1] - w[0]) - h).abs() <= 1e-9 * h.abs());
+    if even {
+        1.0 / h
+    } else {
+        0.0
+    }
+}
+
 /// Locates `x` on a strictly increasing axis: `(i, w)` such that the value is
 /// `(1 - w) * f[i] + w * f[i + 1]`, clamped (`w` in [0, 1]). A one-point axis gives `(0, 0)`.
+/// `inv` is [`uniform_inverse_step`] of the axis: an evenly spaced axis is indexed directly,
+/// any other by binary search.
 #[inline(always)]
-fn locate(xs: &[f64], x: f64) -> (usize, f64) {
+fn locate(xs: &[f64], inv: f64, x: f64) -> (usize, f64) {
     let n = xs.len();
     if n < 2 || x <= xs[0] {
         return (0, 0.0);
     }
     if x >= xs[n - 1] {
         return (n - 2, 1.0);
+    }
+    if inv > 0.0 {
+        let f = (x - xs[0]) * inv;
+        let i = (f as usize).min(n - 2);
+        return (i, (f - i as f64).clamp(0.0, 1.0));
     }
     // xs[i] <= x < xs[i + 1]
     let i = xs.partition_point(|&v| v <= x) - 1;
@@ -97,6 +118,7 @@ pub struct Table1D {
     unit: String,
     x: Vec<f64>,
     y: Vec<f64>,
+    inv: f64,
 }
 
 impl Table1D {
@@ -112,12 +134,13 @@ impl Table1D {
         if x.len() != y.len() {
             return Err(TableError::Shape(format!("axis {axis_name} has {} points but there are {} values", x.len(), y.len())));
         }
-        Ok(Table1D { axis_name: axis_name.into(), axis_unit: axis_unit.into(), unit: unit.into(), x, y })
+        let inv = uniform_inverse_step(&x);
+        Ok(Table1D { axis_name: axis_name.into(), axis_unit: axis_unit.into(), unit: unit.into(), x, y, inv })
     }
 
     /// A constant (one-point) table.
     pub fn constant(v: f64) -> Self {
-        Table1D { axis_name: "x".into(), axis_unit: "-".into(), unit: "-".into(), x: vec![0.0], y: vec![v] }
+        Table1D { axis_name: "x".into(), axis_unit: "-".into(), unit: "-".into(), x: vec![0.0], y: vec![v], inv: 0.0 }
     }
 
     /// y(x): linear between breakpoints, clamped outside; NaN for NaN input.
@@ -126,7 +149,7 @@ impl Table1D {
         if x.is_nan() {
             return f64::NAN;
         }
-        let (i, w) = locate(&self.x, x);
+        let (i, w) = locate(&self.x, self.inv, x);
         if self.y.len() < 2 {
             return self.y[0];
         }
@@ -210,6 +233,7 @@ pub struct Table2D {
     y: Vec<f64>,
     /// Row-major: z[i * ny + j] at (x[i], y[j]).
     z: Vec<f64>,
+    inv: [f64; 2],
 }
 
 impl Table2D {
@@ -244,7 +268,9 @@ impl Table2D {
         }
         let flat: Vec<f64> = z.into_iter().flatten().collect();
         check_values(&flat)?;
+        let inv = [uniform_inverse_step(&x), uniform_inverse_step(&y)];
         Ok(Table2D {
+            inv,
             names: [names[0].into(), names[1].into()],
             units: [units[0].into(), units[1].into()],
             unit: unit.into(),
@@ -263,6 +289,7 @@ impl Table2D {
             x: vec![0.0],
             y: vec![0.0],
             z: vec![v],
+            inv: [0.0, 0.0],
         }
     }
 
@@ -274,8 +301,8 @@ impl Table2D {
             return f64::NAN;
         }
         let ny = self.y.len();
-        let (i, wx) = locate(&self.x, x);
-        let (j, wy) = locate(&self.y, y);
+        let (i, wx) = locate(&self.x, self.inv[0], x);
+        let (j, wy) = locate(&self.y, self.inv[1], y);
         let i1 = if self.x.len() > 1 { i + 1 } else { i };
         let j1 = if ny > 1 { j + 1 } else { j };
         let z = &self.z;

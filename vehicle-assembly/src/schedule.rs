@@ -217,45 +217,90 @@ pub(crate) fn plan(out_ports: &[Vec<OutputPort>], direct: &[Vec<Option<(usize, u
             indeg[b] += 1;
         }
     }
-    // Outputs of a component are needed only once their feedthrough inputs are ready; a
-    // component whose outputs all depend on state only needs a single evaluation.
-    let mut ready: Vec<usize> = (0..m).filter(|&k| indeg[k] == 0).collect();
+    // Levels: every output is evaluated as late as its consumers allow (ALAP), so that the
+    // outputs of one component that can share an evaluation do. Outputs nobody reads inside
+    // the step join the latest evaluation of their component at or after their earliest
+    // possible level. Edges always go from a lower to a higher level, so evaluating level by
+    // level respects every dependency.
+    let order = topo_sort(m, &csucc);
+    let mut height = vec![0usize; m];
+    for &k in order.iter().rev() {
+        height[k] = csucc[k].iter().map(|&b| height[b] + 1).max().unwrap_or(0);
+    }
+    let mut asap = vec![0usize; m];
+    for &k in &order {
+        for &b in &csucc[k] {
+            asap[b] = asap[b].max(asap[k] + 1);
+        }
+    }
+    let top = height.iter().copied().max().unwrap_or(0);
+    let single = |k: usize| sccs[k].len() == 1 && !succ[sccs[k][0]].contains(&sccs[k][0]);
+    let mut level: Vec<usize> = (0..m).map(|k| top - height[k]).collect();
+    let n_comp = out_ports.len();
+    for k in 0..m {
+        if single(k) && csucc[k].is_empty() {
+            let c = comp_of[sccs[k][0]];
+            let host = (0..m)
+                .filter(|&j| j != k && single(j) && comp_of[sccs[j][0]] == c && !csucc[j].is_empty() && level[j] >= asap[k])
+                .map(|j| level[j])
+                .max();
+            level[k] = host.unwrap_or(top).max(asap[k]);
+        }
+    }
+    // Pull each output back into an earlier evaluation of its component when its inputs are
+    // ready by then (processing in level order, so predecessors are final).
+    let mut preds: Vec<Vec<usize>> = vec![Vec::new(); m];
+    for (a, bs) in csucc.iter().enumerate() {
+        for &b in bs {
+            preds[b].push(a);
+        }
+    }
+    let mut by_level: Vec<usize> = (0..m).collect();
+    by_level.sort_by_key(|&k| level[k]);
+    let mut comp_levels: Vec<Vec<usize>> = vec![Vec::new(); n_comp];
+    for &k in &by_level {
+        if single(k) {
+            let c = comp_of[sccs[k][0]];
+            let earliest = preds[k].iter().map(|&p| level[p] + 1).max().unwrap_or(0);
+            if let Some(&l) = comp_levels[c].iter().filter(|&&l| l >= earliest && l < level[k]).max() {
+                level[k] = l;
+            }
+            if !comp_levels[c].contains(&level[k]) {
+                comp_levels[c].push(level[k]);
+            }
+        }
+    }
     let mut blocks: Vec<Block> = Vec::new();
     let mut last_comp: Option<usize> = None;
-    while !ready.is_empty() {
-        // Prefer an SCC that is a single node of the last component, then the lowest
-        // component index (keeps the topology order where there is a choice).
-        let pick = ready
-            .iter()
-            .position(|&k| sccs[k].len() == 1 && Some(comp_of[sccs[k][0]]) == last_comp)
-            .unwrap_or_else(|| {
-                let mut best = 0;
-                for (j, &k) in ready.iter().enumerate() {
-                    let ck = sccs[k].iter().map(|&v| comp_of[v]).min().unwrap_or(0);
-                    let cb = sccs[ready[best]].iter().map(|&v| comp_of[v]).min().unwrap_or(0);
-                    if ck < cb {
-                        best = j;
-                    }
+    for lv in 0..=top {
+        let at: Vec<usize> = (0..m).filter(|&k| level[k] == lv).collect();
+        let mut comps: Vec<usize> = Vec::new();
+        for &k in &at {
+            if single(k) {
+                let c = comp_of[sccs[k][0]];
+                if !comps.contains(&c) {
+                    comps.push(c);
                 }
-                best
-            });
-        let k = ready.swap_remove(pick);
-        let nodes = &sccs[k];
-        let self_loop = nodes.len() == 1 && succ[nodes[0]].contains(&nodes[0]);
-        if nodes.len() == 1 && !self_loop {
-            let c = comp_of[nodes[0]];
+            }
+        }
+        comps.sort_unstable();
+        // Continue with the component evaluated last, when it has outputs here.
+        if let Some(c) = last_comp {
+            if let Some(pos) = comps.iter().position(|&x| x == c) {
+                comps.remove(pos);
+                comps.insert(0, c);
+            }
+        }
+        for &k in &at {
+            if !single(k) {
+                blocks.push(Block::Loop(make_loop(&sccs[k], &succ, &comp_of)));
+                last_comp = None;
+            }
+        }
+        for c in comps {
             if last_comp != Some(c) {
                 blocks.push(Block::Compute(c));
                 last_comp = Some(c);
-            }
-        } else {
-            blocks.push(Block::Loop(make_loop(nodes, &succ, &comp_of)));
-            last_comp = None;
-        }
-        for &b in &csucc[k] {
-            indeg[b] -= 1;
-            if indeg[b] == 0 {
-                ready.push(b);
             }
         }
     }
@@ -336,6 +381,28 @@ fn topo_order(nodes: &[usize], succ: &[Vec<usize>], tears: &[usize]) -> Option<V
     }
     rest.append(&mut torn);
     Some(rest)
+}
+
+/// A topological order of a DAG given by successor lists.
+fn topo_sort(m: usize, succ: &[Vec<usize>]) -> Vec<usize> {
+    let mut indeg = vec![0usize; m];
+    for s in succ {
+        for &b in s {
+            indeg[b] += 1;
+        }
+    }
+    let mut ready: Vec<usize> = (0..m).filter(|&k| indeg[k] == 0).collect();
+    let mut order = Vec::with_capacity(m);
+    while let Some(k) = ready.pop() {
+        order.push(k);
+        for &b in &succ[k] {
+            indeg[b] -= 1;
+            if indeg[b] == 0 {
+                ready.push(b);
+            }
+        }
+    }
+    order
 }
 
 /// Tarjan's strongly connected components (iterative).
