@@ -594,14 +594,16 @@ fn hv_bus_routes_by_contactor_state() {
             "precharge_voltage",
             "pack_voltage",
             "mcu_current",
+            "mcu_power",
             "accessory_current",
             "extra_current"
         ]
     );
-    assert!(c.input_ports()[7].optional);
+    assert!(c.input_ports()[8].optional);
     let outs = c.output_ports();
     assert_eq!(outs[0].name, "pack_current");
-    assert_eq!(outs[0].feedthrough, vec![0, 1, 2, 3, 5, 6, 7]);
+    assert_eq!(outs[0].feedthrough, vec![0, 1, 2, 3, 4, 5, 6, 7, 8]);
+    assert_eq!(outs[2].name, "mcu_dc_current");
     assert_eq!(outs[1].name, "bus_voltage");
     let mut ft = outs[1].feedthrough.clone();
     ft.sort_unstable();
@@ -612,11 +614,16 @@ fn hv_bus_routes_by_contactor_state() {
         step: 0,
     };
     let eval = |state: f64, closed: f64| {
-        let u = [state, closed, 1.5, 200.0, 380.0, 100.0, 3.0, 2.0];
-        let mut y = [0.0; 2];
+        let u = [state, closed, 1.5, 200.0, 380.0, 100.0, 0.0, 3.0, 2.0];
+        let mut y = [0.0; 3];
         c.outputs(&s, Inputs(&u), Outputs(&mut y));
-        y
+        [y[0], y[1]]
     };
+    // A DC power instead of a current: I = P / V_bus (U2).
+    let u = [2.0, 1.0, 0.0, 0.0, 380.0, 0.0, 38000.0, 3.0, 0.0];
+    let mut y = [0.0; 3];
+    c.outputs(&s, Inputs(&u), Outputs(&mut y));
+    assert!((y[2] - 100.0).abs() < 1e-12 && (y[0] - 103.0).abs() < 1e-12, "{y:?}");
     assert_eq!(eval(2.0, 1.0), [105.0, 380.0]);
     assert_eq!(
         eval(3.0, 1.0),
