@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 
-use plant_core::{Table1D, units};
+use plant_core::units;
 use plant_data::{Log, LogError, LogWriter};
 use plant_vehicle_assembly::resolve::resolve_params;
 use plant_vehicle_assembly::{Assembly, AssemblyError, BuildOptions, Topology};
@@ -107,29 +107,15 @@ impl BenchDef {
 
 /// The shipped benches.
 pub fn benches() -> &'static [BenchDef] {
-    &BENCHES
+    crate::benches::ALL
 }
 
 /// The bench named `name`.
 pub fn bench(name: &str) -> Result<&'static BenchDef, BenchError> {
-    BENCHES.iter().find(|b| b.name == name).ok_or_else(|| {
-        BenchError::UnknownBench(name.into(), BENCHES.iter().map(|b| b.name).collect::<Vec<_>>().join(", "))
+    benches().iter().find(|b| b.name == name).ok_or_else(|| {
+        BenchError::UnknownBench(name.into(), benches().iter().map(|b| b.name).collect::<Vec<_>>().join(", "))
     })
 }
-
-static BENCHES: [BenchDef; 1] = [BenchDef {
-    name: "ess",
-    summary: "battery pack on measured current: voltage, SOC and temperature",
-    topology: "topologies/ess_bench.json",
-    component: "ess",
-    required: &["battery_current"],
-    compared: &[
-        Compared { signal: "battery_voltage", port: "ess.voltage", accumulated: false },
-        Compared { signal: "battery_soc", port: "ess.soc", accumulated: true },
-        Compared { signal: "battery_temp", port: "ess.cell_temp", accumulated: false },
-    ],
-    prepare: prepare_ess,
-}];
 
 /// Resolves a component's parameters to an inline object (so that initial values can be set).
 pub fn inline_params<'a>(topo: &'a mut Topology, id: &str) -> Result<&'a mut Value, BenchError> {
@@ -139,43 +125,9 @@ pub fn inline_params<'a>(topo: &'a mut Topology, id: &str) -> Result<&'a mut Val
     Ok(&mut spec.params)
 }
 
-fn first(log: &Log, name: &str) -> Option<f64> {
+/// The first value of a log column, when finite.
+pub fn first(log: &Log, name: &str) -> Option<f64> {
     log.column(name).and_then(|c| c.values.first().copied()).filter(|v| v.is_finite())
-}
-
-/// ESS bench: initial SOC from the log's first `battery_soc`, else from the first
-/// `battery_voltage` through the OCV curve (a log that starts at rest); initial cell
-/// temperature from the first `battery_temp`; without `ambient_temp` the ambient is the first
-/// `battery_temp` (else 25 degC).
-fn prepare_ess(topo: &mut Topology, log: &Log) -> Result<(), BenchError> {
-    let params = inline_params(topo, "ess")?;
-    let soc0 = match first(log, "battery_soc") {
-        Some(s) => Some(s),
-        None => match first(log, "battery_voltage") {
-            Some(v) => {
-                let ns = params.get("cells_series").and_then(Value::as_f64).unwrap_or(1.0).max(1.0);
-                let ocv: Table1D = plant_core::params::from_value(params.get("ocv").unwrap_or(&Value::Null))
-                    .map_err(|e| BenchError::Other(format!("ess parameters: ocv: {}", e.message)))?;
-                let inv = ocv.inverse().map_err(|e| BenchError::Other(format!("ess parameters: ocv is not invertible: {e}")))?;
-                Some(inv.eval(v / ns).clamp(0.0, 100.0))
-            }
-            None => None,
-        },
-    };
-    if let (Some(s), Some(obj)) = (soc0, params.as_object_mut()) {
-        obj.insert("initial_soc_pct".into(), Value::from(s));
-    }
-    if let (Some(t), Some(obj)) = (first(log, "battery_temp"), params.as_object_mut()) {
-        obj.insert("initial_temp_degC".into(), Value::from(t));
-    }
-    if !log.has("ambient_temp") {
-        if let Some(t) = first(log, "battery_temp") {
-            if let Some(b) = topo.input_binding_mut("ess.ambient_temp") {
-                b.default = Some(t);
-            }
-        }
-    }
-    Ok(())
 }
 
 /// Options of a bench run.

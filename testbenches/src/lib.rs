@@ -7,6 +7,7 @@
 //! binary names, and [`EXPECTED_KINDS`] is checked against the registry by a test.
 
 pub mod bench;
+pub mod benches;
 pub mod builtin;
 pub mod cli;
 pub mod identify;

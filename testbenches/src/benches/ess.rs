@@ -1,0 +1,58 @@
+//! The `ess` bench: the battery pack fed with measured current.
+
+use plant_core::Table1D;
+use plant_data::Log;
+use plant_vehicle_assembly::Topology;
+use serde_json::Value;
+
+use crate::bench::{first, inline_params, BenchDef, BenchError, Compared};
+
+/// The bench.
+pub const DEF: BenchDef = BenchDef {
+    name: "ess",
+    summary: "battery pack on measured current: voltage, SOC and temperature",
+    topology: "topologies/ess_bench.json",
+    component: "ess",
+    required: &["battery_current"],
+    compared: &[
+        Compared { signal: "battery_voltage", port: "ess.voltage", accumulated: false },
+        Compared { signal: "battery_soc", port: "ess.soc", accumulated: true },
+        Compared { signal: "battery_temp", port: "ess.cell_temp", accumulated: false },
+    ],
+    prepare,
+};
+
+/// Initial SOC from the log's first `battery_soc`, else from the first `battery_voltage`
+/// through the OCV curve (a log that starts at rest); initial cell temperature from the first
+/// `battery_temp`; without `ambient_temp` the ambient is the first `battery_temp` (else
+/// 25 degC).
+fn prepare(topo: &mut Topology, log: &Log) -> Result<(), BenchError> {
+    let params = inline_params(topo, "ess")?;
+    let soc0 = match first(log, "battery_soc") {
+        Some(s) => Some(s),
+        None => match first(log, "battery_voltage") {
+            Some(v) => {
+                let ns = params.get("cells_series").and_then(Value::as_f64).unwrap_or(1.0).max(1.0);
+                let ocv: Table1D = plant_core::params::from_value(params.get("ocv").unwrap_or(&Value::Null))
+                    .map_err(|e| BenchError::Other(format!("ess parameters: ocv: {}", e.message)))?;
+                let inv = ocv.inverse().map_err(|e| BenchError::Other(format!("ess parameters: ocv is not invertible: {e}")))?;
+                Some(inv.eval(v / ns).clamp(0.0, 100.0))
+            }
+            None => None,
+        },
+    };
+    if let (Some(s), Some(obj)) = (soc0, params.as_object_mut()) {
+        obj.insert("initial_soc_pct".into(), Value::from(s));
+    }
+    if let (Some(t), Some(obj)) = (first(log, "battery_temp"), params.as_object_mut()) {
+        obj.insert("initial_temp_degC".into(), Value::from(t));
+    }
+    if !log.has("ambient_temp") {
+        if let Some(t) = first(log, "battery_temp") {
+            if let Some(b) = topo.input_binding_mut("ess.ambient_temp") {
+                b.default = Some(t);
+            }
+        }
+    }
+    Ok(())
+}
