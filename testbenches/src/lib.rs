@@ -12,6 +12,8 @@ pub mod builtin;
 pub mod cli;
 pub mod identify;
 pub mod metrics;
+pub mod regimes;
+pub mod report;
 pub mod resolver;
 pub mod run;
 pub mod source;

@@ -1,0 +1,732 @@
+//! The HTML validation report of a bench run: one self-contained page (no JavaScript, no
+//! external resources) with a metrics table, an overlay / residual / histogram SVG plot and a
+//! per-regime table for every compared signal, and the JSON of the same numbers.
+//!
+//! The plots are drawn by `plotters`' SVG backend with text as SVG `<text>` elements (generic
+//! `sans-serif` family): no font file or fontconfig is needed to build or to write them.
+
+use std::collections::HashSet;
+use std::fmt::Write as _;
+use std::io;
+use std::path::{Path, PathBuf};
+
+use plotters::prelude::*;
+use serde_json::Value;
+
+use crate::bench::BenchRun;
+use crate::metrics::Metrics;
+use crate::regimes::RegimeReport;
+
+/// Points per plotted series at most (min/max bucketing above).
+pub const MAX_POINTS: usize = 4000;
+
+const OVERLAY_SIZE: (u32, u32) = (1200, 400);
+const RESIDUAL_SIZE: (u32, u32) = (1200, 280);
+const HISTOGRAM_SIZE: (u32, u32) = (700, 320);
+const MEAS_COLOR: RGBColor = RGBColor(30, 30, 30);
+const SIM_COLOR: RGBColor = RGBColor(214, 39, 40);
+const RESIDUAL_COLOR: RGBColor = RGBColor(31, 119, 180);
+
+/// The SVG files of one compared signal, relative to the report directory.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct SignalPlots {
+    /// Signal.
+    pub signal: String,
+    /// Simulated and measured over time.
+    pub overlay: String,
+    /// Simulated minus measured over time.
+    pub residual: String,
+    /// Histogram of simulated minus measured.
+    pub histogram: String,
+}
+
+/// Writes the report of `run` into `dir` (created when missing): `index.html`, three SVG files
+/// per compared signal (`<signal>_overlay.svg`, `<signal>_residual.svg`,
+/// `<signal>_histogram.svg`) and `report.json` (`run.to_json()` plus `title`, `regimes`,
+/// `plots` and, when given, the keys of `extra_json`: an object's keys are merged at the top
+/// level, replacing keys of the same name; any other value is stored as `extra`). Returns the
+/// path of `index.html`.
+pub fn write_report(
+    dir: &Path,
+    title: &str,
+    run: &BenchRun,
+    regimes: &[RegimeReport],
+    extra_json: Option<&Value>,
+) -> io::Result<PathBuf> {
+    std::fs::create_dir_all(dir)?;
+    let plots = write_plots(dir, run)?;
+
+    let html = render_html(title, run, regimes, &plots);
+    let index = dir.join("index.html");
+    std::fs::write(&index, html)?;
+
+    let mut json = run.to_json();
+    if let Some(obj) = json.as_object_mut() {
+        obj.insert("title".into(), Value::from(title));
+        obj.insert(
+            "regimes".into(),
+            serde_json::to_value(regimes).map_err(io::Error::other)?,
+        );
+        let mut p = serde_json::Map::new();
+        for sp in &plots {
+            p.insert(
+                sp.signal.clone(),
+                serde_json::json!({ "overlay": sp.overlay, "residual": sp.residual, "histogram": sp.histogram }),
+            );
+        }
+        obj.insert("plots".into(), Value::Object(p));
+        match extra_json {
+            Some(Value::Object(extra)) => {
+                for (k, v) in extra {
+                    obj.insert(k.clone(), v.clone());
+                }
+            }
+            Some(other) => {
+                obj.insert("extra".into(), other.clone());
+            }
+            None => {}
+        }
+    }
+    let text = serde_json::to_string_pretty(&json).map_err(io::Error::other)?;
+    std::fs::write(dir.join("report.json"), text + "\n")?;
+    Ok(index)
+}
+
+/// Writes the three SVG plots of every compared signal of `run` into `dir`.
+pub fn write_plots(dir: &Path, run: &BenchRun) -> io::Result<Vec<SignalPlots>> {
+    let tr = &run.trace;
+    let mut used = HashSet::new();
+    let mut out = Vec::with_capacity(tr.signals.len());
+    for (k, signal) in tr.signals.iter().enumerate() {
+        let mut stem = file_stem(signal);
+        if !used.insert(stem.clone()) {
+            stem = format!("{stem}_{k}");
+            used.insert(stem.clone());
+        }
+        let unit = tr.units.get(k).map(String::as_str).unwrap_or("");
+        let sim = &tr.sim[k];
+        let meas = &tr.meas[k];
+        let residual: Vec<f64> = sim.iter().zip(meas).map(|(s, m)| s - m).collect();
+        let plots = SignalPlots {
+            signal: signal.clone(),
+            overlay: format!("{stem}_overlay.svg"),
+            residual: format!("{stem}_residual.svg"),
+            histogram: format!("{stem}_histogram.svg"),
+        };
+        std::fs::write(
+            dir.join(&plots.overlay),
+            overlay_svg(signal, unit, &tr.time, sim, meas)?,
+        )?;
+        std::fs::write(
+            dir.join(&plots.residual),
+            residual_svg(signal, unit, &tr.time, &residual)?,
+        )?;
+        std::fs::write(
+            dir.join(&plots.histogram),
+            histogram_svg(signal, unit, &residual)?,
+        )?;
+        out.push(plots);
+    }
+    Ok(out)
+}
+
+/// `x`/`y` decimated to at most `max_points` points (at least 2) by min/max bucketing: rows
+/// are split into `max_points / 2` equal buckets and each keeps its smallest and largest `y`
+/// in row order, so that spikes stay visible. Rows where `x` or `y` is not finite are left
+/// out; a bucket (or, without decimation, a row) with no finite point ends a segment, so that
+/// gaps are not bridged by a line. Every returned segment is non-empty.
+pub fn decimate_minmax(x: &[f64], y: &[f64], max_points: usize) -> Vec<Vec<(f64, f64)>> {
+    let n = x.len().min(y.len());
+    let ok = |k: usize| x[k].is_finite() && y[k].is_finite();
+    let finite = (0..n).filter(|&k| ok(k)).count();
+    let mut segs: Vec<Vec<(f64, f64)>> = Vec::new();
+    let mut cur: Vec<(f64, f64)> = Vec::new();
+    let mut flush = |cur: &mut Vec<(f64, f64)>| {
+        if !cur.is_empty() {
+            segs.push(std::mem::take(cur));
+        }
+    };
+    if finite <= max_points.max(2) {
+        for k in 0..n {
+            if ok(k) {
+                cur.push((x[k], y[k]));
+            } else {
+                flush(&mut cur);
+            }
+        }
+    } else {
+        let buckets = (max_points / 2).max(1);
+        for b in 0..buckets {
+            let (a, e) = (b * n / buckets, (b + 1) * n / buckets);
+            let (mut lo, mut hi): (Option<usize>, Option<usize>) = (None, None);
+            for k in (a..e).filter(|&k| ok(k)) {
+                if lo.is_none_or(|i| y[k] < y[i]) {
+                    lo = Some(k);
+                }
+                if hi.is_none_or(|i| y[k] > y[i]) {
+                    hi = Some(k);
+                }
+            }
+            match (lo, hi) {
+                (Some(i), Some(j)) => {
+                    let (p, q) = if i <= j { (i, j) } else { (j, i) };
+                    cur.push((x[p], y[p]));
+                    if q != p {
+                        cur.push((x[q], y[q]));
+                    }
+                }
+                _ => flush(&mut cur),
+            }
+        }
+    }
+    flush(&mut cur);
+    segs
+}
+
+fn plot_err<E: std::fmt::Display>(e: E) -> io::Error {
+    io::Error::other(format!("plot: {e}"))
+}
+
+/// Finite min and max of the values.
+fn finite_range<'a>(values: impl IntoIterator<Item = &'a f64>) -> Option<(f64, f64)> {
+    values
+        .into_iter()
+        .filter(|v| v.is_finite())
+        .fold(None, |acc, &v| match acc {
+            None => Some((v, v)),
+            Some((a, b)) => Some((a.min(v), b.max(v))),
+        })
+}
+
+/// A plot range around `[lo, hi]`: 5 % padding; a degenerate range widened.
+fn padded(range: Option<(f64, f64)>) -> (f64, f64) {
+    match range {
+        None => (-1.0, 1.0),
+        Some((lo, hi)) => {
+            let span = hi - lo;
+            if span <= 1e-12 * lo.abs().max(hi.abs()).max(1e-300) || span <= f64::MIN_POSITIVE {
+                let d = (lo.abs() * 0.05).max(1e-6);
+                (lo - d, hi + d)
+            } else {
+                (lo - 0.05 * span, hi + 0.05 * span)
+            }
+        }
+    }
+}
+
+fn time_range(time: &[f64]) -> (f64, f64) {
+    match finite_range(time) {
+        Some((a, b)) if b > a => (a, b),
+        other => padded(other),
+    }
+}
+
+fn y_desc(signal: &str, unit: &str) -> String {
+    if unit.is_empty() || unit == "-" {
+        signal.to_string()
+    } else {
+        format!("{signal}, {unit}")
+    }
+}
+
+fn overlay_svg(
+    signal: &str,
+    unit: &str,
+    time: &[f64],
+    sim: &[f64],
+    meas: &[f64],
+) -> io::Result<String> {
+    let (x0, x1) = time_range(time);
+    let (y0, y1) = padded(finite_range(sim.iter().chain(meas)));
+    let mut buf = String::new();
+    {
+        let root = SVGBackend::with_string(&mut buf, OVERLAY_SIZE).into_drawing_area();
+        root.fill(&WHITE).map_err(plot_err)?;
+        let mut chart = ChartBuilder::on(&root)
+            .caption(
+                format!("{signal}: simulated vs measured"),
+                ("sans-serif", 20),
+            )
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(80)
+            .build_cartesian_2d(x0..x1, y0..y1)
+            .map_err(plot_err)?;
+        chart
+            .configure_mesh()
+            .x_desc("time, s")
+            .y_desc(y_desc(signal, unit))
+            .label_style(("sans-serif", 14))
+            .light_line_style(RGBColor(235, 235, 235))
+            .draw()
+            .map_err(plot_err)?;
+        for (name, values, color, width) in [
+            ("measured", meas, MEAS_COLOR, 2),
+            ("simulated", sim, SIM_COLOR, 1),
+        ] {
+            let style = color.stroke_width(width);
+            chart
+                .draw_series(LineSeries::new(Vec::<(f64, f64)>::new(), style))
+                .map_err(plot_err)?
+                .label(name)
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], style));
+            for seg in decimate_minmax(time, values, MAX_POINTS) {
+                chart
+                    .draw_series(LineSeries::new(seg, style))
+                    .map_err(plot_err)?;
+            }
+        }
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperRight)
+            .label_font(("sans-serif", 14))
+            .background_style(WHITE.mix(0.85))
+            .border_style(RGBColor(160, 160, 160))
+            .draw()
+            .map_err(plot_err)?;
+        root.present().map_err(plot_err)?;
+    }
+    Ok(buf)
+}
+
+fn residual_svg(signal: &str, unit: &str, time: &[f64], residual: &[f64]) -> io::Result<String> {
+    let (x0, x1) = time_range(time);
+    let (mut y0, mut y1) = padded(finite_range(residual));
+    // Keep the zero line in view.
+    y0 = y0.min(0.0);
+    y1 = y1.max(0.0);
+    let mut buf = String::new();
+    {
+        let root = SVGBackend::with_string(&mut buf, RESIDUAL_SIZE).into_drawing_area();
+        root.fill(&WHITE).map_err(plot_err)?;
+        let mut chart = ChartBuilder::on(&root)
+            .caption(
+                format!("{signal}: residual (simulated - measured)"),
+                ("sans-serif", 20),
+            )
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(80)
+            .build_cartesian_2d(x0..x1, y0..y1)
+            .map_err(plot_err)?;
+        chart
+            .configure_mesh()
+            .x_desc("time, s")
+            .y_desc(if unit.is_empty() || unit == "-" {
+                "error".to_string()
+            } else {
+                format!("error, {unit}")
+            })
+            .label_style(("sans-serif", 14))
+            .light_line_style(RGBColor(235, 235, 235))
+            .draw()
+            .map_err(plot_err)?;
+        chart
+            .draw_series(LineSeries::new(
+                vec![(x0, 0.0), (x1, 0.0)],
+                RGBColor(120, 120, 120).stroke_width(1),
+            ))
+            .map_err(plot_err)?;
+        let style = RESIDUAL_COLOR.stroke_width(1);
+        for seg in decimate_minmax(time, residual, MAX_POINTS) {
+            chart
+                .draw_series(LineSeries::new(seg, style))
+                .map_err(plot_err)?;
+        }
+        root.present().map_err(plot_err)?;
+    }
+    Ok(buf)
+}
+
+/// The `q`-quantile (0..1) of sorted values.
+fn quantile(sorted: &[f64], q: f64) -> f64 {
+    let pos = q * (sorted.len() - 1) as f64;
+    let (i, f) = (pos.floor() as usize, pos.fract());
+    if i + 1 < sorted.len() {
+        sorted[i] * (1.0 - f) + sorted[i + 1] * f
+    } else {
+        sorted[i]
+    }
+}
+
+fn histogram_svg(signal: &str, unit: &str, residual: &[f64]) -> io::Result<String> {
+    let mut e: Vec<f64> = residual.iter().copied().filter(|v| v.is_finite()).collect();
+    e.sort_by(f64::total_cmp);
+    // Bins over the 0.1..99.9 % quantiles; the tails go into the edge bins.
+    let (lo, hi, clipped) = if e.is_empty() {
+        (-1.0, 1.0, false)
+    } else {
+        let (a, b) = (quantile(&e, 0.001), quantile(&e, 0.999));
+        let clipped = e[0] < a || e[e.len() - 1] > b;
+        let (a, b) = if b - a > 1e-12 * a.abs().max(b.abs()).max(1e-300) {
+            (a, b)
+        } else {
+            padded(Some((a, b)))
+        };
+        (a, b, clipped)
+    };
+    let bins = ((e.len() as f64).sqrt().ceil() as usize).clamp(5, 60);
+    let width = (hi - lo) / bins as f64;
+    let mut counts = vec![0usize; bins];
+    for &v in &e {
+        let b = ((v - lo) / width).floor();
+        let b = if b.is_finite() {
+            (b.max(0.0) as usize).min(bins - 1)
+        } else {
+            0
+        };
+        counts[b] += 1;
+    }
+    let cmax = counts.iter().copied().max().unwrap_or(0).max(1) as f64;
+    let mean = if e.is_empty() {
+        f64::NAN
+    } else {
+        e.iter().sum::<f64>() / e.len() as f64
+    };
+    let caption = if clipped {
+        format!("{signal}: error histogram (edge bins hold the 0.1 % tails)")
+    } else {
+        format!("{signal}: error histogram")
+    };
+    let (x0, x1) = (
+        lo.min(0.0) - 0.02 * (hi - lo),
+        hi.max(0.0) + 0.02 * (hi - lo),
+    );
+    let mut buf = String::new();
+    {
+        let root = SVGBackend::with_string(&mut buf, HISTOGRAM_SIZE).into_drawing_area();
+        root.fill(&WHITE).map_err(plot_err)?;
+        let mut chart = ChartBuilder::on(&root)
+            .caption(caption, ("sans-serif", 18))
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(70)
+            .build_cartesian_2d(x0..x1, 0.0..cmax * 1.08)
+            .map_err(plot_err)?;
+        chart
+            .configure_mesh()
+            .x_desc(if unit.is_empty() || unit == "-" {
+                "simulated - measured".to_string()
+            } else {
+                format!("simulated - measured, {unit}")
+            })
+            .y_desc("samples")
+            .label_style(("sans-serif", 14))
+            .light_line_style(RGBColor(235, 235, 235))
+            .draw()
+            .map_err(plot_err)?;
+        chart
+            .draw_series(
+                counts
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, &c)| c > 0)
+                    .map(|(b, &c)| {
+                        let a = lo + b as f64 * width;
+                        Rectangle::new(
+                            [(a, 0.0), (a + width, c as f64)],
+                            RESIDUAL_COLOR.mix(0.75).filled(),
+                        )
+                    }),
+            )
+            .map_err(plot_err)?;
+        chart
+            .draw_series(LineSeries::new(
+                vec![(0.0, 0.0), (0.0, cmax * 1.08)],
+                RGBColor(120, 120, 120).stroke_width(1),
+            ))
+            .map_err(plot_err)?;
+        if mean.is_finite() {
+            let style = SIM_COLOR.stroke_width(2);
+            chart
+                .draw_series(LineSeries::new(
+                    vec![(mean, 0.0), (mean, cmax * 1.08)],
+                    style,
+                ))
+                .map_err(plot_err)?
+                .label("bias (mean error)")
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], style));
+            chart
+                .configure_series_labels()
+                .position(SeriesLabelPosition::UpperRight)
+                .label_font(("sans-serif", 14))
+                .background_style(WHITE.mix(0.85))
+                .border_style(RGBColor(160, 160, 160))
+                .draw()
+                .map_err(plot_err)?;
+        }
+        root.present().map_err(plot_err)?;
+    }
+    Ok(buf)
+}
+
+/// `signal` with every character outside `[A-Za-z0-9_-]` replaced by `_`.
+fn file_stem(signal: &str) -> String {
+    let s: String = signal
+        .chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '_' || c == '-' {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect();
+    if s.is_empty() {
+        "signal".into()
+    } else {
+        s
+    }
+}
+
+/// HTML-escaped text.
+fn esc(s: &str) -> String {
+    let mut o = String::with_capacity(s.len());
+    for c in s.chars() {
+        match c {
+            '&' => o.push_str("&amp;"),
+            '<' => o.push_str("&lt;"),
+            '>' => o.push_str("&gt;"),
+            '"' => o.push_str("&quot;"),
+            '\'' => o.push_str("&#39;"),
+            _ => o.push(c),
+        }
+    }
+    o
+}
+
+/// A number with about four significant digits (`-` when not finite).
+fn num(v: f64) -> String {
+    if !v.is_finite() {
+        return "-".into();
+    }
+    if v == 0.0 {
+        return "0".into();
+    }
+    let a = v.abs();
+    if !(1e-3..1e5).contains(&a) {
+        return format!("{v:.3e}");
+    }
+    let decimals = (3 - a.log10().floor() as i32).clamp(0, 6) as usize;
+    format!("{v:.decimals$}")
+}
+
+fn opt_num(v: Option<f64>) -> String {
+    v.map(num).unwrap_or_else(|| "-".into())
+}
+
+const STYLE: &str = "body{font-family:sans-serif;margin:24px auto;max-width:1240px;padding:0 12px;color:#222}\
+h1{font-size:1.6em;margin-bottom:0.2em}h2{margin-top:1.6em;border-bottom:1px solid #ccc;padding-bottom:0.2em}\
+h3{font-size:1.05em;margin-top:1.2em}\
+table{border-collapse:collapse;margin:0.6em 0;font-size:0.92em}\
+th,td{border:1px solid #ccc;padding:3px 8px}th{background:#f2f2f2;text-align:left}\
+td.n{text-align:right;font-variant-numeric:tabular-nums}\
+td.bar{width:140px}td.bar span{display:block;height:10px;background:#d62728;opacity:0.7}\
+tr.fam td{border-top:2px solid #999}\
+img{max-width:100%;height:auto;display:block;margin:0.6em 0;border:1px solid #eee}\
+p.meta{color:#555;margin-top:0}nav a{margin-right:1em}";
+
+fn metrics_header(html: &mut String, first: &str) {
+    let _ = writeln!(
+        html,
+        "<tr><th>{first}</th><th>unit</th><th>RMSE</th><th>MAE</th><th>max |error|</th><th>bias</th><th>samples</th><th>final error</th><th>final error, %</th></tr>"
+    );
+}
+
+fn metrics_row(html: &mut String, first: &str, unit: &str, m: &Metrics) {
+    let _ = writeln!(
+        html,
+        "<tr><td>{}</td><td>{}</td><td class=\"n\">{}</td><td class=\"n\">{}</td><td class=\"n\">{}</td><td class=\"n\">{}</td><td class=\"n\">{}</td><td class=\"n\">{}</td><td class=\"n\">{}</td></tr>",
+        esc(first),
+        esc(unit),
+        num(m.rmse),
+        num(m.mae),
+        num(m.max_abs),
+        num(m.bias),
+        m.n,
+        opt_num(m.final_error),
+        opt_num(m.final_error_pct)
+    );
+}
+
+fn anchor(signal: &str) -> String {
+    format!("sig-{}", file_stem(signal))
+}
+
+fn render_html(
+    title: &str,
+    run: &BenchRun,
+    regimes: &[RegimeReport],
+    plots: &[SignalPlots],
+) -> String {
+    let mut h = String::new();
+    let _ = write!(
+        h,
+        "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n<meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">\n<title>{}</title>\n<style>{STYLE}</style>\n</head>\n<body>\n<h1>{}</h1>\n",
+        esc(title),
+        esc(title)
+    );
+    let _ = writeln!(
+        h,
+        "<p class=\"meta\">{} bench on <code>{}</code>: {} steps, {} s simulated, {} rows compared{}</p>",
+        esc(&run.bench),
+        esc(&run.data),
+        run.steps,
+        num(run.duration_s),
+        run.trace.time.len(),
+        if run.loop_failures > 0 { format!(", <strong>{} algebraic-loop solves did not converge</strong>", run.loop_failures) } else { String::new() }
+    );
+
+    // Summary.
+    h.push_str("<h2>Summary</h2>\n<table>\n");
+    metrics_header(&mut h, "signal");
+    for s in &run.signals {
+        metrics_row(&mut h, &s.signal, &s.unit, &s.metrics);
+    }
+    h.push_str("</table>\n<nav>");
+    for p in plots {
+        let _ = write!(
+            h,
+            "<a href=\"#{}\">{}</a>",
+            anchor(&p.signal),
+            esc(&p.signal)
+        );
+    }
+    if !regimes.is_empty() {
+        h.push_str("<a href=\"#regimes\">regimes</a>");
+    }
+    h.push_str("</nav>\n");
+
+    // One section per signal.
+    for p in plots {
+        let report = run.signals.iter().find(|s| s.signal == p.signal);
+        let unit = report.map(|r| r.unit.as_str()).unwrap_or("");
+        let _ = writeln!(
+            h,
+            "<h2 id=\"{}\">{}{}</h2>",
+            anchor(&p.signal),
+            esc(&p.signal),
+            if unit.is_empty() {
+                String::new()
+            } else {
+                format!(" ({})", esc(unit))
+            }
+        );
+        if let Some(r) = report {
+            h.push_str("<table>\n");
+            metrics_header(&mut h, "signal");
+            metrics_row(&mut h, &r.signal, &r.unit, &r.metrics);
+            h.push_str("</table>\n");
+        }
+        for (file, alt) in [
+            (&p.overlay, "simulated and measured over time"),
+            (&p.residual, "residual over time"),
+            (&p.histogram, "error histogram"),
+        ] {
+            let _ = writeln!(
+                h,
+                "<img src=\"{}\" alt=\"{}: {alt}\">",
+                esc(file),
+                esc(&p.signal)
+            );
+        }
+    }
+
+    // Regimes.
+    h.push_str("<h2 id=\"regimes\">Regimes</h2>\n");
+    if regimes.is_empty() {
+        h.push_str("<p>The log has none of the columns that define operating regimes (or no regime holds enough rows).</p>\n");
+    } else {
+        h.push_str("<p>Rows split by operating regime, each defined from the measured log; regimes with fewer than ");
+        let _ = writeln!(h, "{} rows are left out. The bar shows the RMSE relative to the worst regime of the signal.</p>", crate::regimes::MIN_SAMPLES);
+        for sig in &run.trace.signals {
+            let unit = run
+                .signals
+                .iter()
+                .find(|s| &s.signal == sig)
+                .map(|s| s.unit.as_str())
+                .unwrap_or("");
+            let worst = regimes
+                .iter()
+                .filter_map(|r| r.metrics(sig))
+                .map(|m| m.rmse)
+                .filter(|v| v.is_finite())
+                .fold(0.0f64, f64::max);
+            let _ = writeln!(
+                h,
+                "<h3>{}{}</h3>",
+                esc(sig),
+                if unit.is_empty() {
+                    String::new()
+                } else {
+                    format!(" ({})", esc(unit))
+                }
+            );
+            h.push_str("<table>\n<tr><th>family</th><th>regime</th><th>rows</th><th>share, %</th><th>RMSE</th><th></th><th>MAE</th><th>max |error|</th><th>bias</th><th>samples</th></tr>\n");
+            let mut last_family = "";
+            for r in regimes {
+                let Some(m) = r.metrics(sig) else { continue };
+                let new_family = r.family != last_family;
+                last_family = &r.family;
+                let bar = if worst > 0.0 && m.rmse.is_finite() {
+                    100.0 * m.rmse / worst
+                } else {
+                    0.0
+                };
+                let _ = writeln!(
+                    h,
+                    "<tr{}><td>{}</td><td>{}</td><td class=\"n\">{}</td><td class=\"n\">{:.1}</td><td class=\"n\">{}</td><td class=\"bar\"><span style=\"width:{bar:.0}%\"></span></td><td class=\"n\">{}</td><td class=\"n\">{}</td><td class=\"n\">{}</td><td class=\"n\">{}</td></tr>",
+                    if new_family { " class=\"fam\"" } else { "" },
+                    if new_family { esc(&r.family) } else { String::new() },
+                    esc(&r.regime),
+                    r.samples,
+                    r.share_pct,
+                    num(m.rmse),
+                    num(m.mae),
+                    num(m.max_abs),
+                    num(m.bias),
+                    m.n
+                );
+            }
+            h.push_str("</table>\n");
+        }
+    }
+    h.push_str("</body>\n</html>\n");
+    h
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn decimation_keeps_spikes_and_bounds_points() {
+        let n = 100_000;
+        let x: Vec<f64> = (0..n).map(|k| k as f64).collect();
+        let mut y = vec![0.0; n];
+        y[54_321] = 10.0;
+        y[77_777] = -5.0;
+        y[20_000..30_000].fill(f64::NAN);
+        let segs = decimate_minmax(&x, &y, MAX_POINTS);
+        let pts: Vec<(f64, f64)> = segs.iter().flatten().copied().collect();
+        assert!(pts.len() <= MAX_POINTS);
+        assert!(pts.contains(&(54_321.0, 10.0)));
+        assert!(pts.contains(&(77_777.0, -5.0)));
+        assert_eq!(segs.len(), 2, "the NaN gap splits the series");
+        assert!(pts.windows(2).all(|w| w[0].0 < w[1].0));
+        // Short series kept as is.
+        assert_eq!(
+            decimate_minmax(&[0.0, 1.0, 2.0], &[1.0, f64::NAN, 3.0], MAX_POINTS),
+            vec![vec![(0.0, 1.0)], vec![(2.0, 3.0)]]
+        );
+    }
+
+    #[test]
+    fn numbers_and_escaping() {
+        assert_eq!(num(1.23456), "1.235");
+        assert_eq!(num(1234.4), "1234");
+        assert_eq!(num(0.0001234), "1.234e-4");
+        assert_eq!(num(f64::NAN), "-");
+        assert_eq!(esc("a<b & \"c\""), "a&lt;b &amp; &quot;c&quot;");
+    }
+}
