@@ -6,6 +6,12 @@ pub const TOPOLOGIES: &[(&str, &str)] = &[
     ("topologies/ess_bench.json", include_str!("../topologies/ess_bench.json")),
     ("topologies/wsu_p2.json", include_str!("../topologies/wsu_p2.json")),
     ("topologies/wsu_p2_stock.json", include_str!("../topologies/wsu_p2_stock.json")),
+    ("topologies/emachine_bench.json", include_str!("../topologies/emachine_bench.json")),
+    ("topologies/engine_bench.json", include_str!("../topologies/engine_bench.json")),
+    ("topologies/bmw_i3_edrive_bench.json", include_str!("../topologies/bmw_i3_edrive_bench.json")),
+    ("bmw_i3/emachine.json", include_str!("../../data/params/bmw_i3/emachine.json")),
+    ("bmw_i3/mcu.json", include_str!("../../data/params/bmw_i3/mcu.json")),
+    ("bmw_i3/accessories.json", include_str!("../../data/params/bmw_i3/accessories.json")),
 ];
 
 /// The text of a shipped file (`wsu_p2/ess.json`, `topologies/ess_bench.json`).
