@@ -221,6 +221,25 @@ fn time_range(time: &[f64]) -> (f64, f64) {
     }
 }
 
+/// An axis tick label with as many decimals as ticks about `span / 10` apart need.
+fn axis_label(v: f64, span: f64) -> String {
+    let step = span.abs() / 10.0;
+    let d = if step.is_finite() && step > 0.0 {
+        (-step.log10().floor()).clamp(0.0, 9.0) as usize
+    } else {
+        3
+    };
+    let s = format!("{v:.d$}");
+    if s.trim_start_matches('-')
+        .chars()
+        .all(|c| c == '0' || c == '.')
+    {
+        "0".into()
+    } else {
+        s
+    }
+}
+
 fn y_desc(signal: &str, unit: &str) -> String {
     if unit.is_empty() || unit == "-" {
         signal.to_string()
@@ -254,6 +273,8 @@ fn overlay_svg(
             .map_err(plot_err)?;
         chart
             .configure_mesh()
+            .x_label_formatter(&|v| axis_label(*v, x1 - x0))
+            .y_label_formatter(&|v| axis_label(*v, y1 - y0))
             .x_desc("time, s")
             .y_desc(y_desc(signal, unit))
             .label_style(("sans-serif", 14))
@@ -311,6 +332,8 @@ fn residual_svg(signal: &str, unit: &str, time: &[f64], residual: &[f64]) -> io:
             .map_err(plot_err)?;
         chart
             .configure_mesh()
+            .x_label_formatter(&|v| axis_label(*v, x1 - x0))
+            .y_label_formatter(&|v| axis_label(*v, y1 - y0))
             .x_desc("time, s")
             .y_desc(if unit.is_empty() || unit == "-" {
                 "error".to_string()
@@ -405,6 +428,8 @@ fn histogram_svg(signal: &str, unit: &str, residual: &[f64]) -> io::Result<Strin
             .map_err(plot_err)?;
         chart
             .configure_mesh()
+            .x_label_formatter(&|v| axis_label(*v, x1 - x0))
+            .y_label_formatter(&|v| axis_label(*v, cmax * 1.08))
             .x_desc(if unit.is_empty() || unit == "-" {
                 "simulated - measured".to_string()
             } else {
@@ -727,6 +752,9 @@ mod tests {
         assert_eq!(num(1234.4), "1234");
         assert_eq!(num(0.0001234), "1.234e-4");
         assert_eq!(num(f64::NAN), "-");
+        assert_eq!(axis_label(4500.0, 4800.0), "4500");
+        assert_eq!(axis_label(-0.0001, 0.7), "0");
+        assert_eq!(axis_label(-0.1, 0.7), "-0.10");
         assert_eq!(esc("a<b & \"c\""), "a&lt;b &amp; &quot;c&quot;");
     }
 }
