@@ -234,8 +234,20 @@ pub fn run_bench(def: &BenchDef, log: &Log, opts: &BenchOptions) -> Result<Bench
     let refs: Vec<&str> = def.required.to_vec();
     log.require(&refs)?;
     let mut topo = def.topology(opts.params.as_deref())?;
-    (def.prepare)(&mut topo, log)?;
-    simulate(def, &topo, log, opts)
+    let named = |e| name_params_file(e, def.component, opts.params.as_deref());
+    (def.prepare)(&mut topo, log).map_err(named)?;
+    simulate(def, &topo, log, opts).map_err(named)
+}
+
+/// Names the `--params` file in an error about the bench component's parameters: `prepare`
+/// inlines them (to set initial values), which loses the file name the assembly would report.
+fn name_params_file(e: BenchError, component: &str, params: Option<&str>) -> BenchError {
+    match (e, params) {
+        (BenchError::Assembly(AssemblyError::Param { id, kind, file, path, message }), Some(p)) if id == component && file.is_empty() => {
+            BenchError::Assembly(AssemblyError::Param { id, kind, file: format!(" in {p}"), path, message })
+        }
+        (e, _) => e,
+    }
 }
 
 /// Runs a prepared bench topology on `log` and compares.

@@ -2,7 +2,7 @@
 
 use plant_core::Table1D;
 use plant_data::Log;
-use plant_vehicle_assembly::Topology;
+use plant_vehicle_assembly::{AssemblyError, Topology};
 use serde_json::Value;
 
 use crate::bench::{first, inline_params, BenchDef, BenchError, Compared};
@@ -22,6 +22,11 @@ pub const DEF: BenchDef = BenchDef {
     prepare,
 };
 
+/// An error in the pack parameters, reported like the assembly's (the bench names the file).
+fn param_error(path: String, message: String) -> BenchError {
+    BenchError::Assembly(AssemblyError::Param { id: DEF.component.into(), kind: "ess.thevenin".into(), file: String::new(), path, message })
+}
+
 /// Initial SOC from the log's first `battery_soc`, else from the first `battery_voltage`
 /// through the OCV curve (a log that starts at rest); initial cell temperature from the first
 /// `battery_temp`; without `ambient_temp` the ambient is the first `battery_temp` (else
@@ -33,9 +38,11 @@ fn prepare(topo: &mut Topology, log: &Log) -> Result<(), BenchError> {
         None => match first(log, "battery_voltage") {
             Some(v) => {
                 let ns = params.get("cells_series").and_then(Value::as_f64).unwrap_or(1.0).max(1.0);
-                let ocv: Table1D = plant_core::params::from_value(params.get("ocv").unwrap_or(&Value::Null))
-                    .map_err(|e| BenchError::Other(format!("ess parameters: ocv: {}", e.message)))?;
-                let inv = ocv.inverse().map_err(|e| BenchError::Other(format!("ess parameters: ocv is not invertible: {e}")))?;
+                let ocv: Table1D = plant_core::params::from_value(params.get("ocv").unwrap_or(&Value::Null)).map_err(|e| {
+                    let path = if e.path.is_empty() { "ocv".to_string() } else { format!("ocv.{}", e.path) };
+                    param_error(path, e.message)
+                })?;
+                let inv = ocv.inverse().map_err(|e| param_error("ocv".into(), format!("is not invertible: {e}")))?;
                 Some(inv.eval(v / ns).clamp(0.0, 100.0))
             }
             None => None,
