@@ -10,3 +10,4 @@ pub mod ecm;
 pub mod hsc;
 pub mod mcu;
 pub mod tcm;
+pub mod vcu;

@@ -26,7 +26,10 @@ use plant_data::{Column, ColumnMap, Log};
 use plant_testbenches::bench::{self, BenchOptions};
 use serde_json::{json, Value};
 
-const DATA: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../data/measured/vehicle_bmw_i3_tum_realdriving");
+const DATA: &str = concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/../data/measured/vehicle_bmw_i3_tum_realdriving"
+);
 const OUT: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../data/params/bmw_i3");
 /// The fit trips (never fit on others).
 const FIT: &[&str] = &["TripA01", "TripA03"];
@@ -48,18 +51,23 @@ fn read_trip(name: &str) -> Log {
 /// Heating + air conditioning power, W, per row.
 fn aux_power_w(log: &Log) -> Vec<f64> {
     let h = heating_w(log);
-    let a = log.values("AirCon Power").expect("pass-through column AirCon Power");
+    let a = log
+        .values("AirCon Power")
+        .expect("pass-through column AirCon Power");
     h.iter().zip(a).map(|(h, a)| h + 1000.0 * a).collect()
 }
 
 /// Heating power, W, per row.
 fn heating_w(log: &Log) -> Vec<f64> {
-    let h = log.values("Heating Power CAN").expect("pass-through column Heating Power CAN");
+    let h = log
+        .values("Heating Power CAN")
+        .expect("pass-through column Heating Power CAN");
     h.iter().map(|h| 1000.0 * h).collect()
 }
 
 fn col<'a>(log: &'a Log, name: &str) -> &'a [f64] {
-    log.values(name).unwrap_or_else(|| panic!("{}: no {name}", log.source))
+    log.values(name)
+        .unwrap_or_else(|| panic!("{}: no {name}", log.source))
 }
 
 /// Regressor rows and targets of one trip.
@@ -90,7 +98,11 @@ fn solve(a: &[[f64; 5]], b: &[f64], active: &[bool; 5]) -> [f64; 5] {
     let idx: Vec<usize> = (0..5).filter(|&j| active[j]).collect();
     let scale: Vec<f64> = idx
         .iter()
-        .map(|&j| (a.iter().map(|r| r[j] * r[j]).sum::<f64>() / a.len() as f64).sqrt().max(1e-300))
+        .map(|&j| {
+            (a.iter().map(|r| r[j] * r[j]).sum::<f64>() / a.len() as f64)
+                .sqrt()
+                .max(1e-300)
+        })
         .collect();
     let m = DMatrix::from_fn(a.len(), idx.len(), |r, c| a[r][idx[c]] / scale[c]);
     let y = DVector::from_column_slice(b);
@@ -125,7 +137,14 @@ fn machine_file(k: &[f64; 5]) -> Value {
         .iter()
         .map(|&n| {
             let w = n * PI / 30.0;
-            round(if w > 0.0 { PEAK_TORQUE_NM.min(PEAK_POWER_W / w) } else { PEAK_TORQUE_NM }, 3)
+            round(
+                if w > 0.0 {
+                    PEAK_TORQUE_NM.min(PEAK_POWER_W / w)
+                } else {
+                    PEAK_TORQUE_NM
+                },
+                3,
+            )
         })
         .collect();
     let cont: Vec<f64> = peak.iter().map(|t| round(0.6 * t, 3)).collect();
@@ -217,7 +236,9 @@ fn main() {
     let mut active = [true; 5];
     let k = loop {
         let k = solve(&a, &b, &active);
-        let worst = (0..4).filter(|&j| active[j] && k[j] < 0.0).min_by(|&i, &j| k[i].total_cmp(&k[j]));
+        let worst = (0..4)
+            .filter(|&j| active[j] && k[j] < 0.0)
+            .min_by(|&i, &j| k[i].total_cmp(&k[j]));
         match worst {
             Some(j) => active[j] = false,
             None => break k,
@@ -232,7 +253,11 @@ fn main() {
         })
         .sum::<f64>()
         / a.len() as f64;
-    println!("fit on {FIT:?}: {} samples, residual RMS {:.3} kW", a.len(), res.sqrt() / 1000.0);
+    println!(
+        "fit on {FIT:?}: {} samples, residual RMS {:.3} kW",
+        a.len(),
+        res.sqrt() / 1000.0
+    );
     println!(
         "k_copper {:.5e} W/Nm2, k_iron {:.5e} W/(rad/s)^1.5, k_windage {:.5e} W/(rad/s)^3, p_const {:.1} W, P_12V {:.1} W",
         k[0], k[1], k[2], k[3], k[4]
@@ -268,16 +293,32 @@ fn main() {
         for t in trips {
             let mut log = read_trip(t);
             let v = col(&log, "battery_voltage").to_vec();
-            let aux: Vec<f64> = aux_power_w(&log).iter().zip(&v).map(|(p, v)| p / v.max(1.0)).collect();
-            log.add_column(Column { name: "aux_current".into(), unit: "A".into(), quantity: Some(Quantity::Current), values: aux })
-                .expect("aux column");
-            let mut topo = def.topology(Some(em.to_str().expect("path"))).expect("topology");
-            topo.component_mut("acc").expect("acc").params = Value::String(abs.join("accessories.json").to_string_lossy().into_owned());
-            topo.component_mut("mcu").expect("mcu").params =
-                json!({"mcu": abs.join("mcu.json").to_string_lossy(), "emachine": abs.join("emachine.json").to_string_lossy()});
+            let aux: Vec<f64> = aux_power_w(&log)
+                .iter()
+                .zip(&v)
+                .map(|(p, v)| p / v.max(1.0))
+                .collect();
+            log.add_column(Column {
+                name: "aux_current".into(),
+                unit: "A".into(),
+                quantity: Some(Quantity::Current),
+                values: aux,
+            })
+            .expect("aux column");
+            let mut topo = def
+                .topology(Some(em.to_str().expect("path")))
+                .expect("topology");
+            topo.component_mut("acc").expect("acc").params =
+                Value::String(abs.join("accessories.json").to_string_lossy().into_owned());
+            topo.component_mut("mcu").expect("mcu").params = json!({"mcu": abs.join("mcu.json").to_string_lossy(), "emachine": abs.join("emachine.json").to_string_lossy()});
             (def.prepare)(&mut topo, &log).expect("prepare");
             let run = bench::simulate(def, &topo, &log, &BenchOptions::default()).expect("bench");
-            let k = run.trace.signals.iter().position(|s| s == "battery_current").expect("battery_current");
+            let k = run
+                .trace
+                .signals
+                .iter()
+                .position(|s| s == "battery_current")
+                .expect("battery_current");
             let (sim, meas) = (&run.trace.sim[k], &run.trace.meas[k]);
             let time = &run.trace.time;
             let heat = heating_w(&log);
@@ -286,7 +327,11 @@ fn main() {
                 let (ps, pm) = (sim[j] * v[j], meas[j] * v[j]);
                 se += (ps - pm).powi(2);
                 bias += ps - pm;
-                let dt = if j + 1 < time.len() { time[j + 1] - time[j] } else { 0.0 };
+                let dt = if j + 1 < time.len() {
+                    time[j + 1] - time[j]
+                } else {
+                    0.0
+                };
                 es += ps * dt;
                 em_ += pm * dt;
                 eh += heat[j] * dt;

@@ -12,6 +12,12 @@ pub const TOPOLOGIES: &[(&str, &str)] = &[
     ("bmw_i3/emachine.json", include_str!("../../data/params/bmw_i3/emachine.json")),
     ("bmw_i3/mcu.json", include_str!("../../data/params/bmw_i3/mcu.json")),
     ("bmw_i3/accessories.json", include_str!("../../data/params/bmw_i3/accessories.json")),
+    ("topologies/bmw_i3.json", include_str!("../topologies/bmw_i3.json")),
+    ("bmw_i3/ess.json", include_str!("../../data/params/bmw_i3/ess.json")),
+    ("bmw_i3/bms.json", include_str!("../../data/params/bmw_i3/bms.json")),
+    ("bmw_i3/chassis.json", include_str!("../../data/params/bmw_i3/chassis.json")),
+    ("bmw_i3/driveline.json", include_str!("../../data/params/bmw_i3/driveline.json")),
+    ("bmw_i3/vcu.json", include_str!("../../data/params/bmw_i3/vcu.json")),
 ];
 
 /// The text of a shipped file (`wsu_p2/ess.json`, `topologies/ess_bench.json`).
@@ -30,4 +36,4 @@ pub fn names() -> Vec<&'static str> {
 }
 
 /// Names of the shipped vehicles (`p2sim run --vehicle NAME`).
-pub const VEHICLES: &[&str] = &["wsu_p2", "wsu_p2_stock"];
+pub const VEHICLES: &[&str] = &["wsu_p2", "wsu_p2_stock", "bmw_i3"];

@@ -42,4 +42,5 @@ pub const EXPECTED_KINDS: &[&str] = &[
     "soft_ecus.hsc",
     "soft_ecus.mcu",
     "soft_ecus.tcm",
+    "soft_ecus.vcu",
 ];

@@ -1,0 +1,259 @@
+//! `soft_ecus.vcu`: a simple supervisory controller of a battery-electric vehicle (one
+//! e-machine on a fixed reduction, no engine), e.g. the BMW i3.
+//!
+//! Each evaluation, with the accelerator pedal `a` and brake pedal `b` (%), the motor speed `w`
+//! (rad/s), the machine's present torque limits `T_max >= 0 >= T_min` (M1, from the e-machine),
+//! the BMS current limits `I_dis`, `I_chg` (A) and the bus voltage of the previous step `V`:
+//!
+//! - battery limits as torque: `T_dis = I_dis V / |w|`, `T_chg = I_chg V / |w|` (no limit below
+//!   `min_speed_for_power_limit_rad_s`);
+//! - drive: `T_drive = a / 100 * min(T_max, T_dis)`;
+//! - braking: the wheel demand `B = b / 100 * brake_torque_max_Nm`; the machine takes
+//!   `B_regen = min(B, min(|T_min|, T_chg) * f * ratio)` at the wheels, with `f` rising linearly
+//!   from 0 at `regen_fade_start_rpm` to 1 at `regen_fade_end_rpm` (no regeneration near
+//!   standstill); the friction brakes take the rest `B - B_regen`;
+//! - motor command `T = T_drive - B_regen / ratio`; with the contactors open (`bms_state` not
+//!   CLOSED) the command is 0 and the friction brakes take all of `B`.
+//!
+//! Stateless: `update` does nothing. Parameters (`vcu.json`): `total_ratio` (motor to wheel),
+//! `brake_torque_max_Nm` (wheel, all brakes), `regen_fade_start_rpm`, `regen_fade_end_rpm`,
+//! `min_speed_for_power_limit_rad_s`.
+
+#![allow(non_snake_case)] // parameter keys mirror the files (`_Nm`)
+
+use plant_core::params::{check_non_negative, check_positive};
+use plant_core::{
+    BuildCtx, Component, InputPort, Inputs, OutputPort, Outputs, ParamError, StepCtx,
+};
+use serde::Deserialize;
+
+const RPM_PER_RAD_S: f64 = 30.0 / std::f64::consts::PI;
+/// BMS state CLOSED.
+const BMS_CLOSED: f64 = 2.0;
+
+/// `vcu.json`.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct VcuParams {
+    /// Human text (not used).
+    #[serde(default)]
+    pub description: Option<String>,
+    /// Motor-to-wheel ratio, - (> 0).
+    pub total_ratio: f64,
+    /// Wheel brake torque at full brake pedal, Nm (> 0).
+    pub brake_torque_max_Nm: f64,
+    /// Regeneration starts fading in above this motor speed, rpm.
+    pub regen_fade_start_rpm: f64,
+    /// Full regeneration at and above this motor speed, rpm (> start).
+    pub regen_fade_end_rpm: f64,
+    /// Below this |w| the battery limits are not converted to torque, rad/s (> 0).
+    pub min_speed_for_power_limit_rad_s: f64,
+}
+
+impl VcuParams {
+    /// Range checks.
+    pub fn validate(&self) -> Result<(), ParamError> {
+        check_positive("total_ratio", self.total_ratio)?;
+        check_positive("brake_torque_max_Nm", self.brake_torque_max_Nm)?;
+        check_non_negative("regen_fade_start_rpm", self.regen_fade_start_rpm)?;
+        check_positive(
+            "min_speed_for_power_limit_rad_s",
+            self.min_speed_for_power_limit_rad_s,
+        )?;
+        if self.regen_fade_end_rpm <= self.regen_fade_start_rpm {
+            return Err(ParamError::new(
+                "regen_fade_end_rpm",
+                format!(
+                    "must exceed regen_fade_start_rpm ({}), found {}",
+                    self.regen_fade_start_rpm, self.regen_fade_end_rpm
+                ),
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// The controller.
+#[derive(Debug, Clone)]
+pub struct Vcu {
+    p: VcuParams,
+}
+
+/// Motor torque command and friction brake torque, Nm.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct VcuOutput {
+    /// Motor torque command, Nm (positive motoring).
+    pub motor_torque_cmd: f64,
+    /// Friction brake torque at the wheels, Nm (>= 0).
+    pub brake_torque: f64,
+}
+
+impl Vcu {
+    /// A checked controller.
+    pub fn new(p: VcuParams) -> Result<Self, ParamError> {
+        p.validate()?;
+        Ok(Vcu { p })
+    }
+
+    /// The decision (see the module documentation).
+    #[allow(clippy::too_many_arguments)]
+    pub fn decide(
+        &self,
+        accel_pct: f64,
+        brake_pct: f64,
+        speed: f64,
+        torque_max: f64,
+        torque_min: f64,
+        discharge_limit: f64,
+        charge_limit: f64,
+        bus_voltage: f64,
+        closed: bool,
+    ) -> VcuOutput {
+        let p = &self.p;
+        let demand = brake_pct.clamp(0.0, 100.0) / 100.0 * p.brake_torque_max_Nm;
+        if !closed {
+            return VcuOutput {
+                motor_torque_cmd: 0.0,
+                brake_torque: demand,
+            };
+        }
+        let w = speed.abs();
+        let (t_dis, t_chg) = if w > p.min_speed_for_power_limit_rad_s {
+            (
+                discharge_limit.max(0.0) * bus_voltage.max(0.0) / w,
+                charge_limit.max(0.0) * bus_voltage.max(0.0) / w,
+            )
+        } else {
+            (f64::INFINITY, f64::INFINITY)
+        };
+        let drive = accel_pct.clamp(0.0, 100.0) / 100.0 * torque_max.max(0.0).min(t_dis);
+        let rpm = w * RPM_PER_RAD_S;
+        let fade = ((rpm - p.regen_fade_start_rpm)
+            / (p.regen_fade_end_rpm - p.regen_fade_start_rpm))
+            .clamp(0.0, 1.0);
+        let regen_avail = (-torque_min).max(0.0).min(t_chg) * fade * p.total_ratio;
+        let regen = demand.min(regen_avail);
+        VcuOutput {
+            motor_torque_cmd: drive - regen / p.total_ratio,
+            brake_torque: demand - regen,
+        }
+    }
+}
+
+mod ports {
+    plant_core::ports! {
+        inputs {
+            /// Accelerator pedal, %.
+            accel_pedal: Percent = 0.0;
+            /// Brake pedal, %.
+            brake_pedal: Percent = 0.0;
+            /// Motor shaft speed, rad/s.
+            motor_speed: AngularVelocity = 0.0;
+            /// Motoring torque limit of the machine, Nm (>= 0).
+            motor_torque_max: Torque = 0.0;
+            /// Generating torque limit of the machine, Nm (<= 0).
+            motor_torque_min: Torque = 0.0;
+            /// BMS discharge current limit, A.
+            discharge_limit: Current = 0.0;
+            /// BMS charge current limit, A.
+            charge_limit: Current = 0.0;
+            /// Bus voltage of the previous step, V.
+            bus_voltage_prev: Voltage = 0.0;
+            /// BMS state (2 = CLOSED).
+            bms_state: Index = 2.0, optional;
+        }
+        outputs {
+            /// Motor torque command, Nm.
+            motor_torque_cmd: Torque = 0.0 => [accel_pedal, brake_pedal, motor_speed, motor_torque_max, motor_torque_min, discharge_limit, charge_limit, bus_voltage_prev, bms_state];
+            /// Friction brake torque at the wheels, Nm.
+            brake_torque: Torque = 0.0 => [accel_pedal, brake_pedal, motor_speed, motor_torque_max, motor_torque_min, discharge_limit, charge_limit, bus_voltage_prev, bms_state];
+        }
+    }
+}
+use ports::{input, output};
+
+impl Component for Vcu {
+    fn kind(&self) -> &'static str {
+        "soft_ecus.vcu"
+    }
+    fn input_ports(&self) -> Vec<InputPort> {
+        ports::input_ports()
+    }
+    fn output_ports(&self) -> Vec<OutputPort> {
+        ports::output_ports()
+    }
+    fn outputs(&self, _ctx: &StepCtx, u: Inputs<'_>, mut y: Outputs<'_>) {
+        let o = self.decide(
+            u.get(input::accel_pedal),
+            u.get(input::brake_pedal),
+            u.get(input::motor_speed),
+            u.get(input::motor_torque_max),
+            u.get(input::motor_torque_min),
+            u.get(input::discharge_limit),
+            u.get(input::charge_limit),
+            u.get(input::bus_voltage_prev),
+            (u.get(input::bms_state) - BMS_CLOSED).abs() < 0.5,
+        );
+        y.set(output::motor_torque_cmd, o.motor_torque_cmd);
+        y.set(output::brake_torque, o.brake_torque);
+    }
+    fn update(&mut self, _ctx: &StepCtx, _u: Inputs<'_>) {}
+    fn clone_box(&self) -> Box<dyn Component> {
+        Box::new(self.clone())
+    }
+}
+
+fn build(
+    _ctx: &BuildCtx<'_>,
+    params: &serde_json::Value,
+) -> Result<Box<dyn Component>, ParamError> {
+    let p: VcuParams = plant_core::params::from_value(params)?;
+    Ok(Box::new(Vcu::new(p)?))
+}
+
+plant_core::register_component!(
+    "soft_ecus.vcu",
+    "Simple BEV supervisory controller: pedal to motor torque within machine and battery limits, regenerative braking first, friction for the rest",
+    build
+);
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn vcu() -> Vcu {
+        Vcu::new(VcuParams {
+            description: None,
+            total_ratio: 10.0,
+            brake_torque_max_Nm: 4000.0,
+            regen_fade_start_rpm: 100.0,
+            regen_fade_end_rpm: 500.0,
+            min_speed_for_power_limit_rad_s: 10.0,
+        })
+        .expect("params")
+    }
+
+    #[test]
+    fn drive_regen_and_friction() {
+        let v = vcu();
+        // Half pedal: half the machine limit.
+        let o = v.decide(50.0, 0.0, 100.0, 250.0, -250.0, 1e4, 1e4, 360.0, true);
+        assert!((o.motor_torque_cmd - 125.0).abs() < 1e-12 && o.brake_torque == 0.0);
+        // Battery discharge limit as torque: 100 A * 360 V / 100 rad/s = 360 Nm > 250: machine.
+        let o = v.decide(100.0, 0.0, 100.0, 250.0, -250.0, 50.0, 1e4, 360.0, true);
+        assert!((o.motor_torque_cmd - 180.0).abs() < 1e-9);
+        // Light braking: all regenerative.
+        let o = v.decide(0.0, 10.0, 100.0, 250.0, -250.0, 1e4, 1e4, 360.0, true);
+        assert!((o.motor_torque_cmd + 40.0).abs() < 1e-9 && o.brake_torque.abs() < 1e-9);
+        // Hard braking: machine at its limit, friction for the rest.
+        let o = v.decide(0.0, 100.0, 100.0, 250.0, -250.0, 1e4, 1e4, 360.0, true);
+        assert!(
+            (o.motor_torque_cmd + 250.0).abs() < 1e-9 && (o.brake_torque - 1500.0).abs() < 1e-9
+        );
+        // Near standstill: friction only. Contactors open: friction only, no torque.
+        let o = v.decide(0.0, 10.0, 5.0, 250.0, -250.0, 1e4, 1e4, 360.0, true);
+        assert!(o.motor_torque_cmd == 0.0 && (o.brake_torque - 400.0).abs() < 1e-9);
+        let o = v.decide(80.0, 10.0, 100.0, 250.0, -250.0, 1e4, 1e4, 360.0, false);
+        assert!(o.motor_torque_cmd == 0.0 && (o.brake_torque - 400.0).abs() < 1e-9);
+    }
+}
