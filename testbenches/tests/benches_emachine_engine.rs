@@ -171,7 +171,7 @@ fn engine_bench_reproduces_the_engine_model() {
         "the profile must load the engine"
     );
     assert!(
-        fuel.iter().any(|&f| f == 0.0),
+        fuel.contains(&0.0),
         "the profile must cut fuel (DFCO)"
     );
 
