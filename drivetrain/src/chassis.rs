@@ -401,6 +401,11 @@ impl Component for Chassis {
         y.set(output::grade_power, f.grade * v);
         y.set(output::brake_power, f.brake_torque * v / self.radius);
     }
+    fn state_outputs(&self, _ctx: &StepCtx, _u: Inputs<'_>, mut y: Outputs<'_>) {
+        y.set(output::vehicle_speed, self.v);
+        y.set(output::wheel_speed, self.v / self.radius);
+        y.set(output::distance, self.distance);
+    }
     fn update(&mut self, ctx: &StepCtx, u: Inputs<'_>) {
         self.step(ctx.dt, &Self::inputs(&u));
     }

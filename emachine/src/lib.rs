@@ -708,6 +708,9 @@ impl Component for EMachine {
         y.set(output::torque_max, op.torque_max);
         y.set(output::torque_min, op.torque_min);
     }
+    fn state_outputs(&self, _ctx: &StepCtx, _u: Inputs<'_>, mut y: Outputs<'_>) {
+        y.set(output::motor_temp, self.winding_k);
+    }
     fn update(&mut self, ctx: &StepCtx, u: Inputs<'_>) {
         self.step(
             ctx.dt,
@@ -715,6 +718,10 @@ impl Component for EMachine {
             u.get(input::speed),
             u.get(input::dc_voltage_limit),
         );
+    }
+    fn update_with_outputs(&mut self, ctx: &StepCtx, _u: Inputs<'_>, y: &[f64]) {
+        // The machine loss of this step's operating point is an output already.
+        self.advance_thermal(ctx.dt, y[output::machine_loss.index()]);
     }
     fn clone_box(&self) -> Box<dyn Component> {
         Box::new(self.clone())

@@ -424,6 +424,13 @@ impl Component for Pack {
             self.params.insulation_resistance_ohm,
         );
     }
+    fn state_outputs(&self, _ctx: &StepCtx, _u: Inputs<'_>, mut y: Outputs<'_>) {
+        y.set(ports::output::soc, self.soc_pct());
+        y.set(ports::output::cell_temp, self.cell_temp_k());
+        y.set(ports::output::ocv_voltage, self.ocv_voltage());
+        y.set(ports::output::ocv, self.ocv());
+        y.set(ports::output::insulation_resistance, self.params.insulation_resistance_ohm);
+    }
     fn update(&mut self, ctx: &StepCtx, u: Inputs<'_>) {
         self.step(
             ctx.dt,

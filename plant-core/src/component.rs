@@ -31,8 +31,24 @@ pub trait Component: Send + Sync {
     fn output_ports(&self) -> Vec<OutputPort>;
     /// y = g(x, u): writes every output.
     fn outputs(&self, ctx: &StepCtx, u: Inputs<'_>, y: Outputs<'_>);
+    /// Writes at least the outputs that depend on the state only (no declared feedthrough);
+    /// the others may be left as they are. The assembly calls it where the schedule needs only
+    /// such outputs, so a component with an expensive `outputs` can override it with a cheap
+    /// version. The default evaluates every output.
+    fn state_outputs(&self, ctx: &StepCtx, u: Inputs<'_>, y: Outputs<'_>) {
+        self.outputs(ctx, u, y);
+    }
     /// Advances the state from `ctx.t` to `ctx.t + ctx.dt`.
     fn update(&mut self, ctx: &StepCtx, u: Inputs<'_>);
+    /// Advances the state like [`update`](Component::update), also given `y`, the outputs of
+    /// this step's final evaluation (in output order, with the converged inputs). A component
+    /// whose next state is already decided in its outputs (a controller's latches) overrides
+    /// this to commit it without deciding twice. The assembly calls this method; the default
+    /// calls [`update`](Component::update).
+    fn update_with_outputs(&mut self, ctx: &StepCtx, u: Inputs<'_>, y: &[f64]) {
+        let _ = y;
+        self.update(ctx, u);
+    }
     /// A boxed copy (same parameters and state), so that an assembly can be cloned for
     /// parallel runs.
     fn clone_box(&self) -> Box<dyn Component>;

@@ -72,41 +72,70 @@ fn check_values(v: &[f64]) -> Result<(), TableError> {
     }
 }
 
-/// `1 / step` of an evenly spaced axis (steps equal within 1e-9 relative), else 0.
-fn uniform_inverse_step(xs: &[f64]) -> f64 {
-    if xs.len() < 3 {
-        return if xs.len() == 2 { 1.0 / (xs[1] - xs[0]) } else { 0.0 };
-    }
-    let h = (xs[xs.len() - 1] - xs[0]) / (xs.len() - 1) as f64;
-    let even = xs.windows(2).all(|w| ((w[1] - w[0]) - h).abs() <= 1e-9 * h.abs());
-    if even {
-        1.0 / h
-    } else {
-        0.0
-    }
+/// A strictly increasing axis prepared for O(1) lookup: an evenly spaced axis is indexed
+/// directly; any other through a bucket table over its range (four buckets per breakpoint),
+/// each bucket holding the last breakpoint at or below its start, then a short forward scan.
+#[derive(Debug, Clone, PartialEq, Default)]
+struct Locator {
+    /// `1 / step` of an evenly spaced axis, else 0.
+    inv: f64,
+    /// Buckets per unit of the axis (non-uniform axes).
+    scale: f64,
+    /// First breakpoint index of each bucket (non-uniform axes).
+    lut: Vec<u32>,
 }
 
-/// Locates `x` on a strictly increasing axis: `(i, w)` such that the value is
-/// `(1 - w) * f[i] + w * f[i + 1]`, clamped (`w` in [0, 1]). A one-point axis gives `(0, 0)`.
-/// `inv` is [`uniform_inverse_step`] of the axis: an evenly spaced axis is indexed directly,
-/// any other by binary search.
-#[inline(always)]
-fn locate(xs: &[f64], inv: f64, x: f64) -> (usize, f64) {
-    let n = xs.len();
-    if n < 2 || x <= xs[0] {
-        return (0, 0.0);
+impl Locator {
+    fn new(xs: &[f64]) -> Locator {
+        let n = xs.len();
+        if n < 2 {
+            return Locator::default();
+        }
+        let span = xs[n - 1] - xs[0];
+        let h = span / (n - 1) as f64;
+        if xs.windows(2).all(|w| ((w[1] - w[0]) - h).abs() <= 1e-9 * h.abs()) {
+            return Locator { inv: 1.0 / h, scale: 0.0, lut: Vec::new() };
+        }
+        let nb = 4 * n;
+        let scale = nb as f64 / span;
+        let mut lut = Vec::with_capacity(nb);
+        let mut i = 0usize;
+        for b in 0..nb {
+            let start = xs[0] + b as f64 / scale;
+            while i + 2 < n && xs[i + 1] <= start {
+                i += 1;
+            }
+            lut.push(i as u32);
+        }
+        Locator { inv: 0.0, scale, lut }
     }
-    if x >= xs[n - 1] {
-        return (n - 2, 1.0);
+
+    /// `(i, w)` such that the value is `(1 - w) f[i] + w f[i + 1]`, clamped (`w` in [0, 1]);
+    /// `(0, 0)` on a one-point axis. NaN gives a NaN weight.
+    #[inline(always)]
+    fn locate(&self, xs: &[f64], x: f64) -> (usize, f64) {
+        let n = xs.len();
+        if n < 2 || x <= xs[0] {
+            return (0, 0.0);
+        }
+        if x >= xs[n - 1] {
+            return (n - 2, 1.0);
+        }
+        if self.inv > 0.0 {
+            let f = (x - xs[0]) * self.inv;
+            let i = (f as usize).min(n - 2);
+            return (i, (f - i as f64).clamp(0.0, 1.0));
+        }
+        if x.is_nan() {
+            return (0, f64::NAN);
+        }
+        let b = (((x - xs[0]) * self.scale) as usize).min(self.lut.len() - 1);
+        let mut i = self.lut[b] as usize;
+        while i + 2 < n && xs[i + 1] <= x {
+            i += 1;
+        }
+        (i, ((x - xs[i]) / (xs[i + 1] - xs[i])).clamp(0.0, 1.0))
     }
-    if inv > 0.0 {
-        let f = (x - xs[0]) * inv;
-        let i = (f as usize).min(n - 2);
-        return (i, (f - i as f64).clamp(0.0, 1.0));
-    }
-    // xs[i] <= x < xs[i + 1]
-    let i = xs.partition_point(|&v| v <= x) - 1;
-    (i, (x - xs[i]) / (xs[i + 1] - xs[i]))
 }
 
 /// A 1-D table y(x), linear, clamped.
@@ -118,7 +147,7 @@ pub struct Table1D {
     unit: String,
     x: Vec<f64>,
     y: Vec<f64>,
-    inv: f64,
+    loc: Locator,
 }
 
 impl Table1D {
@@ -134,13 +163,13 @@ impl Table1D {
         if x.len() != y.len() {
             return Err(TableError::Shape(format!("axis {axis_name} has {} points but there are {} values", x.len(), y.len())));
         }
-        let inv = uniform_inverse_step(&x);
-        Ok(Table1D { axis_name: axis_name.into(), axis_unit: axis_unit.into(), unit: unit.into(), x, y, inv })
+        let loc = Locator::new(&x);
+        Ok(Table1D { axis_name: axis_name.into(), axis_unit: axis_unit.into(), unit: unit.into(), x, y, loc })
     }
 
     /// A constant (one-point) table.
     pub fn constant(v: f64) -> Self {
-        Table1D { axis_name: "x".into(), axis_unit: "-".into(), unit: "-".into(), x: vec![0.0], y: vec![v], inv: 0.0 }
+        Table1D { axis_name: "x".into(), axis_unit: "-".into(), unit: "-".into(), x: vec![0.0], y: vec![v], loc: Locator::default() }
     }
 
     /// y(x): linear between breakpoints, clamped outside; NaN for NaN input.
@@ -149,7 +178,7 @@ impl Table1D {
         if x.is_nan() {
             return f64::NAN;
         }
-        let (i, w) = locate(&self.x, self.inv, x);
+        let (i, w) = self.loc.locate(&self.x, x);
         if self.y.len() < 2 {
             return self.y[0];
         }
@@ -233,7 +262,7 @@ pub struct Table2D {
     y: Vec<f64>,
     /// Row-major: z[i * ny + j] at (x[i], y[j]).
     z: Vec<f64>,
-    inv: [f64; 2],
+    loc: [Locator; 2],
 }
 
 impl Table2D {
@@ -268,9 +297,9 @@ impl Table2D {
         }
         let flat: Vec<f64> = z.into_iter().flatten().collect();
         check_values(&flat)?;
-        let inv = [uniform_inverse_step(&x), uniform_inverse_step(&y)];
+        let loc = [Locator::new(&x), Locator::new(&y)];
         Ok(Table2D {
-            inv,
+            loc,
             names: [names[0].into(), names[1].into()],
             units: [units[0].into(), units[1].into()],
             unit: unit.into(),
@@ -289,7 +318,7 @@ impl Table2D {
             x: vec![0.0],
             y: vec![0.0],
             z: vec![v],
-            inv: [0.0, 0.0],
+            loc: [Locator::default(), Locator::default()],
         }
     }
 
@@ -301,8 +330,8 @@ impl Table2D {
             return f64::NAN;
         }
         let ny = self.y.len();
-        let (i, wx) = locate(&self.x, self.inv[0], x);
-        let (j, wy) = locate(&self.y, self.inv[1], y);
+        let (i, wx) = self.loc[0].locate(&self.x, x);
+        let (j, wy) = self.loc[1].locate(&self.y, y);
         let i1 = if self.x.len() > 1 { i + 1 } else { i };
         let j1 = if ny > 1 { j + 1 } else { j };
         let z = &self.z;

@@ -1011,6 +1011,10 @@ mod ports {
             motor_torque_max: Torque = 0.0 => [accel_pedal, brake_pedal, shaft_speed, vehicle_speed, soc, cell_temp, motor_temp, bms_state, discharge_limit, charge_limit, bus_voltage_prev, mcu_fault, tc_locked, gear, engine_reported_torque];
             /// Generating torque limit T_gen_min, Nm, <= 0 (H2).
             motor_torque_min: Torque = 0.0 => [accel_pedal, brake_pedal, shaft_speed, vehicle_speed, soc, cell_temp, motor_temp, bms_state, discharge_limit, charge_limit, bus_voltage_prev, mcu_fault, tc_locked, gear, engine_reported_torque];
+            /// The state this step's decision leads to, packed as an integer (bits: HV seen,
+            /// safe mode, SOC-floor latch, engine on, cranking; then the mode number): what
+            /// `update` commits.
+            state_code: Index = 0.0 => [accel_pedal, brake_pedal, shaft_speed, vehicle_speed, soc, cell_temp, motor_temp, bms_state, discharge_limit, charge_limit, bus_voltage_prev, mcu_fault, tc_locked, gear, engine_reported_torque];
         }
     }
 }
@@ -1036,6 +1040,44 @@ fn read_inputs(u: &Inputs<'_>) -> HscInputs {
     }
 }
 
+fn mode_number(m: Mode) -> u32 {
+    match m {
+        Mode::Cd => 0,
+        Mode::Cs => 1,
+        Mode::EngineOnly => 2,
+        Mode::Ev => 3,
+    }
+}
+
+/// Packs a state into the `state_code` output (exact in an f64).
+fn encode_state(s: &HscState) -> f64 {
+    let bits = s.hv_seen as u32
+        | (s.safe as u32) << 1
+        | (s.floor_latched as u32) << 2
+        | (s.engine_on as u32) << 3
+        | (s.cranking as u32) << 4
+        | mode_number(s.mode) << 5;
+    bits as f64
+}
+
+/// Unpacks [`encode_state`].
+fn decode_state(code: f64) -> HscState {
+    let bits = code as u32;
+    HscState {
+        hv_seen: bits & 1 != 0,
+        safe: bits & 2 != 0,
+        floor_latched: bits & 4 != 0,
+        engine_on: bits & 8 != 0,
+        cranking: bits & 16 != 0,
+        mode: match bits >> 5 {
+            0 => Mode::Cd,
+            1 => Mode::Cs,
+            2 => Mode::EngineOnly,
+            _ => Mode::Ev,
+        },
+    }
+}
+
 #[inline(always)]
 fn flag(b: bool) -> f64 {
     if b {
@@ -1056,7 +1098,8 @@ impl Component for Hsc {
         ports::output_ports()
     }
     fn outputs(&self, _ctx: &StepCtx, u: Inputs<'_>, mut y: Outputs<'_>) {
-        let o = Hsc::outputs(self, &read_inputs(&u));
+        let (o, next) = self.decide(&read_inputs(&u));
+        y.set(output::state_code, encode_state(&next));
         y.set(output::engine_on, flag(o.engine_on));
         y.set(output::crank_active, flag(o.crank_active));
         y.set(output::engine_torque_request, o.engine_torque_request_nm);
@@ -1068,6 +1111,10 @@ impl Component for Hsc {
     }
     fn update(&mut self, _ctx: &StepCtx, u: Inputs<'_>) {
         Hsc::update(self, &read_inputs(&u));
+    }
+    fn update_with_outputs(&mut self, _ctx: &StepCtx, _u: Inputs<'_>, y: &[f64]) {
+        // The decision of this step is in the outputs: commit it without deciding again.
+        self.state = decode_state(y[output::state_code.index()]);
     }
     fn clone_box(&self) -> Box<dyn Component> {
         Box::new(self.clone())
@@ -1545,6 +1592,31 @@ mod tests {
     }
 
     #[test]
+    fn state_code_round_trips_and_commits_the_same_state() {
+        for bits in 0u32..32 {
+            for mode in [Mode::Cd, Mode::Cs, Mode::EngineOnly, Mode::Ev] {
+                let s = HscState {
+                    hv_seen: bits & 1 != 0,
+                    safe: bits & 2 != 0,
+                    floor_latched: bits & 4 != 0,
+                    engine_on: bits & 8 != 0,
+                    cranking: bits & 16 != 0,
+                    mode,
+                };
+                assert_eq!(decode_state(encode_state(&s)), s);
+            }
+        }
+        let mut a = hsc(None);
+        let mut u = at(&a, 3000.0, 5.0);
+        u.accel_pedal_pct = 90.0;
+        let mut b = a.clone();
+        a.update(&u);
+        let (_, next) = b.decide(&u);
+        b.state = decode_state(encode_state(&next));
+        assert_eq!(a.state(), b.state());
+    }
+
+    #[test]
     fn outputs_pure_and_update_commits_the_decision() {
         let mut h = hsc(None);
         let mut u = at(&h, 3000.0, 5.0);
@@ -1647,7 +1719,8 @@ mod tests {
                 "brake_torque",
                 "mode",
                 "motor_torque_max",
-                "motor_torque_min"
+                "motor_torque_min",
+                "state_code"
             ]
         );
         let all: Vec<usize> = (0..input::COUNT).collect();

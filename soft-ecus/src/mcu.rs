@@ -554,6 +554,12 @@ impl Component for Mcu {
         y.set(output::ov_severe, flag(o.ov_severe));
         y.set(output::shutdown_request, flag(o.shutdown_request));
     }
+    fn state_outputs(&self, _ctx: &StepCtx, _u: Inputs<'_>, mut y: Outputs<'_>) {
+        // The latched fault alone (the schedule asks for it before the command is known).
+        let faulted = self.is_faulted();
+        y.set(output::fault, flag(faulted));
+        y.set(output::shutdown_request, flag(faulted));
+    }
     fn update(&mut self, ctx: &StepCtx, u: Inputs<'_>) {
         self.step(ctx.dt, &read(&u));
     }

@@ -159,6 +159,8 @@ pub struct RunSummary {
     pub steps: u64,
     /// Algebraic-loop solves that did not converge.
     pub loop_failures: u64,
+    /// Loop evaluations per solve (the cost of the pack-current loop).
+    pub loop_evaluations_per_solve: f64,
     /// Wall-clock time of the simulation, s.
     pub wall_time_s: f64,
 }
@@ -328,6 +330,10 @@ pub fn run_vehicle(topo: &Topology, cycle: &Cycle, opts: &RunOptions) -> Result<
         full_pedal_time_pct: 100.0 * full_pedal as f64 / n_steps.max(1) as f64,
         steps: n_steps,
         loop_failures: asm.loop_stats().failures,
+        loop_evaluations_per_solve: {
+            let l = asm.loop_stats();
+            l.evaluations as f64 / l.solves.max(1) as f64
+        },
         wall_time_s: wall,
     })
 }

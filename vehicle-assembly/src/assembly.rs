@@ -500,6 +500,7 @@ impl Assembly {
         for block in &mut self.schedule {
             match block {
                 Block::Compute(c) => env.compute(*c),
+                Block::StateCompute(c) => env.compute_state(*c),
                 Block::Loop(l) => {
                     let (evals, ok) = l.solve(&mut env);
                     self.stats.solves += 1;
@@ -520,7 +521,9 @@ impl Assembly {
             for (k, &s) in slots.iter().enumerate() {
                 self.scratch[k] = self.bus[s];
             }
-            comp.update(&ctx, Inputs(&self.scratch[..slots.len()]));
+            let base = self.out_base[c];
+            let y = &self.bus[base..base + self.out_ports[c].len()];
+            comp.update_with_outputs(&ctx, Inputs(&self.scratch[..slots.len()]), y);
         }
         for d in &mut self.delays {
             self.delay_buf[d.start + d.pos] = self.bus[d.src];
@@ -586,6 +589,17 @@ pub(crate) struct Env<'a> {
 }
 
 impl Env<'_> {
+    #[inline]
+    pub(crate) fn compute_state(&mut self, c: usize) {
+        let slots = &self.in_slots[c];
+        for (k, &s) in slots.iter().enumerate() {
+            self.scratch[k] = self.bus[s];
+        }
+        let base = self.out_base[c];
+        let n = self.out_len[c].len();
+        self.comps[c].state_outputs(&self.ctx, Inputs(&self.scratch[..slots.len()]), Outputs(&mut self.bus[base..base + n]));
+    }
+
     #[inline]
     pub(crate) fn compute(&mut self, c: usize) {
         let slots = &self.in_slots[c];

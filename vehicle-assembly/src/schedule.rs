@@ -10,6 +10,9 @@ use crate::assembly::Env;
 pub(crate) enum Block {
     /// Evaluate one component.
     Compute(usize),
+    /// Evaluate only the state-dependent outputs of one component (all its outputs needed at
+    /// this point have no feedthrough).
+    StateCompute(usize),
     /// Solve an algebraic loop.
     Loop(LoopBlock),
 }
@@ -298,9 +301,17 @@ pub(crate) fn plan(out_ports: &[Vec<OutputPort>], direct: &[Vec<Option<(usize, u
             }
         }
         for c in comps {
+            let state_only = at.iter().filter(|&&k| single(k) && comp_of[sccs[k][0]] == c).all(|&k| {
+                let node = sccs[k][0];
+                out_ports[c][node - out_base[c]].feedthrough.is_empty()
+            });
             if last_comp != Some(c) {
-                blocks.push(Block::Compute(c));
+                blocks.push(if state_only { Block::StateCompute(c) } else { Block::Compute(c) });
                 last_comp = Some(c);
+            } else if !state_only {
+                if let Some(b @ Block::StateCompute(_)) = blocks.last_mut() {
+                    *b = Block::Compute(c);
+                }
             }
         }
     }
@@ -466,6 +477,7 @@ pub(crate) fn summary(blocks: &[Block], ids: &[String]) -> String {
     for b in blocks {
         match b {
             Block::Compute(c) => parts.push(ids[*c].clone()),
+            Block::StateCompute(c) => parts.push(format!("{}(state)", ids[*c])),
             Block::Loop(l) => {
                 let members: Vec<&str> = l.seq.iter().map(|e| ids[e.comp].as_str()).collect();
                 parts.push(format!("loop[{} tear(s): {}]", l.slots.len(), members.join(" -> ")));
