@@ -38,17 +38,29 @@
 //!    mean of `-dV/dI` over the first sample at the leading edge and at the trailing edge.
 //! 5. **RC branches.** Each pulse and the relaxation after it (until the next pulse, a time
 //!    gap, or `relaxation_window_s`) is fitted by Levenberg-Marquardt with the exact
-//!    exponential discretisation of (B2)/(B6), R0 fixed, the OCV moving with the charge of the
-//!    pulse (slope of the OCV curve), the OCV at the pulse start, R1, tau1 (and R2, tau2)
-//!    free. Both the 1-RC and the 2-RC fits are always made.
-//! 6. **Aggregation.** Pulses are grouped into SOC points (a new point starts when the SOC has
+//!    exponential discretisation of (B2)/(B6), the OCV moving with the charge of the pulse
+//!    (slope of the OCV curve), the OCV at the pulse start and R1, tau1 (and R2, tau2) free;
+//!    residual weights per [`FitWeighting`] (default: time share). The 2-RC keeps R0 at the
+//!    edge value (its fast branch, tau ~0.3 s, takes the sub-second part). The 1-RC also
+//!    fits R0 ([`Rc1Method::FitR0`], default): with R0 at the 0.1 s edge its single branch
+//!    went to tau ~2 s and left out the 10-100 s polarisation (about half of the total at
+//!    25 degC); with R0 free the branch carries the slow part (tau 20-60 s) and R0 the fast
+//!    one. Judged on the fit data by replaying the whole HPPC log through the tables (RMSE
+//!    1-10 s / 10-100 s after the current edges, 25 degC: 25 / 16 mV with the edge R0,
+//!    23 / 7 mV with R0 fitted; log-time weights, the moment reduction of the 2-RC and
+//!    the edge R0 were all worse on those bands). Both fits are always made.
+//! 6. **Files.** The `rc1` file (`order = Rc1`) carries the 1-RC's own R0 and no
+//!    `dual_polarization` (whose tables belong with the edge R0). The `rc2` file carries the
+//!    edge R0, the 2-RC tables and, as its required `r1`/`c1`, the moment-matched reduction of
+//!    the 2-RC (DC resistance `R1 + R2`, first moment `R1 tau1 + R2 tau2`).
+//! 7. **Aggregation.** Pulses are grouped into SOC points (a new point starts when the SOC has
 //!    moved more than 3 % from the first pulse of the point); a point's value is the median
 //!    over its pulses (of R0, R, tau; C = tau / R). The points are interpolated linearly onto
 //!    [`IdentifyOptions::soc_grid`] and held constant beyond the first and last point.
 //!    Each HPPC log gives one `cell_temp` axis point: its mean measured cell temperature
 //!    during the pulses (logs within 1 degC are merged). With a single log the axis has one
 //!    point, which the plant-core tables evaluate as constant in temperature.
-//! 7. **Thermal.** `mass_kg` and `specific_heat_J_per_kg_K` from [`ThermalDefaults`] (a
+//! 8. **Thermal.** `mass_kg` and `specific_heat_J_per_kg_K` from [`ThermalDefaults`] (a
 //!    0.0475 kg 18650, 900 J/kgK); `hA` fitted to the measured cell temperature of the HPPC
 //!    logs by the lumped model (B5) with the heat `i (OCV - v)`, if the logs heat the cell by
 //!    at least 0.3 K, else the default 0.05 W/K (h ~ 12 W/m2K on the 0.0042 m2 of an 18650).
@@ -125,6 +137,42 @@ pub enum OcvMethod {
     HppcRest,
 }
 
+/// How the samples of a pulse window are weighted in the RC fit.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FitWeighting {
+    /// Each sample weighs its share of `ln(t - t_edge + t_ref)`, `t_edge` the last current
+    /// edge (pulse start for the pulse samples, pulse end for the relaxation), `t_ref` the
+    /// sample interval at the edge: every decade of time after an edge (0.1-1 s, 1-10 s,
+    /// 10-100 s, 100-1000 s) weighs the same, whatever the sampling. A step response sampled
+    /// evenly in log time weighs the impedance evenly per decade of frequency, so the fit
+    /// balances the fast (charge transfer, ~1 s) and slow (diffusion, ~100 s) polarisation
+    /// that a drive cycle both excites. On the Panasonic 18650PF HPPC the sub-second decade
+    /// then pulls the single branch of the 1-RC to tau ~1 s, and the whole-log replay error at
+    /// 1-100 s after the edges is larger than with [`FitWeighting::Time`]: not the default.
+    LogTime,
+    /// Each sample weighs its share of the window's duration (the time integral of the
+    /// squared error). The long rests weigh most; with R0 fitted ([`Rc1Method::FitR0`]) the
+    /// 1-RC then carries the slow (10-100 s) polarisation and R0 the sub-second part.
+    #[default]
+    Time,
+}
+
+/// How the 1-RC model (its R0, R1, C1) is identified.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Rc1Method {
+    /// R0 from the current edges (the first sample, ~0.1 s), R1 and tau1 fitted.
+    EdgeR0,
+    /// R0, R1 and tau1 fitted together (R0 starting at the edge value).
+    #[default]
+    FitR0,
+    /// Low-frequency reduction of the 2-RC fit: the fast branch (tau ~0.2-1 s) is lumped into
+    /// the series resistance, `R0 = R0_edge + R1_fast`, and the slow branch is the RC:
+    /// `R1 = R2`, `tau1 = tau2`.
+    Reduced2Rc,
+}
+
 /// Thermal block of the output (SPEC B5). Cell-level values.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct ThermalDefaults {
@@ -152,7 +200,8 @@ impl Default for ThermalDefaults {
 /// Options of [`identify`]. `IdentifyOptions::default()` suits a standard HPPC at 0.1 s.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct IdentifyOptions {
-    /// Model written as `"model"` (both the 1-RC and the 2-RC tables are always written).
+    /// Model written as `"model"`: selects the R0 and the tables written (see the module
+    /// documentation, step 6).
     pub order: RcOrder,
     /// Cell capacity, Ah; overrides the measured one when given.
     pub capacity_ah: Option<f64>,
@@ -173,6 +222,10 @@ pub struct IdentifyOptions {
     pub max_edge_dt_s: f64,
     /// Relaxation fitted after each pulse, at most, s.
     pub relaxation_window_s: f64,
+    /// Residual weights of the RC fits.
+    pub weighting: FitWeighting,
+    /// How the 1-RC parameters are identified.
+    pub rc1_method: Rc1Method,
     /// Shortest relaxation for an RC fit, s (shorter: R0 only).
     pub min_relaxation_s: f64,
     /// A sample interval longer than this is a gap (protocol steps cut from the log), s.
@@ -204,6 +257,8 @@ impl Default for IdentifyOptions {
             max_pulse_s: 60.0,
             max_edge_dt_s: 1.0,
             relaxation_window_s: 600.0,
+            weighting: FitWeighting::Time,
+            rc1_method: Rc1Method::FitR0,
             min_relaxation_s: 30.0,
             gap_s: 30.0,
             min_rest_s: 600.0,
@@ -325,6 +380,10 @@ pub struct PulseResult {
     pub rc1: Option<(f64, f64, f64)>,
     /// 2-RC fit: R1, tau1, R2, tau2, RMSE mV (fast branch first).
     pub rc2: Option<(f64, f64, f64, f64, f64)>,
+    /// R0 of the 1-RC fit, ohm (= `r0_ohm` unless [`Rc1Method::FitR0`]).
+    pub rc1_r0_ohm: f64,
+    /// Weighted RMSE of the 1-RC fit (its objective, see [`FitWeighting`]), mV.
+    pub rc1_wrmse_mv: f64,
 }
 
 /// Aggregated values at one SOC point of one temperature.
@@ -338,8 +397,10 @@ pub struct SocPoint {
     pub n_pulses: usize,
     /// Pulses with an RC fit.
     pub n_fitted: usize,
-    /// R0, ohm.
+    /// R0 from the edges (the 2-RC's series resistance), ohm.
     pub r0_ohm: f64,
+    /// 1-RC: series resistance, ohm (see [`Rc1Method`]).
+    pub rc1_r0_ohm: f64,
     /// 1-RC: R1, ohm.
     pub r1_ohm: f64,
     /// 1-RC: tau1, s.
@@ -810,7 +871,7 @@ pub fn identify(
                 min_relaxation_s: opts.min_relaxation_s,
             });
         }
-        let points = aggregate(&pulses);
+        let points = aggregate(&pulses, opts.rc1_method);
         let temp_c = mean(&pulses.iter().map(|r| r.temp_c).collect::<Vec<_>>());
         let start_soc_from_ocv_pct = soc_from_ocv(grid, &ocv_v, p.log.voltage_v[0]);
         if (start_soc_from_ocv_pct - opts.hppc_start_soc_pct).abs() > 5.0 {
@@ -995,22 +1056,54 @@ fn analyse_pulse(
         r0_ohm: r0,
         rc1: None,
         rc2: None,
+        rc1_r0_ohm: r0,
+        rc1_wrmse_mv: f64::NAN,
     };
     if t[r] - t[e + 1] < opts.min_relaxation_s {
         return Some(res);
     }
-    // Window and weights: each sample weighs its time share (half the intervals around it),
-    // so the fit is a time integral of the squared error, independent of the logger's rate.
+    // Window and weights (see FitWeighting): the weights are normalised to a mean square of 1.
     let idx = s - 1..=r;
     let t0 = t[s - 1];
     let q0 = p.q[s - 1];
     let wt: Vec<f64> = idx.clone().map(|k| t[k] - t0).collect();
     let m = wt.len();
     let mut w = vec![0.0; m];
-    for k in 0..m {
-        let a = if k > 0 { wt[k] - wt[k - 1] } else { 0.0 };
-        let b = if k + 1 < m { wt[k + 1] - wt[k] } else { 0.0 };
-        w[k] = (0.5 * (a + b)).max(1e-3);
+    match opts.weighting {
+        FitWeighting::Time => {
+            for k in 0..m {
+                let a = if k > 0 { wt[k] - wt[k - 1] } else { 0.0 };
+                let b = if k + 1 < m { wt[k + 1] - wt[k] } else { 0.0 };
+                w[k] = (0.5 * (a + b)).max(1e-3);
+            }
+        }
+        FitWeighting::LogTime => {
+            // d(ln tau) ~ (time share of the sample) / tau, tau the time since the segment's
+            // edge (pulse samples: since the last rest sample; relaxation samples: since the
+            // last pulse sample). The rest sample before the pulse weighs as the first pulse
+            // sample.
+            let k_off = e + 1 - (s - 1);
+            for k in 1..m {
+                let (edge, first, last) = if k >= k_off {
+                    (wt[k_off - 1], k_off, m - 1)
+                } else {
+                    (wt[0], 1, k_off - 1)
+                };
+                let a = if k > first {
+                    wt[k] - wt[k - 1]
+                } else {
+                    wt[k] - edge
+                };
+                let b = if k < last { wt[k + 1] - wt[k] } else { 0.0 };
+                let share = if k > first {
+                    0.5 * (a + b)
+                } else {
+                    a + 0.5 * b
+                };
+                w[k] = share / (wt[k] - edge).max(1e-3);
+            }
+            w[0] = w[1];
+        }
     }
     let tot: f64 = w.iter().sum();
     let w: Vec<f64> = w.iter().map(|x| (x * m as f64 / tot).sqrt()).collect();
@@ -1028,16 +1121,19 @@ fn analyse_pulse(
     let k_ocv = slope * 100.0 / capacity;
     // Both fits cover the pulse and its relaxation (a relaxation-only 1-RC fit was tried: it
     // gives longer tau1 but a worse fit of the pulse and no better validation).
-    if let Some(f) = fit_rc(&win, r0, k_ocv, 1, i_mean, t_pulse) {
+    let free_r0 = opts.rc1_method == Rc1Method::FitR0;
+    if let Some(f) = fit_rc(&win, r0, k_ocv, 1, i_mean, t_pulse, free_r0) {
         res.rc1 = Some((f.r[0], f.tau[0], 1e3 * f.rmse_v));
+        res.rc1_r0_ohm = f.r0;
+        res.rc1_wrmse_mv = 1e3 * f.wrmse_v;
     }
-    if let Some(f) = fit_rc(&win, r0, k_ocv, 2, i_mean, t_pulse) {
+    if let Some(f) = fit_rc(&win, r0, k_ocv, 2, i_mean, t_pulse, false) {
         res.rc2 = Some((f.r[0], f.tau[0], f.r[1], f.tau[1], 1e3 * f.rmse_v));
     }
     Some(res)
 }
 
-fn aggregate(pulses: &[PulseResult]) -> Vec<SocPoint> {
+fn aggregate(pulses: &[PulseResult], method: Rc1Method) -> Vec<SocPoint> {
     let mut groups: Vec<Vec<&PulseResult>> = Vec::new();
     for pr in pulses {
         match groups.last_mut() {
@@ -1068,14 +1164,25 @@ fn aggregate(pulses: &[PulseResult]) -> Vec<SocPoint> {
                 p.rc2
                     .unwrap_or((f64::NAN, f64::NAN, f64::NAN, f64::NAN, f64::NAN))
             };
-            let r1 = med(&|p| rc1(p).0, false);
-            let tau1 = med(&|p| rc1(p).1, false);
+            let (rc1_r0, r1, tau1) = match method {
+                Rc1Method::EdgeR0 | Rc1Method::FitR0 => (
+                    med(&|p| p.rc1_r0_ohm, false),
+                    med(&|p| rc1(p).0, false),
+                    med(&|p| rc1(p).1, false),
+                ),
+                Rc1Method::Reduced2Rc => (
+                    med(&|p| p.r0_ohm + rc2(p).0, false),
+                    med(&|p| rc2(p).2, false),
+                    med(&|p| rc2(p).3, false),
+                ),
+            };
             Some(SocPoint {
                 soc_pct: mean(&g.iter().map(|p| p.soc_pct).collect::<Vec<_>>()),
                 temp_c: mean(&g.iter().map(|p| p.temp_c).collect::<Vec<_>>()),
                 n_pulses: g.len(),
                 n_fitted: fitted.len(),
                 r0_ohm: med(&|p| p.r0_ohm, true),
+                rc1_r0_ohm: rc1_r0,
                 r1_ohm: r1,
                 tau1_s: tau1,
                 c1_f: tau1 / r1,
@@ -1260,9 +1367,29 @@ fn build_params(
             .map(|i| cols.iter().map(|c| round_sig(c[i], 6)).collect())
             .collect()
     };
-    let r0 = table(&|p| p.r0_ohm);
-    let r1 = table(&|p| p.r1_ohm);
-    let c1 = table(&|p| p.tau1_s / p.r1_ohm);
+    // The series resistance and 1-RC tables of the written model: the rc1 file carries the
+    // 1-RC's own R0 (see Rc1Method); the rc2 file the edge R0 of the 2-RC, with as its 1-RC
+    // companion the moment-matched reduction of the 2-RC (same DC resistance R1 + R2 and
+    // first moment R1 tau1 + R2 tau2), consistent with that R0.
+    let (r0, r1, c1) = match opts.order {
+        RcOrder::Rc1 => (
+            table(&|p| p.rc1_r0_ohm),
+            table(&|p| p.r1_ohm),
+            table(&|p| p.tau1_s / p.r1_ohm),
+        ),
+        RcOrder::Rc2 => {
+            let rdc = |p: &SocPoint| p.dp_r1_ohm + p.dp_r2_ohm;
+            let elmore =
+                |p: &SocPoint| (p.dp_r1_ohm * p.dp_tau1_s + p.dp_r2_ohm * p.dp_tau2_s) / rdc(p);
+            (
+                table(&|p| p.r0_ohm),
+                table(&rdc),
+                table(&|p| elmore(p) / rdc(p)),
+            )
+        }
+    };
+    // The 2-RC tables belong with the edge R0: written unless the rc1 file carries another R0.
+    let write_dual = opts.order == RcOrder::Rc2 || opts.rc1_method == Rc1Method::EdgeR0;
     let dr1 = table(&|p| p.dp_r1_ohm);
     let dc1 = table(&|p| p.dp_tau1_s / p.dp_r1_ohm);
     let dr2 = table(&|p| p.dp_r2_ohm);
@@ -1291,7 +1418,7 @@ fn build_params(
         )
     });
     let th = &opts.thermal;
-    Ok(json!({
+    let mut out = json!({
         "description": description,
         "model": opts.order.key(),
         "cells_series": 1,
@@ -1320,7 +1447,13 @@ fn build_params(
         "initial_temp_equals_ambient": true,
         "insulation_resistance_ohm": 5.0e6,
         "nominal_cell_voltage_V": round_sig(nominal, 4),
-    }))
+    });
+    if !write_dual {
+        if let Some(o) = out.as_object_mut() {
+            o.remove("dual_polarization");
+        }
+    }
+    Ok(out)
 }
 
 fn round_sig(x: f64, sig: i32) -> f64 {

@@ -367,9 +367,19 @@ fn panasonic_25c_plausible_and_valid_format() {
         assert!(tb.values().iter().all(|v| *v > 0.0), "{key}");
         assert_eq!(tb.axis_names(), ["soc", "cell_temp"]);
     }
+    // The rc1 file carries the 1-RC's fitted R0, so no 2-RC tables (they belong with the
+    // edge R0); the rc2 file has them.
+    assert!(prm.get("dual_polarization").is_none());
+    let hppc = read("pan18650pf_25C_hppc.csv.gz");
+    let opts2 = IdentifyOptions {
+        order: RcOrder::Rc2,
+        ..Default::default()
+    };
+    let prm2 = identify(&[hppc], Some(&c20), &opts2).unwrap().params;
+    assert_eq!(prm2["model"], "rc2");
     for key in ["r1", "c1", "r2", "c2"] {
-        let tb: Table2D = serde_json::from_value(prm["dual_polarization"][key].clone()).unwrap();
-        check_axis(&prm["dual_polarization"][key]);
+        let tb: Table2D = serde_json::from_value(prm2["dual_polarization"][key].clone()).unwrap();
+        check_axis(&prm2["dual_polarization"][key]);
         assert!(
             tb.values().iter().all(|v| *v > 0.0),
             "dual_polarization.{key}"
@@ -392,8 +402,51 @@ fn panasonic_25c_plausible_and_valid_format() {
     )
     .unwrap();
     for k in reference.as_object().unwrap().keys() {
-        assert!(prm.get(k).is_some(), "missing key {k}");
+        assert!(prm2.get(k).is_some(), "rc2: missing key {k}");
+        assert!(
+            prm.get(k).is_some() || k == "dual_polarization",
+            "rc1: missing key {k}"
+        );
     }
+}
+
+#[test]
+fn panasonic_25c_rc1_fits_pulse_and_relaxation() {
+    // The 1-RC (R0, R1, tau1 fitted on each 10 s pulse and its 600 s relaxation) must follow
+    // the slow polarisation as well as the pulse: the per-pulse RMSE stays a few mV above
+    // 20 % SOC (with R0 fixed at the 0.1 s edge it was 8-12 mV), R0 exceeds the edge value
+    // (it takes the sub-second charge-transfer part) and tau1 lies in the 10-100 s range.
+    let hppc = read("pan18650pf_25C_hppc.csv.gz");
+    let c20 = read("pan18650pf_25C_c20_ocv.csv");
+    let id = identify(&[hppc], Some(&c20), &IdentifyOptions::default()).unwrap();
+    let t = &id.report.temperatures[0];
+    let pts: Vec<_> = t.points.iter().filter(|p| p.soc_pct >= 20.0).collect();
+    assert!(pts.len() >= 10, "{} points above 20 %", pts.len());
+    let mut rmse: Vec<f64> = pts.iter().map(|p| p.rmse_rc1_mv).collect();
+    rmse.sort_by(|a, b| a.total_cmp(b));
+    let med = rmse[rmse.len() / 2];
+    assert!(med < 6.0, "median 1-RC pulse RMSE {med} mV");
+    assert!(rmse[rmse.len() - 1] < 8.0, "largest 1-RC RMSE {rmse:?}");
+    for p in &pts {
+        assert!(
+            p.rc1_r0_ohm > p.r0_ohm,
+            "R0 {} vs edge {}",
+            p.rc1_r0_ohm,
+            p.r0_ohm
+        );
+        assert!(
+            (10.0..100.0).contains(&p.tau1_s),
+            "tau1 {} at {} %",
+            p.tau1_s,
+            p.soc_pct
+        );
+    }
+    let r0: Table2D = serde_json::from_value(id.params["r0"].clone()).unwrap();
+    assert!(
+        r0.eval(50.0, 25.0) > 0.025,
+        "rc1 file R0 {}",
+        r0.eval(50.0, 25.0)
+    );
 }
 
 // ------------------------------------------------------------------------------------------

@@ -43,6 +43,10 @@ pub(crate) struct RcFit {
     pub tau: Vec<f64>,
     /// Unweighted RMSE of the fitted window, V.
     pub rmse_v: f64,
+    /// Weighted RMSE (the fit's objective, weights of mean square 1), V.
+    pub wrmse_v: f64,
+    /// Series resistance: fitted, or the fixed value given, ohm.
+    pub r0: f64,
 }
 
 const LN_TAU_MIN: f64 = -3.0; // 0.05 s
@@ -50,10 +54,16 @@ const LN_TAU_MAX: f64 = 9.9; // ~20000 s
 const LN_R_MIN: f64 = -16.0; // ~1e-7 ohm
 const LN_R_MAX: f64 = 2.3; // 10 ohm
 
-/// Predicted voltages for parameters `x = [v0, ln R1, ln tau1, (ln R2, ln tau2)]`.
+/// Predicted voltages for parameters `x = [v0, ln R1, ln tau1, (ln R2, ln tau2), (ln R0)]`
+/// (an even length: R0 is fitted, the last entry; else `r0` is used).
 pub(crate) fn predict(w: &Window, r0: f64, k_ocv: f64, x: &[f64], out: &mut Vec<f64>) {
     out.clear();
     let nb = (x.len() - 1) / 2;
+    let r0 = if x.len() % 2 == 0 {
+        x[x.len() - 1].clamp(LN_R_MIN, LN_R_MAX).exp()
+    } else {
+        r0
+    };
     let mut r = [0.0; 2];
     let mut tau = [1.0; 2];
     for j in 0..nb {
@@ -171,7 +181,8 @@ fn sse(w: &Window, r0: f64, k_ocv: f64, x: &[f64]) -> f64 {
 }
 
 /// Fits `n_branches` (1 or 2) RC branches to the window. `i_pulse` is the mean pulse current
-/// (A) and `t_pulse` its duration (s), used for the starting values only.
+/// (A) and `t_pulse` its duration (s), used for the starting values only. `r0` is fixed, or
+/// with `fit_r0` the starting value of a fitted R0.
 pub(crate) fn fit_rc(
     w: &Window,
     r0: f64,
@@ -179,6 +190,7 @@ pub(crate) fn fit_rc(
     n_branches: usize,
     i_pulse: f64,
     t_pulse: f64,
+    fit_r0: bool,
 ) -> Option<RcFit> {
     let v0 = w.v[0];
     let n = w.v.len();
@@ -210,6 +222,9 @@ pub(crate) fn fit_rc(
             let frac = (1.0 - (-t_pulse / tau).exp()).max(1e-3);
             x0.push((r_scale / n_branches as f64 / frac).clamp(1e-6, 1.0).ln());
             x0.push(tau.ln());
+        }
+        if fit_r0 {
+            x0.push(r0.max(1e-6).ln());
         }
         let mut p = Problem {
             w,
@@ -246,8 +261,16 @@ pub(crate) fn fit_rc(
         .sum::<f64>()
         / n as f64)
         .sqrt();
+    let wrmse = (sse(w, r0, k_ocv, &x) / n as f64).sqrt();
+    let r0_used = if fit_r0 {
+        x[x.len() - 1].clamp(LN_R_MIN, LN_R_MAX).exp()
+    } else {
+        r0
+    };
     Some(RcFit {
         v0: x[0],
+        wrmse_v: wrmse,
+        r0: r0_used,
         r: pairs.iter().map(|p| p.0).collect(),
         tau: pairs.iter().map(|p| p.1).collect(),
         rmse_v: rmse,
