@@ -34,3 +34,24 @@ pub use transmission::{Transmission, TransmissionOutput, NUM_GEARS};
 
 /// rad/s per rpm.
 pub(crate) const RPM_TO_RAD_S: f64 = std::f64::consts::PI / 30.0;
+
+// The model-extension catalogue entries this crate's components carry (see
+// `plant_core::extension`); the equations are in the components' `ext` parameters.
+plant_core::register_extension!(plant_core::Extension {
+    id: "driveline.spin_loss",
+    kind: "drivetrain.transmission",
+    cause: "The transmission loses more torque than modelled, growing with speed (a + b w: a modified or different gearbox, cold oil).",
+    params: &[plant_core::ExtParam { key: "spin_loss_a_Nm", unit: "Nm", lo: -5.0, hi: 60.0, neutral: 0.0 }, plant_core::ExtParam { key: "spin_loss_b_Nm_s_per_rad", unit: "Nm s/rad", lo: -0.05, hi: 0.5, neutral: 0.0 }],
+});
+plant_core::register_extension!(plant_core::Extension {
+    id: "chassis.road_load",
+    kind: "drivetrain.chassis",
+    cause: "An extra road-load force A + B v + C v^2 acts on the vehicle (tyres, dragging brakes, aerodynamics, a roof box).",
+    params: &[plant_core::ExtParam { key: "road_load_a_N", unit: "N", lo: -300.0, hi: 800.0, neutral: 0.0 }, plant_core::ExtParam { key: "road_load_b_N_s_per_m", unit: "N s/m", lo: -20.0, hi: 40.0, neutral: 0.0 }, plant_core::ExtParam { key: "road_load_c_N_s2_per_m2", unit: "N s2/m2", lo: -0.5, hi: 1.0, neutral: 0.0 }],
+});
+plant_core::register_extension!(plant_core::Extension {
+    id: "chassis.mass",
+    kind: "drivetrain.chassis",
+    cause: "The vehicle is heavier or lighter than modelled (payload, passengers, a different build).",
+    params: &[plant_core::ExtParam { key: "extra_mass_kg", unit: "kg", lo: -400.0, hi: 1200.0, neutral: 0.0 }],
+});

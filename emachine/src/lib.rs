@@ -760,3 +760,12 @@ mod tests {
         assert_eq!(c.output_ports()[output::motor_temp.index()].start, 338.15);
     }
 }
+
+// The model-extension catalogue entries this crate's components carry (see
+// `plant_core::extension`); the equations are in the components' `ext` parameters.
+plant_core::register_extension!(plant_core::Extension {
+    id: "emachine.loss_scale",
+    kind: "emachine.map",
+    cause: "The machine's losses are larger or smaller than its efficiency map says (another map, temperature, wear).",
+    params: &[plant_core::ExtParam { key: "loss_scale", unit: "-", lo: 0.0, hi: 4.0, neutral: 1.0 }],
+});

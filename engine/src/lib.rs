@@ -23,3 +23,18 @@ pub mod params;
 pub use component::MeanValueEngine;
 pub use model::{EmissionTotals, Engine, EngineOutputs};
 pub use params::{EngineExt, EngineParams, MapOnlyParams};
+
+// The model-extension catalogue entries this crate's components carry (see
+// `plant_core::extension`); the equations are in the components' `ext` parameters.
+plant_core::register_extension!(plant_core::Extension {
+    id: "engine.fuel_scale",
+    kind: "engine.mean_value",
+    cause: "The engine burns more or less fuel for the same torque than its fuel map says (another calibration, fuel or injector).",
+    params: &[plant_core::ExtParam { key: "fuel_scale", unit: "-", lo: 0.5, hi: 1.5, neutral: 1.0 }],
+});
+plant_core::register_extension!(plant_core::Extension {
+    id: "engine.manifold_lag",
+    kind: "engine.mean_value",
+    cause: "The intake manifold fills more slowly or quickly than modelled: the engine torque lags throttle changes with another time constant.",
+    params: &[plant_core::ExtParam { key: "manifold_volume_scale", unit: "-", lo: 0.2, hi: 10.0, neutral: 1.0 }],
+});

@@ -28,3 +28,42 @@ pub use params::{
     AccessoryExt, AccessoryParams, DualPolarizationParams, EssExt, EssParams, ModelKind,
     ThermalParams,
 };
+
+// The model-extension catalogue entries this crate's components carry (see
+// `plant_core::extension`); the equations are in the components' `ext` parameters.
+plant_core::register_extension!(plant_core::Extension {
+    id: "ess.resistance",
+    kind: "ess.thevenin",
+    cause: "The cells' ohmic (series) resistance differs from the model's: the instantaneous voltage drop under load is larger or smaller (ageing, temperature, contacts).",
+    params: &[plant_core::ExtParam { key: "r0_scale", unit: "-", lo: 0.3, hi: 3.0, neutral: 1.0 }],
+});
+plant_core::register_extension!(plant_core::Extension {
+    id: "ess.capacity",
+    kind: "ess.thevenin",
+    cause: "The usable cell capacity differs from the model's (ageing, another cell): the SOC moves faster or slower per ampere-hour.",
+    params: &[plant_core::ExtParam { key: "capacity_scale", unit: "-", lo: 0.5, hi: 1.5, neutral: 1.0 }],
+});
+plant_core::register_extension!(plant_core::Extension {
+    id: "ess.polarization",
+    kind: "ess.thevenin",
+    cause: "The polarisation (diffusion) branch differs: its resistance and time constant shape the slow voltage sag under load and the recovery at rest.",
+    params: &[plant_core::ExtParam { key: "r1_scale", unit: "-", lo: 0.2, hi: 5.0, neutral: 1.0 }, plant_core::ExtParam { key: "tau_scale", unit: "-", lo: 0.2, hi: 5.0, neutral: 1.0 }],
+});
+plant_core::register_extension!(plant_core::Extension {
+    id: "ess.ocv_offset",
+    kind: "ess.thevenin",
+    cause: "The open-circuit voltage curve is offset, by an amount that varies with SOC (another chemistry, hysteresis, a calibration error).",
+    params: &[plant_core::ExtParam { key: "ocv_offset_low_V", unit: "V", lo: -0.2, hi: 0.2, neutral: 0.0 }, plant_core::ExtParam { key: "ocv_offset_high_V", unit: "V", lo: -0.2, hi: 0.2, neutral: 0.0 }],
+});
+plant_core::register_extension!(plant_core::Extension {
+    id: "ess.thermal",
+    kind: "ess.thevenin",
+    cause: "The pack's heat capacity or its heat transfer to ambient differs: it warms and cools at another rate.",
+    params: &[plant_core::ExtParam { key: "heat_capacity_scale", unit: "-", lo: 0.2, hi: 5.0, neutral: 1.0 }, plant_core::ExtParam { key: "heat_transfer_scale", unit: "-", lo: 0.2, hi: 5.0, neutral: 1.0 }],
+});
+plant_core::register_extension!(plant_core::Extension {
+    id: "accessory.load",
+    kind: "ess.accessory",
+    cause: "An extra load draws constant power from the HV bus (heating, air conditioning, an auxiliary the controller does not know).",
+    params: &[plant_core::ExtParam { key: "extra_power_W", unit: "W", lo: -1000.0, hi: 6000.0, neutral: 0.0 }],
+});

@@ -17,6 +17,7 @@
 
 pub mod component;
 pub mod error;
+pub mod extension;
 pub mod params;
 pub mod port;
 pub mod quantity;
@@ -26,6 +27,7 @@ pub mod units;
 
 pub use component::{Component, StepCtx};
 pub use error::{ParamError, TableError};
+pub use extension::{extensions, find_extension, ExtParam, Extension};
 pub use port::{In, InputPort, Inputs, Out, OutputPort, Outputs};
 pub use quantity::{q, Quantity, QuantityType};
 pub use registry::{find_kind, kinds, BuildCtx, ComponentKind};

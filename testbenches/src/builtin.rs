@@ -8,6 +8,8 @@ pub const TOPOLOGIES: &[(&str, &str)] = &[
     ("topologies/wsu_p2_stock.json", include_str!("../topologies/wsu_p2_stock.json")),
     ("topologies/emachine_bench.json", include_str!("../topologies/emachine_bench.json")),
     ("topologies/engine_bench.json", include_str!("../topologies/engine_bench.json")),
+    ("topologies/drivetrain_bench.json", include_str!("../topologies/drivetrain_bench.json")),
+    ("topologies/vehicle_bench.json", include_str!("../topologies/vehicle_bench.json")),
     ("topologies/bmw_i3_edrive_bench.json", include_str!("../topologies/bmw_i3_edrive_bench.json")),
     ("bmw_i3/emachine.json", include_str!("../../data/params/bmw_i3/emachine.json")),
     ("bmw_i3/mcu.json", include_str!("../../data/params/bmw_i3/mcu.json")),

@@ -30,6 +30,91 @@ pub enum Command {
     /// Run the closed-loop vehicle over a drive cycle (default: wsu_p2 on UDDS, charge
     /// depleting).
     Run(RunArgs),
+    /// A bench's metrics per signal and per operating regime, optionally an HTML report.
+    Validate(ValidateArgs),
+    /// What the simulation gets wrong and why: residual regression, every applicable model
+    /// extension calibrated on the first part of the log and scored on the rest.
+    Diagnose(DiagnoseArgs),
+    /// Fit chosen base parameters of a bench's components on the first part of a log.
+    Calibrate(CalibrateArgs),
+}
+
+/// Options naming a bench and its model.
+#[derive(Debug, Args, Clone)]
+pub struct ModelArgs {
+    /// Bench name (see `p2sim list`).
+    pub bench: String,
+    /// Log and map.
+    #[command(flatten)]
+    pub data: DataArgs,
+    /// Parameter file for the bench component (default: the reference vehicle's).
+    #[arg(long)]
+    pub params: Option<PathBuf>,
+    /// A bench topology file replacing the shipped one (e.g. one written by
+    /// `diagnose --write-extended`).
+    #[arg(long)]
+    pub topology: Option<PathBuf>,
+    /// Override one parameter: ID.PARAM=VALUE.
+    #[arg(long = "set", value_name = "ID.PARAM=VALUE")]
+    pub sets: Vec<String>,
+}
+
+/// `p2sim validate`.
+#[derive(Debug, Args)]
+pub struct ValidateArgs {
+    /// Bench, log and model.
+    #[command(flatten)]
+    pub model: ModelArgs,
+    /// Write an HTML report (plots, residuals, histograms, regimes) and its JSON here.
+    #[arg(long)]
+    pub report: Option<PathBuf>,
+    /// Print one JSON object.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// `p2sim diagnose`.
+#[derive(Debug, Args)]
+pub struct DiagnoseArgs {
+    /// Bench, log and model.
+    #[command(flatten)]
+    pub model: ModelArgs,
+    /// Only these catalogue extensions (repeatable; default: every applicable one).
+    #[arg(long = "extension", value_name = "ID")]
+    pub extensions: Vec<String>,
+    /// Share of the log (from its start) used for fitting; the rest is held out.
+    #[arg(long, default_value_t = 0.6)]
+    pub train_fraction: f64,
+    /// Write the bench topology extended with the accepted causes (for `validate --topology`).
+    #[arg(long)]
+    pub write_extended: Option<PathBuf>,
+    /// Write an HTML report of the extended model (or the baseline when nothing is found).
+    #[arg(long)]
+    pub report: Option<PathBuf>,
+    /// Print one JSON object.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// `p2sim calibrate`.
+#[derive(Debug, Args)]
+pub struct CalibrateArgs {
+    /// Bench, log and model.
+    #[command(flatten)]
+    pub model: ModelArgs,
+    /// A parameter to fit: ID.PARAM[=LO..HI] (a table is fitted as a scale of its values).
+    #[arg(long = "param", value_name = "ID.PARAM[=LO..HI]", required = true)]
+    pub params: Vec<String>,
+    /// Share of the log (from its start) used for fitting.
+    #[arg(long, default_value_t = 0.6)]
+    pub train_fraction: f64,
+    /// Output: the calibrated parameters of the component (or the topology when several
+    /// components were calibrated).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Print one JSON object.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// `p2sim run`.
@@ -136,6 +221,9 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Bench(a) => bench_cmd(a),
         Command::Identify(a) => crate::identify::identify_cmd(a),
         Command::Run(a) => run_cmd(a),
+        Command::Validate(a) => validate_cmd(a),
+        Command::Diagnose(a) => diagnose_cmd(a),
+        Command::Calibrate(a) => calibrate_cmd(a),
     }
 }
 
@@ -233,6 +321,119 @@ fn run_cmd(a: RunArgs) -> Result<()> {
         if let Some(o) = &a.out {
             println!("log written to {}", o.display());
         }
+    }
+    Ok(())
+}
+
+/// The bench, its prepared topology and the log of a model command.
+fn model_setup(m: &ModelArgs) -> Result<(&'static bench::BenchDef, plant_vehicle_assembly::Topology, Log, Vec<(String, Value)>)> {
+    let def = bench::bench(&m.bench)?;
+    let log = read_log(&m.data.data, m.data.map.as_deref(), &m.data.consts)?;
+    let refs: Vec<&str> = def.required.to_vec();
+    log.require(&refs)?;
+    let mut topo = match &m.topology {
+        Some(p) => {
+            let text = std::fs::read_to_string(p).with_context(|| p.display().to_string())?;
+            plant_vehicle_assembly::Topology::from_json(&text).map_err(|e| anyhow!("topology {}: {e}", p.display()))?
+        }
+        None => def.topology(m.params.as_ref().map(|p| p.to_string_lossy().into_owned()).as_deref())?,
+    };
+    (def.prepare)(&mut topo, &log)?;
+    let sets = parse_sets(&m.sets)?;
+    for (path, value) in &sets {
+        let (id, rest) = path.split_once('.').ok_or_else(|| anyhow!("--set {path}: expected ID.PARAM=VALUE"))?;
+        if topo.component(id).is_none() {
+            bail!("--set {path}: no component \"{id}\"");
+        }
+        let p = bench::inline_params(&mut topo, id)?;
+        plant_vehicle_assembly::resolve::set_path(p, rest, value.clone()).map_err(|e| anyhow!("--set {path}: {e}"))?;
+    }
+    Ok((def, topo, log, sets))
+}
+
+fn validate_cmd(a: ValidateArgs) -> Result<()> {
+    let (def, topo, log, _) = model_setup(&a.model)?;
+    let run = bench::simulate(def, &topo, &log, &BenchOptions { decimate: 1, ..Default::default() })
+        .with_context(|| format!("{} bench", def.name))?;
+    let regimes = crate::regimes::split(&log, &run.trace);
+    let mut out = run.to_json();
+    out["regimes"] = serde_json::to_value(&regimes)?;
+    if let Some(dir) = &a.report {
+        let title = format!("{} bench on {}", def.name, log.source);
+        let page = crate::report::write_report(dir, &title, &run, &regimes, None).with_context(|| dir.display().to_string())?;
+        out["report"] = Value::from(page.display().to_string());
+    }
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&out)?);
+    } else {
+        print!("{}", run.table());
+        println!("by regime (rmse of each signal):");
+        for r in &regimes {
+            let cells: Vec<String> = r.signals.iter().map(|(s, m)| format!("{s} {:.4}", m.rmse)).collect();
+            println!("  {:<14} {:<16} {:>6.1} %  {}", r.family, r.regime, r.share_pct, cells.join(", "));
+        }
+        if let Some(p) = out.get("report") {
+            println!("report: {}", p.as_str().unwrap_or_default());
+        }
+    }
+    Ok(())
+}
+
+fn diagnose_cmd(a: DiagnoseArgs) -> Result<()> {
+    let (def, topo, log, _) = model_setup(&a.model)?;
+    let opts = crate::diagnose::DiagnoseOptions {
+        train_fraction: a.train_fraction,
+        only: a.extensions.clone(),
+        second_cause: true,
+        progress: !a.json,
+    };
+    let d = crate::diagnose::diagnose(def, topo.clone(), &log, &opts)?;
+    if let Some(path) = &a.write_extended {
+        let t = d.extended.as_ref().unwrap_or(&topo);
+        std::fs::write(path, serde_json::to_string_pretty(t)? + "\n").with_context(|| path.display().to_string())?;
+    }
+    let mut out = serde_json::to_value(&d)?;
+    if let Some(dir) = &a.report {
+        let t = d.extended.as_ref().unwrap_or(&topo);
+        let run = bench::simulate(def, t, &log, &BenchOptions { decimate: 1, ..Default::default() })?;
+        let regimes = crate::regimes::split(&log, &run.trace);
+        let title = format!("{} bench on {}: diagnosis ({})", def.name, log.source, d.verdict);
+        let page = crate::report::write_report(dir, &title, &run, &regimes, Some(&serde_json::json!({"diagnosis": out.clone()})))
+            .with_context(|| dir.display().to_string())?;
+        out["report"] = Value::from(page.display().to_string());
+    }
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&out)?);
+    } else {
+        print!("{}", d.table());
+        if let Some(p) = &a.write_extended {
+            println!("extended topology written to {}", p.display());
+        }
+    }
+    Ok(())
+}
+
+fn calibrate_cmd(a: CalibrateArgs) -> Result<()> {
+    let (def, topo, log, _) = model_setup(&a.model)?;
+    let specs: Vec<crate::diagnose::CalibrateSpec> =
+        a.params.iter().map(|p| crate::diagnose::CalibrateSpec::parse(p).map_err(|e| anyhow!(e))).collect::<Result<_>>()?;
+    let c = crate::diagnose::calibrate(def, topo, &log, &specs, a.train_fraction)?;
+    let mut ids: Vec<&str> = specs.iter().map(|s| s.id.as_str()).collect();
+    ids.dedup();
+    let written = if ids.len() == 1 {
+        c.topology.component(ids[0]).map(|s| s.params.clone()).unwrap_or(Value::Null)
+    } else {
+        serde_json::to_value(&c.topology)?
+    };
+    std::fs::write(&a.out, serde_json::to_string_pretty(&written)? + "\n").with_context(|| a.out.display().to_string())?;
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&c.result)?);
+    } else {
+        for (k, v) in &c.result.params {
+            println!("{k} = {v:.6}");
+        }
+        println!("held-out RMSE of {}: {:.1} % lower", def.primary(), c.result.gain_percent);
+        println!("written to {}", a.out.display());
     }
     Ok(())
 }

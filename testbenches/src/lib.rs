@@ -10,6 +10,7 @@ pub mod bench;
 pub mod benches;
 pub mod builtin;
 pub mod cli;
+pub mod diagnose;
 pub mod identify;
 pub mod metrics;
 pub mod regimes;

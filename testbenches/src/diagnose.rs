@@ -1,0 +1,898 @@
+//! Diagnosis: what does the simulation get wrong, and why?
+//!
+//! 1. The baseline bench run on the whole log; residuals per compared signal.
+//! 2. The primary residual regressed on named physical regressors of the bench.
+//! 3. Every catalogue extension that applies to the bench topology calibrated on the first part
+//!    of the log (the training rows) and scored on the rest (the held-out rows). The
+//!    simulation always covers the whole log, so the held-out rows start from the state the
+//!    model itself reaches; only the error on training rows enters the fit.
+//! 4. Ranking by the held-out error, normalised per signal by the baseline's; an extension is
+//!    significant when it lowers that error by at least [`SIGNIFICANT_GAIN`] (noise alone
+//!    cannot be predicted on held-out data, so it earns no gain). A second cause is looked for
+//!    with the first applied (forward selection).
+//! 5. The report: verdict, ranked causes with fitted parameters and held-out errors before and
+//!    after, and the extended topology.
+
+use std::collections::BTreeMap;
+use std::io::IsTerminal;
+
+use argmin::core::{CostFunction, Executor, State};
+use argmin::solver::brent::BrentOpt;
+use argmin::solver::neldermead::NelderMead;
+use plant_core::extension::INPUT_DELAY;
+use plant_core::{ExtParam, Extension};
+use plant_data::Log;
+use plant_vehicle_assembly::Topology;
+use rayon::prelude::*;
+use serde::Serialize;
+use serde_json::{json, Value};
+
+use crate::bench::{inline_params, simulate, BenchDef, BenchError, BenchOptions, BenchRun};
+use crate::metrics::Metrics;
+
+/// Relative reduction of the held-out error (normalised, averaged over the compared
+/// signals) that makes a cause significant.
+pub const SIGNIFICANT_GAIN: f64 = 0.10;
+/// Reduction that, once reached, counts as explaining the discrepancy (else "partly").
+pub const EXPLAINED_RATIO: f64 = 0.6;
+/// A cause may not make the primary signal's held-out RMSE worse by more than this, %.
+pub const PRIMARY_TOLERANCE_PCT: f64 = 2.0;
+/// Fewest rows in each part of the split.
+pub const MIN_ROWS: usize = 50;
+
+/// How a calibrated base parameter enters the topology.
+#[derive(Debug, Clone)]
+pub struct PathTarget {
+    /// Component id.
+    pub id: String,
+    /// JSON path inside its parameters.
+    pub path: Vec<String>,
+    /// The path holds a table (or list): the value scales all its numbers; else it is set.
+    pub scale: bool,
+    /// The value at the path before calibration (scale: the table itself).
+    pub original: Value,
+}
+
+/// Where a candidate's parameters go in the topology.
+#[derive(Debug, Clone)]
+pub enum Target {
+    /// `ext.<key>` of component `id`.
+    Param {
+        /// Component id.
+        id: String,
+    },
+    /// The delay of the inputs bound to `signal`.
+    Delay {
+        /// Log signal.
+        signal: String,
+    },
+    /// Base parameters (`p2sim calibrate`), one target per parameter.
+    Paths(Vec<PathTarget>),
+}
+
+/// A parameter searched by a candidate.
+#[derive(Debug, Clone)]
+pub struct SearchParam {
+    /// Reported key.
+    pub key: String,
+    /// Unit.
+    pub unit: String,
+    /// Lower bound.
+    pub lo: f64,
+    /// Upper bound.
+    pub hi: f64,
+    /// Baseline value.
+    pub neutral: f64,
+}
+
+impl From<&ExtParam> for SearchParam {
+    fn from(p: &ExtParam) -> Self {
+        SearchParam { key: p.key.to_string(), unit: p.unit.to_string(), lo: p.lo, hi: p.hi, neutral: p.neutral }
+    }
+}
+
+/// An applicable extension (bound to a component or an input of the bench), or a set of base
+/// parameters to calibrate.
+#[derive(Debug, Clone)]
+pub struct Candidate {
+    /// Catalogue id (or `calibration`).
+    pub id: String,
+    /// The physical cause.
+    pub cause: String,
+    /// Parameters searched.
+    pub params: Vec<SearchParam>,
+    /// Where they apply.
+    pub target: Target,
+}
+
+impl Candidate {
+    /// A catalogue extension at `target`.
+    pub fn of(ext: &'static Extension, target: Target) -> Self {
+        Candidate {
+            id: ext.id.to_string(),
+            cause: ext.cause.to_string(),
+            params: ext.params.iter().map(SearchParam::from).collect(),
+            target,
+        }
+    }
+
+    /// The component id (or the delayed signal) it applies to.
+    pub fn component(&self) -> String {
+        match &self.target {
+            Target::Param { id } => id.clone(),
+            Target::Delay { signal } => format!("input {signal}"),
+            Target::Paths(t) => {
+                let mut ids: Vec<&str> = t.iter().map(|p| p.id.as_str()).collect();
+                ids.dedup();
+                ids.join(", ")
+            }
+        }
+    }
+    fn params(&self) -> &[SearchParam] {
+        &self.params
+    }
+}
+
+fn scale_numbers(v: &Value, k: f64) -> Value {
+    match v {
+        Value::Number(n) => n.as_f64().map(|x| Value::from(x * k)).unwrap_or(Value::Null),
+        Value::Array(a) => Value::Array(a.iter().map(|x| scale_numbers(x, k)).collect()),
+        Value::Object(o) => Value::Object(
+            o.iter()
+                // A table scales its values, not its axes.
+                .map(|(key, x)| (key.clone(), if key == "axes" { x.clone() } else { scale_numbers(x, k) }))
+                .collect(),
+        ),
+        other => other.clone(),
+    }
+}
+
+/// The applicable candidates of a bench topology (one per component of the extension's kind;
+/// one `signal.delay` per delayable log signal).
+pub fn candidates(topo: &Topology) -> Vec<Candidate> {
+    let mut out = Vec::new();
+    for ext in plant_core::extensions() {
+        if ext.kind == INPUT_DELAY {
+            let mut seen: Vec<&str> = Vec::new();
+            for b in &topo.inputs {
+                let s = b.signal.as_str();
+                let skip = matches!(s, "ambient_temp" | "ambient_pressure" | "road_grade" | "vehicle_speed");
+                if !skip && !seen.contains(&s) && b.interp != plant_vehicle_assembly::Interp::Slope {
+                    seen.push(s);
+                    out.push(Candidate::of(ext, Target::Delay { signal: s.to_string() }));
+                }
+            }
+        } else {
+            for c in &topo.components {
+                if c.kind == ext.kind {
+                    out.push(Candidate::of(ext, Target::Param { id: c.id.clone() }));
+                }
+            }
+        }
+    }
+    out
+}
+
+/// `topo` with `cand` applied at `values`.
+pub fn apply(topo: &Topology, cand: &Candidate, values: &[f64]) -> Result<Topology, BenchError> {
+    let mut t = topo.clone();
+    match &cand.target {
+        Target::Param { id } => {
+            let params = inline_params(&mut t, id)?;
+            let obj = params
+                .as_object_mut()
+                .ok_or_else(|| BenchError::Other(format!("parameters of {id} are not an object")))?;
+            let ext = obj.entry("ext").or_insert_with(|| json!({}));
+            let ext = ext.as_object_mut().ok_or_else(|| BenchError::Other(format!("{id}.ext is not an object")))?;
+            for (p, v) in cand.params().iter().zip(values) {
+                ext.insert(p.key.to_string(), Value::from(*v));
+            }
+        }
+        Target::Delay { signal } => {
+            for b in t.inputs.iter_mut().filter(|b| &b.signal == signal) {
+                b.delay_s = values[0].max(0.0);
+            }
+        }
+        Target::Paths(targets) => {
+            for (pt, v) in targets.iter().zip(values) {
+                let params = inline_params(&mut t, &pt.id)?;
+                let new = if pt.scale { scale_numbers(&pt.original, *v) } else { Value::from(*v) };
+                let path = pt.path.join(".");
+                plant_vehicle_assembly::resolve::set_path(params, &path, new)
+                    .map_err(|m| BenchError::Other(format!("{}.{path}: {m}", pt.id)))?;
+            }
+        }
+    }
+    Ok(t)
+}
+
+/// Errors of one simulation, split into training and held-out rows.
+#[derive(Debug, Clone)]
+pub struct Scored {
+    /// Per compared signal: metrics on the training rows.
+    pub train: Vec<Metrics>,
+    /// Per compared signal: metrics on the held-out rows.
+    pub held: Vec<Metrics>,
+}
+
+/// The split and the baseline that normalises errors.
+pub struct Problem<'a> {
+    /// Bench.
+    pub def: &'a BenchDef,
+    /// Prepared topology (baseline).
+    pub topo: Topology,
+    /// Log.
+    pub log: &'a Log,
+    /// First held-out row.
+    pub split: usize,
+    /// Signals compared (in the log).
+    pub signals: Vec<String>,
+    /// Baseline scores.
+    pub base: Scored,
+    opts: BenchOptions,
+}
+
+fn score(run: &BenchRun, split: usize) -> Scored {
+    let n = run.trace.time.len();
+    let train_mask: Vec<bool> = (0..n).map(|i| i < split).collect();
+    let held_mask: Vec<bool> = (0..n).map(|i| i >= split).collect();
+    let mut train = Vec::new();
+    let mut held = Vec::new();
+    for k in 0..run.trace.signals.len() {
+        train.push(Metrics::compute(&run.trace.sim[k], &run.trace.meas[k], Some(&train_mask), false));
+        held.push(Metrics::compute(&run.trace.sim[k], &run.trace.meas[k], Some(&held_mask), false));
+    }
+    Scored { train, held }
+}
+
+/// The error of `ms` relative to `base`: each signal's mean-square error divided by the
+/// baseline's, the primary signal (the first) weighing as much as all the others together.
+fn normalised(ms: &[Metrics], base: &[Metrics]) -> f64 {
+    let ratio = |m: &Metrics, b: &Metrics| -> Option<f64> {
+        if m.n == 0 || !m.rmse.is_finite() {
+            return None;
+        }
+        Some((m.rmse * m.rmse) / (b.rmse * b.rmse).max(1e-18))
+    };
+    let Some(primary) = ms.first().zip(base.first()).and_then(|(m, b)| ratio(m, b)) else {
+        return f64::INFINITY;
+    };
+    let others: Vec<f64> = ms.iter().zip(base).skip(1).filter_map(|(m, b)| ratio(m, b)).collect();
+    if others.is_empty() {
+        primary
+    } else {
+        0.5 * primary + 0.5 * others.iter().sum::<f64>() / others.len() as f64
+    }
+}
+
+impl<'a> Problem<'a> {
+    /// Runs the baseline and prepares the split (`train_fraction` of the rows for fitting).
+    pub fn new(def: &'a BenchDef, topo: Topology, log: &'a Log, train_fraction: f64) -> Result<Problem<'a>, BenchError> {
+        if !(0.1..=0.9).contains(&train_fraction) {
+            return Err(BenchError::Other(format!("the training fraction must lie in 0.1..0.9, found {train_fraction}")));
+        }
+        let rows = log.len();
+        let split = ((rows as f64) * train_fraction).round() as usize;
+        if split < MIN_ROWS || rows - split < MIN_ROWS {
+            return Err(BenchError::Other(format!(
+                "{}: the log has {rows} rows, too short to split into a training part and a held-out part of at least {MIN_ROWS} rows each",
+                log.source
+            )));
+        }
+        let opts = BenchOptions { decimate: 1, ..Default::default() };
+        let run = simulate(def, &topo, log, &opts)?;
+        let base = score(&run, split);
+        Ok(Problem { def, topo, log, split, signals: run.trace.signals.clone(), base, opts })
+    }
+
+    /// Simulates `topo` and scores it.
+    pub fn run(&self, topo: &Topology) -> Result<(Scored, BenchRun), BenchError> {
+        let run = simulate(self.def, topo, self.log, &self.opts)?;
+        Ok((score(&run, self.split), run))
+    }
+
+    /// Normalised training error of `topo` (1 = baseline).
+    fn train_cost(&self, topo: &Topology) -> f64 {
+        match self.run(topo) {
+            Ok((s, _)) => normalised(&s.train, &self.base.train),
+            Err(_) => f64::INFINITY,
+        }
+    }
+}
+
+/// One calibrated candidate.
+#[derive(Debug, Clone)]
+pub struct Fitted {
+    /// The candidate.
+    pub cand: Candidate,
+    /// Fitted values (in the order of the extension's parameters).
+    pub values: Vec<f64>,
+    /// Scores with the fit applied.
+    pub scored: Scored,
+    /// Normalised training error.
+    pub train_cost: f64,
+    /// Normalised held-out error (1 = baseline).
+    pub held_cost: f64,
+    /// Evaluations spent.
+    pub evaluations: usize,
+}
+
+struct Cost1<'p, 'a> {
+    problem: &'p Problem<'a>,
+    topo: &'p Topology,
+    cand: &'p Candidate,
+    fixed: &'p [f64],
+    index: usize,
+}
+
+impl CostFunction for Cost1<'_, '_> {
+    type Param = f64;
+    type Output = f64;
+    fn cost(&self, x: &f64) -> Result<f64, argmin::core::Error> {
+        let mut v = self.fixed.to_vec();
+        v[self.index] = *x;
+        Ok(match apply(self.topo, self.cand, &v) {
+            Ok(t) => self.problem.train_cost(&t),
+            Err(_) => f64::INFINITY,
+        })
+    }
+}
+
+struct CostN<'p, 'a> {
+    problem: &'p Problem<'a>,
+    topo: &'p Topology,
+    cand: &'p Candidate,
+}
+
+fn unit_to_value(p: &SearchParam, u: f64) -> f64 {
+    p.lo + u.clamp(0.0, 1.0) * (p.hi - p.lo)
+}
+
+fn value_to_unit(p: &SearchParam, v: f64) -> f64 {
+    ((v - p.lo) / (p.hi - p.lo)).clamp(0.0, 1.0)
+}
+
+impl CostFunction for CostN<'_, '_> {
+    type Param = Vec<f64>;
+    type Output = f64;
+    fn cost(&self, u: &Vec<f64>) -> Result<f64, argmin::core::Error> {
+        let ps = self.cand.params();
+        // Outside the unit box: the clamped point plus a penalty, so the simplex comes back.
+        let mut out = 0.0;
+        for x in u {
+            out += (x - x.clamp(0.0, 1.0)).powi(2);
+        }
+        let v: Vec<f64> = ps.iter().zip(u).map(|(p, x)| unit_to_value(p, *x)).collect();
+        Ok(match apply(self.topo, self.cand, &v) {
+            Ok(t) => self.problem.train_cost(&t) + 10.0 * out,
+            Err(_) => f64::INFINITY,
+        })
+    }
+}
+
+/// The start value of a parameter for the search: the neutral value, or for an extension
+/// whose neutral value means "off" at a bound's edge (a slew rate of 0), the bound.
+fn start_value(p: &SearchParam) -> f64 {
+    if p.neutral < p.lo || p.neutral > p.hi {
+        p.hi
+    } else {
+        p.neutral
+    }
+}
+
+/// Calibrates `cand` on the training rows of `problem`, on top of `topo` (the baseline, or
+/// the baseline with causes already accepted).
+pub fn fit(problem: &Problem<'_>, topo: &Topology, cand: &Candidate) -> Result<Fitted, BenchError> {
+    let ps = cand.params();
+    let evaluations;
+    let values: Vec<f64> = if ps.len() == 1 {
+        let p = &ps[0];
+        let cost = Cost1 { problem, topo, cand, fixed: &[0.0], index: 0 };
+        // A coarse scan finds the basin (the cost can be flat or multimodal), then Brent.
+        let grid: Vec<f64> = (0..=8).map(|k| p.lo + (p.hi - p.lo) * k as f64 / 8.0).collect();
+        let costs: Vec<f64> = grid.iter().map(|x| cost.cost(x).unwrap_or(f64::INFINITY)).collect();
+        let (kbest, _) = costs.iter().enumerate().fold((0, f64::INFINITY), |acc, (k, &c)| if c < acc.1 { (k, c) } else { acc });
+        let lo = grid[kbest.saturating_sub(1)];
+        let hi = grid[(kbest + 1).min(grid.len() - 1)];
+        let solver = BrentOpt::new(lo, hi).set_tolerance(1e-4, 1e-6);
+        let res = Executor::new(cost, solver)
+            .configure(|s| s.param(grid[kbest]).max_iters(30))
+            .run()
+            .map_err(|e| BenchError::Other(format!("calibrating {}: {e}", cand.id)))?;
+        let st = res.state();
+        evaluations = grid.len() + st.get_iter() as usize;
+        let best = st.get_best_param().copied().unwrap_or(grid[kbest]);
+        let best = if costs[kbest] < st.get_best_cost() { grid[kbest] } else { best };
+        vec![best]
+    } else {
+        let cost = CostN { problem, topo, cand };
+        let start: Vec<f64> = ps.iter().map(|p| value_to_unit(p, start_value(p))).collect();
+        let mut simplex = vec![start.clone()];
+        for k in 0..ps.len() {
+            let mut v = start.clone();
+            v[k] = if v[k] > 0.5 { v[k] - 0.25 } else { v[k] + 0.25 };
+            simplex.push(v);
+        }
+        let solver = NelderMead::new(simplex)
+            .with_sd_tolerance(1e-5)
+            .map_err(|e| BenchError::Other(format!("calibrating {}: {e}", cand.id)))?;
+        let res = Executor::new(cost, solver)
+            .configure(|s| s.max_iters(40 * ps.len() as u64))
+            .run()
+            .map_err(|e| BenchError::Other(format!("calibrating {}: {e}", cand.id)))?;
+        let st = res.state();
+        evaluations = st.get_iter() as usize * 2 + ps.len() + 1;
+        let u = st.get_best_param().cloned().unwrap_or(start);
+        ps.iter().zip(&u).map(|(p, x)| unit_to_value(p, *x)).collect()
+    };
+    let t = apply(topo, cand, &values)?;
+    let (scored, _) = problem.run(&t)?;
+    let train_cost = normalised(&scored.train, &problem.base.train);
+    let held_cost = normalised(&scored.held, &problem.base.held);
+    Ok(Fitted { cand: cand.clone(), values, scored, train_cost, held_cost, evaluations })
+}
+
+/// A named regressor's coefficient in the residual regression.
+#[derive(Debug, Clone, Serialize)]
+pub struct Term {
+    /// Regressor name (`current`, `v^2`).
+    pub name: String,
+    /// Coefficient (residual unit per regressor unit).
+    pub coefficient: f64,
+    /// t statistic.
+    pub t: f64,
+    /// |t| above [`T_SIGNIFICANT`].
+    pub significant: bool,
+}
+
+/// |t| above which a regression term is reported significant (high, because residuals are
+/// autocorrelated).
+pub const T_SIGNIFICANT: f64 = 5.0;
+
+fn smoothed_derivative(t: &[f64], y: &[f64], half: f64) -> Vec<f64> {
+    let n = t.len();
+    let mut out = vec![0.0; n];
+    let (mut a, mut b) = (0usize, 0usize);
+    for i in 0..n {
+        while a < i && t[i] - t[a] > half {
+            a += 1;
+        }
+        while b + 1 < n && t[b + 1] - t[i] <= half {
+            b += 1;
+        }
+        if b > a && t[b] > t[a] {
+            out[i] = (y[b] - y[a]) / (t[b] - t[a]);
+        }
+    }
+    out
+}
+
+fn low_pass(t: &[f64], y: &[f64], tau: f64) -> Vec<f64> {
+    let mut out = Vec::with_capacity(y.len());
+    let mut s = y.first().copied().unwrap_or(0.0);
+    for i in 0..y.len() {
+        if i > 0 {
+            let a = (-(t[i] - t[i - 1]).max(0.0) / tau).exp();
+            s = a * s + (1.0 - a) * y[i];
+        }
+        out.push(s);
+    }
+    out
+}
+
+/// The named regressors of a bench, from the measured log columns present.
+pub fn regressors(bench: &str, log: &Log) -> Vec<(String, Vec<f64>)> {
+    let t = &log.time;
+    let col = |n: &str| log.values(n).map(|v| v.to_vec());
+    let mut r: Vec<(String, Vec<f64>)> = vec![("1".into(), vec![1.0; t.len()])];
+    match bench {
+        "ess" => {
+            if let Some(i) = col("battery_current") {
+                r.push(("filtered current (30 s)".into(), low_pass(t, &i, 30.0)));
+                r.push(("current".into(), i));
+            }
+            if let Some(s) = col("battery_soc") {
+                r.push(("soc".into(), s));
+            }
+            if let Some(x) = col("battery_temp") {
+                r.push(("temperature".into(), x));
+            }
+        }
+        "emachine" | "edrive" => {
+            if let Some(c) = col("motor_torque_cmd").or_else(|| col("motor_torque")) {
+                r.push(("torque rate".into(), smoothed_derivative(t, &c, 0.05)));
+                if let Some(w) = col("motor_speed") {
+                    r.push(("power".into(), c.iter().zip(&w).map(|(a, b)| a * b * std::f64::consts::PI / 30.0).collect()));
+                    r.push(("speed".into(), w));
+                }
+                r.push(("torque".into(), c));
+            }
+        }
+        "engine" => {
+            for n in ["engine_speed", "throttle", "manifold_pressure"] {
+                if let Some(c) = col(n) {
+                    if n == "throttle" {
+                        r.push(("throttle rate".into(), smoothed_derivative(t, &c, 0.1)));
+                    }
+                    r.push((n.into(), c));
+                }
+            }
+        }
+        _ => {
+            if let Some(v) = col("vehicle_speed") {
+                let v: Vec<f64> = v.iter().map(|x| x / 3.6).collect();
+                r.push(("acceleration".into(), smoothed_derivative(t, &v, 0.5)));
+                r.push(("v^2".into(), v.iter().map(|x| x * x).collect()));
+                r.push(("v".into(), v));
+            }
+            if let Some(g) = col("road_grade") {
+                r.push(("grade".into(), g));
+            }
+        }
+    }
+    r
+}
+
+/// Least squares of `y` on the regressors (standardised); terms with t statistics.
+pub fn regress(y: &[f64], x: &[(String, Vec<f64>)]) -> Vec<Term> {
+    let n = y.len();
+    let usable: Vec<&(String, Vec<f64>)> = x
+        .iter()
+        .filter(|(name, v)| name == "1" || {
+            let m = v.iter().sum::<f64>() / n.max(1) as f64;
+            v.iter().map(|a| (a - m).powi(2)).sum::<f64>() > 1e-12 * n as f64
+        })
+        .collect();
+    let k = usable.len();
+    if n <= k + 2 || k == 0 {
+        return Vec::new();
+    }
+    let rows: Vec<usize> = (0..n).filter(|&i| y[i].is_finite() && usable.iter().all(|(_, v)| v[i].is_finite())).collect();
+    let m = rows.len();
+    if m <= k + 2 {
+        return Vec::new();
+    }
+    let a = nalgebra::DMatrix::from_fn(m, k, |i, j| usable[j].1[rows[i]]);
+    let b = nalgebra::DVector::from_fn(m, |i, _| y[rows[i]]);
+    let ata = a.transpose() * &a;
+    let Some(inv) = ata.clone().try_inverse() else { return Vec::new() };
+    let coef = &inv * a.transpose() * &b;
+    let resid = &b - &a * &coef;
+    let s2 = resid.dot(&resid) / (m - k) as f64;
+    (0..k)
+        .map(|j| {
+            let se = (s2 * inv[(j, j)]).max(0.0).sqrt();
+            let t = if se > 0.0 { coef[j] / se } else { 0.0 };
+            Term { name: usable[j].0.clone(), coefficient: coef[j], t, significant: t.abs() > T_SIGNIFICANT }
+        })
+        .collect()
+}
+
+/// One ranked cause of the report.
+#[derive(Debug, Clone, Serialize)]
+pub struct Cause {
+    /// Catalogue id.
+    pub id: String,
+    /// Component (topology id) or input it applies to.
+    pub component: String,
+    /// The physical cause.
+    pub cause: String,
+    /// Fitted values, by unit-suffixed key.
+    pub params: BTreeMap<String, f64>,
+    /// Held-out RMSE per signal before (baseline, or with the causes ranked above applied).
+    pub heldout_before: BTreeMap<String, f64>,
+    /// Held-out RMSE per signal after.
+    pub heldout_after: BTreeMap<String, f64>,
+    /// Held-out RMSE reduction of the bench's primary signal, %.
+    pub gain_percent: f64,
+    /// Reduction of the normalised held-out error of all compared signals, %.
+    pub combined_gain_percent: f64,
+    /// Whether the cause lowers the held-out error significantly.
+    pub significant: bool,
+}
+
+/// The diagnosis.
+#[derive(Debug, Clone, Serialize)]
+pub struct Diagnosis {
+    /// Bench.
+    pub bench: String,
+    /// Log.
+    pub data: String,
+    /// `"explained"`, `"partly explained"` or `"no significant discrepancy"`.
+    pub verdict: String,
+    /// Ranked causes (accepted causes first, in the order they were accepted).
+    pub causes: Vec<Cause>,
+    /// Baseline metrics per signal on the whole log.
+    pub baseline: BTreeMap<String, Metrics>,
+    /// Rows used for fitting / held out.
+    pub split: [usize; 2],
+    /// Residual regression of the primary signal.
+    pub regression: Vec<Term>,
+    /// Calibration evaluations spent.
+    pub evaluations: usize,
+    /// The extended topology (baseline with the accepted causes applied).
+    #[serde(skip)]
+    pub extended: Option<Topology>,
+}
+
+fn rmse_map(signals: &[String], ms: &[Metrics]) -> BTreeMap<String, f64> {
+    signals.iter().zip(ms).map(|(s, m)| (s.clone(), m.rmse)).collect()
+}
+
+fn cause_of(problem: &Problem<'_>, f: &Fitted, before: &Scored, before_cost: f64) -> Cause {
+    let primary = 0;
+    let b = before.held[primary].rmse;
+    let a = f.scored.held[primary].rmse;
+    let gain = if b > 0.0 { 100.0 * (b - a) / b } else { 0.0 };
+    let combined = if before_cost > 0.0 { 100.0 * (before_cost - f.held_cost) / before_cost } else { 0.0 };
+    Cause {
+        id: f.cand.id.clone(),
+        component: f.cand.component(),
+        cause: f.cand.cause.clone(),
+        params: f.cand.params().iter().zip(&f.values).map(|(p, v)| (p.key.to_string(), *v)).collect(),
+        heldout_before: rmse_map(&problem.signals, &before.held),
+        heldout_after: rmse_map(&problem.signals, &f.scored.held),
+        gain_percent: gain,
+        combined_gain_percent: combined,
+        significant: combined >= 100.0 * SIGNIFICANT_GAIN && f.train_cost < 1.0 && gain > -PRIMARY_TOLERANCE_PCT,
+    }
+}
+
+/// Options of a diagnosis.
+#[derive(Debug, Clone)]
+pub struct DiagnoseOptions {
+    /// Share of the rows used for fitting.
+    pub train_fraction: f64,
+    /// Only these catalogue ids (all applicable when empty).
+    pub only: Vec<String>,
+    /// Look for a second cause with the first applied.
+    pub second_cause: bool,
+    /// Progress bar on a terminal.
+    pub progress: bool,
+}
+
+impl Default for DiagnoseOptions {
+    fn default() -> Self {
+        DiagnoseOptions { train_fraction: 0.6, only: Vec::new(), second_cause: true, progress: false }
+    }
+}
+
+/// Runs the diagnosis of `def` (with the prepared topology `topo`) on `log`.
+pub fn diagnose(def: &BenchDef, topo: Topology, log: &Log, opts: &DiagnoseOptions) -> Result<Diagnosis, BenchError> {
+    let problem = Problem::new(def, topo, log, opts.train_fraction)?;
+    let mut cands = candidates(&problem.topo);
+    if !opts.only.is_empty() {
+        for id in &opts.only {
+            if !cands.iter().any(|c| &c.id == id) {
+                let known: Vec<&str> = plant_core::extensions().iter().map(|e| e.id).collect();
+                let applicable: Vec<&str> = cands.iter().map(|c| c.id.as_str()).collect();
+                return Err(BenchError::Other(if known.contains(&id.as_str()) {
+                    format!("extension {id} does not apply to the {} bench; applicable: {}", def.name, applicable.join(", "))
+                } else {
+                    format!("unknown extension {id}; extensions: {}", known.join(", "))
+                }));
+            }
+        }
+        cands.retain(|c| opts.only.iter().any(|id| *id == c.id));
+    }
+    let (base_run_scored, base_run) = problem.run(&problem.topo)?;
+    let baseline: BTreeMap<String, Metrics> = base_run.signals.iter().map(|s| (s.signal.clone(), s.metrics)).collect();
+    // Residual regression of the primary signal on the named regressors.
+    let resid: Vec<f64> = base_run.trace.sim[0].iter().zip(&base_run.trace.meas[0]).map(|(a, b)| a - b).collect();
+    let regression = regress(&resid, &regressors(def.name, log));
+
+    let bar = if opts.progress && std::io::stderr().is_terminal() {
+        let b = indicatif::ProgressBar::new(cands.len() as u64);
+        b.set_message("calibrating");
+        b
+    } else {
+        indicatif::ProgressBar::hidden()
+    };
+    let fits: Vec<Result<Fitted, BenchError>> = cands
+        .par_iter()
+        .map(|c| {
+            let r = fit(&problem, &problem.topo, c);
+            bar.inc(1);
+            r
+        })
+        .collect();
+    bar.finish_and_clear();
+    let mut fits: Vec<Fitted> = fits.into_iter().collect::<Result<_, _>>()?;
+    let mut evaluations: usize = fits.iter().map(|f| f.evaluations).sum();
+    // Rank by held-out error with a penalty per parameter.
+    let penalty = |f: &Fitted| f.held_cost + 0.01 * f.cand.params().len() as f64;
+    fits.sort_by(|a, b| penalty(a).total_cmp(&penalty(b)));
+
+    let base_scored = base_run_scored;
+    let mut causes = Vec::new();
+    let mut extended = None;
+    let mut accepted_cost = 1.0;
+    if let Some(best) = fits.first() {
+        let c1 = cause_of(&problem, best, &base_scored, 1.0);
+        if c1.significant {
+            accepted_cost = best.held_cost;
+            let topo1 = apply(&problem.topo, &best.cand, &best.values)?;
+            extended = Some(topo1.clone());
+            causes.push(c1);
+            // Forward selection: a second cause with the first applied.
+            if opts.second_cause && fits.len() > 1 {
+                let rest: Vec<&Fitted> = fits[1..].iter().take(5).collect();
+                let seconds: Vec<Result<Fitted, BenchError>> = rest.par_iter().map(|f| fit(&problem, &topo1, &f.cand)).collect();
+                let mut seconds: Vec<Fitted> = seconds.into_iter().filter_map(Result::ok).collect();
+                evaluations += seconds.iter().map(|f| f.evaluations).sum::<usize>();
+                seconds.sort_by(|a, b| penalty(a).total_cmp(&penalty(b)));
+                if let Some(s) = seconds.first() {
+                    let rel = if accepted_cost > 0.0 { (accepted_cost - s.held_cost) / accepted_cost } else { 0.0 };
+                    // Judged relative to the error left after the first cause.
+                    let mut c2 = cause_of(&problem, s, &best.scored, accepted_cost);
+                    c2.combined_gain_percent = 100.0 * rel;
+                    c2.significant = rel >= SIGNIFICANT_GAIN && s.train_cost < best.train_cost;
+                    if c2.significant {
+                        accepted_cost = s.held_cost;
+                        extended = Some(apply(&topo1, &s.cand, &s.values)?);
+                        causes.push(c2);
+                    }
+                }
+            }
+        }
+    }
+    // The other candidates, ranked, each judged alone against the baseline.
+    for f in &fits {
+        if causes.iter().any(|c| c.id == f.cand.id && c.component == f.cand.component()) {
+            continue;
+        }
+        let mut c = cause_of(&problem, f, &base_scored, 1.0);
+        if causes.is_empty() {
+            // Nothing accepted: report significance as judged alone.
+        } else {
+            c.significant = false;
+        }
+        causes.push(c);
+    }
+    let verdict = if causes.first().map(|c| c.significant).unwrap_or(false) {
+        if accepted_cost <= EXPLAINED_RATIO {
+            "explained"
+        } else {
+            "partly explained"
+        }
+    } else {
+        "no significant discrepancy"
+    };
+    Ok(Diagnosis {
+        bench: def.name.to_string(),
+        data: log.source.clone(),
+        verdict: verdict.to_string(),
+        causes,
+        baseline,
+        split: [problem.split, log.len() - problem.split],
+        regression,
+        evaluations,
+        extended,
+    })
+}
+
+impl Diagnosis {
+    /// Human-readable summary.
+    pub fn table(&self) -> String {
+        let mut s = format!(
+            "diagnosis of the {} bench on {} ({} training rows, {} held out): {}\n",
+            self.bench, self.data, self.split[0], self.split[1], self.verdict
+        );
+        s.push_str("residual regression of the primary signal:\n");
+        for t in &self.regression {
+            s.push_str(&format!("  {:<26} {:>14.6e}  t = {:>8.1}{}\n", t.name, t.coefficient, t.t, if t.significant { "  *" } else { "" }));
+        }
+        s.push_str("causes (best first):\n");
+        for (k, c) in self.causes.iter().enumerate() {
+            let params: Vec<String> = c.params.iter().map(|(k, v)| format!("{k} = {v:.5}")).collect();
+            s.push_str(&format!(
+                "{:>2}. {:<22} on {:<18} gain {:>6.1} % (all signals {:>6.1} %){}\n    {}\n    {}\n",
+                k + 1,
+                c.id,
+                c.component,
+                c.gain_percent,
+                c.combined_gain_percent,
+                if c.significant { "  significant" } else { "" },
+                params.join(", "),
+                c.cause
+            ));
+        }
+        s
+    }
+}
+
+/// One base parameter to calibrate: `ID.PATH[=LO..HI]`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CalibrateSpec {
+    /// Component id.
+    pub id: String,
+    /// JSON path in its parameters (dot-separated). A number is searched directly; a table
+    /// (or list) is searched as a scale factor of its values.
+    pub path: String,
+    /// Search bounds (value, or scale for a table); default: 0.5x..1.5x the value (0.5..2 for a
+    /// scale).
+    pub bounds: Option<(f64, f64)>,
+}
+
+impl CalibrateSpec {
+    /// Parses `ID.PATH` or `ID.PATH=LO..HI`.
+    pub fn parse(text: &str) -> Result<CalibrateSpec, String> {
+        let (lhs, bounds) = match text.split_once('=') {
+            Some((l, r)) => {
+                let (a, b) = r.split_once("..").ok_or_else(|| format!("--param {text}: bounds must read LO..HI"))?;
+                let lo: f64 = a.trim().parse().map_err(|_| format!("--param {text}: \"{a}\" is not a number"))?;
+                let hi: f64 = b.trim().parse().map_err(|_| format!("--param {text}: \"{b}\" is not a number"))?;
+                if !(lo.is_finite() && hi.is_finite() && lo < hi) {
+                    return Err(format!("--param {text}: need finite bounds with LO < HI"));
+                }
+                (l, Some((lo, hi)))
+            }
+            None => (text, None),
+        };
+        let (id, path) = lhs.split_once('.').ok_or_else(|| format!("--param {text}: expected ID.PARAM"))?;
+        Ok(CalibrateSpec { id: id.trim().into(), path: path.trim().into(), bounds })
+    }
+}
+
+/// The result of `p2sim calibrate`.
+#[derive(Debug, Clone, Serialize)]
+pub struct Calibration {
+    /// The calibrated parameters and their held-out effect (as a diagnosis cause).
+    pub result: Cause,
+    /// The calibrated topology.
+    #[serde(skip)]
+    pub topology: Topology,
+}
+
+/// Calibrates base parameters of the bench topology on the training rows of `log`.
+pub fn calibrate(def: &BenchDef, topo: Topology, log: &Log, specs: &[CalibrateSpec], train_fraction: f64) -> Result<Calibration, BenchError> {
+    if specs.is_empty() {
+        return Err(BenchError::Other("calibrate: give at least one --param ID.PARAM".into()));
+    }
+    let mut t = topo.clone();
+    let mut targets = Vec::new();
+    let mut params = Vec::new();
+    for s in specs {
+        if t.component(&s.id).is_none() {
+            let ids: Vec<&str> = t.components.iter().map(|c| c.id.as_str()).collect();
+            return Err(BenchError::Other(format!("--param {}.{}: no component \"{}\"; components: {}", s.id, s.path, s.id, ids.join(", "))));
+        }
+        let p = inline_params(&mut t, &s.id)?;
+        let mut cur = &*p;
+        for part in s.path.split('.') {
+            cur = match cur {
+                Value::Object(m) => m.get(part),
+                Value::Array(a) => part.parse::<usize>().ok().and_then(|i| a.get(i)),
+                _ => None,
+            }
+            .ok_or_else(|| BenchError::Other(format!("--param {}.{}: no parameter \"{part}\" there", s.id, s.path)))?;
+        }
+        let (scale, neutral) = match cur {
+            Value::Number(n) => (false, n.as_f64().unwrap_or(0.0)),
+            Value::Object(_) | Value::Array(_) => (true, 1.0),
+            _ => return Err(BenchError::Other(format!("--param {}.{}: not a number or a table", s.id, s.path))),
+        };
+        let (lo, hi) = s.bounds.unwrap_or(if scale {
+            (0.5, 2.0)
+        } else if neutral != 0.0 {
+            let (a, b) = (0.5 * neutral, 1.5 * neutral);
+            (a.min(b), a.max(b))
+        } else {
+            (-1.0, 1.0)
+        });
+        params.push(SearchParam {
+            key: format!("{}.{}{}", s.id, s.path, if scale { " (scale)" } else { "" }),
+            unit: if scale { "-".into() } else { String::new() },
+            lo,
+            hi,
+            neutral: neutral.clamp(lo, hi),
+        });
+        targets.push(PathTarget { id: s.id.clone(), path: s.path.split('.').map(String::from).collect(), scale, original: cur.clone() });
+    }
+    let cand = Candidate { id: "calibration".into(), cause: "base parameters calibrated on the training rows".into(), params, target: Target::Paths(targets) };
+    let problem = Problem::new(def, t.clone(), log, train_fraction)?;
+    let f = fit(&problem, &problem.topo, &cand)?;
+    let result = cause_of(&problem, &f, &problem.base, 1.0);
+    let topology = apply(&t, &cand, &f.values)?;
+    Ok(Calibration { result, topology })
+}
