@@ -10,7 +10,7 @@ use plant_cycles::Cycle;
 use plant_data::Log;
 use plant_testbenches::bench::{self, BenchOptions, BenchRun, SignalReport};
 use plant_testbenches::benches::{drivetrain, vehicle};
-use plant_testbenches::run::{load_vehicle, run_vehicle, RunOptions};
+use plant_testbenches::run::{load_vehicle, run_vehicle, Mode, RunOptions};
 use plant_vehicle_assembly::RecordSpec;
 use serde_json::Value;
 
@@ -41,6 +41,11 @@ fn udds300() -> Cycle {
 /// A log of `wsu_p2` on `udds300` at every step, with the friction brake torque recorded
 /// (`friction_brake_torque [Nm]`, read back as a pass-through column).
 fn vehicle_log(name: &str, overrides: Vec<(String, Value)>) -> Log {
+    vehicle_log_with(name, overrides, RunOptions::default())
+}
+
+/// As [`vehicle_log`] with `base` options (mode).
+fn vehicle_log_with(name: &str, overrides: Vec<(String, Value)>, base: RunOptions) -> Log {
     let mut topo = load_vehicle("wsu_p2").expect("wsu_p2");
     topo.record.push(RecordSpec {
         signal: "friction_brake_torque [Nm]".into(),
@@ -51,7 +56,7 @@ fn vehicle_log(name: &str, overrides: Vec<(String, Value)>) -> Log {
         out: Some(out.clone()),
         decimate: 1,
         overrides,
-        ..RunOptions::default()
+        ..base
     };
     let t = Instant::now();
     run_vehicle(&topo, &udds300(), &opts).expect("vehicle run");
@@ -74,8 +79,14 @@ fn reference_log() -> &'static Log {
 fn run(name: &str, log: &Log) -> BenchRun {
     let def = bench::bench(name).unwrap_or_else(|e| panic!("{e}"));
     let t = Instant::now();
-    let r = bench::run_bench(def, log, &BenchOptions::default()).unwrap_or_else(|e| panic!("{name}: {e}"));
-    println!("{} bench: {:.1} s\n{}", name, t.elapsed().as_secs_f64(), r.table());
+    let r = bench::run_bench(def, log, &BenchOptions::default())
+        .unwrap_or_else(|e| panic!("{name}: {e}"));
+    println!(
+        "{} bench: {:.1} s\n{}",
+        name,
+        t.elapsed().as_secs_f64(),
+        r.table()
+    );
     r
 }
 
@@ -84,44 +95,93 @@ fn last(log: &Log, name: &str) -> f64 {
 }
 
 #[test]
-fn vehicle_bench_reproduces_the_vehicle_log() {
+fn vehicle_benches_on_the_vehicle_log() {
     let log = reference_log();
-    // The cycle must exercise the pack, regeneration and shifts.
-    assert!(last(log, "distance") > 1.5, "distance {}", last(log, "distance"));
+    // The cycle must exercise the pack, regeneration, shifts and engine starts.
+    assert!(
+        last(log, "distance") > 1.5,
+        "distance {}",
+        last(log, "distance")
+    );
     let soc = log.values("battery_soc").expect("soc");
-    assert!(soc[0] - soc[soc.len() - 1] > 0.5, "SOC change {}", soc[0] - soc[soc.len() - 1]);
+    assert!(
+        soc[0] - soc[soc.len() - 1] > 0.5,
+        "SOC change {}",
+        soc[0] - soc[soc.len() - 1]
+    );
     let gear = log.values("gear").expect("gear");
     assert!(gear.iter().fold(0.0f64, |m, &g| m.max(g)) >= 4.0);
+    assert!(last(log, "fuel_used") > 1.0, "the engine must start");
 
+    // Pedal replay: the same model on the same inputs reproduces the log exactly.
+    let def = bench::bench("vehicle_pedals").expect("vehicle_pedals");
+    assert_eq!(def.primary(), "vehicle_speed");
+    let rp = run("vehicle_pedals", log);
+    for s in &rp.signals {
+        assert!(
+            s.metrics.max_abs < 1e-6,
+            "vehicle_pedals {}: max error {}",
+            s.signal,
+            s.metrics.max_abs
+        );
+    }
+
+    // Closed loop on the logged speed: the driver follows the driven speed (not the cycle) and
+    // lags it once more; at the launches it presses harder than the log's driver and the HSC
+    // starts the engine where the log did not (H5): fuel_used differs most.
     let def = bench::bench("vehicle").expect("vehicle");
     assert_eq!(def.primary(), "battery_soc");
     let r = run("vehicle", log);
     assert_eq!(r.loop_failures, 0);
     let m = |n: &str| signal(&r, n).metrics;
-    // The driver follows the logged (driven) speed instead of the cycle: it lags it once more
-    // by its tracking error, which is all that differs.
-    assert!(m("vehicle_speed").rmse < 0.3, "speed rmse {}", m("vehicle_speed").rmse);
-    assert!(m("distance").final_error_pct.expect("distance").abs() < 1.0);
-    assert!(m("battery_soc").final_error_pct.expect("soc").abs() < 3.0);
-    assert!(m("battery_soc").rmse < 0.05, "soc rmse {}", m("battery_soc").rmse);
-    assert!(m("fuel_used").max_abs < 1.0, "fuel max err {} g", m("fuel_used").max_abs);
-    assert!(m("battery_current").rmse < 10.0, "current rmse {}", m("battery_current").rmse);
+    assert!(
+        m("vehicle_speed").rmse < 0.5,
+        "speed rmse {}",
+        m("vehicle_speed").rmse
+    );
+    assert!(m("distance").final_error_pct.expect("distance").abs() < 0.5);
+    assert!(m("battery_soc").final_error_pct.expect("soc").abs() < 6.0);
+    assert!(
+        m("battery_soc").rmse < 0.4,
+        "soc rmse {}",
+        m("battery_soc").rmse
+    );
+    assert!(
+        m("battery_current").rmse < 25.0,
+        "current rmse {}",
+        m("battery_current").rmse
+    );
     assert!(m("gear").mae < 0.05, "gear mae {}", m("gear").mae);
+    assert!(
+        m("fuel_used").final_error.expect("fuel").abs() < 15.0,
+        "fuel final error {} g",
+        m("fuel_used").final_error.unwrap_or(f64::NAN)
+    );
 
     let t2 = vehicle::table2(&r);
-    println!("table2: {}", serde_json::to_string_pretty(&t2).expect("json"));
-    assert!(t2["signals"]["battery_soc"]["final_error_pct"].is_number());
-    assert!(t2["average_abs_error_pct"].as_f64().expect("average") < 3.0);
+    println!(
+        "table2 vehicle: {}",
+        serde_json::to_string_pretty(&t2).expect("json")
+    );
+    for n in vehicle::TABLE2_SIGNALS {
+        assert!(t2["signals"][n]["final_error_pct"].is_number(), "{n}");
+    }
+    assert!(t2["average_abs_error_pct"].is_number());
 
-    // Mixed: the logged motor torque command into the MCU removes the HSC's share of the
-    // difference in the electric path.
+    // Mixed: the logged motor torque command into the MCU takes the HSC's motor share out of
+    // the electric path (the engine starts remain).
     let mx = bench::bench("vehicle_mixed").expect("vehicle_mixed");
     assert_eq!(mx.primary(), "battery_current");
     let rm = run("vehicle_mixed", log);
     let mm = |n: &str| signal(&rm, n).metrics;
-    assert!(mm("battery_current").rmse < 10.0, "mixed current rmse {}", mm("battery_current").rmse);
-    assert!(mm("battery_soc").final_error_pct.expect("soc").abs() < 3.0);
-    println!("table2 mixed: {}", vehicle::table2(&rm));
+    assert!(
+        mm("battery_current").rmse < 10.0,
+        "mixed current rmse {}",
+        mm("battery_current").rmse
+    );
+    assert!(mm("battery_soc").final_error_pct.expect("soc").abs() < 2.0);
+    assert!(mm("battery_current").rmse < m("battery_current").rmse);
+    println!("table2 vehicle_mixed: {}", vehicle::table2(&rm));
 }
 
 #[test]
@@ -152,7 +212,9 @@ fn drivetrain_bench_reproduces_the_vehicle_speed() {
     // torque reads 0 at rest): it counts the friction twice with this log's -T_f(0).
     let mut topo = def.topology(None).expect("topology");
     (def.prepare)(&mut topo, log).expect("prepare");
-    topo.input_binding_mut("tc.engine_friction").expect("binding").default = Some(18.4);
+    topo.input_binding_mut("tc.engine_friction")
+        .expect("binding")
+        .default = Some(18.4);
     let rf = bench::simulate(def, &topo, log, &BenchOptions::default()).expect("simulate");
     println!(
         "drivetrain with engine_static_friction 18.4 Nm: speed rmse {:.4} km/h max {:.4}",
@@ -170,26 +232,92 @@ fn drivetrain_bench_reproduces_the_vehicle_speed() {
         "drivetrain (brake pedal only): speed rmse {:.4} km/h max {:.4} bias {:.4}",
         vp.rmse, vp.max_abs, vp.bias
     );
-    assert!(vp.bias < 0.0, "double braking must slow the vehicle, bias {}", vp.bias);
+    assert!(
+        vp.bias < 0.0,
+        "double braking must slow the vehicle, bias {}",
+        vp.bias
+    );
+}
+
+/// The final SOC error in % of the measured change.
+fn soc_pct(r: &BenchRun) -> f64 {
+    signal(r, "battery_soc")
+        .metrics
+        .final_error_pct
+        .expect("soc pct")
 }
 
 #[test]
-fn vehicle_bench_detects_a_heavier_vehicle() {
-    let heavy = vehicle_log(
-        "udds300_heavy.csv",
-        vec![("chassis.mass_kg".into(), Value::from(2100.0))],
+fn vehicle_benches_detect_a_heavier_vehicle() {
+    let heavy_mass = || vec![("chassis.mass_kg".to_string(), Value::from(2100.0))];
+    // Forced EV (the log's hsc_mode 4, forced on the bench's HSC): the SOC carries all the
+    // traction energy, no engine start blurs it.
+    let ev = |name: &str, overrides| {
+        let opts = RunOptions {
+            mode: Mode::Ev,
+            ..RunOptions::default()
+        };
+        vehicle_log_with(name, overrides, opts)
+    };
+    let ev_ref = ev("udds300_ev.csv", Vec::new());
+    let ev_heavy = ev("udds300_ev_heavy.csv", heavy_mass());
+    assert_eq!(vehicle::first_mode(&ev_ref), Some(4.0));
+    assert_eq!(last(&ev_ref, "fuel_used"), 0.0);
+    let base = run("vehicle", &ev_ref);
+    let heavy = run("vehicle", &ev_heavy);
+    println!("table2 ev: {}", vehicle::table2(&base));
+    println!(
+        "table2 ev heavy: {}",
+        serde_json::to_string_pretty(&vehicle::table2(&heavy)).expect("json")
     );
-    let r = run("vehicle", &heavy);
-    let soc = signal(&r, "battery_soc").metrics;
-    let t2 = vehicle::table2(&r);
-    println!("table2 heavy: {}", serde_json::to_string_pretty(&t2).expect("json"));
+    assert_eq!(
+        signal(&base, "fuel_used").metrics.max_abs,
+        0.0,
+        "forced ev: no fuel"
+    );
     // The bench's 1850 kg vehicle needs less traction energy than the logged 2100 kg one: its
-    // SOC ends higher (less depleted).
-    let pct = soc.final_error_pct.expect("soc pct");
-    assert!(pct > 5.0, "SOC final error {pct} % of the change");
-    assert!(soc.final_error.expect("soc") > 0.0);
-    let avg = t2["average_abs_error_pct"].as_f64().expect("average");
-    assert!(avg > 3.0, "average error {avg} %");
+    // SOC ends higher (less depleted), by much more than the driver's residual.
+    let (pb, ph) = (soc_pct(&base), soc_pct(&heavy));
+    println!("ev SOC final error: same mass {pb:.3} %, logged 2100 kg {ph:.3} % of the change");
+    assert!(pb.abs() < 2.0, "ev baseline SOC error {pb} %");
+    assert!(
+        ph > 5.0 && ph > 4.0 * pb.abs(),
+        "heavier log: SOC error {ph} % (baseline {pb} %)"
+    );
+    // The closed loop follows the speed whatever the mass: no distance error to speak of.
+    assert!(
+        signal(&heavy, "distance")
+            .metrics
+            .final_error_pct
+            .expect("d")
+            .abs()
+            < 0.5
+    );
+
+    // CD with engine starts: the engine's share moves with the driver's pedal (see
+    // vehicle_benches_on_the_vehicle_log), and the SOC/fuel split differs either way; the
+    // pedal replay shows the mass in the speed and the distance instead.
+    let cd_heavy = vehicle_log("udds300_heavy.csv", heavy_mass());
+    let r = run("vehicle", &cd_heavy);
+    println!(
+        "table2 cd heavy: {}",
+        serde_json::to_string_pretty(&vehicle::table2(&r)).expect("json")
+    );
+    let rp = run("vehicle_pedals", &cd_heavy);
+    let v = signal(&rp, "vehicle_speed").metrics;
+    let d = signal(&rp, "distance").metrics;
+    println!(
+        "vehicle_pedals on the 2100 kg log: speed rmse {:.3} km/h bias {:.3}; distance final {:.2} %",
+        v.rmse,
+        v.bias,
+        d.final_error_pct.unwrap_or(f64::NAN)
+    );
+    assert!(
+        v.bias > 0.5,
+        "the lighter bench vehicle is faster on the same pedals, bias {}",
+        v.bias
+    );
+    assert!(d.final_error_pct.expect("d") > 2.0);
 }
 
 #[test]
@@ -203,86 +331,13 @@ fn benches_refuse_a_log_that_does_not_start_at_rest() {
         .expect("moving");
     let mut moving = log.slice(k, k + 200);
     moving.rebase_time();
-    for name in ["drivetrain", "vehicle", "vehicle_mixed"] {
+    for name in ["drivetrain", "vehicle", "vehicle_mixed", "vehicle_pedals"] {
         let def = bench::bench(name).expect("bench");
-        let e = bench::run_bench(def, &moving, &BenchOptions::default()).err().expect("refused");
+        let e = bench::run_bench(def, &moving, &BenchOptions::default()).expect_err("refused");
         assert!(e.to_string().contains("starts at rest"), "{name}: {e}");
     }
     assert_eq!(vehicle::forced_mode(1.0), None);
     assert_eq!(vehicle::forced_mode(2.0), Some("cs"));
     assert_eq!(vehicle::forced_mode(3.0), Some("engine_only"));
     assert_eq!(vehicle::forced_mode(4.0), Some("ev"));
-}
-
-#[test]
-#[ignore]
-fn dump_traces() {
-    let log = reference_log();
-    for name in ["vehicle", "vehicle_mixed"] {
-        let r = run(name, log);
-        let mut s = String::from("t");
-        for n in &r.trace.signals {
-            s.push_str(&format!(",{n}_sim,{n}_meas"));
-        }
-        s.push('\n');
-        for k in 0..r.trace.time.len() {
-            s.push_str(&format!("{}", r.trace.time[k]));
-            for j in 0..r.trace.signals.len() {
-                s.push_str(&format!(",{},{}", r.trace.sim[j][k], r.trace.meas[j][k]));
-            }
-            s.push('\n');
-        }
-        std::fs::write(format!("/tmp/dv/{name}.csv"), s).expect("write");
-        println!("{}", serde_json::to_string_pretty(&vehicle::table2(&r)).expect("json"));
-    }
-}
-
-#[test]
-#[ignore]
-fn experiment_driver() {
-    let log = reference_log();
-    let def = bench::bench("vehicle").expect("vehicle");
-    for (stop, kp, ki) in [(0.5, 40.0, 8.0), (0.05, 40.0, 8.0), (0.01, 40.0, 8.0), (0.05, 80.0, 8.0), (0.05, 80.0, 30.0), (0.05, 150.0, 30.0)] {
-        let opts = BenchOptions {
-            overrides: vec![
-                ("driver.stop_speed_kmh".into(), Value::from(stop)),
-                ("driver.kp_pct_per_m_per_s".into(), Value::from(kp)),
-                ("driver.ki_pct_per_m".into(), Value::from(ki)),
-            ],
-            ..BenchOptions::default()
-        };
-        let r = bench::run_bench(def, log, &opts).expect("run");
-        let m = |n: &str| signal(&r, n).metrics;
-        println!(
-            "stop {stop} kp {kp} ki {ki}: speed rmse {:.3} max {:.3}; soc fe% {:.2}; fuel fe {:.2} g; current rmse {:.2}; gear mae {:.4}",
-            m("vehicle_speed").rmse,
-            m("vehicle_speed").max_abs,
-            m("battery_soc").final_error_pct.unwrap_or(f64::NAN),
-            m("fuel_used").final_error.unwrap_or(f64::NAN),
-            m("battery_current").rmse,
-            m("gear").mae
-        );
-    }
-}
-
-#[test]
-#[ignore]
-fn experiment_replay() {
-    use plant_vehicle_assembly::{InputBinding, Interp};
-    let log = reference_log();
-    let def = bench::bench("vehicle").expect("vehicle");
-    let mut topo = def.topology(None).expect("topology");
-    (def.prepare)(&mut topo, log).expect("prepare");
-    topo.connections.retain(|c| !c.from.starts_with("driver."));
-    for (to, sig, d) in [
-        ("hsc.accel_pedal", "accel_pedal", 0.0),
-        ("hsc.brake_pedal", "brake_pedal", 0.0),
-        ("ecm.accel_pedal", "accel_pedal", 0.0),
-        ("tcm.accel_pedal", "accel_pedal", 0.01),
-        ("tcm.brake_pedal", "brake_pedal", 0.01),
-    ] {
-        topo.inputs.push(InputBinding { to: to.into(), signal: sig.into(), interp: Interp::Linear, default: None, delay_s: d });
-    }
-    let r = bench::simulate(def, &topo, log, &BenchOptions::default()).expect("sim");
-    println!("{}", r.table());
 }

@@ -83,7 +83,8 @@ fn prepare(topo: &mut Topology, log: &Log) -> Result<(), BenchError> {
         }
     }
     if log.has(FRICTION_BRAKE_TORQUE) {
-        topo.inputs.retain(|b| b.to != "chassis.brake_pedal" && b.to != "chassis.brake_torque");
+        topo.inputs
+            .retain(|b| b.to != "chassis.brake_pedal" && b.to != "chassis.brake_torque");
         topo.inputs.push(InputBinding {
             to: "chassis.brake_torque".into(),
             signal: FRICTION_BRAKE_TORQUE.into(),

@@ -128,7 +128,10 @@ pub fn forced_mode(id: f64) -> Option<&'static str> {
 
 /// The first nonzero logged `hsc_mode`.
 pub fn first_mode(log: &Log) -> Option<f64> {
-    log.values("hsc_mode")?.iter().copied().find(|v| v.is_finite() && v.round() != 0.0)
+    log.values("hsc_mode")?
+        .iter()
+        .copied()
+        .find(|v| v.is_finite() && v.round() != 0.0)
 }
 
 fn prepare(topo: &mut Topology, log: &Log) -> Result<(), BenchError> {
@@ -167,7 +170,8 @@ fn prepare_pedals(topo: &mut Topology, log: &Log) -> Result<(), BenchError> {
             delay_s: f64::from(c.delay) * dt,
         });
     }
-    topo.connections.retain(|c| !c.from.starts_with("driver.") && !c.to.starts_with("driver."));
+    topo.connections
+        .retain(|c| !c.from.starts_with("driver.") && !c.to.starts_with("driver."));
     topo.inputs.retain(|b| !b.to.starts_with("driver."));
     topo.components.retain(|c| c.id != "driver");
     topo.record.retain(|r| !r.from.starts_with("driver."));
@@ -221,7 +225,11 @@ pub fn table2(run: &BenchRun) -> Value {
             (Some(a), Some(b)) => b - a,
             _ => f64::NAN,
         };
-        let metrics = run.signals.iter().find(|s| s.signal == name).map(|s| s.metrics);
+        let metrics = run
+            .signals
+            .iter()
+            .find(|s| s.signal == name)
+            .map(|s| s.metrics);
         let pct = metrics.and_then(|m| m.final_error_pct);
         if let Some(p) = pct.filter(|p| p.is_finite()) {
             sum += p.abs();
