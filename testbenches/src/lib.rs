@@ -18,6 +18,7 @@ pub mod report;
 pub mod resolver;
 pub mod run;
 pub mod source;
+pub mod synth;
 
 use plant_drivetrain as _;
 use plant_driver as _;
