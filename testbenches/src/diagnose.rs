@@ -388,21 +388,47 @@ pub fn fit(problem: &Problem<'_>, topo: &Topology, cand: &Candidate) -> Result<F
     let values: Vec<f64> = if ps.len() == 1 {
         let p = &ps[0];
         let cost = Cost1 { problem, topo, cand, fixed: &[0.0], index: 0 };
-        // A coarse scan finds the basin (the cost can be flat or multimodal), then Brent.
-        let grid: Vec<f64> = (0..=8).map(|k| p.lo + (p.hi - p.lo) * k as f64 / 8.0).collect();
-        let costs: Vec<f64> = grid.iter().map(|x| cost.cost(x).unwrap_or(f64::INFINITY)).collect();
-        let (kbest, _) = costs.iter().enumerate().fold((0, f64::INFINITY), |acc, (k, &c)| if c < acc.1 { (k, c) } else { acc });
-        let lo = grid[kbest.saturating_sub(1)];
-        let hi = grid[(kbest + 1).min(grid.len() - 1)];
-        let solver = BrentOpt::new(lo, hi).set_tolerance(1e-4, 1e-6);
-        let res = Executor::new(cost, solver)
-            .configure(|s| s.param(grid[kbest]).max_iters(30))
-            .run()
-            .map_err(|e| BenchError::Other(format!("calibrating {}: {e}", cand.id)))?;
-        let st = res.state();
-        evaluations = grid.len() + st.get_iter() as usize;
-        let best = st.get_best_param().copied().unwrap_or(grid[kbest]);
-        let best = if costs[kbest] < st.get_best_cost() { grid[kbest] } else { best };
+        // A coarse scan finds the basin (the cost can be flat or multimodal), a finer scan of
+        // the bracket around its best point the right step of a staircase (an effect that the
+        // time step quantises, such as a delay), then Brent.
+        let scan = |a: f64, b: f64, n: usize| -> Vec<(f64, f64)> {
+            (0..=n)
+                .map(|k| {
+                    let x = a + (b - a) * k as f64 / n as f64;
+                    (x, cost.cost(&x).unwrap_or(f64::INFINITY))
+                })
+                .collect()
+        };
+        let argmin = |v: &[(f64, f64)]| v.iter().enumerate().fold((0, f64::INFINITY), |acc, (k, &(_, c))| if c < acc.1 { (k, c) } else { acc }).0;
+        let coarse = scan(p.lo, p.hi, 8);
+        let k = argmin(&coarse);
+        let (a, b) = (coarse[k.saturating_sub(1)].0, coarse[(k + 1).min(coarse.len() - 1)].0);
+        let fine = scan(a, b, 12);
+        let kf = argmin(&fine);
+        let (mut x_best, mut c_best) = if fine[kf].1 < coarse[k].1 { fine[kf] } else { coarse[k] };
+        let lo = fine[kf.saturating_sub(1)].0;
+        let hi = fine[(kf + 1).min(fine.len() - 1)].0;
+        let mut evals = coarse.len() + fine.len();
+        if hi > lo {
+            let solver = BrentOpt::new(lo, hi).set_tolerance(1e-4, 1e-6);
+            let res = Executor::new(Cost1 { problem, topo, cand, fixed: &[0.0], index: 0 }, solver)
+                .configure(|s| s.param(x_best).max_iters(30))
+                .run()
+                .map_err(|e| BenchError::Other(format!("calibrating {}: {e}", cand.id)))?;
+            let st = res.state();
+            evals += st.get_iter() as usize;
+            if let Some(x) = st.get_best_param().copied() {
+                if st.get_best_cost() < c_best {
+                    (x_best, c_best) = (x, st.get_best_cost());
+                }
+            }
+        }
+        // On a plateau (the same cost over an interval: the simulation cannot tell the values
+        // apart) the estimate is the plateau's centre, not wherever the search stopped.
+        let (x_mid, n_plateau) = plateau_centre(&|x: f64| cost.cost(&x).unwrap_or(f64::INFINITY), x_best, c_best, p.lo, p.hi);
+        evals += n_plateau;
+        evaluations = evals;
+        let best = x_mid;
         vec![best]
     } else {
         let cost = CostN { problem, topo, cand };
@@ -430,6 +456,54 @@ pub fn fit(problem: &Problem<'_>, topo: &Topology, cand: &Candidate) -> Result<F
     let train_cost = normalised(&scored.train, &problem.base.train);
     let held_cost = normalised(&scored.held, &problem.base.held);
     Ok(Fitted { cand: cand.clone(), values, scored, train_cost, held_cost, evaluations })
+}
+
+/// The centre of the interval around `x` (within `lo..hi`) where `f` equals `c` (a plateau of
+/// a cost that the simulation's time step quantises), and the evaluations spent. Without a
+/// plateau, `x`.
+fn plateau_centre(f: &dyn Fn(f64) -> f64, x: f64, c: f64, lo: f64, hi: f64) -> (f64, usize) {
+    let same = |v: f64| (v - c).abs() <= 1e-12 * c.abs().max(1e-300);
+    let d0 = 1e-3 * (hi - lo);
+    let mut evals = 0;
+    let mut edge = |dir: f64| -> f64 {
+        // Inside: the farthest point known on the plateau; outside: the nearest known off it.
+        let limit = if dir > 0.0 { hi } else { lo };
+        let mut inside = x;
+        let mut d = d0;
+        let mut outside = None;
+        for k in 0..8 {
+            let y = (x + dir * d).clamp(lo, hi);
+            evals += 1;
+            if same(f(y)) {
+                inside = y;
+                if y == limit {
+                    return y;
+                }
+                d *= 2.0;
+            } else {
+                if k == 0 {
+                    // The cost changes within d0 of x: no plateau on this side.
+                    return x;
+                }
+                outside = Some(y);
+                break;
+            }
+        }
+        let Some(mut out) = outside else { return inside };
+        for _ in 0..6 {
+            let m = 0.5 * (inside + out);
+            evals += 1;
+            if same(f(m)) {
+                inside = m;
+            } else {
+                out = m;
+            }
+        }
+        0.5 * (inside + out)
+    };
+    let right = edge(1.0);
+    let left = edge(-1.0);
+    (0.5 * (left + right), evals)
 }
 
 /// A named regressor's coefficient in the residual regression.
@@ -638,6 +712,28 @@ fn cause_of(problem: &Problem<'_>, f: &Fitted, before: &Scored, before_cost: f64
     }
 }
 
+/// The window at the start of a log whose mean gives the initial states, s.
+pub const START_WINDOW_S: f64 = 1.0;
+
+/// `log` with the first value of every continuous column replaced by its mean over the first
+/// `window` seconds (the value a bench's preparation takes the initial states from).
+pub fn robust_start(log: &Log, window: f64) -> Result<Log, BenchError> {
+    let t0 = log.time.first().copied().unwrap_or(0.0);
+    let n = log.time.iter().take_while(|&&t| t - t0 <= window + 1e-9).count().max(1);
+    let mut out = Log::new(log.source.clone(), log.time.clone())?;
+    for c in log.columns() {
+        let mut c = c.clone();
+        if !c.is_discrete() && n > 1 {
+            let head: Vec<f64> = c.values[..n].iter().copied().filter(|v| v.is_finite()).collect();
+            if !head.is_empty() {
+                c.values[0] = head.iter().sum::<f64>() / head.len() as f64;
+            }
+        }
+        out.add_column(c)?;
+    }
+    Ok(out)
+}
+
 /// Options of a diagnosis.
 #[derive(Debug, Clone)]
 pub struct DiagnoseOptions {
@@ -659,6 +755,11 @@ impl Default for DiagnoseOptions {
 
 /// Runs the diagnosis of `def` (with the prepared topology `topo`) on `log`.
 pub fn diagnose(def: &BenchDef, topo: Topology, log: &Log, opts: &DiagnoseOptions) -> Result<Diagnosis, BenchError> {
+    // Initial states from the first second of the log, not from one noisy sample: an initial
+    // SOC or temperature off by one sample's noise is an offset that every candidate can
+    // partly absorb (an OCV offset, a capacity tilt), i.e. a false cause.
+    let mut topo = topo;
+    (def.prepare)(&mut topo, &robust_start(log, START_WINDOW_S)?)?;
     let problem = Problem::new(def, topo, log, opts.train_fraction)?;
     let mut cands = candidates(&problem.topo);
     if !opts.only.is_empty() {

@@ -112,7 +112,7 @@ pub fn sensor(signal: &str) -> Option<Sensor> {
         "battery_soc" => Sensor::new(0.1, 0.0, 0.01),
         "motor_torque" | "engine_torque" => Sensor::new(0.5, 0.0, 0.1),
         "motor_speed" | "engine_speed" | "trans_output_speed" => Sensor::new(1.0, 0.0, 0.25),
-        "vehicle_speed" => Sensor::new(0.1, 0.0, 0.01),
+        "vehicle_speed" => Sensor::new(0.0, 0.0, 0.01),
         "distance" => Sensor::new(0.0, 0.0, 0.001),
         "fuel_rate" => Sensor::new(0.002, 0.01, 0.001),
         "fuel_used" => Sensor::new(0.0, 0.0, 0.01),

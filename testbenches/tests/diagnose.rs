@@ -98,3 +98,170 @@ fn ess_resistance() {
 fn ess_capacity() {
     ess_case("ess.capacity", "capacity_scale", 0.8, 0.92, 2);
 }
+
+#[test]
+fn ess_polarization() {
+    ess_case("ess.polarization", "r1_scale", 1.5, 3.0, 3);
+}
+
+/// A constant OCV offset per cell (both ends of the linear offset equal, 20-60 mV, either
+/// sign); compared as the fitted offset at the log's mean SOC (the two ends trade off over the
+/// SOC span of one log; their value inside it is what the data determine).
+#[test]
+fn ess_ocv_offset() {
+    let seed = 4;
+    let mut rng = Rng::new(seed * 31);
+    let v = rng.range(0.02, 0.06) * if rng.chance(0.5) { 1.0 } else { -1.0 };
+    let hidden = Hidden { id: "ess.ocv_offset".into(), at: None, values: vec![("ocv_offset_low_V".into(), v), ("ocv_offset_high_V".into(), v)] };
+    let at_mean_soc: fn(&dyn Fn(&str) -> f64, &Log) -> f64 = |p, log| {
+        let soc = log.values("battery_soc").expect("soc");
+        let m = soc.iter().sum::<f64>() / soc.len() as f64;
+        p("ocv_offset_low_V") + (p("ocv_offset_high_V") - p("ocv_offset_low_V")) * m / 100.0
+    };
+    let case = Case { bench: "ess", hidden, compare: Compare::Derived("offset at the mean SOC, V", at_mean_soc) };
+    feed_forward(&case, Excitation::Ess, 2400.0, seed);
+}
+
+#[test]
+fn ess_thermal() {
+    ess_case("ess.thermal", "heat_capacity_scale", 0.5, 0.8, 5);
+}
+
+#[test]
+fn ess_current_delay() {
+    let seed = 6;
+    let v = strength(seed, 0.03, 0.15);
+    let case = Case { bench: "ess", hidden: Hidden::new("signal.delay", "delay_s", v).at("battery_current"), compare: Compare::Param("delay_s") };
+    feed_forward(&case, Excitation::Ess, 2400.0, seed);
+}
+
+fn emachine_case(hidden: Hidden, key: &'static str, seed: u64) {
+    let case = Case { bench: "emachine", hidden, compare: Compare::Param(key) };
+    feed_forward(&case, Excitation::Emachine, 600.0, seed);
+}
+
+#[test]
+fn emachine_torque_slew() {
+    let seed = 7;
+    emachine_case(Hidden::new("emachine.torque_slew", "torque_slew_Nm_per_s", strength(seed, 800.0, 3000.0)), "torque_slew_Nm_per_s", seed);
+}
+
+#[test]
+fn emachine_loss_scale() {
+    let seed = 8;
+    emachine_case(Hidden::new("emachine.loss_scale", "loss_scale", strength(seed, 1.2, 1.8)), "loss_scale", seed);
+}
+
+#[test]
+fn emachine_command_delay() {
+    let seed = 9;
+    emachine_case(Hidden::new("signal.delay", "delay_s", strength(seed, 0.03, 0.15)).at("motor_torque_cmd"), "delay_s", seed);
+}
+
+fn engine_case(hidden: Hidden, key: &'static str, kind: Excitation, seed: u64) {
+    let case = Case { bench: "engine", hidden, compare: Compare::Param(key) };
+    feed_forward(&case, kind, 900.0, seed);
+}
+
+#[test]
+fn engine_fuel_scale() {
+    let seed = 10;
+    engine_case(Hidden::new("engine.fuel_scale", "fuel_scale", strength(seed, 1.05, 1.2)), "fuel_scale", Excitation::Engine, seed);
+}
+
+#[test]
+fn engine_manifold_lag() {
+    let seed = 11;
+    engine_case(Hidden::new("engine.manifold_lag", "manifold_volume_scale", strength(seed, 2.0, 5.0)), "manifold_volume_scale", Excitation::Engine, seed);
+}
+
+#[test]
+fn engine_idle_control() {
+    let seed = 12;
+    let mut rng = Rng::new(seed * 31);
+    let v = rng.range(50.0, 150.0) * if rng.chance(0.5) { 1.0 } else { -1.0 };
+    engine_case(Hidden::new("engine.idle_control", "idle_speed_offset_rpm", v), "idle_speed_offset_rpm", Excitation::EngineIdle, seed);
+}
+
+/// A synthetic log of the closed-loop `vehicle` bench topology (wsu_p2) on the first
+/// `seconds` of `cycle` with `hidden` applied.
+fn vehicle_log(hidden: &[Hidden], cycle: &str, seconds: f64, seed: u64) -> Log {
+    let def = bench::bench("vehicle").expect("bench");
+    let topo = def.topology(None).expect("topology");
+    let t = Instant::now();
+    let log = synth::vehicle_log(&topo, &synth::cycle_head(cycle, seconds).expect("cycle"), hidden, seed).expect("vehicle log");
+    println!("vehicle log of {} rows in {:.1} s", log.len(), t.elapsed().as_secs_f64());
+    log
+}
+
+fn vehicle_case(hidden: Hidden, compare: Compare, seed: u64, only: &[&str]) {
+    let log = vehicle_log(std::slice::from_ref(&hidden), "udds", 500.0, seed);
+    check(&Case { bench: "vehicle", hidden, compare }, &log, only);
+}
+
+#[test]
+fn vehicle_accessory_load() {
+    let seed = 21;
+    vehicle_case(Hidden::new("accessory.load", "extra_power_W", strength(seed, 200.0, 800.0)), Compare::Param("extra_power_W"), seed, &[]);
+}
+
+/// Hidden: `road_load_a_N` (80-250 N, B = C = 0). The three coefficients trade off over one
+/// cycle, so the comparison is the extra force at the log's mean moving speed.
+#[test]
+fn vehicle_road_load() {
+    let seed = 22;
+    let at_mean_speed: fn(&dyn Fn(&str) -> f64, &Log) -> f64 = |p, log| {
+        let v: Vec<f64> = log.values("vehicle_speed").expect("speed").iter().filter(|&&x| x > 1.0).map(|x| x / 3.6).collect();
+        let m = v.iter().sum::<f64>() / v.len() as f64;
+        p("road_load_a_N") + p("road_load_b_N_s_per_m") * m + p("road_load_c_N_s2_per_m2") * m * m
+    };
+    vehicle_case(Hidden::new("chassis.road_load", "road_load_a_N", strength(seed, 80.0, 250.0)), Compare::Derived("extra force at the mean moving speed, N", at_mean_speed), seed, &[]);
+}
+
+#[test]
+fn vehicle_mass() {
+    let seed = 23;
+    vehicle_case(Hidden::new("chassis.mass", "extra_mass_kg", strength(seed, 150.0, 500.0)), Compare::Param("extra_mass_kg"), seed, &[]);
+}
+
+#[test]
+fn vehicle_spin_loss() {
+    let seed = 24;
+    vehicle_case(Hidden::new("driveline.spin_loss", "spin_loss_a_Nm", strength(seed, 5.0, 20.0)), Compare::Param("spin_loss_a_Nm"), seed, &[]);
+}
+
+/// Two hidden effects at once: both must be found (the first two causes, both significant).
+#[test]
+fn vehicle_two_effects() {
+    let seed = 25;
+    let hidden = [
+        Hidden::new("accessory.load", "extra_power_W", strength(seed, 300.0, 800.0)),
+        Hidden::new("chassis.road_load", "road_load_a_N", strength(seed + 1, 120.0, 250.0)),
+    ];
+    let log = vehicle_log(&hidden, "udds", 500.0, seed);
+    let d = run(bench::bench("vehicle").expect("bench"), &log, &[]);
+    let ids: Vec<&str> = d.causes.iter().take(2).map(|c| c.id.as_str()).collect();
+    println!("RESULT | vehicle | two effects | first two causes {ids:?} | significant {:?} | {}", d.causes.iter().take(2).map(|c| c.significant).collect::<Vec<_>>(), d.verdict);
+    for h in &hidden {
+        assert!(ids.contains(&h.id.as_str()), "{} not among the first two causes {ids:?}", h.id);
+    }
+    assert!(d.causes[0].significant && d.causes[1].significant, "both significant");
+}
+
+/// Only noise: the verdict must be "no significant discrepancy" in at least 19 of 20 seeds.
+#[test]
+fn ess_noise_only() {
+    let def = bench::bench("ess").expect("bench");
+    let mut ok = 0;
+    for seed in 100..120 {
+        let ex = synth::excitation(Excitation::Ess, 1200.0, seed).expect("excitation");
+        let log = synth::bench_log(def, &ex, &[], seed).expect("log");
+        let opts = DiagnoseOptions::default();
+        let d = diagnose(def, prepared(def, &log), &log, &opts).expect("diagnose");
+        let c = &d.causes[0];
+        println!("NOISE | seed {seed} | {} | best {} gain {:.1} % (all {:.1} %)", d.verdict, c.id, c.gain_percent, c.combined_gain_percent);
+        ok += usize::from(d.verdict == "no significant discrepancy");
+    }
+    println!("RESULT | noise only | {ok} / 20 no significant discrepancy");
+    assert!(ok >= 19, "{ok} / 20");
+}
