@@ -211,9 +211,9 @@ fn component_contract() {
         u[input::speed_ref.index()] = 0.05 * k as f64;
         u[input::accel_ref.index()] = 5.0;
         u[input::vehicle_speed.index()] = 0.04 * k as f64;
-        c.outputs(&ctx, Inputs(&u), Outputs(&mut y));
-        c.outputs(&ctx, Inputs(&u), Outputs(&mut y)); // pure: twice gives the same
-        c.update(&ctx, Inputs(&u));
+        c.outputs(&ctx, Inputs::new(&u), Outputs(&mut y));
+        c.outputs(&ctx, Inputs::new(&u), Outputs(&mut y)); // pure: twice gives the same
+        c.update(&ctx, Inputs::new(&u));
         let (a, b) = plain.step(0.01, u[0], u[1], u[2]);
         assert_eq!(
             (

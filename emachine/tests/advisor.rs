@@ -93,14 +93,14 @@ fn check_map(
     u[input::dc_voltage.index()] = 300.0;
     u[input::dc_voltage_limit.index()] = 300.0;
     let mut y = [0.0; output::COUNT];
-    c.outputs(&ctx, Inputs(&u), Outputs(&mut y));
+    c.outputs(&ctx, Inputs::new(&u), Outputs(&mut y));
     assert_eq!(y[output::torque.index()], peak_nm);
     assert!(y[output::dc_current.index()] > 0.0);
     u[input::torque_cmd.index()] = -1.0e4;
-    c.outputs(&ctx, Inputs(&u), Outputs(&mut y));
+    c.outputs(&ctx, Inputs::new(&u), Outputs(&mut y));
     assert_eq!(y[output::torque.index()], gen_at_0);
     assert!(y[output::dc_current.index()] < 0.0);
-    c.update(&ctx, Inputs(&u));
+    c.update(&ctx, Inputs::new(&u));
 }
 
 #[test]

@@ -287,7 +287,7 @@ fn component_ports_and_outputs() {
     u[input::dc_voltage.index()] = 340.0;
     u[input::dc_voltage_limit.index()] = 360.0;
     let mut y = [0.0; output::COUNT];
-    c.outputs(&ctx, Inputs(&u), Outputs(&mut y));
+    c.outputs(&ctx, Inputs::new(&u), Outputs(&mut y));
     assert_eq!(y[output::torque.index()], 200.0);
     let p_dc = y[output::dc_power.index()];
     assert!((y[output::dc_current.index()] - p_dc / 340.0).abs() < 1e-12);
@@ -295,14 +295,14 @@ fn component_ports_and_outputs() {
     // dc_current follows dc_voltage only (the pack loop)
     u[input::dc_voltage.index()] = 300.0;
     let mut y2 = [0.0; output::COUNT];
-    c.outputs(&ctx, Inputs(&u), Outputs(&mut y2));
+    c.outputs(&ctx, Inputs::new(&u), Outputs(&mut y2));
     assert_eq!(y2[output::dc_power.index()], p_dc);
     assert!((y2[output::dc_current.index()] - p_dc / 300.0).abs() < 1e-12);
     u[input::dc_voltage.index()] = 0.0;
-    c.outputs(&ctx, Inputs(&u), Outputs(&mut y2));
+    c.outputs(&ctx, Inputs::new(&u), Outputs(&mut y2));
     assert_eq!(y2[output::dc_current.index()], 0.0);
-    c.update(&ctx, Inputs(&u));
-    c.outputs(&ctx, Inputs(&u), Outputs(&mut y2));
+    c.update(&ctx, Inputs::new(&u));
+    c.outputs(&ctx, Inputs::new(&u), Outputs(&mut y2));
     let loss = y[output::machine_loss.index()];
     let want = c2k(65.0) + 0.01 * loss / 6000.0;
     assert!((y2[output::motor_temp.index()] - want).abs() < 1e-12);

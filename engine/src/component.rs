@@ -4,7 +4,7 @@ use plant_core::{
     BuildCtx, Component, InputPort, Inputs, OutputPort, Outputs, ParamError, StepCtx,
 };
 
-use crate::model::Engine;
+use crate::model::{Engine, EngineOutputs};
 
 /// Port declarations of `engine.mean_value`.
 pub mod ports {
@@ -87,6 +87,32 @@ impl Component for MeanValueEngine {
     }
     fn update(&mut self, ctx: &StepCtx, u: Inputs<'_>) {
         self.engine.update(
+            ctx.dt,
+            u.get(input::throttle),
+            u.flag(input::fuel_on),
+            u.get(input::speed),
+            u.get(input::ambient_temp),
+            u.get(input::ambient_pressure),
+        );
+    }
+    fn update_with_outputs(&mut self, ctx: &StepCtx, u: Inputs<'_>, y: &[f64]) {
+        // The step's outputs are on the bus already: advance without evaluating them again.
+        let o = EngineOutputs {
+            torque: y[output::torque.index()],
+            reported_torque: y[output::reported_torque.index()],
+            friction_torque: y[output::friction_torque.index()],
+            manifold_pressure: y[output::manifold_pressure.index()],
+            air_mass_flow: y[output::air_mass_flow.index()],
+            fuel_rate: y[output::fuel_rate.index()],
+            fuel_used: y[output::fuel_used.index()],
+            fuel_power: y[output::fuel_power.index()],
+            co2_rate: y[output::co2_rate.index()],
+            co_rate: y[output::co_rate.index()],
+            hc_rate: y[output::hc_rate.index()],
+            nox_rate: y[output::nox_rate.index()],
+        };
+        self.engine.update_with(
+            &o,
             ctx.dt,
             u.get(input::throttle),
             u.flag(input::fuel_on),

@@ -781,6 +781,25 @@ impl Engine {
         );
     }
 
+    /// [`update`](Engine::update) with the step's outputs `o` already computed (by
+    /// [`outputs`](Engine::outputs) with the same fuelling and speed).
+    pub fn update_with(
+        &mut self,
+        o: &EngineOutputs,
+        dt: f64,
+        throttle_pct: f64,
+        fuel_on: bool,
+        speed_rad_s: f64,
+        ambient_k: f64,
+        ambient_pa: f64,
+    ) {
+        if !self.initialized {
+            self.p_map = ambient_pa;
+            self.initialized = true;
+        }
+        self.advance(o, dt, throttle_pct, fuel_on, speed_rad_s, ambient_k, ambient_pa);
+    }
+
     /// The state update of [`update`](Engine::update) with the step's outputs `o` already
     /// computed.
     fn advance(

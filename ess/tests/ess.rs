@@ -560,11 +560,11 @@ fn thevenin_component_contract() {
     };
     let u = [120.0, 290.0];
     for _ in 0..500 {
-        c.update(&s, Inputs(&u));
+        c.update(&s, Inputs::new(&u));
         plain.step(0.01, 120.0, 290.0);
     }
     let mut y = [0.0; 7];
-    c.outputs(&s, Inputs(&u), Outputs(&mut y));
+    c.outputs(&s, Inputs::new(&u), Outputs(&mut y));
     assert_eq!(y[0], plain.terminal_voltage(120.0));
     assert_eq!(y[1], plain.soc_pct());
     assert_eq!(y[2], plain.cell_temp_k());
@@ -616,13 +616,13 @@ fn hv_bus_routes_by_contactor_state() {
     let eval = |state: f64, closed: f64| {
         let u = [state, closed, 1.5, 200.0, 380.0, 100.0, 0.0, 3.0, 2.0];
         let mut y = [0.0; 3];
-        c.outputs(&s, Inputs(&u), Outputs(&mut y));
+        c.outputs(&s, Inputs::new(&u), Outputs(&mut y));
         [y[0], y[1]]
     };
     // A DC power instead of a current: I = P / V_bus (U2).
     let u = [2.0, 1.0, 0.0, 0.0, 380.0, 0.0, 38000.0, 3.0, 0.0];
     let mut y = [0.0; 3];
-    c.outputs(&s, Inputs(&u), Outputs(&mut y));
+    c.outputs(&s, Inputs::new(&u), Outputs(&mut y));
     assert!((y[2] - 100.0).abs() < 1e-12 && (y[0] - 103.0).abs() < 1e-12, "{y:?}");
     assert_eq!(eval(2.0, 1.0), [105.0, 380.0]);
     assert_eq!(
@@ -650,7 +650,7 @@ fn accessory_current() {
     };
     let eval = |c: &dyn plant_core::Component, en: f64, vb: f64| {
         let mut y = [0.0];
-        c.outputs(&s, Inputs(&[en, vb]), Outputs(&mut y));
+        c.outputs(&s, Inputs::new(&[en, vb]), Outputs(&mut y));
         y[0]
     };
     assert_eq!(eval(c.as_ref(), 1.0, 350.0), 3.0);

@@ -88,21 +88,41 @@ pub struct OutputPort {
     pub doc: Cow<'static, str>,
 }
 
-/// Read-only view of a component's inputs for one evaluation.
+/// Read-only view of a component's inputs for one evaluation: the values in port order.
 #[derive(Clone, Copy)]
 pub struct Inputs<'a>(pub &'a [f64]);
 
-impl Inputs<'_> {
+impl<'a> Inputs<'a> {
+    /// Inputs given as values in port order.
+    #[inline(always)]
+    pub fn new(values: &'a [f64]) -> Self {
+        Inputs(values)
+    }
+
+    /// Number of inputs.
+    #[inline(always)]
+    pub fn len(&self) -> usize {
+        self.0.len()
+    }
+
+    /// Whether there is no input.
+    #[inline(always)]
+    pub fn is_empty(&self) -> bool {
+        self.0.is_empty()
+    }
+
     /// The value of input `port`, in its bus unit.
     #[inline(always)]
     pub fn get<Q>(&self, port: In<Q>) -> f64 {
         self.0[port.0]
     }
+
     /// The value of input number `index` (for components with dynamic port lists).
     #[inline(always)]
     pub fn at(&self, index: usize) -> f64 {
         self.0[index]
     }
+
     /// Input `port` read as a flag (`> 0.5`).
     #[inline(always)]
     pub fn flag<Q>(&self, port: In<Q>) -> bool {

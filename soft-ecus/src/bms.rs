@@ -989,9 +989,9 @@ mod tests {
                 dt: DT,
                 step: k,
             };
-            c.outputs(&ctx, Inputs(&u), Outputs(&mut y));
-            c.update(&ctx, Inputs(&u));
-            let o = plain.step(DT, &read_inputs(&Inputs(&u)));
+            c.outputs(&ctx, Inputs::new(&u), Outputs(&mut y));
+            c.update(&ctx, Inputs::new(&u));
+            let o = plain.step(DT, &read_inputs(&Inputs::new(&u)));
             assert_eq!(y[output::state.index()], o.state.id());
             assert_eq!(y[output::precharge_current.index()], o.precharge_current_a);
         }

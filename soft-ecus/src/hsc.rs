@@ -665,14 +665,21 @@ impl Hsc {
         let x = ((motor_temp_k - KELVIN - th.derate_start_degC)
             / (th.derate_end_degC - th.derate_start_degC))
             .clamp(0.0, 1.0);
+        // Below the derating start (x = 0, the usual case) only the peak curves are read.
+        let blend = |peak: &plant_core::Table1D, cont: &plant_core::Table1D| {
+            let p = peak.eval(n_v);
+            if x > 0.0 {
+                (1.0 - x) * p + x * cont.eval(n_v)
+            } else {
+                p
+            }
+        };
         let t_max = if n_rpm > e.max_speed_rpm {
             0.0
         } else {
-            (1.0 - x) * e.peak_torque_motoring.eval(n_v)
-                + x * e.continuous_torque_motoring.eval(n_v)
+            blend(&e.peak_torque_motoring, &e.continuous_torque_motoring)
         };
-        let t_min = (1.0 - x) * e.peak_torque_generating.eval(n_v)
-            + x * e.continuous_torque_generating.eval(n_v);
+        let t_min = blend(&e.peak_torque_generating, &e.continuous_torque_generating);
         (t_max.max(0.0), t_min.min(0.0))
     }
 
@@ -1755,8 +1762,8 @@ mod tests {
                 pu.gear,
                 pu.engine_reported_torque_nm,
             ];
-            c.outputs(&ctx, Inputs(&u), Outputs(&mut y));
-            c.update(&ctx, Inputs(&u));
+            c.outputs(&ctx, Inputs::new(&u), Outputs(&mut y));
+            c.update(&ctx, Inputs::new(&u));
             let o = plain.step(&pu);
             assert_eq!(y[output::mode.index()], o.mode_id);
             assert_eq!(y[output::motor_torque_cmd.index()], o.motor_torque_cmd_nm);

@@ -797,10 +797,10 @@ mod tests {
         };
         let u = [100.0, rad(2000.0), 360.0, k(65.0), 1.0];
         let mut y = [0.0; output::COUNT];
-        c.outputs(&ctx, Inputs(&u), Outputs(&mut y));
+        c.outputs(&ctx, Inputs::new(&u), Outputs(&mut y));
         assert!((y[output::torque_cmd.index()] - 30.0).abs() < 1e-9);
-        c.update(&ctx, Inputs(&u));
-        c.outputs(&ctx, Inputs(&u), Outputs(&mut y));
+        c.update(&ctx, Inputs::new(&u));
+        c.outputs(&ctx, Inputs::new(&u), Outputs(&mut y));
         assert!((y[output::torque_cmd.index()] - 60.0).abs() < 1e-9);
     }
 

@@ -783,9 +783,9 @@ mod tests {
             dt: DT,
             step: 0,
         };
-        t.outputs(&ctx0, Inputs(&u), Outputs(&mut y));
+        t.outputs(&ctx0, Inputs::new(&u), Outputs(&mut y));
         assert_eq!(y, [1.0, 0.0, 0.0]);
-        t.update(&ctx0, Inputs(&u));
+        t.update(&ctx0, Inputs::new(&u));
         assert_eq!(
             t.state(),
             Tcm::initial_state(1.0),
@@ -797,11 +797,11 @@ mod tests {
                 dt: DT,
                 step: k,
             };
-            t.outputs(&ctx, Inputs(&u), Outputs(&mut y));
+            t.outputs(&ctx, Inputs::new(&u), Outputs(&mut y));
             let y2 = y;
-            t.outputs(&ctx, Inputs(&u), Outputs(&mut y)); // pure
+            t.outputs(&ctx, Inputs::new(&u), Outputs(&mut y)); // pure
             assert_eq!(y, y2);
-            t.update(&ctx, Inputs(&u));
+            t.update(&ctx, Inputs::new(&u));
             let s = t.state();
             assert_eq!(
                 y,

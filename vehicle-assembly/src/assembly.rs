@@ -516,14 +516,14 @@ impl Assembly {
     /// Advances every state by one step with the converged inputs, then the delay lines.
     pub fn commit(&mut self) {
         let ctx = StepCtx { t: self.time(), dt: self.dt, step: self.step };
+        let bus = &self.bus[..];
         for (c, comp) in self.comps.iter_mut().enumerate() {
-            let slots = &self.in_slots[c];
-            for (k, &s) in slots.iter().enumerate() {
-                self.scratch[k] = self.bus[s];
-            }
+            let slots = &self.in_slots[c][..];
+            let u = &mut self.scratch[..slots.len()];
+            gather(u, bus, slots);
             let base = self.out_base[c];
-            let y = &self.bus[base..base + self.out_ports[c].len()];
-            comp.update_with_outputs(&ctx, Inputs(&self.scratch[..slots.len()]), y);
+            let y = &bus[base..base + self.out_ports[c].len()];
+            comp.update_with_outputs(&ctx, Inputs::new(u), y);
         }
         for d in &mut self.delays {
             self.delay_buf[d.start + d.pos] = self.bus[d.src];
@@ -591,23 +591,31 @@ pub(crate) struct Env<'a> {
 impl Env<'_> {
     #[inline]
     pub(crate) fn compute_state(&mut self, c: usize) {
-        let slots = &self.in_slots[c];
-        for (k, &s) in slots.iter().enumerate() {
-            self.scratch[k] = self.bus[s];
-        }
+        let slots = &self.in_slots[c][..];
+        let u = &mut self.scratch[..slots.len()];
+        gather(u, self.bus, slots);
         let base = self.out_base[c];
         let n = self.out_len[c].len();
-        self.comps[c].state_outputs(&self.ctx, Inputs(&self.scratch[..slots.len()]), Outputs(&mut self.bus[base..base + n]));
+        self.comps[c].state_outputs(&self.ctx, Inputs::new(u), Outputs(&mut self.bus[base..base + n]));
     }
 
+    /// Evaluates component `c`: its inputs are copied out of the bus first, because its
+    /// outputs are written into the same bus.
     #[inline]
     pub(crate) fn compute(&mut self, c: usize) {
-        let slots = &self.in_slots[c];
-        for (k, &s) in slots.iter().enumerate() {
-            self.scratch[k] = self.bus[s];
-        }
+        let slots = &self.in_slots[c][..];
+        let u = &mut self.scratch[..slots.len()];
+        gather(u, self.bus, slots);
         let base = self.out_base[c];
         let n = self.out_len[c].len();
-        self.comps[c].outputs(&self.ctx, Inputs(&self.scratch[..slots.len()]), Outputs(&mut self.bus[base..base + n]));
+        self.comps[c].outputs(&self.ctx, Inputs::new(u), Outputs(&mut self.bus[base..base + n]));
+    }
+}
+
+/// Copies the bus values of `slots` into `u` (same length).
+#[inline(always)]
+fn gather(u: &mut [f64], bus: &[f64], slots: &[usize]) {
+    for (d, &s) in u.iter_mut().zip(slots) {
+        *d = bus[s];
     }
 }

@@ -265,11 +265,27 @@ pub(crate) fn plan(out_ports: &[Vec<OutputPort>], direct: &[Vec<Option<(usize, u
         if single(k) {
             let c = comp_of[sccs[k][0]];
             let earliest = preds[k].iter().map(|&p| level[p] + 1).max().unwrap_or(0);
-            if let Some(&l) = comp_levels[c].iter().filter(|&&l| l >= earliest && l < level[k]).max() {
+            // Outputs nobody reads in the step stay with their host evaluation (pulling them
+            // into an earlier one could turn a cheap state-only evaluation into a full one).
+            let movable = !csucc[k].is_empty();
+            if let Some(&l) = comp_levels[c].iter().filter(|&&l| movable && l >= earliest && l < level[k]).max() {
                 level[k] = l;
             }
-            if !comp_levels[c].contains(&level[k]) {
+            if movable && !comp_levels[c].contains(&level[k]) {
                 comp_levels[c].push(level[k]);
+            }
+        }
+    }
+    // Outputs nobody reads in the step join the last evaluation of their component that
+    // comes after their inputs (or get one of their own).
+    for &k in &by_level {
+        if single(k) && csucc[k].is_empty() {
+            let c = comp_of[sccs[k][0]];
+            let earliest = preds[k].iter().map(|&p| level[p] + 1).max().unwrap_or(0);
+            if let Some(&l) = comp_levels[c].iter().filter(|&&l| l >= earliest).max() {
+                level[k] = l;
+            } else {
+                level[k] = level[k].max(earliest);
             }
         }
     }
