@@ -87,7 +87,13 @@ pub struct SearchParam {
 
 impl From<&ExtParam> for SearchParam {
     fn from(p: &ExtParam) -> Self {
-        SearchParam { key: p.key.to_string(), unit: p.unit.to_string(), lo: p.lo, hi: p.hi, neutral: p.neutral }
+        SearchParam {
+            key: p.key.to_string(),
+            unit: p.unit.to_string(),
+            lo: p.lo,
+            hi: p.hi,
+            neutral: p.neutral,
+        }
     }
 }
 
@@ -135,12 +141,24 @@ impl Candidate {
 
 fn scale_numbers(v: &Value, k: f64) -> Value {
     match v {
-        Value::Number(n) => n.as_f64().map(|x| Value::from(x * k)).unwrap_or(Value::Null),
+        Value::Number(n) => n
+            .as_f64()
+            .map(|x| Value::from(x * k))
+            .unwrap_or(Value::Null),
         Value::Array(a) => Value::Array(a.iter().map(|x| scale_numbers(x, k)).collect()),
         Value::Object(o) => Value::Object(
             o.iter()
                 // A table scales its values, not its axes.
-                .map(|(key, x)| (key.clone(), if key == "axes" { x.clone() } else { scale_numbers(x, k) }))
+                .map(|(key, x)| {
+                    (
+                        key.clone(),
+                        if key == "axes" {
+                            x.clone()
+                        } else {
+                            scale_numbers(x, k)
+                        },
+                    )
+                })
                 .collect(),
         ),
         other => other.clone(),
@@ -156,10 +174,19 @@ pub fn candidates(topo: &Topology) -> Vec<Candidate> {
             let mut seen: Vec<&str> = Vec::new();
             for b in &topo.inputs {
                 let s = b.signal.as_str();
-                let skip = matches!(s, "ambient_temp" | "ambient_pressure" | "road_grade" | "vehicle_speed");
-                if !skip && !seen.contains(&s) && b.interp != plant_vehicle_assembly::Interp::Slope {
+                let skip = matches!(
+                    s,
+                    "ambient_temp" | "ambient_pressure" | "road_grade" | "vehicle_speed"
+                );
+                if !skip && !seen.contains(&s) && b.interp != plant_vehicle_assembly::Interp::Slope
+                {
                     seen.push(s);
-                    out.push(Candidate::of(ext, Target::Delay { signal: s.to_string() }));
+                    out.push(Candidate::of(
+                        ext,
+                        Target::Delay {
+                            signal: s.to_string(),
+                        },
+                    ));
                 }
             }
         } else {
@@ -179,11 +206,13 @@ pub fn apply(topo: &Topology, cand: &Candidate, values: &[f64]) -> Result<Topolo
     match &cand.target {
         Target::Param { id } => {
             let params = inline_params(&mut t, id)?;
-            let obj = params
-                .as_object_mut()
-                .ok_or_else(|| BenchError::Other(format!("parameters of {id} are not an object")))?;
+            let obj = params.as_object_mut().ok_or_else(|| {
+                BenchError::Other(format!("parameters of {id} are not an object"))
+            })?;
             let ext = obj.entry("ext").or_insert_with(|| json!({}));
-            let ext = ext.as_object_mut().ok_or_else(|| BenchError::Other(format!("{id}.ext is not an object")))?;
+            let ext = ext
+                .as_object_mut()
+                .ok_or_else(|| BenchError::Other(format!("{id}.ext is not an object")))?;
             for (p, v) in cand.params().iter().zip(values) {
                 ext.insert(p.key.to_string(), Value::from(*v));
             }
@@ -196,7 +225,11 @@ pub fn apply(topo: &Topology, cand: &Candidate, values: &[f64]) -> Result<Topolo
         Target::Paths(targets) => {
             for (pt, v) in targets.iter().zip(values) {
                 let params = inline_params(&mut t, &pt.id)?;
-                let new = if pt.scale { scale_numbers(&pt.original, *v) } else { Value::from(*v) };
+                let new = if pt.scale {
+                    scale_numbers(&pt.original, *v)
+                } else {
+                    Value::from(*v)
+                };
                 let path = pt.path.join(".");
                 plant_vehicle_assembly::resolve::set_path(params, &path, new)
                     .map_err(|m| BenchError::Other(format!("{}.{path}: {m}", pt.id)))?;
@@ -239,8 +272,18 @@ fn score(run: &BenchRun, split: usize) -> Scored {
     let mut train = Vec::new();
     let mut held = Vec::new();
     for k in 0..run.trace.signals.len() {
-        train.push(Metrics::compute(&run.trace.sim[k], &run.trace.meas[k], Some(&train_mask), false));
-        held.push(Metrics::compute(&run.trace.sim[k], &run.trace.meas[k], Some(&held_mask), false));
+        train.push(Metrics::compute(
+            &run.trace.sim[k],
+            &run.trace.meas[k],
+            Some(&train_mask),
+            false,
+        ));
+        held.push(Metrics::compute(
+            &run.trace.sim[k],
+            &run.trace.meas[k],
+            Some(&held_mask),
+            false,
+        ));
     }
     Scored { train, held }
 }
@@ -257,7 +300,12 @@ fn normalised(ms: &[Metrics], base: &[Metrics]) -> f64 {
     let Some(primary) = ms.first().zip(base.first()).and_then(|(m, b)| ratio(m, b)) else {
         return f64::INFINITY;
     };
-    let others: Vec<f64> = ms.iter().zip(base).skip(1).filter_map(|(m, b)| ratio(m, b)).collect();
+    let others: Vec<f64> = ms
+        .iter()
+        .zip(base)
+        .skip(1)
+        .filter_map(|(m, b)| ratio(m, b))
+        .collect();
     if others.is_empty() {
         primary
     } else {
@@ -267,9 +315,16 @@ fn normalised(ms: &[Metrics], base: &[Metrics]) -> f64 {
 
 impl<'a> Problem<'a> {
     /// Runs the baseline and prepares the split (`train_fraction` of the rows for fitting).
-    pub fn new(def: &'a BenchDef, topo: Topology, log: &'a Log, train_fraction: f64) -> Result<Problem<'a>, BenchError> {
+    pub fn new(
+        def: &'a BenchDef,
+        topo: Topology,
+        log: &'a Log,
+        train_fraction: f64,
+    ) -> Result<Problem<'a>, BenchError> {
         if !(0.1..=0.9).contains(&train_fraction) {
-            return Err(BenchError::Other(format!("the training fraction must lie in 0.1..0.9, found {train_fraction}")));
+            return Err(BenchError::Other(format!(
+                "the training fraction must lie in 0.1..0.9, found {train_fraction}"
+            )));
         }
         let rows = log.len();
         let split = ((rows as f64) * train_fraction).round() as usize;
@@ -279,10 +334,21 @@ impl<'a> Problem<'a> {
                 log.source
             )));
         }
-        let opts = BenchOptions { decimate: 1, ..Default::default() };
+        let opts = BenchOptions {
+            decimate: 1,
+            ..Default::default()
+        };
         let run = simulate(def, &topo, log, &opts)?;
         let base = score(&run, split);
-        Ok(Problem { def, topo, log, split, signals: run.trace.signals.clone(), base, opts })
+        Ok(Problem {
+            def,
+            topo,
+            log,
+            split,
+            signals: run.trace.signals.clone(),
+            base,
+            opts,
+        })
     }
 
     /// Simulates `topo` and scores it.
@@ -362,7 +428,11 @@ impl CostFunction for CostN<'_, '_> {
         for x in u {
             out += (x - x.clamp(0.0, 1.0)).powi(2);
         }
-        let v: Vec<f64> = ps.iter().zip(u).map(|(p, x)| unit_to_value(p, *x)).collect();
+        let v: Vec<f64> = ps
+            .iter()
+            .zip(u)
+            .map(|(p, x)| unit_to_value(p, *x))
+            .collect();
         Ok(match apply(self.topo, self.cand, &v) {
             Ok(t) => self.problem.train_cost(&t) + 10.0 * out,
             Err(_) => f64::INFINITY,
@@ -387,7 +457,13 @@ pub fn fit(problem: &Problem<'_>, topo: &Topology, cand: &Candidate) -> Result<F
     let evaluations;
     let values: Vec<f64> = if ps.len() == 1 {
         let p = &ps[0];
-        let cost = Cost1 { problem, topo, cand, fixed: &[0.0], index: 0 };
+        let cost = Cost1 {
+            problem,
+            topo,
+            cand,
+            fixed: &[0.0],
+            index: 0,
+        };
         // A coarse scan finds the basin (the cost can be flat or multimodal), a finer scan of
         // the bracket around its best point the right step of a staircase (an effect that the
         // time step quantises, such as a delay), then Brent.
@@ -399,22 +475,46 @@ pub fn fit(problem: &Problem<'_>, topo: &Topology, cand: &Candidate) -> Result<F
                 })
                 .collect()
         };
-        let argmin = |v: &[(f64, f64)]| v.iter().enumerate().fold((0, f64::INFINITY), |acc, (k, &(_, c))| if c < acc.1 { (k, c) } else { acc }).0;
+        let argmin = |v: &[(f64, f64)]| {
+            v.iter()
+                .enumerate()
+                .fold(
+                    (0, f64::INFINITY),
+                    |acc, (k, &(_, c))| if c < acc.1 { (k, c) } else { acc },
+                )
+                .0
+        };
         let coarse = scan(p.lo, p.hi, 8);
         let k = argmin(&coarse);
-        let (a, b) = (coarse[k.saturating_sub(1)].0, coarse[(k + 1).min(coarse.len() - 1)].0);
+        let (a, b) = (
+            coarse[k.saturating_sub(1)].0,
+            coarse[(k + 1).min(coarse.len() - 1)].0,
+        );
         let fine = scan(a, b, 12);
         let kf = argmin(&fine);
-        let (mut x_best, mut c_best) = if fine[kf].1 < coarse[k].1 { fine[kf] } else { coarse[k] };
+        let (mut x_best, mut c_best) = if fine[kf].1 < coarse[k].1 {
+            fine[kf]
+        } else {
+            coarse[k]
+        };
         let lo = fine[kf.saturating_sub(1)].0;
         let hi = fine[(kf + 1).min(fine.len() - 1)].0;
         let mut evals = coarse.len() + fine.len();
         if hi > lo {
             let solver = BrentOpt::new(lo, hi).set_tolerance(1e-4, 1e-6);
-            let res = Executor::new(Cost1 { problem, topo, cand, fixed: &[0.0], index: 0 }, solver)
-                .configure(|s| s.param(x_best).max_iters(30))
-                .run()
-                .map_err(|e| BenchError::Other(format!("calibrating {}: {e}", cand.id)))?;
+            let res = Executor::new(
+                Cost1 {
+                    problem,
+                    topo,
+                    cand,
+                    fixed: &[0.0],
+                    index: 0,
+                },
+                solver,
+            )
+            .configure(|s| s.param(x_best).max_iters(30))
+            .run()
+            .map_err(|e| BenchError::Other(format!("calibrating {}: {e}", cand.id)))?;
             let st = res.state();
             evals += st.get_iter() as usize;
             if let Some(x) = st.get_best_param().copied() {
@@ -425,14 +525,27 @@ pub fn fit(problem: &Problem<'_>, topo: &Topology, cand: &Candidate) -> Result<F
         }
         // On a plateau (the same cost over an interval: the simulation cannot tell the values
         // apart) the estimate is the plateau's centre, not wherever the search stopped.
-        let (x_mid, n_plateau) = plateau_centre(&|x: f64| cost.cost(&x).unwrap_or(f64::INFINITY), x_best, c_best, p.lo, p.hi);
+        let (x_mid, n_plateau) = plateau_centre(
+            &|x: f64| cost.cost(&x).unwrap_or(f64::INFINITY),
+            x_best,
+            c_best,
+            p.lo,
+            p.hi,
+        );
         evals += n_plateau;
         evaluations = evals;
         let best = x_mid;
         vec![best]
     } else {
-        let cost = CostN { problem, topo, cand };
-        let start: Vec<f64> = ps.iter().map(|p| value_to_unit(p, start_value(p))).collect();
+        let cost = CostN {
+            problem,
+            topo,
+            cand,
+        };
+        let start: Vec<f64> = ps
+            .iter()
+            .map(|p| value_to_unit(p, start_value(p)))
+            .collect();
         let mut simplex = vec![start.clone()];
         for k in 0..ps.len() {
             let mut v = start.clone();
@@ -449,13 +562,23 @@ pub fn fit(problem: &Problem<'_>, topo: &Topology, cand: &Candidate) -> Result<F
         let st = res.state();
         evaluations = st.get_iter() as usize * 2 + ps.len() + 1;
         let u = st.get_best_param().cloned().unwrap_or(start);
-        ps.iter().zip(&u).map(|(p, x)| unit_to_value(p, *x)).collect()
+        ps.iter()
+            .zip(&u)
+            .map(|(p, x)| unit_to_value(p, *x))
+            .collect()
     };
     let t = apply(topo, cand, &values)?;
     let (scored, _) = problem.run(&t)?;
     let train_cost = normalised(&scored.train, &problem.base.train);
     let held_cost = normalised(&scored.held, &problem.base.held);
-    Ok(Fitted { cand: cand.clone(), values, scored, train_cost, held_cost, evaluations })
+    Ok(Fitted {
+        cand: cand.clone(),
+        values,
+        scored,
+        train_cost,
+        held_cost,
+        evaluations,
+    })
 }
 
 /// The centre of the interval around `x` (within `lo..hi`) where `f` equals `c` (a plateau of
@@ -489,7 +612,9 @@ fn plateau_centre(f: &dyn Fn(f64) -> f64, x: f64, c: f64, lo: f64, hi: f64) -> (
                 break;
             }
         }
-        let Some(mut out) = outside else { return inside };
+        let Some(mut out) = outside else {
+            return inside;
+        };
         for _ in 0..6 {
             let m = 0.5 * (inside + out);
             evals += 1;
@@ -576,7 +701,13 @@ pub fn regressors(bench: &str, log: &Log) -> Vec<(String, Vec<f64>)> {
             if let Some(c) = col("motor_torque_cmd").or_else(|| col("motor_torque")) {
                 r.push(("torque rate".into(), smoothed_derivative(t, &c, 0.05)));
                 if let Some(w) = col("motor_speed") {
-                    r.push(("power".into(), c.iter().zip(&w).map(|(a, b)| a * b * std::f64::consts::PI / 30.0).collect()));
+                    r.push((
+                        "power".into(),
+                        c.iter()
+                            .zip(&w)
+                            .map(|(a, b)| a * b * std::f64::consts::PI / 30.0)
+                            .collect(),
+                    ));
                     r.push(("speed".into(), w));
                 }
                 r.push(("torque".into(), c));
@@ -612,16 +743,20 @@ pub fn regress(y: &[f64], x: &[(String, Vec<f64>)]) -> Vec<Term> {
     let n = y.len();
     let usable: Vec<&(String, Vec<f64>)> = x
         .iter()
-        .filter(|(name, v)| name == "1" || {
-            let m = v.iter().sum::<f64>() / n.max(1) as f64;
-            v.iter().map(|a| (a - m).powi(2)).sum::<f64>() > 1e-12 * n as f64
+        .filter(|(name, v)| {
+            name == "1" || {
+                let m = v.iter().sum::<f64>() / n.max(1) as f64;
+                v.iter().map(|a| (a - m).powi(2)).sum::<f64>() > 1e-12 * n as f64
+            }
         })
         .collect();
     let k = usable.len();
     if n <= k + 2 || k == 0 {
         return Vec::new();
     }
-    let rows: Vec<usize> = (0..n).filter(|&i| y[i].is_finite() && usable.iter().all(|(_, v)| v[i].is_finite())).collect();
+    let rows: Vec<usize> = (0..n)
+        .filter(|&i| y[i].is_finite() && usable.iter().all(|(_, v)| v[i].is_finite()))
+        .collect();
     let m = rows.len();
     if m <= k + 2 {
         return Vec::new();
@@ -629,7 +764,9 @@ pub fn regress(y: &[f64], x: &[(String, Vec<f64>)]) -> Vec<Term> {
     let a = nalgebra::DMatrix::from_fn(m, k, |i, j| usable[j].1[rows[i]]);
     let b = nalgebra::DVector::from_fn(m, |i, _| y[rows[i]]);
     let ata = a.transpose() * &a;
-    let Some(inv) = ata.clone().try_inverse() else { return Vec::new() };
+    let Some(inv) = ata.clone().try_inverse() else {
+        return Vec::new();
+    };
     let coef = &inv * a.transpose() * &b;
     let resid = &b - &a * &coef;
     let s2 = resid.dot(&resid) / (m - k) as f64;
@@ -637,7 +774,12 @@ pub fn regress(y: &[f64], x: &[(String, Vec<f64>)]) -> Vec<Term> {
         .map(|j| {
             let se = (s2 * inv[(j, j)]).max(0.0).sqrt();
             let t = if se > 0.0 { coef[j] / se } else { 0.0 };
-            Term { name: usable[j].0.clone(), coefficient: coef[j], t, significant: t.abs() > T_SIGNIFICANT }
+            Term {
+                name: usable[j].0.clone(),
+                coefficient: coef[j],
+                t,
+                significant: t.abs() > T_SIGNIFICANT,
+            }
         })
         .collect()
 }
@@ -690,7 +832,11 @@ pub struct Diagnosis {
 }
 
 fn rmse_map(signals: &[String], ms: &[Metrics]) -> BTreeMap<String, f64> {
-    signals.iter().zip(ms).map(|(s, m)| (s.clone(), m.rmse)).collect()
+    signals
+        .iter()
+        .zip(ms)
+        .map(|(s, m)| (s.clone(), m.rmse))
+        .collect()
 }
 
 fn cause_of(problem: &Problem<'_>, f: &Fitted, before: &Scored, before_cost: f64) -> Cause {
@@ -698,17 +844,29 @@ fn cause_of(problem: &Problem<'_>, f: &Fitted, before: &Scored, before_cost: f64
     let b = before.held[primary].rmse;
     let a = f.scored.held[primary].rmse;
     let gain = if b > 0.0 { 100.0 * (b - a) / b } else { 0.0 };
-    let combined = if before_cost > 0.0 { 100.0 * (before_cost - f.held_cost) / before_cost } else { 0.0 };
+    let combined = if before_cost > 0.0 {
+        100.0 * (before_cost - f.held_cost) / before_cost
+    } else {
+        0.0
+    };
     Cause {
         id: f.cand.id.clone(),
         component: f.cand.component(),
         cause: f.cand.cause.clone(),
-        params: f.cand.params().iter().zip(&f.values).map(|(p, v)| (p.key.to_string(), *v)).collect(),
+        params: f
+            .cand
+            .params()
+            .iter()
+            .zip(&f.values)
+            .map(|(p, v)| (p.key.to_string(), *v))
+            .collect(),
         heldout_before: rmse_map(&problem.signals, &before.held),
         heldout_after: rmse_map(&problem.signals, &f.scored.held),
         gain_percent: gain,
         combined_gain_percent: combined,
-        significant: combined >= 100.0 * SIGNIFICANT_GAIN && f.train_cost < 1.0 && gain > -PRIMARY_TOLERANCE_PCT,
+        significant: combined >= 100.0 * SIGNIFICANT_GAIN
+            && f.train_cost < 1.0
+            && gain > -PRIMARY_TOLERANCE_PCT,
     }
 }
 
@@ -719,12 +877,21 @@ pub const START_WINDOW_S: f64 = 1.0;
 /// `window` seconds (the value a bench's preparation takes the initial states from).
 pub fn robust_start(log: &Log, window: f64) -> Result<Log, BenchError> {
     let t0 = log.time.first().copied().unwrap_or(0.0);
-    let n = log.time.iter().take_while(|&&t| t - t0 <= window + 1e-9).count().max(1);
+    let n = log
+        .time
+        .iter()
+        .take_while(|&&t| t - t0 <= window + 1e-9)
+        .count()
+        .max(1);
     let mut out = Log::new(log.source.clone(), log.time.clone())?;
     for c in log.columns() {
         let mut c = c.clone();
         if !c.is_discrete() && n > 1 {
-            let head: Vec<f64> = c.values[..n].iter().copied().filter(|v| v.is_finite()).collect();
+            let head: Vec<f64> = c.values[..n]
+                .iter()
+                .copied()
+                .filter(|v| v.is_finite())
+                .collect();
             if !head.is_empty() {
                 c.values[0] = head.iter().sum::<f64>() / head.len() as f64;
             }
@@ -749,12 +916,22 @@ pub struct DiagnoseOptions {
 
 impl Default for DiagnoseOptions {
     fn default() -> Self {
-        DiagnoseOptions { train_fraction: 0.6, only: Vec::new(), second_cause: true, progress: false }
+        DiagnoseOptions {
+            train_fraction: 0.6,
+            only: Vec::new(),
+            second_cause: true,
+            progress: false,
+        }
     }
 }
 
 /// Runs the diagnosis of `def` (with the prepared topology `topo`) on `log`.
-pub fn diagnose(def: &BenchDef, topo: Topology, log: &Log, opts: &DiagnoseOptions) -> Result<Diagnosis, BenchError> {
+pub fn diagnose(
+    def: &BenchDef,
+    topo: Topology,
+    log: &Log,
+    opts: &DiagnoseOptions,
+) -> Result<Diagnosis, BenchError> {
     // Initial states from the first second of the log, not from one noisy sample: an initial
     // SOC or temperature off by one sample's noise is an offset that every candidate can
     // partly absorb (an OCV offset, a capacity tilt), i.e. a false cause.
@@ -768,18 +945,30 @@ pub fn diagnose(def: &BenchDef, topo: Topology, log: &Log, opts: &DiagnoseOption
                 let known: Vec<&str> = plant_core::extensions().iter().map(|e| e.id).collect();
                 let applicable: Vec<&str> = cands.iter().map(|c| c.id.as_str()).collect();
                 return Err(BenchError::Other(if known.contains(&id.as_str()) {
-                    format!("extension {id} does not apply to the {} bench; applicable: {}", def.name, applicable.join(", "))
+                    format!(
+                        "extension {id} does not apply to the {} bench; applicable: {}",
+                        def.name,
+                        applicable.join(", ")
+                    )
                 } else {
                     format!("unknown extension {id}; extensions: {}", known.join(", "))
                 }));
             }
         }
-        cands.retain(|c| opts.only.iter().any(|id| *id == c.id));
+        cands.retain(|c| opts.only.contains(&c.id));
     }
     let (base_run_scored, base_run) = problem.run(&problem.topo)?;
-    let baseline: BTreeMap<String, Metrics> = base_run.signals.iter().map(|s| (s.signal.clone(), s.metrics)).collect();
+    let baseline: BTreeMap<String, Metrics> = base_run
+        .signals
+        .iter()
+        .map(|s| (s.signal.clone(), s.metrics))
+        .collect();
     // Residual regression of the primary signal on the named regressors.
-    let resid: Vec<f64> = base_run.trace.sim[0].iter().zip(&base_run.trace.meas[0]).map(|(a, b)| a - b).collect();
+    let resid: Vec<f64> = base_run.trace.sim[0]
+        .iter()
+        .zip(&base_run.trace.meas[0])
+        .map(|(a, b)| a - b)
+        .collect();
     let regression = regress(&resid, &regressors(def.name, log));
 
     let bar = if opts.progress && std::io::stderr().is_terminal() {
@@ -818,12 +1007,19 @@ pub fn diagnose(def: &BenchDef, topo: Topology, log: &Log, opts: &DiagnoseOption
             // Forward selection: a second cause with the first applied.
             if opts.second_cause && fits.len() > 1 {
                 let rest: Vec<&Fitted> = fits[1..].iter().take(5).collect();
-                let seconds: Vec<Result<Fitted, BenchError>> = rest.par_iter().map(|f| fit(&problem, &topo1, &f.cand)).collect();
+                let seconds: Vec<Result<Fitted, BenchError>> = rest
+                    .par_iter()
+                    .map(|f| fit(&problem, &topo1, &f.cand))
+                    .collect();
                 let mut seconds: Vec<Fitted> = seconds.into_iter().filter_map(Result::ok).collect();
                 evaluations += seconds.iter().map(|f| f.evaluations).sum::<usize>();
                 seconds.sort_by(|a, b| penalty(a).total_cmp(&penalty(b)));
                 if let Some(s) = seconds.first() {
-                    let rel = if accepted_cost > 0.0 { (accepted_cost - s.held_cost) / accepted_cost } else { 0.0 };
+                    let rel = if accepted_cost > 0.0 {
+                        (accepted_cost - s.held_cost) / accepted_cost
+                    } else {
+                        0.0
+                    };
                     // Judged relative to the error left after the first cause.
                     let mut c2 = cause_of(&problem, s, &best.scored, accepted_cost);
                     c2.combined_gain_percent = 100.0 * rel;
@@ -839,7 +1035,10 @@ pub fn diagnose(def: &BenchDef, topo: Topology, log: &Log, opts: &DiagnoseOption
     }
     // The other candidates, ranked, each judged alone against the baseline.
     for f in &fits {
-        if causes.iter().any(|c| c.id == f.cand.id && c.component == f.cand.component()) {
+        if causes
+            .iter()
+            .any(|c| c.id == f.cand.id && c.component == f.cand.component())
+        {
             continue;
         }
         let mut c = cause_of(&problem, f, &base_scored, 1.0);
@@ -881,11 +1080,21 @@ impl Diagnosis {
         );
         s.push_str("residual regression of the primary signal:\n");
         for t in &self.regression {
-            s.push_str(&format!("  {:<26} {:>14.6e}  t = {:>8.1}{}\n", t.name, t.coefficient, t.t, if t.significant { "  *" } else { "" }));
+            s.push_str(&format!(
+                "  {:<26} {:>14.6e}  t = {:>8.1}{}\n",
+                t.name,
+                t.coefficient,
+                t.t,
+                if t.significant { "  *" } else { "" }
+            ));
         }
         s.push_str("causes (best first):\n");
         for (k, c) in self.causes.iter().enumerate() {
-            let params: Vec<String> = c.params.iter().map(|(k, v)| format!("{k} = {v:.5}")).collect();
+            let params: Vec<String> = c
+                .params
+                .iter()
+                .map(|(k, v)| format!("{k} = {v:.5}"))
+                .collect();
             s.push_str(&format!(
                 "{:>2}. {:<22} on {:<18} gain {:>6.1} % (all signals {:>6.1} %){}\n    {}\n    {}\n",
                 k + 1,
@@ -920,9 +1129,17 @@ impl CalibrateSpec {
     pub fn parse(text: &str) -> Result<CalibrateSpec, String> {
         let (lhs, bounds) = match text.split_once('=') {
             Some((l, r)) => {
-                let (a, b) = r.split_once("..").ok_or_else(|| format!("--param {text}: bounds must read LO..HI"))?;
-                let lo: f64 = a.trim().parse().map_err(|_| format!("--param {text}: \"{a}\" is not a number"))?;
-                let hi: f64 = b.trim().parse().map_err(|_| format!("--param {text}: \"{b}\" is not a number"))?;
+                let (a, b) = r
+                    .split_once("..")
+                    .ok_or_else(|| format!("--param {text}: bounds must read LO..HI"))?;
+                let lo: f64 = a
+                    .trim()
+                    .parse()
+                    .map_err(|_| format!("--param {text}: \"{a}\" is not a number"))?;
+                let hi: f64 = b
+                    .trim()
+                    .parse()
+                    .map_err(|_| format!("--param {text}: \"{b}\" is not a number"))?;
                 if !(lo.is_finite() && hi.is_finite() && lo < hi) {
                     return Err(format!("--param {text}: need finite bounds with LO < HI"));
                 }
@@ -930,8 +1147,14 @@ impl CalibrateSpec {
             }
             None => (text, None),
         };
-        let (id, path) = lhs.split_once('.').ok_or_else(|| format!("--param {text}: expected ID.PARAM"))?;
-        Ok(CalibrateSpec { id: id.trim().into(), path: path.trim().into(), bounds })
+        let (id, path) = lhs
+            .split_once('.')
+            .ok_or_else(|| format!("--param {text}: expected ID.PARAM"))?;
+        Ok(CalibrateSpec {
+            id: id.trim().into(),
+            path: path.trim().into(),
+            bounds,
+        })
     }
 }
 
@@ -946,9 +1169,17 @@ pub struct Calibration {
 }
 
 /// Calibrates base parameters of the bench topology on the training rows of `log`.
-pub fn calibrate(def: &BenchDef, topo: Topology, log: &Log, specs: &[CalibrateSpec], train_fraction: f64) -> Result<Calibration, BenchError> {
+pub fn calibrate(
+    def: &BenchDef,
+    topo: Topology,
+    log: &Log,
+    specs: &[CalibrateSpec],
+    train_fraction: f64,
+) -> Result<Calibration, BenchError> {
     if specs.is_empty() {
-        return Err(BenchError::Other("calibrate: give at least one --param ID.PARAM".into()));
+        return Err(BenchError::Other(
+            "calibrate: give at least one --param ID.PARAM".into(),
+        ));
     }
     let mut t = topo.clone();
     let mut targets = Vec::new();
@@ -956,7 +1187,13 @@ pub fn calibrate(def: &BenchDef, topo: Topology, log: &Log, specs: &[CalibrateSp
     for s in specs {
         if t.component(&s.id).is_none() {
             let ids: Vec<&str> = t.components.iter().map(|c| c.id.as_str()).collect();
-            return Err(BenchError::Other(format!("--param {}.{}: no component \"{}\"; components: {}", s.id, s.path, s.id, ids.join(", "))));
+            return Err(BenchError::Other(format!(
+                "--param {}.{}: no component \"{}\"; components: {}",
+                s.id,
+                s.path,
+                s.id,
+                ids.join(", ")
+            )));
         }
         let p = inline_params(&mut t, &s.id)?;
         let mut cur = &*p;
@@ -966,12 +1203,22 @@ pub fn calibrate(def: &BenchDef, topo: Topology, log: &Log, specs: &[CalibrateSp
                 Value::Array(a) => part.parse::<usize>().ok().and_then(|i| a.get(i)),
                 _ => None,
             }
-            .ok_or_else(|| BenchError::Other(format!("--param {}.{}: no parameter \"{part}\" there", s.id, s.path)))?;
+            .ok_or_else(|| {
+                BenchError::Other(format!(
+                    "--param {}.{}: no parameter \"{part}\" there",
+                    s.id, s.path
+                ))
+            })?;
         }
         let (scale, neutral) = match cur {
             Value::Number(n) => (false, n.as_f64().unwrap_or(0.0)),
             Value::Object(_) | Value::Array(_) => (true, 1.0),
-            _ => return Err(BenchError::Other(format!("--param {}.{}: not a number or a table", s.id, s.path))),
+            _ => {
+                return Err(BenchError::Other(format!(
+                    "--param {}.{}: not a number or a table",
+                    s.id, s.path
+                )))
+            }
         };
         let (lo, hi) = s.bounds.unwrap_or(if scale {
             (0.5, 2.0)
@@ -988,9 +1235,19 @@ pub fn calibrate(def: &BenchDef, topo: Topology, log: &Log, specs: &[CalibrateSp
             hi,
             neutral: neutral.clamp(lo, hi),
         });
-        targets.push(PathTarget { id: s.id.clone(), path: s.path.split('.').map(String::from).collect(), scale, original: cur.clone() });
+        targets.push(PathTarget {
+            id: s.id.clone(),
+            path: s.path.split('.').map(String::from).collect(),
+            scale,
+            original: cur.clone(),
+        });
     }
-    let cand = Candidate { id: "calibration".into(), cause: "base parameters calibrated on the training rows".into(), params, target: Target::Paths(targets) };
+    let cand = Candidate {
+        id: "calibration".into(),
+        cause: "base parameters calibrated on the training rows".into(),
+        params,
+        target: Target::Paths(targets),
+    };
     let problem = Problem::new(def, t.clone(), log, train_fraction)?;
     let f = fit(&problem, &problem.topo, &cand)?;
     let result = cause_of(&problem, &f, &problem.base, 1.0);

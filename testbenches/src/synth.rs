@@ -141,7 +141,11 @@ pub struct Hidden {
 impl Hidden {
     /// `id` with one parameter set.
     pub fn new(id: &str, key: &str, value: f64) -> Hidden {
-        Hidden { id: id.into(), at: None, values: vec![(key.into(), value)] }
+        Hidden {
+            id: id.into(),
+            at: None,
+            values: vec![(key.into(), value)],
+        }
     }
 
     /// Applied at `at` (a component id, or the signal of a `signal.delay`).
@@ -156,9 +160,16 @@ impl Hidden {
             .into_iter()
             .find(|c| {
                 c.id == self.id
-                    && self.at.as_ref().is_none_or(|a| c.component() == *a || c.component() == format!("input {a}"))
+                    && self.at.as_ref().is_none_or(|a| {
+                        c.component() == *a || c.component() == format!("input {a}")
+                    })
             })
-            .ok_or_else(|| BenchError::Other(format!("hidden extension {} does not apply to topology {}", self.id, topo.name)))
+            .ok_or_else(|| {
+                BenchError::Other(format!(
+                    "hidden extension {} does not apply to topology {}",
+                    self.id, topo.name
+                ))
+            })
     }
 
     /// `topo` with the extension applied.
@@ -166,13 +177,22 @@ impl Hidden {
         let c = self.candidate(topo)?;
         for (k, _) in &self.values {
             if !c.params.iter().any(|p| &p.key == k) {
-                return Err(BenchError::Other(format!("extension {} has no parameter {k}", self.id)));
+                return Err(BenchError::Other(format!(
+                    "extension {} has no parameter {k}",
+                    self.id
+                )));
             }
         }
         let v: Vec<f64> = c
             .params
             .iter()
-            .map(|p| self.values.iter().find(|(k, _)| *k == p.key).map(|(_, v)| *v).unwrap_or(p.neutral))
+            .map(|p| {
+                self.values
+                    .iter()
+                    .find(|(k, _)| *k == p.key)
+                    .map(|(_, v)| *v)
+                    .unwrap_or(p.neutral)
+            })
             .collect();
         apply(topo, &c, &v)
     }
@@ -267,7 +287,11 @@ pub fn excitation(kind: Excitation, duration_s: f64, seed: u64) -> Result<Log, B
     };
     match kind {
         Excitation::Ess => {
-            let mut s = Segments { rng: &mut rng, out: Vec::with_capacity(n), dt };
+            let mut s = Segments {
+                rng: &mut rng,
+                out: Vec::with_capacity(n),
+                dt,
+            };
             s.hold(0.0, 20.0);
             while s.out.len() < n {
                 let r = s.rng.uniform();
@@ -277,7 +301,11 @@ pub fn excitation(kind: Excitation, duration_s: f64, seed: u64) -> Result<Log, B
                     s.hold(0.0, d);
                 } else if r < 0.55 {
                     // A pulse (discharge or charge) of 5-30 s.
-                    let i = if s.rng.chance(0.65) { s.rng.range(30.0, 200.0) } else { -s.rng.range(20.0, 100.0) };
+                    let i = if s.rng.chance(0.65) {
+                        s.rng.range(30.0, 200.0)
+                    } else {
+                        -s.rng.range(20.0, 100.0)
+                    };
                     let d = s.rng.range(5.0, 30.0);
                     s.hold(i, d);
                 } else {
@@ -307,11 +335,19 @@ pub fn excitation(kind: Excitation, duration_s: f64, seed: u64) -> Result<Log, B
                 let base = smooth_profile(&mut rng, n, dt, 345.0, 375.0, 2.0);
                 base.iter().map(|v| v + 1.5 * rng.normal()).collect()
             };
-            let mut s = Segments { rng: &mut rng, out: Vec::with_capacity(n), dt };
+            let mut s = Segments {
+                rng: &mut rng,
+                out: Vec::with_capacity(n),
+                dt,
+            };
             s.hold(0.0, 2.0);
             while s.out.len() < n {
                 let r = s.rng.uniform();
-                let target = if s.rng.chance(0.7) { s.rng.range(0.0, 180.0) } else { -s.rng.range(0.0, 150.0) };
+                let target = if s.rng.chance(0.7) {
+                    s.rng.range(0.0, 180.0)
+                } else {
+                    -s.rng.range(0.0, 150.0)
+                };
                 if r < 0.5 {
                     s.hold(target, 0.1);
                 } else if r < 0.8 {
@@ -350,7 +386,11 @@ pub fn excitation(kind: Excitation, duration_s: f64, seed: u64) -> Result<Log, B
                     }
                 } else {
                     let target = rng.range(1000.0, 4500.0);
-                    let p_target = if rng.chance(0.15) { 0.0 } else { rng.range(5.0, 80.0) };
+                    let p_target = if rng.chance(0.15) {
+                        0.0
+                    } else {
+                        rng.range(5.0, 80.0)
+                    };
                     let mut p = pedal.last().copied().unwrap_or(0.0f64);
                     let rate = rng.range(20.0, 200.0);
                     for _ in 0..m {
@@ -363,7 +403,13 @@ pub fn excitation(kind: Excitation, duration_s: f64, seed: u64) -> Result<Log, B
             }
             add(&mut log, "engine_speed", speed)?;
             add(&mut log, "accel_pedal", pedal)?;
-            for c in ["fuel_rate", "manifold_pressure", "air_mass_flow", "engine_torque", "fuel_used"] {
+            for c in [
+                "fuel_rate",
+                "manifold_pressure",
+                "air_mass_flow",
+                "engine_torque",
+                "fuel_used",
+            ] {
                 add(&mut log, c, vec![0.0])?;
             }
         }
@@ -375,12 +421,20 @@ pub fn excitation(kind: Excitation, duration_s: f64, seed: u64) -> Result<Log, B
 pub fn measure(log: &Log, rng: &mut Rng) -> Result<Log, BenchError> {
     let mut out = Log::new(log.source.clone(), log.time.clone()).map_err(BenchError::Log)?;
     for c in log.columns() {
-        let s = if c.is_discrete() { None } else { sensor(&c.name) };
+        let s = if c.is_discrete() {
+            None
+        } else {
+            sensor(&c.name)
+        };
         let values = match s {
             Some(s) => c.values.iter().map(|&x| s.measure(x, rng)).collect(),
             None => c.values.clone(),
         };
-        out.add_column(Column { values, ..c.clone() }).map_err(BenchError::Log)?;
+        out.add_column(Column {
+            values,
+            ..c.clone()
+        })
+        .map_err(BenchError::Log)?;
     }
     Ok(out)
 }
@@ -388,42 +442,80 @@ pub fn measure(log: &Log, rng: &mut Rng) -> Result<Log, BenchError> {
 /// A synthetic measured log of a feed-forward bench: `def` (its shipped topology, prepared on
 /// the excitation) with `hidden` applied, run on `excitation`; the inputs and the compared
 /// outputs measured (noise and quantisation, seeded by `seed`).
-pub fn bench_log(def: &BenchDef, excitation: &Log, hidden: &[Hidden], seed: u64) -> Result<Log, BenchError> {
+pub fn bench_log(
+    def: &BenchDef,
+    excitation: &Log,
+    hidden: &[Hidden],
+    seed: u64,
+) -> Result<Log, BenchError> {
     let mut topo = def.topology(None)?;
     (def.prepare)(&mut topo, excitation)?;
     let topo = hide(&topo, hidden)?;
-    let run = simulate(def, &topo, excitation, &BenchOptions { decimate: 1, ..Default::default() })?;
-    let mut truth = Log::new(format!("synthetic {} (seed {seed})", def.name), excitation.time.clone()).map_err(BenchError::Log)?;
+    let run = simulate(
+        def,
+        &topo,
+        excitation,
+        &BenchOptions {
+            decimate: 1,
+            ..Default::default()
+        },
+    )?;
+    let mut truth = Log::new(
+        format!("synthetic {} (seed {seed})", def.name),
+        excitation.time.clone(),
+    )
+    .map_err(BenchError::Log)?;
     for c in excitation.columns() {
         if !run.trace.signals.contains(&c.name) {
             truth.add_column(c.clone()).map_err(BenchError::Log)?;
         }
     }
     for (k, name) in run.trace.signals.iter().enumerate() {
-        truth.add_column(column(name, run.trace.sim[k].clone())).map_err(BenchError::Log)?;
+        truth
+            .add_column(column(name, run.trace.sim[k].clone()))
+            .map_err(BenchError::Log)?;
     }
     measure(&truth, &mut Rng::new(seed))
 }
 
 /// The first `seconds` of a shipped cycle (`udds`, `us06`, `hwfet`).
 pub fn cycle_head(name: &str, seconds: f64) -> Result<Cycle, BenchError> {
-    let c = Cycle::builtin(name).ok_or_else(|| BenchError::Other(format!("no shipped cycle {name}")))?;
+    let c = Cycle::builtin(name)
+        .ok_or_else(|| BenchError::Other(format!("no shipped cycle {name}")))?;
     let n = c.time.iter().take_while(|&&t| t <= seconds + 1e-9).count();
-    Cycle::new(format!("{name}{seconds:.0}"), c.time[..n].to_vec(), c.speed[..n].to_vec(), c.grade.as_ref().map(|g| g[..n].to_vec()))
-        .map_err(|e| BenchError::Other(e.to_string()))
+    Cycle::new(
+        format!("{name}{seconds:.0}"),
+        c.time[..n].to_vec(),
+        c.speed[..n].to_vec(),
+        c.grade.as_ref().map(|g| g[..n].to_vec()),
+    )
+    .map_err(|e| BenchError::Other(e.to_string()))
 }
 
 /// A synthetic measured log of the closed-loop vehicle `topo` with `hidden` applied on
 /// `cycle`, recorded at [`LOG_RATE_HZ`] and measured (seeded by `seed`).
-pub fn vehicle_log(topo: &Topology, cycle: &Cycle, hidden: &[Hidden], seed: u64) -> Result<Log, BenchError> {
+pub fn vehicle_log(
+    topo: &Topology,
+    cycle: &Cycle,
+    hidden: &[Hidden],
+    seed: u64,
+) -> Result<Log, BenchError> {
     let topo = hide(topo, hidden)?;
     let decimate = ((1.0 / LOG_RATE_HZ) / topo.time_step_s).round().max(1.0) as usize;
     let path: PathBuf = std::env::temp_dir().join(format!(
         "p2sim_synth_{}_{}_{seed}.csv",
         std::process::id(),
-        Rng::new(seed ^ hidden.len() as u64).next_u64() ^ std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_nanos() as u64).unwrap_or(0)
+        Rng::new(seed ^ hidden.len() as u64).next_u64()
+            ^ std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)
+                .map(|d| d.as_nanos() as u64)
+                .unwrap_or(0)
     ));
-    let opts = RunOptions { out: Some(path.clone()), decimate, ..Default::default() };
+    let opts = RunOptions {
+        out: Some(path.clone()),
+        decimate,
+        ..Default::default()
+    };
     let r = run_vehicle(&topo, cycle, &opts);
     let log = r.and_then(|_| Log::read(&path, None).map_err(BenchError::Log));
     let _ = std::fs::remove_file(&path);

@@ -10,7 +10,7 @@ use std::time::Instant;
 
 use plant_data::Log;
 use plant_testbenches::bench::{self, BenchDef};
-use plant_testbenches::diagnose::{diagnose, Diagnosis, DiagnoseOptions};
+use plant_testbenches::diagnose::{diagnose, DiagnoseOptions, Diagnosis};
 use plant_testbenches::synth::{self, Excitation, Hidden, Rng};
 
 fn prepared(def: &BenchDef, log: &Log) -> plant_vehicle_assembly::Topology {
@@ -21,18 +21,30 @@ fn prepared(def: &BenchDef, log: &Log) -> plant_vehicle_assembly::Topology {
 
 fn run(def: &BenchDef, log: &Log, only: &[&str]) -> Diagnosis {
     let t = Instant::now();
-    let opts = DiagnoseOptions { only: only.iter().map(|s| s.to_string()).collect(), ..Default::default() };
-    let d = diagnose(def, prepared(def, log), log, &opts).unwrap_or_else(|e| panic!("diagnose: {e}"));
-    println!("diagnosis in {:.1} s ({} evaluations)\n{}", t.elapsed().as_secs_f64(), d.evaluations, d.table());
+    let opts = DiagnoseOptions {
+        only: only.iter().map(|s| s.to_string()).collect(),
+        ..Default::default()
+    };
+    let d =
+        diagnose(def, prepared(def, log), log, &opts).unwrap_or_else(|e| panic!("diagnose: {e}"));
+    println!(
+        "diagnosis in {:.1} s ({} evaluations)\n{}",
+        t.elapsed().as_secs_f64(),
+        d.evaluations,
+        d.table()
+    );
     d
 }
+
+/// A quantity computed from an extension's parameters (by key) on a log.
+type Derive = fn(&dyn Fn(&str) -> f64, &Log) -> f64;
 
 /// How the hidden parameter is compared with the fitted one.
 enum Compare {
     /// The parameter itself.
     Param(&'static str),
     /// A function of the fitted parameters against the same function of the hidden ones.
-    Derived(&'static str, fn(&dyn Fn(&str) -> f64, &Log) -> f64),
+    Derived(&'static str, Derive),
 }
 
 struct Case {
@@ -47,35 +59,67 @@ fn check(case: &Case, log: &Log, only: &[&str]) {
     let c0 = &d.causes[0];
     let hid = &case.hidden;
     let (what, hidden_value, fitted) = match &case.compare {
-        Compare::Param(k) => (k.to_string(), hid.values.iter().find(|(p, _)| p == k).expect("hidden key").1, c0.params.get(*k).copied().unwrap_or(f64::NAN)),
+        Compare::Param(k) => (
+            k.to_string(),
+            hid.values
+                .iter()
+                .find(|(p, _)| p == k)
+                .expect("hidden key")
+                .1,
+            c0.params.get(*k).copied().unwrap_or(f64::NAN),
+        ),
         Compare::Derived(name, f) => {
-            let hv = |k: &str| hid.values.iter().find(|(p, _)| p == k).map(|(_, v)| *v).unwrap_or_else(|| neutral(&hid.id, k));
+            let hv = |k: &str| {
+                hid.values
+                    .iter()
+                    .find(|(p, _)| p == k)
+                    .map(|(_, v)| *v)
+                    .unwrap_or_else(|| neutral(&hid.id, k))
+            };
             let fv = |k: &str| c0.params.get(k).copied().unwrap_or(f64::NAN);
             (name.to_string(), f(&hv, log), f(&fv, log))
         }
     };
     let err = 100.0 * (fitted - hidden_value) / hidden_value;
-    let rank = d.causes.iter().position(|c| c.id == hid.id).map(|r| r + 1).unwrap_or(0);
+    let rank = d
+        .causes
+        .iter()
+        .position(|c| c.id == hid.id)
+        .map(|r| r + 1)
+        .unwrap_or(0);
     println!(
         "RESULT | {} | {} | {what} | hidden {hidden_value:.5} | fitted {fitted:.5} | error {err:+.1} % | gain {:.1} % (all {:.1} %) | rank {rank} | {}",
         case.bench, hid.id, c0.gain_percent, c0.combined_gain_percent, d.verdict
     );
     assert_eq!(c0.id, hid.id, "the hidden extension must rank first");
-    assert!(err.abs() <= 15.0, "{}: {what} fitted {fitted} vs hidden {hidden_value} ({err:+.1} %)", hid.id);
+    assert!(
+        err.abs() <= 15.0,
+        "{}: {what} fitted {fitted} vs hidden {hidden_value} ({err:+.1} %)",
+        hid.id
+    );
     assert!(c0.gain_percent > 0.0, "positive held-out gain");
     assert!(c0.significant, "significant");
 }
 
 fn neutral(id: &str, key: &str) -> f64 {
-    plant_core::find_extension(id).and_then(|e| e.params.iter().find(|p| p.key == key)).map(|p| p.neutral).expect("param")
+    plant_core::find_extension(id)
+        .and_then(|e| e.params.iter().find(|p| p.key == key))
+        .map(|p| p.neutral)
+        .expect("param")
 }
 
 fn feed_forward(case: &Case, kind: Excitation, seconds: f64, seed: u64) {
     let def = bench::bench(case.bench).expect("bench");
     let t = Instant::now();
     let ex = synth::excitation(kind, seconds, seed).expect("excitation");
-    let log = synth::bench_log(def, &ex, std::slice::from_ref(&case.hidden), seed).expect("synthetic log");
-    println!("{} log of {} rows in {:.1} s", case.bench, log.len(), t.elapsed().as_secs_f64());
+    let log = synth::bench_log(def, &ex, std::slice::from_ref(&case.hidden), seed)
+        .expect("synthetic log");
+    println!(
+        "{} log of {} rows in {:.1} s",
+        case.bench,
+        log.len(),
+        t.elapsed().as_secs_f64()
+    );
     check(case, &log, &[]);
 }
 
@@ -85,7 +129,11 @@ fn strength(seed: u64, lo: f64, hi: f64) -> f64 {
 
 fn ess_case(id: &str, key: &'static str, lo: f64, hi: f64, seed: u64) {
     let v = strength(seed, lo, hi);
-    let case = Case { bench: "ess", hidden: Hidden::new(id, key, v), compare: Compare::Param(key) };
+    let case = Case {
+        bench: "ess",
+        hidden: Hidden::new(id, key, v),
+        compare: Compare::Param(key),
+    };
     feed_forward(&case, Excitation::Ess, 2400.0, seed);
 }
 
@@ -112,13 +160,24 @@ fn ess_ocv_offset() {
     let seed = 4;
     let mut rng = Rng::new(seed * 31);
     let v = rng.range(0.02, 0.06) * if rng.chance(0.5) { 1.0 } else { -1.0 };
-    let hidden = Hidden { id: "ess.ocv_offset".into(), at: None, values: vec![("ocv_offset_low_V".into(), v), ("ocv_offset_high_V".into(), v)] };
-    let at_mean_soc: fn(&dyn Fn(&str) -> f64, &Log) -> f64 = |p, log| {
+    let hidden = Hidden {
+        id: "ess.ocv_offset".into(),
+        at: None,
+        values: vec![
+            ("ocv_offset_low_V".into(), v),
+            ("ocv_offset_high_V".into(), v),
+        ],
+    };
+    let at_mean_soc: Derive = |p, log| {
         let soc = log.values("battery_soc").expect("soc");
         let m = soc.iter().sum::<f64>() / soc.len() as f64;
         p("ocv_offset_low_V") + (p("ocv_offset_high_V") - p("ocv_offset_low_V")) * m / 100.0
     };
-    let case = Case { bench: "ess", hidden, compare: Compare::Derived("offset at the mean SOC, V", at_mean_soc) };
+    let case = Case {
+        bench: "ess",
+        hidden,
+        compare: Compare::Derived("offset at the mean SOC, V", at_mean_soc),
+    };
     feed_forward(&case, Excitation::Ess, 2400.0, seed);
 }
 
@@ -131,48 +190,94 @@ fn ess_thermal() {
 fn ess_current_delay() {
     let seed = 6;
     let v = strength(seed, 0.03, 0.15);
-    let case = Case { bench: "ess", hidden: Hidden::new("signal.delay", "delay_s", v).at("battery_current"), compare: Compare::Param("delay_s") };
+    let case = Case {
+        bench: "ess",
+        hidden: Hidden::new("signal.delay", "delay_s", v).at("battery_current"),
+        compare: Compare::Param("delay_s"),
+    };
     feed_forward(&case, Excitation::Ess, 2400.0, seed);
 }
 
 fn emachine_case(hidden: Hidden, key: &'static str, seed: u64) {
-    let case = Case { bench: "emachine", hidden, compare: Compare::Param(key) };
+    let case = Case {
+        bench: "emachine",
+        hidden,
+        compare: Compare::Param(key),
+    };
     feed_forward(&case, Excitation::Emachine, 600.0, seed);
 }
 
 #[test]
 fn emachine_torque_slew() {
     let seed = 7;
-    emachine_case(Hidden::new("emachine.torque_slew", "torque_slew_Nm_per_s", strength(seed, 800.0, 3000.0)), "torque_slew_Nm_per_s", seed);
+    emachine_case(
+        Hidden::new(
+            "emachine.torque_slew",
+            "torque_slew_Nm_per_s",
+            strength(seed, 800.0, 3000.0),
+        ),
+        "torque_slew_Nm_per_s",
+        seed,
+    );
 }
 
 #[test]
 fn emachine_loss_scale() {
     let seed = 8;
-    emachine_case(Hidden::new("emachine.loss_scale", "loss_scale", strength(seed, 1.2, 1.8)), "loss_scale", seed);
+    emachine_case(
+        Hidden::new(
+            "emachine.loss_scale",
+            "loss_scale",
+            strength(seed, 1.2, 1.8),
+        ),
+        "loss_scale",
+        seed,
+    );
 }
 
 #[test]
 fn emachine_command_delay() {
     let seed = 9;
-    emachine_case(Hidden::new("signal.delay", "delay_s", strength(seed, 0.03, 0.15)).at("motor_torque_cmd"), "delay_s", seed);
+    emachine_case(
+        Hidden::new("signal.delay", "delay_s", strength(seed, 0.03, 0.15)).at("motor_torque_cmd"),
+        "delay_s",
+        seed,
+    );
 }
 
 fn engine_case(hidden: Hidden, key: &'static str, kind: Excitation, seed: u64) {
-    let case = Case { bench: "engine", hidden, compare: Compare::Param(key) };
+    let case = Case {
+        bench: "engine",
+        hidden,
+        compare: Compare::Param(key),
+    };
     feed_forward(&case, kind, 900.0, seed);
 }
 
 #[test]
 fn engine_fuel_scale() {
     let seed = 10;
-    engine_case(Hidden::new("engine.fuel_scale", "fuel_scale", strength(seed, 1.05, 1.2)), "fuel_scale", Excitation::Engine, seed);
+    engine_case(
+        Hidden::new("engine.fuel_scale", "fuel_scale", strength(seed, 1.05, 1.2)),
+        "fuel_scale",
+        Excitation::Engine,
+        seed,
+    );
 }
 
 #[test]
 fn engine_manifold_lag() {
     let seed = 11;
-    engine_case(Hidden::new("engine.manifold_lag", "manifold_volume_scale", strength(seed, 2.0, 5.0)), "manifold_volume_scale", Excitation::Engine, seed);
+    engine_case(
+        Hidden::new(
+            "engine.manifold_lag",
+            "manifold_volume_scale",
+            strength(seed, 2.0, 5.0),
+        ),
+        "manifold_volume_scale",
+        Excitation::Engine,
+        seed,
+    );
 }
 
 #[test]
@@ -180,7 +285,12 @@ fn engine_idle_control() {
     let seed = 12;
     let mut rng = Rng::new(seed * 31);
     let v = rng.range(50.0, 150.0) * if rng.chance(0.5) { 1.0 } else { -1.0 };
-    engine_case(Hidden::new("engine.idle_control", "idle_speed_offset_rpm", v), "idle_speed_offset_rpm", Excitation::EngineIdle, seed);
+    engine_case(
+        Hidden::new("engine.idle_control", "idle_speed_offset_rpm", v),
+        "idle_speed_offset_rpm",
+        Excitation::EngineIdle,
+        seed,
+    );
 }
 
 /// A synthetic log of the closed-loop `vehicle` bench topology (wsu_p2) on the first
@@ -189,20 +299,47 @@ fn vehicle_log(hidden: &[Hidden], cycle: &str, seconds: f64, seed: u64) -> Log {
     let def = bench::bench("vehicle").expect("bench");
     let topo = def.topology(None).expect("topology");
     let t = Instant::now();
-    let log = synth::vehicle_log(&topo, &synth::cycle_head(cycle, seconds).expect("cycle"), hidden, seed).expect("vehicle log");
-    println!("vehicle log of {} rows in {:.1} s", log.len(), t.elapsed().as_secs_f64());
+    let log = synth::vehicle_log(
+        &topo,
+        &synth::cycle_head(cycle, seconds).expect("cycle"),
+        hidden,
+        seed,
+    )
+    .expect("vehicle log");
+    println!(
+        "vehicle log of {} rows in {:.1} s",
+        log.len(),
+        t.elapsed().as_secs_f64()
+    );
     log
 }
 
 fn vehicle_case(hidden: Hidden, compare: Compare, seed: u64, only: &[&str]) {
     let log = vehicle_log(std::slice::from_ref(&hidden), "udds", 500.0, seed);
-    check(&Case { bench: "vehicle", hidden, compare }, &log, only);
+    check(
+        &Case {
+            bench: "vehicle",
+            hidden,
+            compare,
+        },
+        &log,
+        only,
+    );
 }
 
 #[test]
 fn vehicle_accessory_load() {
     let seed = 21;
-    vehicle_case(Hidden::new("accessory.load", "extra_power_W", strength(seed, 200.0, 800.0)), Compare::Param("extra_power_W"), seed, &[]);
+    vehicle_case(
+        Hidden::new(
+            "accessory.load",
+            "extra_power_W",
+            strength(seed, 200.0, 800.0),
+        ),
+        Compare::Param("extra_power_W"),
+        seed,
+        &[],
+    );
 }
 
 /// Hidden: `road_load_a_N` (80-250 N, B = C = 0). The three coefficients trade off over one
@@ -210,24 +347,57 @@ fn vehicle_accessory_load() {
 #[test]
 fn vehicle_road_load() {
     let seed = 22;
-    let at_mean_speed: fn(&dyn Fn(&str) -> f64, &Log) -> f64 = |p, log| {
-        let v: Vec<f64> = log.values("vehicle_speed").expect("speed").iter().filter(|&&x| x > 1.0).map(|x| x / 3.6).collect();
+    let at_mean_speed: Derive = |p, log| {
+        let v: Vec<f64> = log
+            .values("vehicle_speed")
+            .expect("speed")
+            .iter()
+            .filter(|&&x| x > 1.0)
+            .map(|x| x / 3.6)
+            .collect();
         let m = v.iter().sum::<f64>() / v.len() as f64;
         p("road_load_a_N") + p("road_load_b_N_s_per_m") * m + p("road_load_c_N_s2_per_m2") * m * m
     };
-    vehicle_case(Hidden::new("chassis.road_load", "road_load_a_N", strength(seed, 80.0, 250.0)), Compare::Derived("extra force at the mean moving speed, N", at_mean_speed), seed, &[]);
+    vehicle_case(
+        Hidden::new(
+            "chassis.road_load",
+            "road_load_a_N",
+            strength(seed, 80.0, 250.0),
+        ),
+        Compare::Derived("extra force at the mean moving speed, N", at_mean_speed),
+        seed,
+        &[],
+    );
 }
 
 #[test]
 fn vehicle_mass() {
     let seed = 23;
-    vehicle_case(Hidden::new("chassis.mass", "extra_mass_kg", strength(seed, 150.0, 500.0)), Compare::Param("extra_mass_kg"), seed, &[]);
+    vehicle_case(
+        Hidden::new(
+            "chassis.mass",
+            "extra_mass_kg",
+            strength(seed, 150.0, 500.0),
+        ),
+        Compare::Param("extra_mass_kg"),
+        seed,
+        &[],
+    );
 }
 
 #[test]
 fn vehicle_spin_loss() {
     let seed = 24;
-    vehicle_case(Hidden::new("driveline.spin_loss", "spin_loss_a_Nm", strength(seed, 5.0, 20.0)), Compare::Param("spin_loss_a_Nm"), seed, &[]);
+    vehicle_case(
+        Hidden::new(
+            "driveline.spin_loss",
+            "spin_loss_a_Nm",
+            strength(seed, 5.0, 20.0),
+        ),
+        Compare::Param("spin_loss_a_Nm"),
+        seed,
+        &[],
+    );
 }
 
 /// Two hidden effects at once: both must be found (the first two causes, both significant).
@@ -235,17 +405,40 @@ fn vehicle_spin_loss() {
 fn vehicle_two_effects() {
     let seed = 25;
     let hidden = [
-        Hidden::new("accessory.load", "extra_power_W", strength(seed, 300.0, 800.0)),
-        Hidden::new("chassis.road_load", "road_load_a_N", strength(seed + 1, 120.0, 250.0)),
+        Hidden::new(
+            "accessory.load",
+            "extra_power_W",
+            strength(seed, 300.0, 800.0),
+        ),
+        Hidden::new(
+            "chassis.road_load",
+            "road_load_a_N",
+            strength(seed + 1, 120.0, 250.0),
+        ),
     ];
     let log = vehicle_log(&hidden, "udds", 500.0, seed);
     let d = run(bench::bench("vehicle").expect("bench"), &log, &[]);
     let ids: Vec<&str> = d.causes.iter().take(2).map(|c| c.id.as_str()).collect();
-    println!("RESULT | vehicle | two effects | first two causes {ids:?} | significant {:?} | {}", d.causes.iter().take(2).map(|c| c.significant).collect::<Vec<_>>(), d.verdict);
+    println!(
+        "RESULT | vehicle | two effects | first two causes {ids:?} | significant {:?} | {}",
+        d.causes
+            .iter()
+            .take(2)
+            .map(|c| c.significant)
+            .collect::<Vec<_>>(),
+        d.verdict
+    );
     for h in &hidden {
-        assert!(ids.contains(&h.id.as_str()), "{} not among the first two causes {ids:?}", h.id);
+        assert!(
+            ids.contains(&h.id.as_str()),
+            "{} not among the first two causes {ids:?}",
+            h.id
+        );
     }
-    assert!(d.causes[0].significant && d.causes[1].significant, "both significant");
+    assert!(
+        d.causes[0].significant && d.causes[1].significant,
+        "both significant"
+    );
 }
 
 /// Only noise: the verdict must be "no significant discrepancy" in at least 19 of 20 seeds.
@@ -259,7 +452,10 @@ fn ess_noise_only() {
         let opts = DiagnoseOptions::default();
         let d = diagnose(def, prepared(def, &log), &log, &opts).expect("diagnose");
         let c = &d.causes[0];
-        println!("NOISE | seed {seed} | {} | best {} gain {:.1} % (all {:.1} %)", d.verdict, c.id, c.gain_percent, c.combined_gain_percent);
+        println!(
+            "NOISE | seed {seed} | {} | best {} gain {:.1} % (all {:.1} %)",
+            d.verdict, c.id, c.gain_percent, c.combined_gain_percent
+        );
         ok += usize::from(d.verdict == "no significant discrepancy");
     }
     println!("RESULT | noise only | {ok} / 20 no significant discrepancy");
