@@ -15,6 +15,8 @@
 //! three documented exceptions that are engineering norms of the reference: percentages (`%`),
 //! indices (gear, mode, state) and flags (0/1).
 
+#![cfg_attr(test, allow(clippy::unwrap_used))]
+
 pub mod component;
 pub mod error;
 pub mod extension;

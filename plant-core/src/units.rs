@@ -97,7 +97,7 @@ pub const UNITS: &[(&str, Quantity, f64, f64)] = &[
     ("hPa", Quantity::Pressure, 100.0, 0.0),
     ("mbar", Quantity::Pressure, 100.0, 0.0),
     ("bar", Quantity::Pressure, 1e5, 0.0),
-    ("psi", Quantity::Pressure, 6894.757_293, 0.0),
+    ("psi", Quantity::Pressure, 6_894.757_293, 0.0),
     ("kg/s", Quantity::MassFlow, 1.0, 0.0),
     ("g/s", Quantity::MassFlow, 1e-3, 0.0),
     ("mg/s", Quantity::MassFlow, 1e-6, 0.0),

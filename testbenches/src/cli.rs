@@ -325,8 +325,11 @@ fn run_cmd(a: RunArgs) -> Result<()> {
     Ok(())
 }
 
+/// The bench, its prepared topology, the log and the `--set` overrides of a model command.
+type ModelSetup = (&'static bench::BenchDef, plant_vehicle_assembly::Topology, Log, Vec<(String, Value)>);
+
 /// The bench, its prepared topology and the log of a model command.
-fn model_setup(m: &ModelArgs) -> Result<(&'static bench::BenchDef, plant_vehicle_assembly::Topology, Log, Vec<(String, Value)>)> {
+fn model_setup(m: &ModelArgs) -> Result<ModelSetup> {
     let def = bench::bench(&m.bench)?;
     let log = read_log(&m.data.data, m.data.map.as_deref(), &m.data.consts)?;
     let refs: Vec<&str> = def.required.to_vec();

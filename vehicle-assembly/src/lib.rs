@@ -15,6 +15,8 @@
 //! Components are found through `plant_core`'s registry only: this crate depends on no
 //! component crate.
 
+#![cfg_attr(test, allow(clippy::unwrap_used))]
+
 pub mod assembly;
 pub mod error;
 pub mod resolve;

@@ -116,7 +116,20 @@ fn resolve_depth(
 
 /// Sets `path` (dot-separated, e.g. `thermal.mass_kg` or `gear_ratios.0`) in `params` to
 /// `value`. The path must already exist: an unknown path is an error listing the keys there.
+///
+/// One exception: `ext.<key>` may name an extension parameter that is not yet set (the
+/// component's parameter schema then decides whether it exists), so that a model extension
+/// or a fault can be switched on from the command line.
 pub fn set_path(params: &mut Value, path: &str, value: Value) -> Result<(), String> {
+    if let (Some(key), Value::Object(map)) = (path.strip_prefix("ext."), &mut *params) {
+        if !key.contains('.') {
+            let ext = map.entry("ext").or_insert_with(|| Value::Object(Default::default()));
+            if let Value::Object(e) = ext {
+                e.insert(key.to_string(), value);
+                return Ok(());
+            }
+        }
+    }
     let mut cur = params;
     let parts: Vec<&str> = path.split('.').collect();
     for (n, part) in parts.iter().enumerate() {
@@ -198,5 +211,7 @@ mod tests {
         assert_eq!(v["ratios"][1], 3);
         let e = set_path(&mut v, "masss_kg", parse_value("1")).unwrap_err();
         assert!(e.contains("mass_kg"), "{e}");
+        set_path(&mut v, "ext.extra_mass_kg", parse_value("100")).unwrap();
+        assert_eq!(v["ext"]["extra_mass_kg"], 100);
     }
 }

@@ -1,3 +1,4 @@
+#![allow(clippy::unwrap_used)]
 #![allow(non_snake_case)]
 //! Assembly checks and the run loop, on small test components registered here.
 
