@@ -60,6 +60,7 @@ struct External {
     sampler: Sampler,
     interp: Interp,
     delay_s: f64,
+    window_s: f64,
 }
 
 #[derive(Debug, Clone)]
@@ -323,7 +324,16 @@ impl Assembly {
             }
             let slot = bus.len();
             bus.push(in_ports[tc][ti].start);
-            externals.push(External { slot, sampler: Sampler::new(series), interp: b.interp, delay_s: b.delay_s });
+            if !(b.window_s.is_finite() && b.window_s >= 0.0) {
+                return Err(AssemblyError::Invalid(format!("{context}: window_s must be >= 0, found {}", b.window_s)));
+            }
+            externals.push(External {
+                slot,
+                sampler: Sampler::new(series),
+                interp: b.interp,
+                delay_s: b.delay_s,
+                window_s: if b.interp == Interp::Slope { b.window_s } else { 0.0 },
+            });
             in_slots[tc][ti] = Some(slot);
             drivers[tc][ti] = format!("log signal {}", b.signal);
         }
@@ -486,7 +496,11 @@ impl Assembly {
         let t = self.time();
         let ctx = StepCtx { t, dt: self.dt, step: self.step };
         for e in &mut self.externals {
-            self.bus[e.slot] = e.sampler.sample(t - e.delay_s, e.interp);
+            self.bus[e.slot] = if e.window_s > 0.0 {
+                e.sampler.window_slope(t - e.delay_s, e.window_s)
+            } else {
+                e.sampler.sample(t - e.delay_s, e.interp)
+            };
         }
         let mut env = Env {
             comps: &self.comps,

@@ -102,6 +102,39 @@ impl Sampler {
     }
 }
 
+impl Sampler {
+    /// The slope of the linear interpolant over the centred window `[t - w/2, t + w/2]`
+    /// (clamped to the series), per second. Binary search: no cursor state.
+    pub fn window_slope(&self, t: f64, w: f64) -> f64 {
+        let ts = &self.series.time;
+        let n = ts.len();
+        if n < 2 || !(w > 0.0) {
+            return 0.0;
+        }
+        let a = (t - 0.5 * w).max(ts[0]);
+        let b = (t + 0.5 * w).min(ts[n - 1]);
+        if b <= a {
+            return 0.0;
+        }
+        (self.linear_at(b) - self.linear_at(a)) / (b - a)
+    }
+
+    fn linear_at(&self, t: f64) -> f64 {
+        let ts = &self.series.time;
+        let vs = &self.series.values;
+        let n = ts.len();
+        if t <= ts[0] {
+            return vs[0];
+        }
+        if t >= ts[n - 1] {
+            return vs[n - 1];
+        }
+        let i = ts.partition_point(|&x| x <= t) - 1;
+        let w = (t - ts[i]) / (ts[i + 1] - ts[i]);
+        vs[i] + w * (vs[i + 1] - vs[i])
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -118,5 +151,7 @@ mod tests {
         assert_eq!(a.sample(5.0, Interp::Slope), 0.0);
         assert_eq!(a.sample(0.25, Interp::Linear), 0.5);
         assert_eq!(a.sample(-1.0, Interp::Hold), 0.0);
+        assert!((a.window_slope(1.0, 1.0) - 1.0).abs() < 1e-12);
+        assert!((a.window_slope(0.25, 0.5) - 2.0).abs() < 1e-12);
     }
 }

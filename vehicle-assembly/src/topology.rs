@@ -115,6 +115,10 @@ pub struct InputBinding {
     /// Transport delay, s: the input reads the signal at `t - delay_s` (CAN latency).
     #[serde(default, skip_serializing_if = "is_zero")]
     pub delay_s: f64,
+    /// For `slope`: the slope over a centred window of this length, s, instead of the segment
+    /// containing t (a speed trace logged at a high rate with noise, read as a reference).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub window_s: f64,
 }
 
 fn is_zero(v: &f64) -> bool {

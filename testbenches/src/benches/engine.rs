@@ -49,6 +49,7 @@ fn prepare(topo: &mut Topology, log: &Log) -> Result<(), BenchError> {
             interp: Interp::Linear,
             default: None,
             delay_s: 0.0,
+            window_s: 0.0,
         });
         if !log.has("accel_pedal") {
             if let Some(b) = topo.input_binding_mut("ecm.accel_pedal") {

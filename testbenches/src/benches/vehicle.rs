@@ -148,6 +148,7 @@ fn prepare_mixed(topo: &mut Topology, log: &Log) -> Result<(), BenchError> {
         interp: Interp::Linear,
         default: None,
         delay_s: 0.0,
+            window_s: 0.0,
     });
     Ok(())
 }
@@ -168,6 +169,7 @@ fn prepare_pedals(topo: &mut Topology, log: &Log) -> Result<(), BenchError> {
             interp: Interp::Linear,
             default: None,
             delay_s: f64::from(c.delay) * dt,
+            window_s: 0.0,
         });
     }
     topo.connections
