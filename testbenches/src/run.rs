@@ -210,13 +210,18 @@ pub fn run_vehicle(topo: &Topology, cycle: &Cycle, opts: &RunOptions) -> Result<
         }
         None => (f64::NAN, f64::NAN),
     };
-    let cycle = if opts.repeat > 1 { cycle.repeat(opts.repeat) } else { cycle.clone() };
+    // Repeats read the cycle periodically instead of copying it: memory stays flat.
+    let repeats = opts.repeat.max(1);
+    let period = if cycle.time.len() >= 2 { cycle.duration() + (cycle.time[1] - cycle.time[0]) } else { 0.0 };
     let log = cycle.to_log()?;
     let source = LogSource::new(&log);
     let build = BuildOptions { base: String::new(), overrides: opts.overrides.clone() };
     let mut asm = Assembly::build(&topo, &Resolver, &source, &build)?;
     let dt = asm.dt();
-    let duration = cycle.duration();
+    let duration = if repeats > 1 { cycle.duration() + (repeats - 1) as f64 * period } else { cycle.duration() };
+    if repeats > 1 {
+        asm.set_input_period(period);
+    }
     let n_steps = (duration / dt + 1e-9).floor() as u64 + 1;
 
     let chassis = component_of_kind(&topo, "drivetrain.chassis");
@@ -264,7 +269,8 @@ pub fn run_vehicle(topo: &Topology, cycle: &Cycle, opts: &RunOptions) -> Result<
         asm.evaluate();
         let t = asm.time();
         let v = asm.value(probe.speed);
-        let e = (v - ref_speed.linear(t)) * 3.6;
+        let tr = if repeats > 1 { t.rem_euclid(period) } else { t };
+        let e = (v - ref_speed.linear(tr)) * 3.6;
         se2 += e * e;
         se_max = se_max.max(e.abs());
         let pedal = probe.accel.map(|s| asm.value(s)).unwrap_or(0.0);
@@ -315,7 +321,7 @@ pub fn run_vehicle(topo: &Topology, cycle: &Cycle, opts: &RunOptions) -> Result<
     let per_km = |x: f64| if km > 1e-9 { x / km } else { f64::NAN };
     Ok(RunSummary {
         vehicle: topo.name.clone(),
-        cycle: cycle.name.clone(),
+        cycle: if repeats > 1 { format!("{}x{repeats}", cycle.name) } else { cycle.name.clone() },
         distance_km: km,
         duration_s: n_steps as f64 * dt,
         fuel_g,

@@ -106,6 +106,7 @@ pub struct Assembly {
     t0: f64,
     step: u64,
     stats: LoopStats,
+    period: f64,
 }
 
 fn parse_path<'a>(context: &str, path: &'a str) -> Result<(&'a str, &'a str), AssemblyError> {
@@ -392,6 +393,7 @@ impl Assembly {
             t0: 0.0,
             step: 0,
             stats: LoopStats::default(),
+            period: 0.0,
         })
     }
 
@@ -414,6 +416,13 @@ impl Assembly {
     /// Sets the start time (before the first step).
     pub fn set_start_time(&mut self, t0: f64) {
         self.t0 = t0;
+    }
+
+    /// Makes every external input periodic: it is read at `t mod period` (0 switches this
+    /// off). A cycle driven N times back to back then needs no N-fold copy of its data, so
+    /// memory does not grow with the run.
+    pub fn set_input_period(&mut self, period: f64) {
+        self.period = if period.is_finite() && period > 0.0 { period } else { 0.0 };
     }
     /// Algebraic-loop counters.
     pub fn loop_stats(&self) -> LoopStats {
@@ -495,11 +504,12 @@ impl Assembly {
     pub fn evaluate(&mut self) {
         let t = self.time();
         let ctx = StepCtx { t, dt: self.dt, step: self.step };
+        let ts = if self.period > 0.0 { t.rem_euclid(self.period) } else { t };
         for e in &mut self.externals {
             self.bus[e.slot] = if e.window_s > 0.0 {
-                e.sampler.window_slope(t - e.delay_s, e.window_s)
+                e.sampler.window_slope(ts - e.delay_s, e.window_s)
             } else {
-                e.sampler.sample(t - e.delay_s, e.interp)
+                e.sampler.sample(ts - e.delay_s, e.interp)
             };
         }
         let mut env = Env {
