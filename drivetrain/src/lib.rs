@@ -52,6 +52,13 @@ plant_core::register_extension!(plant_core::Extension {
 plant_core::register_extension!(plant_core::Extension {
     id: "chassis.mass",
     kind: "drivetrain.chassis",
-    cause: "The vehicle is heavier or lighter than modelled (payload, passengers, a different build).",
-    params: &[plant_core::ExtParam { key: "extra_mass_kg", unit: "kg", lo: -400.0, hi: 1200.0, neutral: 0.0 }],
+    cause:
+        "The vehicle is heavier or lighter than modelled (payload, passengers, a different build).",
+    params: &[plant_core::ExtParam {
+        key: "extra_mass_kg",
+        unit: "kg",
+        lo: -400.0,
+        hi: 1200.0,
+        neutral: 0.0
+    }],
 });

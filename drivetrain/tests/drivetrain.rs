@@ -81,7 +81,8 @@ impl Block {
         self.y[i]
     }
     fn eval(&mut self, ctx: &StepCtx) {
-        self.c.outputs(ctx, Inputs::new(&self.u), Outputs(&mut self.y));
+        self.c
+            .outputs(ctx, Inputs::new(&self.u), Outputs(&mut self.y));
     }
     fn update(&mut self, ctx: &StepCtx) {
         self.c.update(ctx, Inputs::new(&self.u));

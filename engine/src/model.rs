@@ -797,7 +797,15 @@ impl Engine {
             self.p_map = ambient_pa;
             self.initialized = true;
         }
-        self.advance(o, dt, throttle_pct, fuel_on, speed_rad_s, ambient_k, ambient_pa);
+        self.advance(
+            o,
+            dt,
+            throttle_pct,
+            fuel_on,
+            speed_rad_s,
+            ambient_k,
+            ambient_pa,
+        );
     }
 
     /// The state update of [`update`](Engine::update) with the step's outputs `o` already

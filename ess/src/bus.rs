@@ -134,7 +134,9 @@ impl Component for HvBus {
         let s = HvBus::state(u.get(i::bms_state), u.flag(i::contactors_closed));
         let v_bus = HvBus::bus_voltage(s, u.get(i::precharge_voltage), u.get(i::pack_voltage));
         let mcu = match s {
-            BusState::Closed => u.get(i::mcu_current) + HvBus::power_current(u.get(i::mcu_power), v_bus),
+            BusState::Closed => {
+                u.get(i::mcu_current) + HvBus::power_current(u.get(i::mcu_power), v_bus)
+            }
             _ => 0.0,
         };
         let current = HvBus::pack_current(

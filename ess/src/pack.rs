@@ -429,7 +429,10 @@ impl Component for Pack {
         y.set(ports::output::cell_temp, self.cell_temp_k());
         y.set(ports::output::ocv_voltage, self.ocv_voltage());
         y.set(ports::output::ocv, self.ocv());
-        y.set(ports::output::insulation_resistance, self.params.insulation_resistance_ohm);
+        y.set(
+            ports::output::insulation_resistance,
+            self.params.insulation_resistance_ohm,
+        );
     }
     fn update(&mut self, ctx: &StepCtx, u: Inputs<'_>) {
         self.step(

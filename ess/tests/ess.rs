@@ -623,7 +623,10 @@ fn hv_bus_routes_by_contactor_state() {
     let u = [2.0, 1.0, 0.0, 0.0, 380.0, 0.0, 38000.0, 3.0, 0.0];
     let mut y = [0.0; 3];
     c.outputs(&s, Inputs::new(&u), Outputs(&mut y));
-    assert!((y[2] - 100.0).abs() < 1e-12 && (y[0] - 103.0).abs() < 1e-12, "{y:?}");
+    assert!(
+        (y[2] - 100.0).abs() < 1e-12 && (y[0] - 103.0).abs() < 1e-12,
+        "{y:?}"
+    );
     assert_eq!(eval(2.0, 1.0), [105.0, 380.0]);
     assert_eq!(
         eval(3.0, 1.0),

@@ -6,7 +6,9 @@ use thiserror::Error;
 #[derive(Debug, Clone, Error, PartialEq)]
 pub enum TableError {
     /// An axis value is not larger than the one before it.
-    #[error("axis {axis} is not strictly increasing: value {value} at index {index} follows {previous}")]
+    #[error(
+        "axis {axis} is not strictly increasing: value {value} at index {index} follows {previous}"
+    )]
     NonIncreasing {
         /// Axis name (or number when unnamed).
         axis: String,
@@ -55,13 +57,20 @@ pub struct ParamError {
 impl ParamError {
     /// A new error at `path`.
     pub fn new(path: impl Into<String>, message: impl Into<String>) -> Self {
-        ParamError { path: path.into(), message: message.into() }
+        ParamError {
+            path: path.into(),
+            message: message.into(),
+        }
     }
 
     /// The same error with `prefix.` in front of its path.
     pub fn within(mut self, prefix: &str) -> Self {
         if !prefix.is_empty() {
-            self.path = if self.path.is_empty() { prefix.to_string() } else { format!("{prefix}.{}", self.path) };
+            self.path = if self.path.is_empty() {
+                prefix.to_string()
+            } else {
+                format!("{prefix}.{}", self.path)
+            };
         }
         self
     }

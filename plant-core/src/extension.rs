@@ -50,7 +50,9 @@ pub fn extensions() -> Vec<&'static Extension> {
 
 /// The extension registered as `id`.
 pub fn find_extension(id: &str) -> Option<&'static Extension> {
-    inventory::iter::<Extension>.into_iter().find(|e| e.id == id)
+    inventory::iter::<Extension>
+        .into_iter()
+        .find(|e| e.id == id)
 }
 
 /// Registers an extension: `register_extension!(Extension { id: ..., ... });`

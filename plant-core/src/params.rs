@@ -27,7 +27,10 @@ pub fn check_finite(path: &str, v: f64) -> Result<f64, ParamError> {
     if v.is_finite() {
         Ok(v)
     } else {
-        Err(ParamError::new(path, format!("must be a finite number, found {v}")))
+        Err(ParamError::new(
+            path,
+            format!("must be a finite number, found {v}"),
+        ))
     }
 }
 
@@ -37,7 +40,10 @@ pub fn check_positive(path: &str, v: f64) -> Result<f64, ParamError> {
     if v > 0.0 {
         Ok(v)
     } else {
-        Err(ParamError::new(path, format!("must be positive, found {v}")))
+        Err(ParamError::new(
+            path,
+            format!("must be positive, found {v}"),
+        ))
     }
 }
 
@@ -47,7 +53,10 @@ pub fn check_non_negative(path: &str, v: f64) -> Result<f64, ParamError> {
     if v >= 0.0 {
         Ok(v)
     } else {
-        Err(ParamError::new(path, format!("must not be negative, found {v}")))
+        Err(ParamError::new(
+            path,
+            format!("must not be negative, found {v}"),
+        ))
     }
 }
 
@@ -57,7 +66,10 @@ pub fn check_range(path: &str, v: f64, lo: f64, hi: f64) -> Result<f64, ParamErr
     if (lo..=hi).contains(&v) {
         Ok(v)
     } else {
-        Err(ParamError::new(path, format!("must lie in [{lo}, {hi}], found {v}")))
+        Err(ParamError::new(
+            path,
+            format!("must lie in [{lo}, {hi}], found {v}"),
+        ))
     }
 }
 
@@ -67,7 +79,10 @@ pub fn check_efficiency(path: &str, v: f64) -> Result<f64, ParamError> {
     if v > 0.0 && v <= 1.0 {
         Ok(v)
     } else {
-        Err(ParamError::new(path, format!("an efficiency must lie in (0, 1], found {v}")))
+        Err(ParamError::new(
+            path,
+            format!("an efficiency must lie in (0, 1], found {v}"),
+        ))
     }
 }
 

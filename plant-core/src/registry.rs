@@ -39,7 +39,9 @@ pub fn kinds() -> Vec<&'static ComponentKind> {
 
 /// The kind registered under `name`.
 pub fn find_kind(name: &str) -> Option<&'static ComponentKind> {
-    inventory::iter::<ComponentKind>.into_iter().find(|k| k.kind == name)
+    inventory::iter::<ComponentKind>
+        .into_iter()
+        .find(|k| k.kind == name)
 }
 
 /// Registers a component kind: `register_component!("ess.thevenin", "summary", build_fn);`

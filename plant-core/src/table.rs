@@ -56,10 +56,18 @@ fn check_axis(name: &str, v: &[f64]) -> Result<(), TableError> {
     }
     for (i, x) in v.iter().enumerate() {
         if !x.is_finite() {
-            return Err(TableError::NonFinite { what: format!("axis {name}"), index: i });
+            return Err(TableError::NonFinite {
+                what: format!("axis {name}"),
+                index: i,
+            });
         }
         if i > 0 && *x <= v[i - 1] {
-            return Err(TableError::NonIncreasing { axis: name.to_string(), index: i, previous: v[i - 1], value: *x });
+            return Err(TableError::NonIncreasing {
+                axis: name.to_string(),
+                index: i,
+                previous: v[i - 1],
+                value: *x,
+            });
         }
     }
     Ok(())
@@ -67,7 +75,10 @@ fn check_axis(name: &str, v: &[f64]) -> Result<(), TableError> {
 
 fn check_values(v: &[f64]) -> Result<(), TableError> {
     match v.iter().position(|x| !x.is_finite()) {
-        Some(i) => Err(TableError::NonFinite { what: "values".into(), index: i }),
+        Some(i) => Err(TableError::NonFinite {
+            what: "values".into(),
+            index: i,
+        }),
         None => Ok(()),
     }
 }
@@ -93,8 +104,15 @@ impl Locator {
         }
         let span = xs[n - 1] - xs[0];
         let h = span / (n - 1) as f64;
-        if xs.windows(2).all(|w| ((w[1] - w[0]) - h).abs() <= 1e-9 * h.abs()) {
-            return Locator { inv: 1.0 / h, scale: 0.0, lut: Vec::new() };
+        if xs
+            .windows(2)
+            .all(|w| ((w[1] - w[0]) - h).abs() <= 1e-9 * h.abs())
+        {
+            return Locator {
+                inv: 1.0 / h,
+                scale: 0.0,
+                lut: Vec::new(),
+            };
         }
         let nb = 4 * n;
         let scale = nb as f64 / span;
@@ -107,7 +125,11 @@ impl Locator {
             }
             lut.push(i as u32);
         }
-        Locator { inv: 0.0, scale, lut }
+        Locator {
+            inv: 0.0,
+            scale,
+            lut,
+        }
     }
 
     /// `(i, w)` such that the value is `(1 - w) f[i] + w f[i + 1]`, clamped (`w` in [0, 1]);
@@ -157,19 +179,43 @@ impl Table1D {
     }
 
     /// A table with axis name and units, checked.
-    pub fn with_names(axis_name: &str, axis_unit: &str, unit: &str, x: Vec<f64>, y: Vec<f64>) -> Result<Self, TableError> {
+    pub fn with_names(
+        axis_name: &str,
+        axis_unit: &str,
+        unit: &str,
+        x: Vec<f64>,
+        y: Vec<f64>,
+    ) -> Result<Self, TableError> {
         check_axis(axis_name, &x)?;
         check_values(&y)?;
         if x.len() != y.len() {
-            return Err(TableError::Shape(format!("axis {axis_name} has {} points but there are {} values", x.len(), y.len())));
+            return Err(TableError::Shape(format!(
+                "axis {axis_name} has {} points but there are {} values",
+                x.len(),
+                y.len()
+            )));
         }
         let loc = Locator::new(&x);
-        Ok(Table1D { axis_name: axis_name.into(), axis_unit: axis_unit.into(), unit: unit.into(), x, y, loc })
+        Ok(Table1D {
+            axis_name: axis_name.into(),
+            axis_unit: axis_unit.into(),
+            unit: unit.into(),
+            x,
+            y,
+            loc,
+        })
     }
 
     /// A constant (one-point) table.
     pub fn constant(v: f64) -> Self {
-        Table1D { axis_name: "x".into(), axis_unit: "-".into(), unit: "-".into(), x: vec![0.0], y: vec![v], loc: Locator::default() }
+        Table1D {
+            axis_name: "x".into(),
+            axis_unit: "-".into(),
+            unit: "-".into(),
+            x: vec![0.0],
+            y: vec![v],
+            loc: Locator::default(),
+        }
     }
 
     /// y(x): linear between breakpoints, clamped outside; NaN for NaN input.
@@ -221,7 +267,13 @@ impl Table1D {
     }
     /// The inverse x(y) of a strictly increasing table (OCV -> SOC, say).
     pub fn inverse(&self) -> Result<Self, TableError> {
-        Table1D::with_names(&self.unit.clone(), &self.unit, &self.axis_unit, self.y.clone(), self.x.clone())
+        Table1D::with_names(
+            &self.unit.clone(),
+            &self.unit,
+            &self.axis_unit,
+            self.y.clone(),
+            self.x.clone(),
+        )
     }
 }
 
@@ -229,12 +281,22 @@ impl TryFrom<TableSpec> for Table1D {
     type Error = TableError;
     fn try_from(s: TableSpec) -> Result<Self, TableError> {
         if s.axes.len() != 1 {
-            return Err(TableError::Dimension { expected: 1, found: s.axes.len() });
+            return Err(TableError::Dimension {
+                expected: 1,
+                found: s.axes.len(),
+            });
         }
-        let ax = s.axes.into_iter().next().ok_or(TableError::Dimension { expected: 1, found: 0 })?;
+        let ax = s.axes.into_iter().next().ok_or(TableError::Dimension {
+            expected: 1,
+            found: 0,
+        })?;
         let y = match s.values {
             TableValues::Flat(v) => v,
-            TableValues::Nested(_) => return Err(TableError::Shape("a 1-D table needs a flat list of values".into())),
+            TableValues::Nested(_) => {
+                return Err(TableError::Shape(
+                    "a 1-D table needs a flat list of values".into(),
+                ))
+            }
         };
         Table1D::with_names(&ax.name, &ax.unit, &s.unit, ax.values, y)
     }
@@ -243,7 +305,11 @@ impl TryFrom<TableSpec> for Table1D {
 impl From<Table1D> for TableSpec {
     fn from(t: Table1D) -> Self {
         TableSpec {
-            axes: vec![AxisSpec { name: t.axis_name, unit: t.axis_unit, values: t.x }],
+            axes: vec![AxisSpec {
+                name: t.axis_name,
+                unit: t.axis_unit,
+                values: t.x,
+            }],
             unit: t.unit,
             values: TableValues::Flat(t.y),
             description: None,
@@ -283,7 +349,12 @@ impl Table2D {
         check_axis(names[0], &x)?;
         check_axis(names[1], &y)?;
         if z.len() != x.len() {
-            return Err(TableError::Shape(format!("axis {} has {} points but there are {} rows", names[0], x.len(), z.len())));
+            return Err(TableError::Shape(format!(
+                "axis {} has {} points but there are {} rows",
+                names[0],
+                x.len(),
+                z.len()
+            )));
         }
         for (i, row) in z.iter().enumerate() {
             if row.len() != y.len() {
@@ -393,7 +464,12 @@ impl Table2D {
     /// The same table with the value at (i, j) mapped through `f(x_i, y_j, z_ij)`.
     pub fn map_points(&self, f: impl Fn(f64, f64, f64) -> f64) -> Result<Self, TableError> {
         let ny = self.y.len();
-        let z: Vec<f64> = self.z.iter().enumerate().map(|(k, &v)| f(self.x[k / ny], self.y[k % ny], v)).collect();
+        let z: Vec<f64> = self
+            .z
+            .iter()
+            .enumerate()
+            .map(|(k, &v)| f(self.x[k / ny], self.y[k % ny], v))
+            .collect();
         check_values(&z)?;
         Ok(Table2D { z, ..self.clone() })
     }
@@ -403,17 +479,34 @@ impl TryFrom<TableSpec> for Table2D {
     type Error = TableError;
     fn try_from(s: TableSpec) -> Result<Self, TableError> {
         if s.axes.len() != 2 {
-            return Err(TableError::Dimension { expected: 2, found: s.axes.len() });
+            return Err(TableError::Dimension {
+                expected: 2,
+                found: s.axes.len(),
+            });
         }
         let mut axes = s.axes.into_iter();
         let (Some(a), Some(b)) = (axes.next(), axes.next()) else {
-            return Err(TableError::Dimension { expected: 2, found: 0 });
+            return Err(TableError::Dimension {
+                expected: 2,
+                found: 0,
+            });
         };
         let z = match s.values {
             TableValues::Nested(v) => v,
-            TableValues::Flat(_) => return Err(TableError::Shape("a 2-D table needs one list of values per first-axis point".into())),
+            TableValues::Flat(_) => {
+                return Err(TableError::Shape(
+                    "a 2-D table needs one list of values per first-axis point".into(),
+                ))
+            }
         };
-        Table2D::with_names([&a.name, &b.name], [&a.unit, &b.unit], &s.unit, a.values, b.values, z)
+        Table2D::with_names(
+            [&a.name, &b.name],
+            [&a.unit, &b.unit],
+            &s.unit,
+            a.values,
+            b.values,
+            z,
+        )
     }
 }
 
@@ -423,7 +516,18 @@ impl From<Table2D> for TableSpec {
         let [n0, n1] = t.names;
         let [u0, u1] = t.units;
         TableSpec {
-            axes: vec![AxisSpec { name: n0, unit: u0, values: t.x }, AxisSpec { name: n1, unit: u1, values: t.y }],
+            axes: vec![
+                AxisSpec {
+                    name: n0,
+                    unit: u0,
+                    values: t.x,
+                },
+                AxisSpec {
+                    name: n1,
+                    unit: u1,
+                    values: t.y,
+                },
+            ],
             unit: t.unit,
             values: TableValues::Nested(rows),
             description: None,
@@ -449,9 +553,15 @@ mod tests {
     #[test]
     fn rejects_non_increasing_axis() {
         let e = Table1D::new(vec![0.0, 2.0, 2.0], vec![1.0, 2.0, 3.0]).unwrap_err();
-        assert!(matches!(e, TableError::NonIncreasing { index: 2, .. }), "{e}");
+        assert!(
+            matches!(e, TableError::NonIncreasing { index: 2, .. }),
+            "{e}"
+        );
         let e = Table2D::new(vec![0.0, 1.0], vec![1.0, 0.5], vec![vec![0.0; 2]; 2]).unwrap_err();
-        assert!(matches!(e, TableError::NonIncreasing { index: 1, .. }), "{e}");
+        assert!(
+            matches!(e, TableError::NonIncreasing { index: 1, .. }),
+            "{e}"
+        );
     }
 
     #[test]
@@ -472,10 +582,13 @@ mod tests {
     fn axis() -> impl Strategy<Value = Vec<f64>> {
         prop::collection::vec(0.01f64..10.0, 1..8).prop_map(|steps| {
             let mut x = -5.0;
-            steps.iter().map(|s| {
-                x += s;
-                x
-            }).collect()
+            steps
+                .iter()
+                .map(|s| {
+                    x += s;
+                    x
+                })
+                .collect()
         })
     }
 

@@ -13,7 +13,10 @@ pub struct Conversion {
 
 impl Conversion {
     /// The identity conversion.
-    pub const IDENTITY: Conversion = Conversion { factor: 1.0, offset: 0.0 };
+    pub const IDENTITY: Conversion = Conversion {
+        factor: 1.0,
+        offset: 0.0,
+    };
 
     /// Converts a value in the source unit to the bus unit.
     #[inline]
@@ -91,7 +94,12 @@ pub const UNITS: &[(&str, Quantity, f64, f64)] = &[
     ("K", Quantity::Temperature, 1.0, 0.0),
     ("degC", Quantity::Temperature, 1.0, 273.15),
     ("°C", Quantity::Temperature, 1.0, 273.15),
-    ("degF", Quantity::Temperature, 5.0 / 9.0, 273.15 - 32.0 * 5.0 / 9.0),
+    (
+        "degF",
+        Quantity::Temperature,
+        5.0 / 9.0,
+        273.15 - 32.0 * 5.0 / 9.0,
+    ),
     ("Pa", Quantity::Pressure, 1.0, 0.0),
     ("kPa", Quantity::Pressure, 1000.0, 0.0),
     ("hPa", Quantity::Pressure, 100.0, 0.0),
@@ -127,10 +135,15 @@ pub fn lookup(unit: &str) -> Option<(Quantity, Conversion)> {
 pub fn conversion(quantity: Quantity, unit: &str) -> Option<Conversion> {
     let u = unit.trim();
     match quantity {
-        Quantity::Index | Quantity::Flag | Quantity::Dimensionless if u == "-" || u == "1" || u.is_empty() => {
+        Quantity::Index | Quantity::Flag | Quantity::Dimensionless
+            if u == "-" || u == "1" || u.is_empty() =>
+        {
             Some(Conversion::IDENTITY)
         }
-        Quantity::Percent if u == "-" || u == "1" => Some(Conversion { factor: 100.0, offset: 0.0 }),
+        Quantity::Percent if u == "-" || u == "1" => Some(Conversion {
+            factor: 100.0,
+            offset: 0.0,
+        }),
         _ => match lookup(u) {
             Some((q, c)) if q == quantity => Some(c),
             _ => None,
@@ -140,7 +153,11 @@ pub fn conversion(quantity: Quantity, unit: &str) -> Option<Conversion> {
 
 /// Every unit spelling accepted for `quantity`, for error messages.
 pub fn units_of(quantity: Quantity) -> Vec<&'static str> {
-    UNITS.iter().filter(|(_, q, ..)| *q == quantity).map(|(n, ..)| *n).collect()
+    UNITS
+        .iter()
+        .filter(|(_, q, ..)| *q == quantity)
+        .map(|(n, ..)| *n)
+        .collect()
 }
 
 #[cfg(test)]

@@ -23,6 +23,22 @@ plant_core::register_extension!(plant_core::Extension {
 plant_core::register_extension!(plant_core::Extension {
     id: "engine.idle_control",
     kind: "soft_ecus.ecm",
-    cause: "The idle-speed controller targets another speed or acts with other gains than modelled.",
-    params: &[plant_core::ExtParam { key: "idle_speed_offset_rpm", unit: "rpm", lo: -300.0, hi: 300.0, neutral: 0.0 }, plant_core::ExtParam { key: "idle_gain_scale", unit: "-", lo: 0.1, hi: 10.0, neutral: 1.0 }],
+    cause:
+        "The idle-speed controller targets another speed or acts with other gains than modelled.",
+    params: &[
+        plant_core::ExtParam {
+            key: "idle_speed_offset_rpm",
+            unit: "rpm",
+            lo: -300.0,
+            hi: 300.0,
+            neutral: 0.0
+        },
+        plant_core::ExtParam {
+            key: "idle_gain_scale",
+            unit: "-",
+            lo: 0.1,
+            hi: 10.0,
+            neutral: 1.0
+        }
+    ],
 });

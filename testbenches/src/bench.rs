@@ -91,14 +91,24 @@ impl BenchDef {
     /// The bench topology, with `params` (a file path) replacing the parameters of
     /// [`BenchDef::component`] when given.
     pub fn topology(&self, params: Option<&str>) -> Result<Topology, BenchError> {
-        let text = crate::builtin::file(self.topology)
-            .ok_or_else(|| BenchError::Other(format!("shipped topology {} is missing", self.topology)))?;
-        let mut topo = Topology::from_json(text).map_err(|message| AssemblyError::Topology { file: self.topology.into(), message })?;
+        let text = crate::builtin::file(self.topology).ok_or_else(|| {
+            BenchError::Other(format!("shipped topology {} is missing", self.topology))
+        })?;
+        let mut topo = Topology::from_json(text).map_err(|message| AssemblyError::Topology {
+            file: self.topology.into(),
+            message,
+        })?;
         if let Some(p) = params {
-            let abs = std::fs::canonicalize(p).map_err(|e| BenchError::Io { path: p.into(), message: e.to_string() })?;
-            let spec = topo
-                .component_mut(self.component)
-                .ok_or_else(|| BenchError::Other(format!("bench topology has no component {}", self.component)))?;
+            let abs = std::fs::canonicalize(p).map_err(|e| BenchError::Io {
+                path: p.into(),
+                message: e.to_string(),
+            })?;
+            let spec = topo.component_mut(self.component).ok_or_else(|| {
+                BenchError::Other(format!(
+                    "bench topology has no component {}",
+                    self.component
+                ))
+            })?;
             spec.params = Value::String(abs.to_string_lossy().into_owned());
         }
         Ok(topo)
@@ -113,13 +123,22 @@ pub fn benches() -> &'static [BenchDef] {
 /// The bench named `name`.
 pub fn bench(name: &str) -> Result<&'static BenchDef, BenchError> {
     benches().iter().find(|b| b.name == name).ok_or_else(|| {
-        BenchError::UnknownBench(name.into(), benches().iter().map(|b| b.name).collect::<Vec<_>>().join(", "))
+        BenchError::UnknownBench(
+            name.into(),
+            benches()
+                .iter()
+                .map(|b| b.name)
+                .collect::<Vec<_>>()
+                .join(", "),
+        )
     })
 }
 
 /// Resolves a component's parameters to an inline object (so that initial values can be set).
 pub fn inline_params<'a>(topo: &'a mut Topology, id: &str) -> Result<&'a mut Value, BenchError> {
-    let spec = topo.component_mut(id).ok_or_else(|| BenchError::Other(format!("no component {id}")))?;
+    let spec = topo
+        .component_mut(id)
+        .ok_or_else(|| BenchError::Other(format!("no component {id}")))?;
     let (params, _) = resolve_params(&Resolver, id, "", &spec.params)?;
     spec.params = params;
     Ok(&mut spec.params)
@@ -127,7 +146,9 @@ pub fn inline_params<'a>(topo: &'a mut Topology, id: &str) -> Result<&'a mut Val
 
 /// The first value of a log column, when finite.
 pub fn first(log: &Log, name: &str) -> Option<f64> {
-    log.column(name).and_then(|c| c.values.first().copied()).filter(|v| v.is_finite())
+    log.column(name)
+        .and_then(|c| c.values.first().copied())
+        .filter(|v| v.is_finite())
 }
 
 /// Options of a bench run.
@@ -196,7 +217,10 @@ impl BenchRun {
     pub fn to_json(&self) -> Value {
         let mut sig = serde_json::Map::new();
         for s in &self.signals {
-            sig.insert(s.signal.clone(), serde_json::to_value(s).unwrap_or(Value::Null));
+            sig.insert(
+                s.signal.clone(),
+                serde_json::to_value(s).unwrap_or(Value::Null),
+            );
         }
         serde_json::json!({
             "bench": self.bench,
@@ -216,14 +240,20 @@ impl BenchRun {
         );
         for r in &self.signals {
             let m = &r.metrics;
-            let fe = m.final_error.map(|v| format!("{v:.5}")).unwrap_or_else(|| "-".into());
+            let fe = m
+                .final_error
+                .map(|v| format!("{v:.5}"))
+                .unwrap_or_else(|| "-".into());
             s.push_str(&format!(
                 "{:<20} {:<6} {:>12.5} {:>12.5} {:>12.5} {:>12.5} {:>12}\n",
                 r.signal, r.unit, m.rmse, m.mae, m.max_abs, m.bias, fe
             ));
         }
         if self.loop_failures > 0 {
-            s.push_str(&format!("warning: {} algebraic-loop solves did not converge\n", self.loop_failures));
+            s.push_str(&format!(
+                "warning: {} algebraic-loop solves did not converge\n",
+                self.loop_failures
+            ));
         }
         s
     }
@@ -243,25 +273,51 @@ pub fn run_bench(def: &BenchDef, log: &Log, opts: &BenchOptions) -> Result<Bench
 /// inlines them (to set initial values), which loses the file name the assembly would report.
 fn name_params_file(e: BenchError, component: &str, params: Option<&str>) -> BenchError {
     match (e, params) {
-        (BenchError::Assembly(AssemblyError::Param { id, kind, file, path, message }), Some(p)) if id == component && file.is_empty() => {
-            BenchError::Assembly(AssemblyError::Param { id, kind, file: format!(" in {p}"), path, message })
-        }
+        (
+            BenchError::Assembly(AssemblyError::Param {
+                id,
+                kind,
+                file,
+                path,
+                message,
+            }),
+            Some(p),
+        ) if id == component && file.is_empty() => BenchError::Assembly(AssemblyError::Param {
+            id,
+            kind,
+            file: format!(" in {p}"),
+            path,
+            message,
+        }),
         (e, _) => e,
     }
 }
 
 /// Runs a prepared bench topology on `log` and compares.
-pub fn simulate(def: &BenchDef, topo: &Topology, log: &Log, opts: &BenchOptions) -> Result<BenchRun, BenchError> {
+pub fn simulate(
+    def: &BenchDef,
+    topo: &Topology,
+    log: &Log,
+    opts: &BenchOptions,
+) -> Result<BenchRun, BenchError> {
     let compared: Vec<&Compared> = def.compared.iter().filter(|c| log.has(c.signal)).collect();
     if compared.is_empty() {
         return Err(BenchError::NothingToCompare {
             bench: def.name.into(),
             data: log.source.clone(),
-            signals: def.compared.iter().map(|c| c.signal).collect::<Vec<_>>().join(", "),
+            signals: def
+                .compared
+                .iter()
+                .map(|c| c.signal)
+                .collect::<Vec<_>>()
+                .join(", "),
         });
     }
     let source = LogSource::new(log);
-    let build = BuildOptions { base: String::new(), overrides: opts.overrides.clone() };
+    let build = BuildOptions {
+        base: String::new(),
+        overrides: opts.overrides.clone(),
+    };
     let mut asm = Assembly::build(topo, &Resolver, &source, &build)?;
     let t0 = log.time[0];
     let t_end = log.time[log.time.len() - 1];
@@ -274,10 +330,18 @@ pub fn simulate(def: &BenchDef, topo: &Topology, log: &Log, opts: &BenchOptions)
     let mut trace = Trace::default();
     for c in &compared {
         let slot = asm.output_slot(c.port)?;
-        let q = asm.output_quantity(c.port).unwrap_or(plant_core::Quantity::Dimensionless);
-        let col = log.column(c.signal).ok_or_else(|| BenchError::Other(format!("log lost column {}", c.signal)))?;
-        let conv = units::conversion(q, &col.unit)
-            .ok_or_else(|| BenchError::Other(format!("{}: unit {} does not match output {}", c.signal, col.unit, c.port)))?;
+        let q = asm
+            .output_quantity(c.port)
+            .unwrap_or(plant_core::Quantity::Dimensionless);
+        let col = log
+            .column(c.signal)
+            .ok_or_else(|| BenchError::Other(format!("log lost column {}", c.signal)))?;
+        let conv = units::conversion(q, &col.unit).ok_or_else(|| {
+            BenchError::Other(format!(
+                "{}: unit {} does not match output {}",
+                c.signal, col.unit, c.port
+            ))
+        })?;
         probes.push((slot, conv));
         trace.signals.push(c.signal.to_string());
         trace.units.push(col.unit.clone());
@@ -290,8 +354,15 @@ pub fn simulate(def: &BenchDef, topo: &Topology, log: &Log, opts: &BenchOptions)
     // Optional streamed output of the recorded columns.
     let mut writer = match &opts.out {
         Some(path) => {
-            let names: Vec<&str> = asm.record_columns().iter().map(|c| c.name.as_str()).collect();
-            Some(LogWriter::create(path, &names).map_err(|e| BenchError::Io { path: path.display().to_string(), message: e.to_string() })?)
+            let names: Vec<&str> = asm
+                .record_columns()
+                .iter()
+                .map(|c| c.name.as_str())
+                .collect();
+            Some(LogWriter::create(path, &names).map_err(|e| BenchError::Io {
+                path: path.display().to_string(),
+                message: e.to_string(),
+            })?)
         }
         None => None,
     };
@@ -299,8 +370,13 @@ pub fn simulate(def: &BenchDef, topo: &Topology, log: &Log, opts: &BenchOptions)
         .record_columns()
         .iter()
         .map(|c| {
-            let unit = plant_data::signal(&c.name).map(|s| s.unit).unwrap_or(c.quantity.bus_unit());
-            (c.slot, units::conversion(c.quantity, unit).unwrap_or(units::Conversion::IDENTITY))
+            let unit = plant_data::signal(&c.name)
+                .map(|s| s.unit)
+                .unwrap_or(c.quantity.bus_unit());
+            (
+                c.slot,
+                units::conversion(c.quantity, unit).unwrap_or(units::Conversion::IDENTITY),
+            )
         })
         .collect();
     let mut row_buf = vec![0.0; rec.len()];
@@ -333,7 +409,10 @@ pub fn simulate(def: &BenchDef, topo: &Topology, log: &Log, opts: &BenchOptions)
         }
     }
     if let (Some(message), Some(path)) = (io_err, &opts.out) {
-        return Err(BenchError::Io { path: path.display().to_string(), message });
+        return Err(BenchError::Io {
+            path: path.display().to_string(),
+            message,
+        });
     }
     // Rows at the very end (after the last step) take the last simulated value.
     for s in &mut trace.sim {

@@ -255,8 +255,13 @@ pub fn read_log(path: &Path, map: Option<&str>, consts: &[String]) -> Result<Log
     };
     let mut log = Log::read(path, map.as_ref())?;
     for c in consts {
-        let (name, value) = c.split_once('=').ok_or_else(|| anyhow!("--const {c}: expected NAME=VALUE"))?;
-        let v: f64 = value.trim().parse().map_err(|_| anyhow!("--const {c}: \"{value}\" is not a number"))?;
+        let (name, value) = c
+            .split_once('=')
+            .ok_or_else(|| anyhow!("--const {c}: expected NAME=VALUE"))?;
+        let v: f64 = value
+            .trim()
+            .parse()
+            .map_err(|_| anyhow!("--const {c}: \"{value}\" is not a number"))?;
         if !v.is_finite() {
             bail!("--const {c}: the value must be finite");
         }
@@ -269,8 +274,13 @@ pub fn read_log(path: &Path, map: Option<&str>, consts: &[String]) -> Result<Log
 pub fn parse_sets(sets: &[String]) -> Result<Vec<(String, Value)>> {
     sets.iter()
         .map(|s| {
-            let (path, value) = s.split_once('=').ok_or_else(|| anyhow!("--set {s}: expected ID.PARAM=VALUE"))?;
-            Ok((path.trim().to_string(), plant_vehicle_assembly::parse_value(value.trim())))
+            let (path, value) = s
+                .split_once('=')
+                .ok_or_else(|| anyhow!("--set {s}: expected ID.PARAM=VALUE"))?;
+            Ok((
+                path.trim().to_string(),
+                plant_vehicle_assembly::parse_value(value.trim()),
+            ))
         })
         .collect()
 }
@@ -326,7 +336,12 @@ fn run_cmd(a: RunArgs) -> Result<()> {
 }
 
 /// The bench, its prepared topology, the log and the `--set` overrides of a model command.
-type ModelSetup = (&'static bench::BenchDef, plant_vehicle_assembly::Topology, Log, Vec<(String, Value)>);
+type ModelSetup = (
+    &'static bench::BenchDef,
+    plant_vehicle_assembly::Topology,
+    Log,
+    Vec<(String, Value)>,
+);
 
 /// The bench, its prepared topology and the log of a model command.
 fn model_setup(m: &ModelArgs) -> Result<ModelSetup> {
@@ -337,33 +352,51 @@ fn model_setup(m: &ModelArgs) -> Result<ModelSetup> {
     let mut topo = match &m.topology {
         Some(p) => {
             let text = std::fs::read_to_string(p).with_context(|| p.display().to_string())?;
-            plant_vehicle_assembly::Topology::from_json(&text).map_err(|e| anyhow!("topology {}: {e}", p.display()))?
+            plant_vehicle_assembly::Topology::from_json(&text)
+                .map_err(|e| anyhow!("topology {}: {e}", p.display()))?
         }
-        None => def.topology(m.params.as_ref().map(|p| p.to_string_lossy().into_owned()).as_deref())?,
+        None => def.topology(
+            m.params
+                .as_ref()
+                .map(|p| p.to_string_lossy().into_owned())
+                .as_deref(),
+        )?,
     };
     (def.prepare)(&mut topo, &log)?;
     let sets = parse_sets(&m.sets)?;
     for (path, value) in &sets {
-        let (id, rest) = path.split_once('.').ok_or_else(|| anyhow!("--set {path}: expected ID.PARAM=VALUE"))?;
+        let (id, rest) = path
+            .split_once('.')
+            .ok_or_else(|| anyhow!("--set {path}: expected ID.PARAM=VALUE"))?;
         if topo.component(id).is_none() {
             bail!("--set {path}: no component \"{id}\"");
         }
         let p = bench::inline_params(&mut topo, id)?;
-        plant_vehicle_assembly::resolve::set_path(p, rest, value.clone()).map_err(|e| anyhow!("--set {path}: {e}"))?;
+        plant_vehicle_assembly::resolve::set_path(p, rest, value.clone())
+            .map_err(|e| anyhow!("--set {path}: {e}"))?;
     }
     Ok((def, topo, log, sets))
 }
 
 fn validate_cmd(a: ValidateArgs) -> Result<()> {
     let (def, topo, log, _) = model_setup(&a.model)?;
-    let run = bench::simulate(def, &topo, &log, &BenchOptions { decimate: 1, ..Default::default() })
-        .with_context(|| format!("{} bench", def.name))?;
+    let run = bench::simulate(
+        def,
+        &topo,
+        &log,
+        &BenchOptions {
+            decimate: 1,
+            ..Default::default()
+        },
+    )
+    .with_context(|| format!("{} bench", def.name))?;
     let regimes = crate::regimes::split(&log, &run.trace);
     let mut out = run.to_json();
     out["regimes"] = serde_json::to_value(&regimes)?;
     if let Some(dir) = &a.report {
         let title = format!("{} bench on {}", def.name, log.source);
-        let page = crate::report::write_report(dir, &title, &run, &regimes, None).with_context(|| dir.display().to_string())?;
+        let page = crate::report::write_report(dir, &title, &run, &regimes, None)
+            .with_context(|| dir.display().to_string())?;
         out["report"] = Value::from(page.display().to_string());
     }
     if a.json {
@@ -372,8 +405,18 @@ fn validate_cmd(a: ValidateArgs) -> Result<()> {
         print!("{}", run.table());
         println!("by regime (rmse of each signal):");
         for r in &regimes {
-            let cells: Vec<String> = r.signals.iter().map(|(s, m)| format!("{s} {:.4}", m.rmse)).collect();
-            println!("  {:<14} {:<16} {:>6.1} %  {}", r.family, r.regime, r.share_pct, cells.join(", "));
+            let cells: Vec<String> = r
+                .signals
+                .iter()
+                .map(|(s, m)| format!("{s} {:.4}", m.rmse))
+                .collect();
+            println!(
+                "  {:<14} {:<16} {:>6.1} %  {}",
+                r.family,
+                r.regime,
+                r.share_pct,
+                cells.join(", ")
+            );
         }
         if let Some(p) = out.get("report") {
             println!("report: {}", p.as_str().unwrap_or_default());
@@ -393,16 +436,34 @@ fn diagnose_cmd(a: DiagnoseArgs) -> Result<()> {
     let d = crate::diagnose::diagnose(def, topo.clone(), &log, &opts)?;
     if let Some(path) = &a.write_extended {
         let t = d.extended.as_ref().unwrap_or(&topo);
-        std::fs::write(path, serde_json::to_string_pretty(t)? + "\n").with_context(|| path.display().to_string())?;
+        std::fs::write(path, serde_json::to_string_pretty(t)? + "\n")
+            .with_context(|| path.display().to_string())?;
     }
     let mut out = serde_json::to_value(&d)?;
     if let Some(dir) = &a.report {
         let t = d.extended.as_ref().unwrap_or(&topo);
-        let run = bench::simulate(def, t, &log, &BenchOptions { decimate: 1, ..Default::default() })?;
+        let run = bench::simulate(
+            def,
+            t,
+            &log,
+            &BenchOptions {
+                decimate: 1,
+                ..Default::default()
+            },
+        )?;
         let regimes = crate::regimes::split(&log, &run.trace);
-        let title = format!("{} bench on {}: diagnosis ({})", def.name, log.source, d.verdict);
-        let page = crate::report::write_report(dir, &title, &run, &regimes, Some(&serde_json::json!({"diagnosis": out.clone()})))
-            .with_context(|| dir.display().to_string())?;
+        let title = format!(
+            "{} bench on {}: diagnosis ({})",
+            def.name, log.source, d.verdict
+        );
+        let page = crate::report::write_report(
+            dir,
+            &title,
+            &run,
+            &regimes,
+            Some(&serde_json::json!({"diagnosis": out.clone()})),
+        )
+        .with_context(|| dir.display().to_string())?;
         out["report"] = Value::from(page.display().to_string());
     }
     if a.json {
@@ -418,24 +479,35 @@ fn diagnose_cmd(a: DiagnoseArgs) -> Result<()> {
 
 fn calibrate_cmd(a: CalibrateArgs) -> Result<()> {
     let (def, topo, log, _) = model_setup(&a.model)?;
-    let specs: Vec<crate::diagnose::CalibrateSpec> =
-        a.params.iter().map(|p| crate::diagnose::CalibrateSpec::parse(p).map_err(|e| anyhow!(e))).collect::<Result<_>>()?;
+    let specs: Vec<crate::diagnose::CalibrateSpec> = a
+        .params
+        .iter()
+        .map(|p| crate::diagnose::CalibrateSpec::parse(p).map_err(|e| anyhow!(e)))
+        .collect::<Result<_>>()?;
     let c = crate::diagnose::calibrate(def, topo, &log, &specs, a.train_fraction)?;
     let mut ids: Vec<&str> = specs.iter().map(|s| s.id.as_str()).collect();
     ids.dedup();
     let written = if ids.len() == 1 {
-        c.topology.component(ids[0]).map(|s| s.params.clone()).unwrap_or(Value::Null)
+        c.topology
+            .component(ids[0])
+            .map(|s| s.params.clone())
+            .unwrap_or(Value::Null)
     } else {
         serde_json::to_value(&c.topology)?
     };
-    std::fs::write(&a.out, serde_json::to_string_pretty(&written)? + "\n").with_context(|| a.out.display().to_string())?;
+    std::fs::write(&a.out, serde_json::to_string_pretty(&written)? + "\n")
+        .with_context(|| a.out.display().to_string())?;
     if a.json {
         println!("{}", serde_json::to_string_pretty(&c.result)?);
     } else {
         for (k, v) in &c.result.params {
             println!("{k} = {v:.6}");
         }
-        println!("held-out RMSE of {}: {:.1} % lower", def.primary(), c.result.gain_percent);
+        println!(
+            "held-out RMSE of {}: {:.1} % lower",
+            def.primary(),
+            c.result.gain_percent
+        );
         println!("written to {}", a.out.display());
     }
     Ok(())

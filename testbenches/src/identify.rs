@@ -16,9 +16,18 @@ pub fn cell_test(log: &Log) -> Result<CellTest> {
     let current_a = get("battery_current").unwrap_or_default();
     let voltage_v = get("battery_voltage").unwrap_or_default();
     let ambient_c = get("ambient_temp");
-    let temp_c = get("battery_temp").or_else(|| ambient_c.clone()).unwrap_or_else(|| vec![25.0; n]);
+    let temp_c = get("battery_temp")
+        .or_else(|| ambient_c.clone())
+        .unwrap_or_else(|| vec![25.0; n]);
     let ah = get("ah_Ah").or_else(|| get("ah"));
-    Ok(CellTest { time_s: log.time.clone(), current_a, voltage_v, temp_c, ambient_c, ah })
+    Ok(CellTest {
+        time_s: log.time.clone(),
+        current_a,
+        voltage_v,
+        temp_c,
+        ambient_c,
+        ah,
+    })
 }
 
 /// Runs the command.
@@ -33,10 +42,19 @@ pub fn identify_cmd(a: IdentifyArgs) -> Result<()> {
         hppc.push(cell_test(&log).with_context(|| p.display().to_string())?);
     }
     let ocv = match &a.ocv {
-        Some(p) => Some(cell_test(&read_log(p, map, &[])?).with_context(|| p.display().to_string())?),
+        Some(p) => {
+            Some(cell_test(&read_log(p, map, &[])?).with_context(|| p.display().to_string())?)
+        }
         None => None,
     };
-    let opts = IdentifyOptions { order: if a.model == "rc2" { RcOrder::Rc2 } else { RcOrder::Rc1 }, ..Default::default() };
+    let opts = IdentifyOptions {
+        order: if a.model == "rc2" {
+            RcOrder::Rc2
+        } else {
+            RcOrder::Rc1
+        },
+        ..Default::default()
+    };
     let id = identify(&hppc, ocv.as_ref(), &opts)?;
     let text = serde_json::to_string_pretty(&id.params)?;
     std::fs::write(&a.out, text + "\n").with_context(|| a.out.display().to_string())?;

@@ -20,8 +20,8 @@ pub mod run;
 pub mod source;
 pub mod synth;
 
-use plant_drivetrain as _;
 use plant_driver as _;
+use plant_drivetrain as _;
 use plant_emachine as _;
 use plant_engine as _;
 use plant_ess as _;

@@ -47,14 +47,19 @@ impl Metrics {
             mx = mx.max(e.abs());
         }
         let nf = n.max(1) as f64;
-        let (final_error, final_error_pct) = if accumulated && mask.is_none() && !sim.is_empty() && !meas.is_empty() {
-            let fe = sim[sim.len() - 1] - meas[meas.len() - 1];
-            let change = meas[meas.len() - 1] - meas[0];
-            let pct = if change.abs() > 1e-12 { Some(100.0 * fe / change.abs()) } else { None };
-            (Some(fe), pct)
-        } else {
-            (None, None)
-        };
+        let (final_error, final_error_pct) =
+            if accumulated && mask.is_none() && !sim.is_empty() && !meas.is_empty() {
+                let fe = sim[sim.len() - 1] - meas[meas.len() - 1];
+                let change = meas[meas.len() - 1] - meas[0];
+                let pct = if change.abs() > 1e-12 {
+                    Some(100.0 * fe / change.abs())
+                } else {
+                    None
+                };
+                (Some(fe), pct)
+            } else {
+                (None, None)
+            };
         Metrics {
             rmse: if n > 0 { (s2 / nf).sqrt() } else { f64::NAN },
             mae: if n > 0 { sa / nf } else { f64::NAN },

@@ -12,10 +12,17 @@ impl FileResolver for Resolver {
     fn read(&self, base: &str, reference: &str) -> Result<(String, String), String> {
         let name = join(base, reference);
         if let Some(path) = name.strip_prefix("builtin:") {
-            return crate::builtin::file(path).map(|t| (t.to_string(), name.clone())).ok_or_else(|| {
-                format!("{name}: no such shipped file; shipped files: {}", crate::builtin::names().join(", "))
-            });
+            return crate::builtin::file(path)
+                .map(|t| (t.to_string(), name.clone()))
+                .ok_or_else(|| {
+                    format!(
+                        "{name}: no such shipped file; shipped files: {}",
+                        crate::builtin::names().join(", ")
+                    )
+                });
         }
-        std::fs::read_to_string(&name).map(|t| (t, name.clone())).map_err(|e| format!("{name}: {e}"))
+        std::fs::read_to_string(&name)
+            .map(|t| (t, name.clone()))
+            .map_err(|e| format!("{name}: {e}"))
     }
 }

@@ -37,7 +37,9 @@ impl Mode {
             "cs" => Ok(Mode::Cs),
             "engine-only" | "engine_only" => Ok(Mode::EngineOnly),
             "ev" => Ok(Mode::Ev),
-            _ => Err(format!("unknown mode \"{s}\"; modes: cd, cs, engine-only, ev")),
+            _ => Err(format!(
+                "unknown mode \"{s}\"; modes: cd, cs, engine-only, ev"
+            )),
         }
     }
 
@@ -55,7 +57,11 @@ impl Mode {
 pub fn load_vehicle(name_or_file: &str) -> Result<Topology, BenchError> {
     let builtin = format!("topologies/{name_or_file}.json");
     let (text, origin, base) = match crate::builtin::file(&builtin) {
-        Some(t) => (t.to_string(), builtin.clone(), "builtin:topologies".to_string()),
+        Some(t) => (
+            t.to_string(),
+            builtin.clone(),
+            "builtin:topologies".to_string(),
+        ),
         None => {
             let path = std::path::Path::new(name_or_file);
             if !path.exists() {
@@ -64,13 +70,22 @@ pub fn load_vehicle(name_or_file: &str) -> Result<Topology, BenchError> {
                     crate::builtin::VEHICLES.join(", ")
                 )));
             }
-            let text = std::fs::read_to_string(path).map_err(|e| BenchError::Io { path: name_or_file.into(), message: e.to_string() })?;
-            let dir = path.parent().map(|d| d.to_string_lossy().into_owned()).unwrap_or_default();
+            let text = std::fs::read_to_string(path).map_err(|e| BenchError::Io {
+                path: name_or_file.into(),
+                message: e.to_string(),
+            })?;
+            let dir = path
+                .parent()
+                .map(|d| d.to_string_lossy().into_owned())
+                .unwrap_or_default();
             let dir = if dir.is_empty() { ".".to_string() } else { dir };
             (text, name_or_file.to_string(), dir)
         }
     };
-    let mut topo = Topology::from_json(&text).map_err(|message| AssemblyError::Topology { file: origin, message })?;
+    let mut topo = Topology::from_json(&text).map_err(|message| AssemblyError::Topology {
+        file: origin,
+        message,
+    })?;
     // Make relative parameter references absolute, so the topology can be edited and run
     // from anywhere.
     for c in &mut topo.components {
@@ -81,7 +96,9 @@ pub fn load_vehicle(name_or_file: &str) -> Result<Topology, BenchError> {
 
 fn absolutize(v: &mut Value, base: &str) {
     match v {
-        Value::String(s) if s.ends_with(".json") => *s = plant_vehicle_assembly::resolve::join(base, s),
+        Value::String(s) if s.ends_with(".json") => {
+            *s = plant_vehicle_assembly::resolve::join(base, s)
+        }
         Value::Object(m) => {
             for (k, x) in m.iter_mut() {
                 if k == "$base" || matches!(x, Value::String(_)) {
@@ -95,7 +112,10 @@ fn absolutize(v: &mut Value, base: &str) {
 
 /// The id of the first component of `kind`.
 pub fn component_of_kind(topo: &Topology, kind: &str) -> Option<String> {
-    topo.components.iter().find(|c| c.kind == kind).map(|c| c.id.clone())
+    topo.components
+        .iter()
+        .find(|c| c.kind == kind)
+        .map(|c| c.id.clone())
 }
 
 /// Options of `p2sim run`.
@@ -119,7 +139,15 @@ pub struct RunOptions {
 
 impl Default for RunOptions {
     fn default() -> Self {
-        RunOptions { mode: Mode::Cd, soc_init: None, repeat: 1, out: None, decimate: 10, overrides: Vec::new(), progress: false }
+        RunOptions {
+            mode: Mode::Cd,
+            soc_init: None,
+            repeat: 1,
+            out: None,
+            decimate: 10,
+            overrides: Vec::new(),
+            progress: false,
+        }
     }
 }
 
@@ -176,15 +204,24 @@ struct Probe {
 }
 
 fn slot(asm: &Assembly, id: &Option<String>, port: &str) -> Option<usize> {
-    id.as_ref().and_then(|id| asm.output_slot(&format!("{id}.{port}")).ok())
+    id.as_ref()
+        .and_then(|id| asm.output_slot(&format!("{id}.{port}")).ok())
 }
 
 /// Runs `topo` over `cycle`.
-pub fn run_vehicle(topo: &Topology, cycle: &Cycle, opts: &RunOptions) -> Result<RunSummary, BenchError> {
+pub fn run_vehicle(
+    topo: &Topology,
+    cycle: &Cycle,
+    opts: &RunOptions,
+) -> Result<RunSummary, BenchError> {
     let mut topo = topo.clone();
     if let Some(forced) = opts.mode.forced() {
-        let hsc = component_of_kind(&topo, "soft_ecus.hsc")
-            .ok_or_else(|| BenchError::Other(format!("--mode: vehicle {} has no supervisory controller", topo.name)))?;
+        let hsc = component_of_kind(&topo, "soft_ecus.hsc").ok_or_else(|| {
+            BenchError::Other(format!(
+                "--mode: vehicle {} has no supervisory controller",
+                topo.name
+            ))
+        })?;
         if let Some(o) = inline_params(&mut topo, &hsc)?.as_object_mut() {
             o.insert("forced_mode".into(), Value::from(forced));
         }
@@ -192,9 +229,13 @@ pub fn run_vehicle(topo: &Topology, cycle: &Cycle, opts: &RunOptions) -> Result<
     let ess_id = component_of_kind(&topo, "ess.thevenin");
     if let Some(soc) = opts.soc_init {
         if !(0.0..=100.0).contains(&soc) {
-            return Err(BenchError::Other(format!("--soc-init {soc}: must lie in 0..100 %")));
+            return Err(BenchError::Other(format!(
+                "--soc-init {soc}: must lie in 0..100 %"
+            )));
         }
-        let id = ess_id.clone().ok_or_else(|| BenchError::Other("--soc-init: the vehicle has no battery".into()))?;
+        let id = ess_id
+            .clone()
+            .ok_or_else(|| BenchError::Other("--soc-init: the vehicle has no battery".into()))?;
         if let Some(o) = inline_params(&mut topo, &id)?.as_object_mut() {
             o.insert("initial_soc_pct".into(), Value::from(soc));
         }
@@ -202,23 +243,42 @@ pub fn run_vehicle(topo: &Topology, cycle: &Cycle, opts: &RunOptions) -> Result<
     let engine_id = component_of_kind(&topo, "engine.mean_value");
     let (density, lhv) = match &engine_id {
         Some(id) => {
-            let spec = topo.component(id).ok_or_else(|| BenchError::Other("engine vanished".into()))?;
+            let spec = topo
+                .component(id)
+                .ok_or_else(|| BenchError::Other("engine vanished".into()))?;
             let (p, _) = resolve_params(&Resolver, id, "", &spec.params)?;
-            let d = p.pointer("/fuel/density_kg_per_m3").and_then(Value::as_f64).unwrap_or(f64::NAN);
-            let l = p.pointer("/fuel/lower_heating_value_J_per_kg").and_then(Value::as_f64).unwrap_or(f64::NAN);
+            let d = p
+                .pointer("/fuel/density_kg_per_m3")
+                .and_then(Value::as_f64)
+                .unwrap_or(f64::NAN);
+            let l = p
+                .pointer("/fuel/lower_heating_value_J_per_kg")
+                .and_then(Value::as_f64)
+                .unwrap_or(f64::NAN);
             (d, l)
         }
         None => (f64::NAN, f64::NAN),
     };
     // Repeats read the cycle periodically instead of copying it: memory stays flat.
     let repeats = opts.repeat.max(1);
-    let period = if cycle.time.len() >= 2 { cycle.duration() + (cycle.time[1] - cycle.time[0]) } else { 0.0 };
+    let period = if cycle.time.len() >= 2 {
+        cycle.duration() + (cycle.time[1] - cycle.time[0])
+    } else {
+        0.0
+    };
     let log = cycle.to_log()?;
     let source = LogSource::new(&log);
-    let build = BuildOptions { base: String::new(), overrides: opts.overrides.clone() };
+    let build = BuildOptions {
+        base: String::new(),
+        overrides: opts.overrides.clone(),
+    };
     let mut asm = Assembly::build(&topo, &Resolver, &source, &build)?;
     let dt = asm.dt();
-    let duration = if repeats > 1 { cycle.duration() + (repeats - 1) as f64 * period } else { cycle.duration() };
+    let duration = if repeats > 1 {
+        cycle.duration() + (repeats - 1) as f64 * period
+    } else {
+        cycle.duration()
+    };
     if repeats > 1 {
         asm.set_input_period(period);
     }
@@ -228,8 +288,10 @@ pub fn run_vehicle(topo: &Topology, cycle: &Cycle, opts: &RunOptions) -> Result<
     let bus = component_of_kind(&topo, "ess.hv_bus");
     let driver = component_of_kind(&topo, "driver.pi");
     let probe = Probe {
-        speed: slot(&asm, &chassis, "vehicle_speed").ok_or_else(|| BenchError::Other("the vehicle has no chassis".into()))?,
-        distance: slot(&asm, &chassis, "distance").ok_or_else(|| BenchError::Other("the vehicle has no chassis".into()))?,
+        speed: slot(&asm, &chassis, "vehicle_speed")
+            .ok_or_else(|| BenchError::Other("the vehicle has no chassis".into()))?,
+        distance: slot(&asm, &chassis, "distance")
+            .ok_or_else(|| BenchError::Other("the vehicle has no chassis".into()))?,
         fuel: slot(&asm, &engine_id, "fuel_used"),
         soc: slot(&asm, &ess_id, "soc"),
         voltage: slot(&asm, &ess_id, "voltage"),
@@ -239,8 +301,15 @@ pub fn run_vehicle(topo: &Topology, cycle: &Cycle, opts: &RunOptions) -> Result<
 
     let mut writer = match &opts.out {
         Some(path) => {
-            let names: Vec<&str> = asm.record_columns().iter().map(|c| c.name.as_str()).collect();
-            Some(LogWriter::create(path, &names).map_err(|e| BenchError::Io { path: path.display().to_string(), message: e.to_string() })?)
+            let names: Vec<&str> = asm
+                .record_columns()
+                .iter()
+                .map(|c| c.name.as_str())
+                .collect();
+            Some(LogWriter::create(path, &names).map_err(|e| BenchError::Io {
+                path: path.display().to_string(),
+                message: e.to_string(),
+            })?)
         }
         None => None,
     };
@@ -248,8 +317,13 @@ pub fn run_vehicle(topo: &Topology, cycle: &Cycle, opts: &RunOptions) -> Result<
         .record_columns()
         .iter()
         .map(|c| {
-            let unit = plant_data::signal(&c.name).map(|s| s.unit).unwrap_or(c.quantity.bus_unit());
-            (c.slot, units::conversion(c.quantity, unit).unwrap_or(units::Conversion::IDENTITY))
+            let unit = plant_data::signal(&c.name)
+                .map(|s| s.unit)
+                .unwrap_or(c.quantity.bus_unit());
+            (
+                c.slot,
+                units::conversion(c.quantity, unit).unwrap_or(units::Conversion::IDENTITY),
+            )
         })
         .collect();
     let mut row = vec![0.0; rec.len()];
@@ -311,7 +385,10 @@ pub fn run_vehicle(topo: &Topology, cycle: &Cycle, opts: &RunOptions) -> Result<
         }
     }
     if let (Some(message), Some(path)) = (io_err, &opts.out) {
-        return Err(BenchError::Io { path: path.display().to_string(), message });
+        return Err(BenchError::Io {
+            path: path.display().to_string(),
+            message,
+        });
     }
     let wall = start.elapsed().as_secs_f64();
     // Final states after the last step: evaluate once more to read them.
@@ -321,12 +398,24 @@ pub fn run_vehicle(topo: &Topology, cycle: &Cycle, opts: &RunOptions) -> Result<
     let per_km = |x: f64| if km > 1e-9 { x / km } else { f64::NAN };
     Ok(RunSummary {
         vehicle: topo.name.clone(),
-        cycle: if repeats > 1 { format!("{}x{repeats}", cycle.name) } else { cycle.name.clone() },
+        cycle: if repeats > 1 {
+            format!("{}x{repeats}", cycle.name)
+        } else {
+            cycle.name.clone()
+        },
         distance_km: km,
         duration_s: n_steps as f64 * dt,
         fuel_g,
-        fuel_l_per_100km: if density.is_finite() { per_km(fuel_g / density * 100.0) } else { f64::NAN },
-        fuel_energy_wh_per_km: if lhv.is_finite() { per_km(fuel_g / 1000.0 * lhv / 3600.0) } else { f64::NAN },
+        fuel_l_per_100km: if density.is_finite() {
+            per_km(fuel_g / density * 100.0)
+        } else {
+            f64::NAN
+        },
+        fuel_energy_wh_per_km: if lhv.is_finite() {
+            per_km(fuel_g / 1000.0 * lhv / 3600.0)
+        } else {
+            f64::NAN
+        },
         electric_energy_wh_per_km: per_km(e_batt / 3600.0),
         soc_start_pct: soc_start,
         soc_end_pct: probe.soc.map(|s| asm.value(s)).unwrap_or(f64::NAN),

@@ -15,13 +15,22 @@ pub struct LogSource<'a> {
 impl<'a> LogSource<'a> {
     /// A source over `log`.
     pub fn new(log: &'a Log) -> Self {
-        LogSource { log, time: Arc::from(log.time.clone()) }
+        LogSource {
+            log,
+            time: Arc::from(log.time.clone()),
+        }
     }
 }
 
 impl SignalSource for LogSource<'_> {
-    fn series(&self, signal: &str, expected: Quantity) -> Result<Option<(Series, Quantity)>, String> {
-        let Some(col) = self.log.column(signal) else { return Ok(None) };
+    fn series(
+        &self,
+        signal: &str,
+        expected: Quantity,
+    ) -> Result<Option<(Series, Quantity)>, String> {
+        let Some(col) = self.log.column(signal) else {
+            return Ok(None);
+        };
         let quantity = col.quantity.unwrap_or(expected);
         let conv = units::conversion(quantity, &col.unit).ok_or_else(|| {
             format!(
@@ -36,9 +45,15 @@ impl SignalSource for LogSource<'_> {
     }
 
     fn to_bus(&self, signal: &str, quantity: Quantity, value: f64) -> Result<f64, String> {
-        let unit = plant_data::signal(signal).map(|s| s.unit).unwrap_or_else(|| quantity.bus_unit());
-        let conv = units::conversion(quantity, unit)
-            .ok_or_else(|| format!("signal {signal} (unit {unit}) cannot feed a {} input", quantity.name()))?;
+        let unit = plant_data::signal(signal)
+            .map(|s| s.unit)
+            .unwrap_or_else(|| quantity.bus_unit());
+        let conv = units::conversion(quantity, unit).ok_or_else(|| {
+            format!(
+                "signal {signal} (unit {unit}) cannot feed a {} input",
+                quantity.name()
+            )
+        })?;
         Ok(conv.to_bus(value))
     }
 }

@@ -170,10 +170,7 @@ fn engine_bench_reproduces_the_engine_model() {
         fuel.iter().any(|&f| f > 1.0),
         "the profile must load the engine"
     );
-    assert!(
-        fuel.contains(&0.0),
-        "the profile must cut fuel (DFCO)"
-    );
+    assert!(fuel.contains(&0.0), "the profile must cut fuel (DFCO)");
 
     // 1. Pedal path (no throttle column): the same equations, the same numbers.
     let mut pedal_log = log.clone();

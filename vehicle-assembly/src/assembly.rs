@@ -16,7 +16,11 @@ pub trait SignalSource {
     /// The series of `signal` and its quantity, in that quantity's bus unit, or `None` when
     /// the source lacks it. `expected` is the quantity of the input it will feed (used when
     /// the source does not know the signal's own quantity).
-    fn series(&self, signal: &str, expected: Quantity) -> Result<Option<(Series, Quantity)>, String>;
+    fn series(
+        &self,
+        signal: &str,
+        expected: Quantity,
+    ) -> Result<Option<(Series, Quantity)>, String>;
     /// A value of `signal` in its canonical log unit converted to the bus unit of `quantity`.
     fn to_bus(&self, signal: &str, quantity: Quantity, value: f64) -> Result<f64, String>;
 }
@@ -25,7 +29,11 @@ pub trait SignalSource {
 pub struct NoSignals;
 
 impl SignalSource for NoSignals {
-    fn series(&self, _signal: &str, _expected: Quantity) -> Result<Option<(Series, Quantity)>, String> {
+    fn series(
+        &self,
+        _signal: &str,
+        _expected: Quantity,
+    ) -> Result<Option<(Series, Quantity)>, String> {
         Ok(None)
     }
     fn to_bus(&self, _signal: &str, _quantity: Quantity, value: f64) -> Result<f64, String> {
@@ -110,7 +118,10 @@ pub struct Assembly {
 }
 
 fn parse_path<'a>(context: &str, path: &'a str) -> Result<(&'a str, &'a str), AssemblyError> {
-    split_path(path).ok_or_else(|| AssemblyError::BadPath { context: context.into(), path: path.into() })
+    split_path(path).ok_or_else(|| AssemblyError::BadPath {
+        context: context.into(),
+        path: path.into(),
+    })
 }
 
 impl Assembly {
@@ -134,7 +145,10 @@ impl Assembly {
         let mut index: HashMap<&str, usize> = HashMap::new();
         for (i, c) in topo.components.iter().enumerate() {
             if index.insert(c.id.as_str(), i).is_some() {
-                return Err(AssemblyError::DuplicateId { index: i, id: c.id.clone() });
+                return Err(AssemblyError::DuplicateId {
+                    index: i,
+                    id: c.id.clone(),
+                });
             }
         }
         // Overrides grouped per component; an unknown component id is an error.
@@ -158,19 +172,33 @@ impl Assembly {
         for (i, spec) in topo.components.iter().enumerate() {
             let Some(kind) = plant_core::find_kind(&spec.kind) else {
                 let known: Vec<&str> = plant_core::kinds().iter().map(|k| k.kind).collect();
-                return Err(AssemblyError::UnknownKind { id: spec.id.clone(), kind: spec.kind.clone(), known: known.join(", ") });
+                return Err(AssemblyError::UnknownKind {
+                    id: spec.id.clone(),
+                    kind: spec.kind.clone(),
+                    known: known.join(", "),
+                });
             };
             let (mut params, file) = resolve_params(resolver, &spec.id, &opts.base, &spec.params)?;
             for (p, v) in &overrides[i] {
-                set_path(&mut params, p, v.clone())
-                    .map_err(|message| AssemblyError::Override { path: format!("{}.{p}", spec.id), message })?;
+                set_path(&mut params, p, v.clone()).map_err(|message| AssemblyError::Override {
+                    path: format!("{}.{p}", spec.id),
+                    message,
+                })?;
             }
             let ctx = plant_core::BuildCtx { id: &spec.id, dt };
             let comp = (kind.build)(&ctx, &params).map_err(|e| AssemblyError::Param {
                 id: spec.id.clone(),
                 kind: spec.kind.clone(),
-                file: if file.is_empty() { String::new() } else { format!(" in {file}") },
-                path: if e.path.is_empty() { "(top level)".into() } else { e.path.clone() },
+                file: if file.is_empty() {
+                    String::new()
+                } else {
+                    format!(" in {file}")
+                },
+                path: if e.path.is_empty() {
+                    "(top level)".into()
+                } else {
+                    e.path.clone()
+                },
                 message: e.message.clone(),
             })?;
             kinds.push(kind.kind);
@@ -188,7 +216,11 @@ impl Assembly {
     ) -> Result<Assembly, AssemblyError> {
         let n = comps.len();
         let ids: Vec<String> = topo.components.iter().map(|c| c.id.clone()).collect();
-        let index: HashMap<&str, usize> = ids.iter().enumerate().map(|(i, s)| (s.as_str(), i)).collect();
+        let index: HashMap<&str, usize> = ids
+            .iter()
+            .enumerate()
+            .map(|(i, s)| (s.as_str(), i))
+            .collect();
         let in_ports: Vec<Vec<InputPort>> = comps.iter().map(|c| c.input_ports()).collect();
         let out_ports: Vec<Vec<OutputPort>> = comps.iter().map(|c| c.output_ports()).collect();
 
@@ -199,35 +231,57 @@ impl Assembly {
             bus.extend(ports.iter().map(|p| p.start));
         }
         let find_comp = |context: &str, id: &str| -> Result<usize, AssemblyError> {
-            index.get(id).copied().ok_or_else(|| AssemblyError::UnknownComponent {
-                context: context.into(),
-                id: id.into(),
-                known: ids.join(", "),
-            })
+            index
+                .get(id)
+                .copied()
+                .ok_or_else(|| AssemblyError::UnknownComponent {
+                    context: context.into(),
+                    id: id.into(),
+                    known: ids.join(", "),
+                })
         };
         let find_in = |context: &str, c: usize, port: &str| -> Result<usize, AssemblyError> {
-            in_ports[c].iter().position(|p| p.name == port).ok_or_else(|| AssemblyError::UnknownPort {
-                context: context.into(),
-                id: ids[c].clone(),
-                direction: "input",
-                port: port.into(),
-                known: in_ports[c].iter().map(|p| p.name.as_ref()).collect::<Vec<_>>().join(", "),
-            })
+            in_ports[c]
+                .iter()
+                .position(|p| p.name == port)
+                .ok_or_else(|| AssemblyError::UnknownPort {
+                    context: context.into(),
+                    id: ids[c].clone(),
+                    direction: "input",
+                    port: port.into(),
+                    known: in_ports[c]
+                        .iter()
+                        .map(|p| p.name.as_ref())
+                        .collect::<Vec<_>>()
+                        .join(", "),
+                })
         };
         let find_out = |context: &str, c: usize, port: &str| -> Result<usize, AssemblyError> {
-            out_ports[c].iter().position(|p| p.name == port).ok_or_else(|| AssemblyError::UnknownPort {
-                context: context.into(),
-                id: ids[c].clone(),
-                direction: "output",
-                port: port.into(),
-                known: out_ports[c].iter().map(|p| p.name.as_ref()).collect::<Vec<_>>().join(", "),
-            })
+            out_ports[c]
+                .iter()
+                .position(|p| p.name == port)
+                .ok_or_else(|| AssemblyError::UnknownPort {
+                    context: context.into(),
+                    id: ids[c].clone(),
+                    direction: "output",
+                    port: port.into(),
+                    known: out_ports[c]
+                        .iter()
+                        .map(|p| p.name.as_ref())
+                        .collect::<Vec<_>>()
+                        .join(", "),
+                })
         };
 
         // driver of each input: (slot, description); direct[c][i] = Some((src comp, src output)).
-        let mut in_slots: Vec<Vec<Option<usize>>> = in_ports.iter().map(|p| vec![None; p.len()]).collect();
-        let mut drivers: Vec<Vec<String>> = in_ports.iter().map(|p| vec![String::new(); p.len()]).collect();
-        let mut direct: Vec<Vec<Option<(usize, usize)>>> = in_ports.iter().map(|p| vec![None; p.len()]).collect();
+        let mut in_slots: Vec<Vec<Option<usize>>> =
+            in_ports.iter().map(|p| vec![None; p.len()]).collect();
+        let mut drivers: Vec<Vec<String>> = in_ports
+            .iter()
+            .map(|p| vec![String::new(); p.len()])
+            .collect();
+        let mut direct: Vec<Vec<Option<(usize, usize)>>> =
+            in_ports.iter().map(|p| vec![None; p.len()]).collect();
         let mut delays = Vec::new();
         let mut delay_buf = Vec::new();
         for (k, conn) in topo.connections.iter().enumerate() {
@@ -264,7 +318,13 @@ impl Assembly {
                 let dst = bus.len();
                 bus.push(out_ports[fc][fo].start);
                 let len = conn.delay as usize;
-                delays.push(DelayLine { src, dst, start: delay_buf.len(), len, pos: 0 });
+                delays.push(DelayLine {
+                    src,
+                    dst,
+                    start: delay_buf.len(),
+                    len,
+                    pos: 0,
+                });
                 delay_buf.extend(std::iter::repeat_n(out_ports[fc][fo].start, len));
                 in_slots[tc][ti] = Some(dst);
             }
@@ -285,10 +345,12 @@ impl Assembly {
                 });
             }
             let q = in_ports[tc][ti].quantity;
-            let series = signals.series(&b.signal, q).map_err(|message| AssemblyError::Source {
-                context: format!("{context} ({})", b.signal),
-                message,
-            })?;
+            let series = signals
+                .series(&b.signal, q)
+                .map_err(|message| AssemblyError::Source {
+                    context: format!("{context} ({})", b.signal),
+                    message,
+                })?;
             let series = match (series, b.default) {
                 (Some((s, sq)), _) => {
                     let fits = match b.interp {
@@ -304,36 +366,57 @@ impl Assembly {
                                 sq.name(),
                                 b.to,
                                 q.name(),
-                                if b.interp == Interp::Slope { " as a slope" } else { "" }
+                                if b.interp == Interp::Slope {
+                                    " as a slope"
+                                } else {
+                                    ""
+                                }
                             ),
                         });
                     }
                     s
                 }
-                (None, Some(d)) => Series::constant(
-                    signals
-                        .to_bus(&b.signal, q, d)
-                        .map_err(|message| AssemblyError::Source { context: context.clone(), message })?,
-                ),
+                (None, Some(d)) => {
+                    Series::constant(signals.to_bus(&b.signal, q, d).map_err(|message| {
+                        AssemblyError::Source {
+                            context: context.clone(),
+                            message,
+                        }
+                    })?)
+                }
                 (None, None) if in_ports[tc][ti].optional => continue,
                 (None, None) => {
-                    return Err(AssemblyError::MissingSignal { context, signal: b.signal.clone(), input: b.to.clone() })
+                    return Err(AssemblyError::MissingSignal {
+                        context,
+                        signal: b.signal.clone(),
+                        input: b.to.clone(),
+                    })
                 }
             };
             if !(b.delay_s.is_finite() && b.delay_s >= 0.0) {
-                return Err(AssemblyError::Invalid(format!("{context}: delay_s must be >= 0, found {}", b.delay_s)));
+                return Err(AssemblyError::Invalid(format!(
+                    "{context}: delay_s must be >= 0, found {}",
+                    b.delay_s
+                )));
             }
             let slot = bus.len();
             bus.push(in_ports[tc][ti].start);
             if !(b.window_s.is_finite() && b.window_s >= 0.0) {
-                return Err(AssemblyError::Invalid(format!("{context}: window_s must be >= 0, found {}", b.window_s)));
+                return Err(AssemblyError::Invalid(format!(
+                    "{context}: window_s must be >= 0, found {}",
+                    b.window_s
+                )));
             }
             externals.push(External {
                 slot,
                 sampler: Sampler::new(series),
                 interp: b.interp,
                 delay_s: b.delay_s,
-                window_s: if b.interp == Interp::Slope { b.window_s } else { 0.0 },
+                window_s: if b.interp == Interp::Slope {
+                    b.window_s
+                } else {
+                    0.0
+                },
             });
             in_slots[tc][ti] = Some(slot);
             drivers[tc][ti] = format!("log signal {}", b.signal);
@@ -359,7 +442,9 @@ impl Assembly {
             slots.push(row);
         }
         if !undriven.is_empty() {
-            return Err(AssemblyError::Undriven { inputs: undriven.join(", ") });
+            return Err(AssemblyError::Undriven {
+                inputs: undriven.join(", "),
+            });
         }
 
         let mut record = Vec::new();
@@ -368,7 +453,11 @@ impl Assembly {
             let (id, port) = parse_path(&context, &r.from)?;
             let c = find_comp(&context, id)?;
             let o = find_out(&context, c, port)?;
-            record.push(RecordColumn { name: r.signal.clone(), slot: out_base[c] + o, quantity: out_ports[c][o].quantity });
+            record.push(RecordColumn {
+                name: r.signal.clone(),
+                slot: out_base[c] + o,
+                quantity: out_ports[c][o].quantity,
+            });
         }
 
         let Plan { blocks } = plan(&out_ports, &direct, &out_base);
@@ -422,7 +511,11 @@ impl Assembly {
     /// off). A cycle driven N times back to back then needs no N-fold copy of its data, so
     /// memory does not grow with the run.
     pub fn set_input_period(&mut self, period: f64) {
-        self.period = if period.is_finite() && period > 0.0 { period } else { 0.0 };
+        self.period = if period.is_finite() && period > 0.0 {
+            period
+        } else {
+            0.0
+        };
     }
     /// Algebraic-loop counters.
     pub fn loop_stats(&self) -> LoopStats {
@@ -444,18 +537,27 @@ impl Assembly {
     /// The bus slot of output `"id.port"`.
     pub fn output_slot(&self, path: &str) -> Result<usize, AssemblyError> {
         let (id, port) = parse_path("probe", path)?;
-        let c = self.ids.iter().position(|s| s == id).ok_or_else(|| AssemblyError::UnknownComponent {
-            context: "probe".into(),
-            id: id.into(),
-            known: self.ids.join(", "),
+        let c = self.ids.iter().position(|s| s == id).ok_or_else(|| {
+            AssemblyError::UnknownComponent {
+                context: "probe".into(),
+                id: id.into(),
+                known: self.ids.join(", "),
+            }
         })?;
-        let o = self.out_ports[c].iter().position(|p| p.name == port).ok_or_else(|| AssemblyError::UnknownPort {
-            context: "probe".into(),
-            id: id.into(),
-            direction: "output",
-            port: port.into(),
-            known: self.out_ports[c].iter().map(|p| p.name.as_ref()).collect::<Vec<_>>().join(", "),
-        })?;
+        let o = self.out_ports[c]
+            .iter()
+            .position(|p| p.name == port)
+            .ok_or_else(|| AssemblyError::UnknownPort {
+                context: "probe".into(),
+                id: id.into(),
+                direction: "output",
+                port: port.into(),
+                known: self.out_ports[c]
+                    .iter()
+                    .map(|p| p.name.as_ref())
+                    .collect::<Vec<_>>()
+                    .join(", "),
+            })?;
         Ok(self.out_base[c] + o)
     }
 
@@ -463,7 +565,10 @@ impl Assembly {
     pub fn output_quantity(&self, path: &str) -> Option<Quantity> {
         let (id, port) = split_path(path)?;
         let c = self.ids.iter().position(|s| s == id)?;
-        self.out_ports[c].iter().find(|p| p.name == port).map(|p| p.quantity)
+        self.out_ports[c]
+            .iter()
+            .find(|p| p.name == port)
+            .map(|p| p.quantity)
     }
 
     /// Every input as `("id.port", quantity)`.
@@ -503,8 +608,16 @@ impl Assembly {
     /// (with the algebraic loops solved). Call once per step, then [`commit`](Self::commit).
     pub fn evaluate(&mut self) {
         let t = self.time();
-        let ctx = StepCtx { t, dt: self.dt, step: self.step };
-        let ts = if self.period > 0.0 { t.rem_euclid(self.period) } else { t };
+        let ctx = StepCtx {
+            t,
+            dt: self.dt,
+            step: self.step,
+        };
+        let ts = if self.period > 0.0 {
+            t.rem_euclid(self.period)
+        } else {
+            t
+        };
         for e in &mut self.externals {
             self.bus[e.slot] = if e.window_s > 0.0 {
                 e.sampler.window_slope(ts - e.delay_s, e.window_s)
@@ -539,7 +652,11 @@ impl Assembly {
 
     /// Advances every state by one step with the converged inputs, then the delay lines.
     pub fn commit(&mut self) {
-        let ctx = StepCtx { t: self.time(), dt: self.dt, step: self.step };
+        let ctx = StepCtx {
+            t: self.time(),
+            dt: self.dt,
+            step: self.step,
+        };
         let bus = &self.bus[..];
         for (c, comp) in self.comps.iter_mut().enumerate() {
             let slots = &self.in_slots[c][..];
@@ -598,7 +715,11 @@ pub fn derivative_of(q: Quantity) -> Option<Quantity> {
 }
 
 fn ids_of(topo: &Topology) -> String {
-    topo.components.iter().map(|c| c.id.as_str()).collect::<Vec<_>>().join(", ")
+    topo.components
+        .iter()
+        .map(|c| c.id.as_str())
+        .collect::<Vec<_>>()
+        .join(", ")
 }
 
 /// What a schedule block needs to evaluate components.
@@ -620,7 +741,11 @@ impl Env<'_> {
         gather(u, self.bus, slots);
         let base = self.out_base[c];
         let n = self.out_len[c].len();
-        self.comps[c].state_outputs(&self.ctx, Inputs::new(u), Outputs(&mut self.bus[base..base + n]));
+        self.comps[c].state_outputs(
+            &self.ctx,
+            Inputs::new(u),
+            Outputs(&mut self.bus[base..base + n]),
+        );
     }
 
     /// Evaluates component `c`: its inputs are copied out of the bus first, because its
@@ -632,7 +757,11 @@ impl Env<'_> {
         gather(u, self.bus, slots);
         let base = self.out_base[c];
         let n = self.out_len[c].len();
-        self.comps[c].outputs(&self.ctx, Inputs::new(u), Outputs(&mut self.bus[base..base + n]));
+        self.comps[c].outputs(
+            &self.ctx,
+            Inputs::new(u),
+            Outputs(&mut self.bus[base..base + n]),
+        );
     }
 }
 

@@ -26,6 +26,6 @@ pub mod topology;
 
 pub use assembly::{Assembly, BuildOptions, LoopStats, NoSignals, RecordColumn, SignalSource};
 pub use error::AssemblyError;
-pub use resolve::{FileResolver, parse_value};
+pub use resolve::{parse_value, FileResolver};
 pub use series::{Sampler, Series};
-pub use topology::{Connection, ComponentSpec, InputBinding, Interp, RecordSpec, Topology};
+pub use topology::{ComponentSpec, Connection, InputBinding, Interp, RecordSpec, Topology};

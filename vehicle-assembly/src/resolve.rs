@@ -16,7 +16,11 @@ pub fn join(base: &str, reference: &str) -> String {
     if reference.starts_with("builtin:") || reference.starts_with('/') || base.is_empty() {
         return reference.to_string();
     }
-    let sep = if base.ends_with('/') || base.ends_with(':') { "" } else { "/" };
+    let sep = if base.ends_with('/') || base.ends_with(':') {
+        ""
+    } else {
+        "/"
+    };
     format!("{base}{sep}{reference}")
 }
 
@@ -31,12 +35,25 @@ pub fn dir_of(name: &str) -> String {
     }
 }
 
-fn load(resolver: &dyn FileResolver, id: &str, base: &str, reference: &str) -> Result<(Value, String), AssemblyError> {
-    let (text, name) = resolver
-        .read(base, reference)
-        .map_err(|message| AssemblyError::ParamFile { id: id.to_string(), file: reference.to_string(), message })?;
-    let v: Value = serde_json::from_str(&text)
-        .map_err(|e| AssemblyError::ParamFile { id: id.to_string(), file: name.clone(), message: e.to_string() })?;
+fn load(
+    resolver: &dyn FileResolver,
+    id: &str,
+    base: &str,
+    reference: &str,
+) -> Result<(Value, String), AssemblyError> {
+    let (text, name) =
+        resolver
+            .read(base, reference)
+            .map_err(|message| AssemblyError::ParamFile {
+                id: id.to_string(),
+                file: reference.to_string(),
+                message,
+            })?;
+    let v: Value = serde_json::from_str(&text).map_err(|e| AssemblyError::ParamFile {
+        id: id.to_string(),
+        file: name.clone(),
+        message: e.to_string(),
+    })?;
     Ok((v, name))
 }
 
@@ -102,7 +119,9 @@ fn resolve_depth(
                     continue;
                 }
                 let v = match v {
-                    Value::String(s) if s.ends_with(".json") => resolve_depth(resolver, id, base, v, depth + 1)?.0,
+                    Value::String(s) if s.ends_with(".json") => {
+                        resolve_depth(resolver, id, base, v, depth + 1)?.0
+                    }
                     _ => v.clone(),
                 };
                 rest.insert(k.clone(), v);
@@ -123,7 +142,9 @@ fn resolve_depth(
 pub fn set_path(params: &mut Value, path: &str, value: Value) -> Result<(), String> {
     if let (Some(key), Value::Object(map)) = (path.strip_prefix("ext."), &mut *params) {
         if !key.contains('.') {
-            let ext = map.entry("ext").or_insert_with(|| Value::Object(Default::default()));
+            let ext = map
+                .entry("ext")
+                .or_insert_with(|| Value::Object(Default::default()));
             if let Value::Object(e) = ext {
                 e.insert(key.to_string(), value);
                 return Ok(());
@@ -140,9 +161,14 @@ pub fn set_path(params: &mut Value, path: &str, value: Value) -> Result<(), Stri
                     let mut keys: Vec<&String> = map.keys().collect();
                     keys.sort();
                     let keys: Vec<&str> = keys.iter().map(|s| s.as_str()).collect();
-                    return Err(format!("no parameter \"{part}\" here; parameters: {}", keys.join(", ")));
+                    return Err(format!(
+                        "no parameter \"{part}\" here; parameters: {}",
+                        keys.join(", ")
+                    ));
                 }
-                let slot = map.get_mut(*part).ok_or_else(|| format!("no parameter \"{part}\""))?;
+                let slot = map
+                    .get_mut(*part)
+                    .ok_or_else(|| format!("no parameter \"{part}\""))?;
                 if last {
                     *slot = value;
                     return Ok(());
@@ -150,9 +176,13 @@ pub fn set_path(params: &mut Value, path: &str, value: Value) -> Result<(), Stri
                 cur = slot;
             }
             Value::Array(items) => {
-                let i: usize = part.parse().map_err(|_| format!("\"{part}\" is not an index into a list"))?;
+                let i: usize = part
+                    .parse()
+                    .map_err(|_| format!("\"{part}\" is not an index into a list"))?;
                 let len = items.len();
-                let slot = items.get_mut(i).ok_or_else(|| format!("index {i} is past the end of a list of {len}"))?;
+                let slot = items
+                    .get_mut(i)
+                    .ok_or_else(|| format!("index {i} is past the end of a list of {len}"))?;
                 if last {
                     *slot = value;
                     return Ok(());
@@ -179,17 +209,25 @@ mod tests {
     impl FileResolver for Mem {
         fn read(&self, base: &str, reference: &str) -> Result<(String, String), String> {
             let name = join(base, reference);
-            self.0.get(&name).cloned().map(|t| (t, name.clone())).ok_or(format!("{name}: no such file"))
+            self.0
+                .get(&name)
+                .cloned()
+                .map(|t| (t, name.clone()))
+                .ok_or(format!("{name}: no such file"))
         }
     }
 
     #[test]
     fn resolves_strings_bases_and_nested_files() {
         let mut m = HashMap::new();
-        m.insert("builtin:ref/a.json".to_string(), r#"{"x": 1, "sub": {"y": 2, "z": 3}}"#.to_string());
+        m.insert(
+            "builtin:ref/a.json".to_string(),
+            r#"{"x": 1, "sub": {"y": 2, "z": 3}}"#.to_string(),
+        );
         m.insert("builtin:ref/b.json".to_string(), r#"{"w": 4}"#.to_string());
         let r = Mem(m);
-        let (v, f) = resolve_params(&r, "c", "builtin:ref", &Value::String("a.json".into())).unwrap();
+        let (v, f) =
+            resolve_params(&r, "c", "builtin:ref", &Value::String("a.json".into())).unwrap();
         assert_eq!(v["sub"]["z"], 3);
         assert_eq!(f, "builtin:ref/a.json");
         let p = serde_json::json!({"$base": "a.json", "sub": {"z": 9}, "other": "b.json"});
@@ -197,7 +235,8 @@ mod tests {
         assert_eq!(v["sub"]["y"], 2);
         assert_eq!(v["sub"]["z"], 9);
         assert_eq!(v["other"]["w"], 4);
-        let e = resolve_params(&r, "c", "builtin:ref", &Value::String("nope.json".into())).unwrap_err();
+        let e =
+            resolve_params(&r, "c", "builtin:ref", &Value::String("nope.json".into())).unwrap_err();
         assert!(e.to_string().contains("nope.json"), "{e}");
     }
 

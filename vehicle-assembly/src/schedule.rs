@@ -85,7 +85,11 @@ impl LoopBlock {
             return (evals, true);
         }
         // First step: Newton with the slope remembered from the last step, else fixed point.
-        let mut x1 = if self.slope.is_finite() && self.slope.abs() > 1e-12 { x0 - r0 / self.slope } else { self.g[0] };
+        let mut x1 = if self.slope.is_finite() && self.slope.abs() > 1e-12 {
+            x0 - r0 / self.slope
+        } else {
+            self.g[0]
+        };
         let mut ok = false;
         for _ in 0..MAX_ITER {
             self.eval(env, &[x1]);
@@ -172,7 +176,11 @@ impl LoopBlock {
 
 /// Builds the schedule. `direct[c][i] = Some((src_comp, src_output))` for inputs driven by an
 /// undelayed connection.
-pub(crate) fn plan(out_ports: &[Vec<OutputPort>], direct: &[Vec<Option<(usize, usize)>>], out_base: &[usize]) -> Plan {
+pub(crate) fn plan(
+    out_ports: &[Vec<OutputPort>],
+    direct: &[Vec<Option<(usize, usize)>>],
+    out_base: &[usize],
+) -> Plan {
     let n_nodes: usize = out_ports.iter().map(|p| p.len()).sum();
     let mut comp_of = vec![0usize; n_nodes];
     for (c, ports) in out_ports.iter().enumerate() {
@@ -244,7 +252,13 @@ pub(crate) fn plan(out_ports: &[Vec<OutputPort>], direct: &[Vec<Option<(usize, u
         if single(k) && csucc[k].is_empty() {
             let c = comp_of[sccs[k][0]];
             let host = (0..m)
-                .filter(|&j| j != k && single(j) && comp_of[sccs[j][0]] == c && !csucc[j].is_empty() && level[j] >= asap[k])
+                .filter(|&j| {
+                    j != k
+                        && single(j)
+                        && comp_of[sccs[j][0]] == c
+                        && !csucc[j].is_empty()
+                        && level[j] >= asap[k]
+                })
                 .map(|j| level[j])
                 .max();
             level[k] = host.unwrap_or(top).max(asap[k]);
@@ -268,7 +282,11 @@ pub(crate) fn plan(out_ports: &[Vec<OutputPort>], direct: &[Vec<Option<(usize, u
             // Outputs nobody reads in the step stay with their host evaluation (pulling them
             // into an earlier one could turn a cheap state-only evaluation into a full one).
             let movable = !csucc[k].is_empty();
-            if let Some(&l) = comp_levels[c].iter().filter(|&&l| movable && l >= earliest && l < level[k]).max() {
+            if let Some(&l) = comp_levels[c]
+                .iter()
+                .filter(|&&l| movable && l >= earliest && l < level[k])
+                .max()
+            {
                 level[k] = l;
             }
             if movable && !comp_levels[c].contains(&level[k]) {
@@ -317,12 +335,19 @@ pub(crate) fn plan(out_ports: &[Vec<OutputPort>], direct: &[Vec<Option<(usize, u
             }
         }
         for c in comps {
-            let state_only = at.iter().filter(|&&k| single(k) && comp_of[sccs[k][0]] == c).all(|&k| {
-                let node = sccs[k][0];
-                out_ports[c][node - out_base[c]].feedthrough.is_empty()
-            });
+            let state_only = at
+                .iter()
+                .filter(|&&k| single(k) && comp_of[sccs[k][0]] == c)
+                .all(|&k| {
+                    let node = sccs[k][0];
+                    out_ports[c][node - out_base[c]].feedthrough.is_empty()
+                });
             if last_comp != Some(c) {
-                blocks.push(if state_only { Block::StateCompute(c) } else { Block::Compute(c) });
+                blocks.push(if state_only {
+                    Block::StateCompute(c)
+                } else {
+                    Block::Compute(c)
+                });
                 last_comp = Some(c);
             } else if !state_only {
                 if let Some(b @ Block::StateCompute(_)) = blocks.last_mut() {
@@ -346,11 +371,20 @@ fn make_loop(nodes: &[usize], succ: &[Vec<usize>], comp_of: &[usize]) -> LoopBlo
         if let Some(order) = order {
             let seq = order
                 .iter()
-                .map(|&v| LoopEntry { comp: comp_of[v], tear: tears.iter().position(|&t| t == v) })
+                .map(|&v| LoopEntry {
+                    comp: comp_of[v],
+                    tear: tears.iter().position(|&t| t == v),
+                })
                 .collect();
             let slots = tears.clone();
             let k = slots.len();
-            return LoopBlock { seq, slots, x: vec![0.0; k], g: vec![0.0; k], slope: f64::NAN };
+            return LoopBlock {
+                seq,
+                slots,
+                x: vec![0.0; k],
+                g: vec![0.0; k],
+                slope: f64::NAN,
+            };
         }
         let mut best = (0usize, usize::MAX);
         for &v in nodes {
@@ -358,7 +392,10 @@ fn make_loop(nodes: &[usize], succ: &[Vec<usize>], comp_of: &[usize]) -> LoopBlo
                 continue;
             }
             let outd = succ[v].iter().filter(|&&w| inside(w)).count();
-            let ind = nodes.iter().filter(|&&u| !tears.contains(&u) && succ[u].contains(&v)).count();
+            let ind = nodes
+                .iter()
+                .filter(|&&u| !tears.contains(&u) && succ[u].contains(&v))
+                .count();
             let score = outd * ind;
             if best.1 == usize::MAX || score > best.0 {
                 best = (score, v);
@@ -385,7 +422,11 @@ fn topo_order(nodes: &[usize], succ: &[Vec<usize>], tears: &[usize]) -> Option<V
             }
         }
     }
-    let mut ready: Vec<usize> = nodes.iter().copied().filter(|&v| pos(v).map(|p| indeg[p] == 0).unwrap_or(false)).collect();
+    let mut ready: Vec<usize> = nodes
+        .iter()
+        .copied()
+        .filter(|&v| pos(v).map(|p| indeg[p] == 0).unwrap_or(false))
+        .collect();
     let mut order = Vec::new();
     while let Some(v) = ready.pop() {
         order.push(v);
@@ -402,7 +443,8 @@ fn topo_order(nodes: &[usize], succ: &[Vec<usize>], tears: &[usize]) -> Option<V
         }
     }
     // Torn nodes last: their components produce the new guesses.
-    let (mut torn, mut rest): (Vec<usize>, Vec<usize>) = order.into_iter().partition(|v| tears.contains(v));
+    let (mut torn, mut rest): (Vec<usize>, Vec<usize>) =
+        order.into_iter().partition(|v| tears.contains(v));
     if rest.len() + torn.len() != nodes.len() {
         return None;
     }
@@ -496,7 +538,11 @@ pub(crate) fn summary(blocks: &[Block], ids: &[String]) -> String {
             Block::StateCompute(c) => parts.push(format!("{}(state)", ids[*c])),
             Block::Loop(l) => {
                 let members: Vec<&str> = l.seq.iter().map(|e| ids[e.comp].as_str()).collect();
-                parts.push(format!("loop[{} tear(s): {}]", l.slots.len(), members.join(" -> ")));
+                parts.push(format!(
+                    "loop[{} tear(s): {}]",
+                    l.slots.len(),
+                    members.join(" -> ")
+                ));
             }
         }
     }

@@ -23,7 +23,10 @@ impl Series {
 
     /// A constant.
     pub fn constant(value: f64) -> Self {
-        Series { time: Arc::from(vec![0.0]), values: Arc::from(vec![value]) }
+        Series {
+            time: Arc::from(vec![0.0]),
+            values: Arc::from(vec![value]),
+        }
     }
 
     /// Sample times.
@@ -141,7 +144,11 @@ mod tests {
 
     #[test]
     fn hold_linear_slope() {
-        let s = Series::new(Arc::from(vec![0.0, 1.0, 3.0]), Arc::from(vec![0.0, 2.0, 2.0])).unwrap();
+        let s = Series::new(
+            Arc::from(vec![0.0, 1.0, 3.0]),
+            Arc::from(vec![0.0, 2.0, 2.0]),
+        )
+        .unwrap();
         let mut a = Sampler::new(s);
         assert_eq!(a.sample(0.5, Interp::Hold), 0.0);
         assert_eq!(a.sample(0.5, Interp::Linear), 1.0);

@@ -2,8 +2,12 @@
 #![allow(non_snake_case)]
 //! Assembly checks and the run loop, on small test components registered here.
 
-use plant_core::{params, BuildCtx, Component, InputPort, Inputs, OutputPort, Outputs, ParamError, StepCtx};
-use plant_vehicle_assembly::{Assembly, AssemblyError, BuildOptions, FileResolver, NoSignals, Series, SignalSource, Topology};
+use plant_core::{
+    params, BuildCtx, Component, InputPort, Inputs, OutputPort, Outputs, ParamError, StepCtx,
+};
+use plant_vehicle_assembly::{
+    Assembly, AssemblyError, BuildOptions, FileResolver, NoSignals, Series, SignalSource, Topology,
+};
 use serde::Deserialize;
 use serde_json::json;
 
@@ -43,7 +47,10 @@ impl Component for Battery {
         battery_ports::output_ports()
     }
     fn outputs(&self, _c: &StepCtx, u: Inputs<'_>, mut y: Outputs<'_>) {
-        y.set(battery_ports::output::voltage, self.emf_V - self.r_ohm * u.get(battery_ports::input::current));
+        y.set(
+            battery_ports::output::voltage,
+            self.emf_V - self.r_ohm * u.get(battery_ports::input::current),
+        );
         y.set(battery_ports::output::charge, self.q);
     }
     fn update(&mut self, c: &StepCtx, u: Inputs<'_>) {
@@ -54,7 +61,10 @@ impl Component for Battery {
     }
 }
 
-fn build_battery(_c: &BuildCtx<'_>, v: &serde_json::Value) -> Result<Box<dyn Component>, ParamError> {
+fn build_battery(
+    _c: &BuildCtx<'_>,
+    v: &serde_json::Value,
+) -> Result<Box<dyn Component>, ParamError> {
     let b: Battery = params::from_value(v)?;
     params::check_positive("r_ohm", b.r_ohm)?;
     Ok(Box::new(b))
@@ -95,7 +105,10 @@ impl Component for Load {
     }
     fn outputs(&self, _c: &StepCtx, u: Inputs<'_>, mut y: Outputs<'_>) {
         let p = self.power_W + u.get(load_ports::input::power);
-        y.set(load_ports::output::current, p / u.get(load_ports::input::voltage).max(1.0));
+        y.set(
+            load_ports::output::current,
+            p / u.get(load_ports::input::voltage).max(1.0),
+        );
     }
     fn update(&mut self, _c: &StepCtx, _u: Inputs<'_>) {}
     fn clone_box(&self) -> Box<dyn Component> {
@@ -147,7 +160,11 @@ fn algebraic_loop_matches_the_quadratic() {
     let (e, r, p) = (400.0f64, 0.1f64, 50000.0f64);
     let expect = (e - (e * e - 4.0 * r * p).sqrt()) / (2.0 * r);
     assert!((i - expect).abs() < 1e-8, "{i} vs {expect}");
-    assert!(a.schedule_summary().contains("loop"), "{}", a.schedule_summary());
+    assert!(
+        a.schedule_summary().contains("loop"),
+        "{}",
+        a.schedule_summary()
+    );
     assert_eq!(a.loop_stats().failures, 0);
     // warm start: later steps converge in few evaluations
     let before = a.loop_stats();
@@ -188,7 +205,12 @@ fn unknown_kind_lists_the_known_ones() {
     let mut v = loop_topology();
     v["components"][0]["kind"] = json!("test.batery");
     let e = build(v).unwrap_err().to_string();
-    assert!(e.contains("unknown kind \"test.batery\"") && e.contains("test.battery") && e.contains("test.load"), "{e}");
+    assert!(
+        e.contains("unknown kind \"test.batery\"")
+            && e.contains("test.battery")
+            && e.contains("test.load"),
+        "{e}"
+    );
 }
 
 #[test]
@@ -196,11 +218,19 @@ fn unknown_port_lists_the_ports() {
     let mut v = loop_topology();
     v["connections"][0]["to"] = json!("load.volts");
     let e = build(v).unwrap_err().to_string();
-    assert!(e.contains("connections[0].to") && e.contains("no input \"volts\"") && e.contains("voltage, power"), "{e}");
+    assert!(
+        e.contains("connections[0].to")
+            && e.contains("no input \"volts\"")
+            && e.contains("voltage, power"),
+        "{e}"
+    );
     let mut v = loop_topology();
     v["connections"][0]["from"] = json!("batt.voltage");
     let e = build(v).unwrap_err().to_string();
-    assert!(e.contains("no component \"batt\"") && e.contains("bat, load"), "{e}");
+    assert!(
+        e.contains("no component \"batt\"") && e.contains("bat, load"),
+        "{e}"
+    );
 }
 
 #[test]
@@ -208,15 +238,24 @@ fn quantity_mismatch_is_refused() {
     let mut v = loop_topology();
     v["connections"][0]["from"] = json!("bat.charge");
     let e = build(v).unwrap_err().to_string();
-    assert!(e.contains("cannot connect bat.charge") && e.contains("Charge") && e.contains("Voltage"), "{e}");
+    assert!(
+        e.contains("cannot connect bat.charge") && e.contains("Charge") && e.contains("Voltage"),
+        "{e}"
+    );
 }
 
 #[test]
 fn inputs_driven_twice_or_not_at_all() {
     let mut v = loop_topology();
-    v["connections"].as_array_mut().unwrap().push(json!({"from": "bat.voltage", "to": "load.voltage"}));
+    v["connections"]
+        .as_array_mut()
+        .unwrap()
+        .push(json!({"from": "bat.voltage", "to": "load.voltage"}));
     let e = build(v).unwrap_err().to_string();
-    assert!(e.contains("driven twice") && e.contains("load.voltage"), "{e}");
+    assert!(
+        e.contains("driven twice") && e.contains("load.voltage"),
+        "{e}"
+    );
     let mut v = loop_topology();
     v["connections"].as_array_mut().unwrap().remove(1);
     let e = build(v).unwrap_err().to_string();
@@ -228,7 +267,10 @@ fn parameter_errors_name_component_and_path() {
     let mut v = loop_topology();
     v["components"][0]["params"]["r_ohm"] = json!(-1.0);
     let e = build(v).unwrap_err().to_string();
-    assert!(e.contains("component \"bat\"") && e.contains("r_ohm") && e.contains("positive"), "{e}");
+    assert!(
+        e.contains("component \"bat\"") && e.contains("r_ohm") && e.contains("positive"),
+        "{e}"
+    );
     let mut v = loop_topology();
     v["components"][0]["params"] = json!("battery.json");
     let e = build(v).unwrap_err().to_string();
@@ -237,25 +279,51 @@ fn parameter_errors_name_component_and_path() {
 
 #[test]
 fn overrides_apply_and_unknown_paths_fail() {
-    let opts = BuildOptions { overrides: vec![("bat.r_ohm".into(), json!(0.2))], ..Default::default() };
+    let opts = BuildOptions {
+        overrides: vec![("bat.r_ohm".into(), json!(0.2))],
+        ..Default::default()
+    };
     let mut a = Assembly::build(&topo(loop_topology()), &NoFiles, &NoSignals, &opts).unwrap();
     a.evaluate();
     let i = a.value(a.output_slot("load.current").unwrap());
     let expect = (400.0 - (160000.0f64 - 4.0 * 0.2 * 50000.0).sqrt()) / 0.4;
     assert!((i - expect).abs() < 1e-8);
-    let opts = BuildOptions { overrides: vec![("bat.r".into(), json!(0.2))], ..Default::default() };
-    let e = Assembly::build(&topo(loop_topology()), &NoFiles, &NoSignals, &opts).err().unwrap().to_string();
+    let opts = BuildOptions {
+        overrides: vec![("bat.r".into(), json!(0.2))],
+        ..Default::default()
+    };
+    let e = Assembly::build(&topo(loop_topology()), &NoFiles, &NoSignals, &opts)
+        .err()
+        .unwrap()
+        .to_string();
     assert!(e.contains("--set bat.r") && e.contains("r_ohm"), "{e}");
-    let opts = BuildOptions { overrides: vec![("nope.r".into(), json!(0.2))], ..Default::default() };
-    let e = Assembly::build(&topo(loop_topology()), &NoFiles, &NoSignals, &opts).err().unwrap().to_string();
+    let opts = BuildOptions {
+        overrides: vec![("nope.r".into(), json!(0.2))],
+        ..Default::default()
+    };
+    let e = Assembly::build(&topo(loop_topology()), &NoFiles, &NoSignals, &opts)
+        .err()
+        .unwrap()
+        .to_string();
     assert!(e.contains("no component \"nope\""), "{e}");
 }
 
 struct OneSignal;
 impl SignalSource for OneSignal {
-    fn series(&self, signal: &str, _q: plant_core::Quantity) -> Result<Option<(Series, plant_core::Quantity)>, String> {
+    fn series(
+        &self,
+        signal: &str,
+        _q: plant_core::Quantity,
+    ) -> Result<Option<(Series, plant_core::Quantity)>, String> {
         Ok((signal == "extra_power").then(|| {
-            (Series::new(vec![0.0, 1.0, 2.0].into(), vec![0.0, 10000.0, 10000.0].into()).unwrap(), plant_core::Quantity::Power)
+            (
+                Series::new(
+                    vec![0.0, 1.0, 2.0].into(),
+                    vec![0.0, 10000.0, 10000.0].into(),
+                )
+                .unwrap(),
+                plant_core::Quantity::Power,
+            )
         }))
     }
     fn to_bus(&self, _s: &str, _q: plant_core::Quantity, v: f64) -> Result<f64, String> {
@@ -267,7 +335,13 @@ impl SignalSource for OneSignal {
 fn external_inputs_are_sampled_and_missing_signals_reported() {
     let mut v = loop_topology();
     v["inputs"] = json!([{"to": "load.power", "signal": "extra_power", "interp": "linear"}]);
-    let mut a = Assembly::build(&topo(v.clone()), &NoFiles, &OneSignal, &BuildOptions::default()).unwrap();
+    let mut a = Assembly::build(
+        &topo(v.clone()),
+        &NoFiles,
+        &OneSignal,
+        &BuildOptions::default(),
+    )
+    .unwrap();
     a.run_steps(50, |_| {});
     a.evaluate();
     // t = 0.5 s -> 5 kW extra
@@ -277,6 +351,9 @@ fn external_inputs_are_sampled_and_missing_signals_reported() {
     assert!((i - expect).abs() < 1e-6, "{i} {expect}");
     v["inputs"] = json!([{"to": "bat.current", "signal": "battery_current"}]);
     v["connections"].as_array_mut().unwrap().remove(1);
-    let e = Assembly::build(&topo(v), &NoFiles, &OneSignal, &BuildOptions::default()).err().unwrap().to_string();
+    let e = Assembly::build(&topo(v), &NoFiles, &OneSignal, &BuildOptions::default())
+        .err()
+        .unwrap()
+        .to_string();
     assert!(e.contains("no signal \"battery_current\""), "{e}");
 }

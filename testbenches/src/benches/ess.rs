@@ -15,16 +15,34 @@ pub const DEF: BenchDef = BenchDef {
     component: "ess",
     required: &["battery_current"],
     compared: &[
-        Compared { signal: "battery_voltage", port: "ess.voltage", accumulated: false },
-        Compared { signal: "battery_soc", port: "ess.soc", accumulated: true },
-        Compared { signal: "battery_temp", port: "ess.cell_temp", accumulated: false },
+        Compared {
+            signal: "battery_voltage",
+            port: "ess.voltage",
+            accumulated: false,
+        },
+        Compared {
+            signal: "battery_soc",
+            port: "ess.soc",
+            accumulated: true,
+        },
+        Compared {
+            signal: "battery_temp",
+            port: "ess.cell_temp",
+            accumulated: false,
+        },
     ],
     prepare,
 };
 
 /// An error in the pack parameters, reported like the assembly's (the bench names the file).
 fn param_error(path: String, message: String) -> BenchError {
-    BenchError::Assembly(AssemblyError::Param { id: DEF.component.into(), kind: "ess.thevenin".into(), file: String::new(), path, message })
+    BenchError::Assembly(AssemblyError::Param {
+        id: DEF.component.into(),
+        kind: "ess.thevenin".into(),
+        file: String::new(),
+        path,
+        message,
+    })
 }
 
 /// Initial SOC from the log's first `battery_soc`, else from the first `battery_voltage`
@@ -37,12 +55,24 @@ fn prepare(topo: &mut Topology, log: &Log) -> Result<(), BenchError> {
         Some(s) => Some(s),
         None => match first(log, "battery_voltage") {
             Some(v) => {
-                let ns = params.get("cells_series").and_then(Value::as_f64).unwrap_or(1.0).max(1.0);
-                let ocv: Table1D = plant_core::params::from_value(params.get("ocv").unwrap_or(&Value::Null)).map_err(|e| {
-                    let path = if e.path.is_empty() { "ocv".to_string() } else { format!("ocv.{}", e.path) };
-                    param_error(path, e.message)
-                })?;
-                let inv = ocv.inverse().map_err(|e| param_error("ocv".into(), format!("is not invertible: {e}")))?;
+                let ns = params
+                    .get("cells_series")
+                    .and_then(Value::as_f64)
+                    .unwrap_or(1.0)
+                    .max(1.0);
+                let ocv: Table1D =
+                    plant_core::params::from_value(params.get("ocv").unwrap_or(&Value::Null))
+                        .map_err(|e| {
+                            let path = if e.path.is_empty() {
+                                "ocv".to_string()
+                            } else {
+                                format!("ocv.{}", e.path)
+                            };
+                            param_error(path, e.message)
+                        })?;
+                let inv = ocv
+                    .inverse()
+                    .map_err(|e| param_error("ocv".into(), format!("is not invertible: {e}")))?;
                 Some(inv.eval(v / ns).clamp(0.0, 100.0))
             }
             None => None,

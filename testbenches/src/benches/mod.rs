@@ -9,4 +9,13 @@ pub mod ess;
 pub mod vehicle;
 
 /// Every shipped bench.
-pub static ALL: &[BenchDef] = &[ess::DEF, emachine::DEF, engine::DEF, emachine::EDRIVE, drivetrain::DEF, vehicle::DEF, vehicle::MIXED, vehicle::PEDALS];
+pub static ALL: &[BenchDef] = &[
+    ess::DEF,
+    emachine::DEF,
+    engine::DEF,
+    emachine::EDRIVE,
+    drivetrain::DEF,
+    vehicle::DEF,
+    vehicle::MIXED,
+    vehicle::PEDALS,
+];

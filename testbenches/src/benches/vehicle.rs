@@ -148,7 +148,7 @@ fn prepare_mixed(topo: &mut Topology, log: &Log) -> Result<(), BenchError> {
         interp: Interp::Linear,
         default: None,
         delay_s: 0.0,
-            window_s: 0.0,
+        window_s: 0.0,
     });
     Ok(())
 }
