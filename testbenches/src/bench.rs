@@ -164,6 +164,86 @@ pub struct BenchOptions {
     pub decimate: usize,
 }
 
+/// Streams the recorded columns of an assembly (the topology's `record` list) to a
+/// LOG_SCHEMA CSV in canonical units, every n-th step, without keeping rows in memory.
+pub struct Recorder {
+    path: PathBuf,
+    writer: LogWriter<Box<dyn std::io::Write>>,
+    columns: Vec<(usize, units::Conversion)>,
+    row: Vec<f64>,
+    every: u64,
+    error: Option<String>,
+}
+
+impl Recorder {
+    /// A recorder writing `path`, one row every `decimate` steps (>= 1).
+    pub fn create(
+        asm: &Assembly,
+        path: &std::path::Path,
+        decimate: usize,
+    ) -> Result<Recorder, BenchError> {
+        let names: Vec<&str> = asm
+            .record_columns()
+            .iter()
+            .map(|c| c.name.as_str())
+            .collect();
+        let writer = LogWriter::create(path, &names).map_err(|e| BenchError::Io {
+            path: path.display().to_string(),
+            message: e.to_string(),
+        })?;
+        let columns: Vec<(usize, units::Conversion)> = asm
+            .record_columns()
+            .iter()
+            .map(|c| {
+                let unit = plant_data::signal(&c.name)
+                    .map(|s| s.unit)
+                    .unwrap_or(c.quantity.bus_unit());
+                (
+                    c.slot,
+                    units::conversion(c.quantity, unit).unwrap_or(units::Conversion::IDENTITY),
+                )
+            })
+            .collect();
+        let row = vec![0.0; columns.len()];
+        Ok(Recorder {
+            path: path.to_path_buf(),
+            writer,
+            columns,
+            row,
+            every: decimate.max(1) as u64,
+            error: None,
+        })
+    }
+
+    /// Writes the row of the present step when it is due (call after `evaluate`).
+    pub fn observe(&mut self, asm: &Assembly) {
+        if asm.steps() % self.every != 0 || self.error.is_some() {
+            return;
+        }
+        for (k, (slot, conv)) in self.columns.iter().enumerate() {
+            self.row[k] = conv.from_bus(asm.value(*slot));
+        }
+        if let Err(e) = self.writer.write_row(asm.time(), &self.row) {
+            self.error = Some(e.to_string());
+        }
+    }
+
+    /// Flushes the file; the first write error, if any.
+    pub fn finish(self) -> Result<(), BenchError> {
+        let path = self.path.display().to_string();
+        if let Some(message) = self.error {
+            return Err(BenchError::Io { path, message });
+        }
+        self.writer
+            .finish()
+            .map(|_| ())
+            .map_err(|e| BenchError::Io {
+                path,
+                message: e.to_string(),
+            })
+    }
+}
+
 /// Simulated and measured values of the compared signals at the log's rows.
 #[derive(Debug, Clone, Default)]
 pub struct Trace {
@@ -352,36 +432,10 @@ pub fn simulate(
     trace.time = log.time.clone();
 
     // Optional streamed output of the recorded columns.
-    let mut writer = match &opts.out {
-        Some(path) => {
-            let names: Vec<&str> = asm
-                .record_columns()
-                .iter()
-                .map(|c| c.name.as_str())
-                .collect();
-            Some(LogWriter::create(path, &names).map_err(|e| BenchError::Io {
-                path: path.display().to_string(),
-                message: e.to_string(),
-            })?)
-        }
+    let mut recorder = match &opts.out {
+        Some(path) => Some(Recorder::create(&asm, path, opts.decimate)?),
         None => None,
     };
-    let rec: Vec<(usize, units::Conversion)> = asm
-        .record_columns()
-        .iter()
-        .map(|c| {
-            let unit = plant_data::signal(&c.name)
-                .map(|s| s.unit)
-                .unwrap_or(c.quantity.bus_unit());
-            (
-                c.slot,
-                units::conversion(c.quantity, unit).unwrap_or(units::Conversion::IDENTITY),
-            )
-        })
-        .collect();
-    let mut row_buf = vec![0.0; rec.len()];
-    let every = opts.decimate.max(1) as u64;
-    let mut io_err: Option<String> = None;
     let mut row = 0usize;
     let nrows = log.len();
     asm.run_steps(n_steps, |a| {
@@ -392,27 +446,12 @@ pub fn simulate(
             }
             row += 1;
         }
-        if let Some(w) = writer.as_mut() {
-            if a.steps() % every == 0 && io_err.is_none() {
-                for (k, (slot, conv)) in rec.iter().enumerate() {
-                    row_buf[k] = conv.from_bus(a.value(*slot));
-                }
-                if let Err(e) = w.write_row(t, &row_buf) {
-                    io_err = Some(e.to_string());
-                }
-            }
+        if let Some(r) = recorder.as_mut() {
+            r.observe(a);
         }
     });
-    if let Some(w) = writer {
-        if let Err(e) = w.finish() {
-            io_err.get_or_insert(e.to_string());
-        }
-    }
-    if let (Some(message), Some(path)) = (io_err, &opts.out) {
-        return Err(BenchError::Io {
-            path: path.display().to_string(),
-            message,
-        });
+    if let Some(r) = recorder {
+        r.finish()?;
     }
     // Rows at the very end (after the last step) take the last simulated value.
     for s in &mut trace.sim {

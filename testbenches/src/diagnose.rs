@@ -291,14 +291,19 @@ fn score(run: &BenchRun, split: usize) -> Scored {
 /// The error of `ms` relative to `base`: each signal's mean-square error divided by the
 /// baseline's, the primary signal (the first) weighing as much as all the others together.
 fn normalised(ms: &[Metrics], base: &[Metrics]) -> f64 {
+    // A signal the baseline already reproduces exactly (an input passed through, say) can
+    // only get worse: it is left out, so that the baseline's own error is exactly 1.
     let ratio = |m: &Metrics, b: &Metrics| -> Option<f64> {
-        if m.n == 0 || !m.rmse.is_finite() {
+        if m.n == 0 || !m.rmse.is_finite() || !(b.rmse > 1e-12) {
             return None;
         }
-        Some((m.rmse * m.rmse) / (b.rmse * b.rmse).max(1e-18))
+        Some((m.rmse * m.rmse) / (b.rmse * b.rmse))
     };
-    let Some(primary) = ms.first().zip(base.first()).and_then(|(m, b)| ratio(m, b)) else {
-        return f64::INFINITY;
+    let primary = match (ms.first(), base.first()) {
+        (Some(m), Some(b)) if m.rmse.is_finite() => {
+            ratio(m, b).unwrap_or(if m.rmse > 1e-12 { f64::INFINITY } else { 1.0 })
+        }
+        _ => return f64::INFINITY,
     };
     let others: Vec<f64> = ms
         .iter()

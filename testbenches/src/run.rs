@@ -4,15 +4,13 @@ use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::time::Instant;
 
-use plant_core::units;
 use plant_cycles::Cycle;
-use plant_data::LogWriter;
 use plant_vehicle_assembly::resolve::resolve_params;
 use plant_vehicle_assembly::{Assembly, AssemblyError, BuildOptions, Topology};
 use serde::Serialize;
 use serde_json::Value;
 
-use crate::bench::{inline_params, BenchError};
+use crate::bench::{inline_params, BenchError, Recorder};
 use crate::resolver::Resolver;
 use crate::source::LogSource;
 
@@ -299,41 +297,15 @@ pub fn run_vehicle(
         accel: slot(&asm, &driver, "accel_pedal"),
     };
 
-    let mut writer = match &opts.out {
-        Some(path) => {
-            let names: Vec<&str> = asm
-                .record_columns()
-                .iter()
-                .map(|c| c.name.as_str())
-                .collect();
-            Some(LogWriter::create(path, &names).map_err(|e| BenchError::Io {
-                path: path.display().to_string(),
-                message: e.to_string(),
-            })?)
-        }
+    let mut recorder = match &opts.out {
+        Some(path) => Some(Recorder::create(&asm, path, opts.decimate)?),
         None => None,
     };
-    let rec: Vec<(usize, units::Conversion)> = asm
-        .record_columns()
-        .iter()
-        .map(|c| {
-            let unit = plant_data::signal(&c.name)
-                .map(|s| s.unit)
-                .unwrap_or(c.quantity.bus_unit());
-            (
-                c.slot,
-                units::conversion(c.quantity, unit).unwrap_or(units::Conversion::IDENTITY),
-            )
-        })
-        .collect();
-    let mut row = vec![0.0; rec.len()];
-    let every = opts.decimate.max(1) as u64;
 
     let mut ref_speed = plant_data::Sampler::new(cycle.time.clone(), cycle.speed.clone());
     let (mut se2, mut se_max, mut se_max_follow, mut full_pedal) = (0.0f64, 0.0f64, 0.0f64, 0u64);
     let mut e_batt = 0.0f64;
     let mut soc_start = f64::NAN;
-    let mut io_err: Option<String> = None;
     let start = Instant::now();
     let show = opts.progress && std::io::stderr().is_terminal();
     let bar = indicatif::ProgressBar::hidden();
@@ -359,15 +331,8 @@ pub fn run_vehicle(
         if k == 0 {
             soc_start = probe.soc.map(|s| asm.value(s)).unwrap_or(f64::NAN);
         }
-        if let Some(w) = writer.as_mut() {
-            if k % every == 0 && io_err.is_none() {
-                for (j, (s, conv)) in rec.iter().enumerate() {
-                    row[j] = conv.from_bus(asm.value(*s));
-                }
-                if let Err(err) = w.write_row(t, &row) {
-                    io_err = Some(err.to_string());
-                }
-            }
+        if let Some(r) = recorder.as_mut() {
+            r.observe(&asm);
         }
         asm.commit();
         if show && k % 8192 == 0 {
@@ -379,16 +344,8 @@ pub fn run_vehicle(
         }
     }
     bar.finish_and_clear();
-    if let Some(w) = writer {
-        if let Err(e) = w.finish() {
-            io_err.get_or_insert(e.to_string());
-        }
-    }
-    if let (Some(message), Some(path)) = (io_err, &opts.out) {
-        return Err(BenchError::Io {
-            path: path.display().to_string(),
-            message,
-        });
+    if let Some(r) = recorder {
+        r.finish()?;
     }
     let wall = start.elapsed().as_secs_f64();
     // Final states after the last step: evaluate once more to read them.
