@@ -449,17 +449,17 @@ impl Bms {
     }
 
     /// The Q4 fault found with these inputs (advancing the persistence timers), if any.
-    fn check_faults(&mut self, dt: f64, u: &BmsInputs) -> BmsFault {
+    fn check_faults(&mut self, dt: f64, u: &BmsInputs, limits: Option<(f64, f64)>) -> BmsFault {
         let p = &self.p;
         let i = u.pack_current_prev_a;
         let closed = self.state == BmsState::Closed;
         let k = 1.0 + p.overcurrent_margin;
-        let dis_lim = p
-            .discharge_current_limit
-            .eval(u.soc_pct, u.cell_temp_k - KELVIN);
-        let chg_lim = p
-            .charge_current_limit
-            .eval(u.soc_pct, u.cell_temp_k - KELVIN);
+        let (dis_lim, chg_lim) = limits.unwrap_or_else(|| {
+            (
+                p.discharge_current_limit.eval(u.soc_pct, u.cell_temp_k - KELVIN),
+                p.charge_current_limit.eval(u.soc_pct, u.cell_temp_k - KELVIN),
+            )
+        });
         let oc_time = p.overcurrent_time_s;
         let v_time = p.cell_voltage_fault_time_s;
         let v_cell = u.pack_voltage_prev_v / self.cells_series;
@@ -502,6 +502,12 @@ impl Bms {
 
     /// Advances the state over a step of `dt` seconds with the inputs of the step.
     pub fn update(&mut self, dt: f64, u: &BmsInputs) {
+        self.update_with_limits(dt, u, None);
+    }
+
+    /// [`update`](Bms::update) with the step's published limits `(discharge, charge)` (A)
+    /// already known, so that the tables are not read again.
+    pub fn update_with_limits(&mut self, dt: f64, u: &BmsInputs, limits: Option<(f64, f64)>) {
         // Q5: resistance estimate from consecutive samples of the delayed current and voltage.
         // The sample of step 0 is the start value of the delayed connections, not a measurement.
         let (i, v) = (u.pack_current_prev_a, u.pack_voltage_prev_v);
@@ -517,7 +523,7 @@ impl Bms {
 
         match self.state {
             BmsState::Precharge | BmsState::Closed => {
-                let fault = self.check_faults(dt, u);
+                let fault = self.check_faults(dt, u, limits);
                 if fault != BmsFault::None {
                     if self.state == BmsState::Closed {
                         self.open_remaining = self.p.contactor_open_time_s;
@@ -634,6 +640,10 @@ impl Component for Bms {
     }
     fn update(&mut self, ctx: &StepCtx, u: Inputs<'_>) {
         Bms::update(self, ctx.dt, &read_inputs(&u));
+    }
+    fn update_with_outputs(&mut self, ctx: &StepCtx, u: Inputs<'_>, y: &[f64]) {
+        let limits = (y[output::discharge_limit.index()], y[output::charge_limit.index()]);
+        self.update_with_limits(ctx.dt, &read_inputs(&u), Some(limits));
     }
     fn clone_box(&self) -> Box<dyn Component> {
         Box::new(self.clone())

@@ -563,6 +563,13 @@ impl Component for Mcu {
     fn update(&mut self, ctx: &StepCtx, u: Inputs<'_>) {
         self.step(ctx.dt, &read(&u));
     }
+    fn update_with_outputs(&mut self, _ctx: &StepCtx, u: Inputs<'_>, y: &[f64]) {
+        // The step's command is an output already: latch the faults and keep the command
+        // (the start of the next ramp) without evaluating the torque curves again.
+        let i = read(&u);
+        self.faults |= self.fault_conditions(i.speed, i.dc_voltage, i.motor_temp);
+        self.last_cmd = y[output::torque_cmd.index()];
+    }
     fn clone_box(&self) -> Box<dyn Component> {
         Box::new(self.clone())
     }
