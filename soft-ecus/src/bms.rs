@@ -456,8 +456,10 @@ impl Bms {
         let k = 1.0 + p.overcurrent_margin;
         let (dis_lim, chg_lim) = limits.unwrap_or_else(|| {
             (
-                p.discharge_current_limit.eval(u.soc_pct, u.cell_temp_k - KELVIN),
-                p.charge_current_limit.eval(u.soc_pct, u.cell_temp_k - KELVIN),
+                p.discharge_current_limit
+                    .eval(u.soc_pct, u.cell_temp_k - KELVIN),
+                p.charge_current_limit
+                    .eval(u.soc_pct, u.cell_temp_k - KELVIN),
             )
         });
         let oc_time = p.overcurrent_time_s;
@@ -642,7 +644,10 @@ impl Component for Bms {
         Bms::update(self, ctx.dt, &read_inputs(&u));
     }
     fn update_with_outputs(&mut self, ctx: &StepCtx, u: Inputs<'_>, y: &[f64]) {
-        let limits = (y[output::discharge_limit.index()], y[output::charge_limit.index()]);
+        let limits = (
+            y[output::discharge_limit.index()],
+            y[output::charge_limit.index()],
+        );
         self.update_with_limits(ctx.dt, &read_inputs(&u), Some(limits));
     }
     fn clone_box(&self) -> Box<dyn Component> {

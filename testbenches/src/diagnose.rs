@@ -294,7 +294,7 @@ fn normalised(ms: &[Metrics], base: &[Metrics]) -> f64 {
     // A signal the baseline already reproduces exactly (an input passed through, say) can
     // only get worse: it is left out, so that the baseline's own error is exactly 1.
     let ratio = |m: &Metrics, b: &Metrics| -> Option<f64> {
-        if m.n == 0 || !m.rmse.is_finite() || !(b.rmse > 1e-12) {
+        if m.n == 0 || !m.rmse.is_finite() || b.rmse.is_nan() || b.rmse <= 1e-12 {
             return None;
         }
         Some((m.rmse * m.rmse) / (b.rmse * b.rmse))

@@ -393,9 +393,9 @@ impl Assembly {
                     })
                 }
             };
-            if !(b.delay_s.is_finite() && b.delay_s >= 0.0) {
+            if !b.delay_s.is_finite() {
                 return Err(AssemblyError::Invalid(format!(
-                    "{context}: delay_s must be >= 0, found {}",
+                    "{context}: delay_s must be finite, found {}",
                     b.delay_s
                 )));
             }

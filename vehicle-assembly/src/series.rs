@@ -111,7 +111,7 @@ impl Sampler {
     pub fn window_slope(&self, t: f64, w: f64) -> f64 {
         let ts = &self.series.time;
         let n = ts.len();
-        if n < 2 || !(w > 0.0) {
+        if n < 2 || w.is_nan() || w <= 0.0 {
             return 0.0;
         }
         let a = (t - 0.5 * w).max(ts[0]);

@@ -112,7 +112,8 @@ pub struct InputBinding {
     /// it a missing signal is an error (or, for an optional input, the input's start value).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub default: Option<f64>,
-    /// Transport delay, s: the input reads the signal at `t - delay_s` (CAN latency).
+    /// Transport delay, s: the input reads the signal at `t - delay_s` (CAN latency). A
+    /// negative value reads ahead, which a recorded log allows (a reference that leads).
     #[serde(default, skip_serializing_if = "is_zero")]
     pub delay_s: f64,
     /// For `slope`: the slope over a centred window of this length, s, instead of the segment
