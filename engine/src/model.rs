@@ -765,13 +765,7 @@ impl Engine {
         ambient_k: f64,
         ambient_pa: f64,
     ) {
-        if !self.initialized {
-            self.p_map = ambient_pa;
-            self.initialized = true;
-        }
-        let o = self.outputs(fuel_on, speed_rad_s);
-        self.advance(
-            &o,
+        self.step(
             dt,
             throttle_pct,
             fuel_on,
@@ -779,6 +773,14 @@ impl Engine {
             ambient_k,
             ambient_pa,
         );
+    }
+
+    /// Starts the manifold at the ambient pressure before the first update.
+    fn initialize(&mut self, ambient_pa: f64) {
+        if !self.initialized {
+            self.p_map = ambient_pa;
+            self.initialized = true;
+        }
     }
 
     /// [`update`](Engine::update) with the step's outputs `o` already computed (by
@@ -793,10 +795,7 @@ impl Engine {
         ambient_k: f64,
         ambient_pa: f64,
     ) {
-        if !self.initialized {
-            self.p_map = ambient_pa;
-            self.initialized = true;
-        }
+        self.initialize(ambient_pa);
         self.advance(
             o,
             dt,
@@ -861,12 +860,9 @@ impl Engine {
         ambient_k: f64,
         ambient_pa: f64,
     ) -> EngineOutputs {
-        if !self.initialized {
-            self.p_map = ambient_pa;
-            self.initialized = true;
-        }
+        self.initialize(ambient_pa);
         let o = self.outputs(fuel_on, speed_rad_s);
-        self.advance(
+        self.update_with(
             &o,
             dt,
             throttle_pct,
