@@ -178,7 +178,7 @@ impl Cycle {
                 return Err(bad(i, format!("speed {v} is not finite")));
             }
             if v < 0.0 {
-                return Err(bad(i, format!("speed {v} m/s is negative")));
+                return Err(bad(i, format!("speed {:.3} km/h is negative", v * 3.6)));
             }
             if let Some(g) = &self.grade {
                 if !g[i].is_finite() {

@@ -16,13 +16,24 @@ impl FileResolver for Resolver {
                 .map(|t| (t.to_string(), name.clone()))
                 .ok_or_else(|| {
                     format!(
-                        "{name}: no such shipped file; shipped files: {}",
+                        "no such shipped file{}; shipped files: {}",
+                        resolved_note(reference, &name),
                         crate::builtin::names().join(", ")
                     )
                 });
         }
         std::fs::read_to_string(&name)
             .map(|t| (t, name.clone()))
-            .map_err(|e| format!("{name}: {e}"))
+            .map_err(|e| format!("{e}{}", resolved_note(reference, &name)))
+    }
+}
+
+/// " (resolved to NAME)" when the reference was relative, else nothing (the caller names the
+/// reference already).
+fn resolved_note(reference: &str, name: &str) -> String {
+    if reference == name {
+        String::new()
+    } else {
+        format!(" (resolved to {name})")
     }
 }
