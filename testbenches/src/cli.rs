@@ -236,6 +236,21 @@ fn list() -> Result<()> {
     for b in bench::benches() {
         println!("  {:<30} {}", b.name, b.summary);
     }
+    println!("model extensions (diagnose):");
+    for e in plant_core::extensions() {
+        let params: Vec<String> = e
+            .params
+            .iter()
+            .map(|p| format!("{} [{}..{}]", p.key, p.lo, p.hi))
+            .collect();
+        println!("  {:<30} {} ({})", e.id, e.kind, params.join(", "));
+    }
+    println!("vehicles:");
+    for v in crate::builtin::VEHICLES {
+        println!("  {v}");
+    }
+    println!("cycles:");
+    println!("  {}", plant_cycles::Cycle::builtin_names().join(", "));
     println!("parameter sets:");
     for p in plant_data::parameter_sets() {
         println!("  {p}");

@@ -46,3 +46,55 @@ pub const EXPECTED_KINDS: &[&str] = &[
     "soft_ecus.tcm",
     "soft_ecus.vcu",
 ];
+
+/// Every model-extension id of the catalogue.
+pub const EXPECTED_EXTENSIONS: &[&str] = &[
+    "accessory.load",
+    "chassis.mass",
+    "chassis.road_load",
+    "driveline.spin_loss",
+    "emachine.loss_scale",
+    "emachine.torque_slew",
+    "engine.fuel_scale",
+    "engine.idle_control",
+    "engine.manifold_lag",
+    "ess.capacity",
+    "ess.ocv_offset",
+    "ess.polarization",
+    "ess.resistance",
+    "ess.thermal",
+    "signal.delay",
+];
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn registries_hold_every_kind_and_extension() {
+        let kinds: Vec<&str> = plant_core::kinds().iter().map(|k| k.kind).collect();
+        for k in super::EXPECTED_KINDS {
+            assert!(
+                kinds.contains(k),
+                "kind {k} not registered; registered: {kinds:?}"
+            );
+        }
+        let exts: Vec<&str> = plant_core::extensions().iter().map(|e| e.id).collect();
+        for e in super::EXPECTED_EXTENSIONS {
+            assert!(
+                exts.contains(e),
+                "extension {e} not registered; registered: {exts:?}"
+            );
+        }
+        // Each extension names a registered kind (or the input delay) and sane bounds.
+        for e in plant_core::extensions() {
+            assert!(
+                e.kind == plant_core::extension::INPUT_DELAY || kinds.contains(&e.kind),
+                "{} extends unknown kind {}",
+                e.id,
+                e.kind
+            );
+            for p in e.params {
+                assert!(p.lo < p.hi, "{}.{}: bounds", e.id, p.key);
+            }
+        }
+    }
+}
