@@ -262,6 +262,8 @@ pub struct Problem<'a> {
     pub signals: Vec<String>,
     /// Baseline scores.
     pub base: Scored,
+    /// The baseline run itself.
+    pub base_run: BenchRun,
     opts: BenchOptions,
 }
 
@@ -352,6 +354,7 @@ impl<'a> Problem<'a> {
             split,
             signals: run.trace.signals.clone(),
             base,
+            base_run: run,
             opts,
         })
     }
@@ -962,7 +965,8 @@ pub fn diagnose(
         }
         cands.retain(|c| opts.only.contains(&c.id));
     }
-    let (base_run_scored, base_run) = problem.run(&problem.topo)?;
+    // The baseline was run once when the problem was set up.
+    let base_run = &problem.base_run;
     let baseline: BTreeMap<String, Metrics> = base_run
         .signals
         .iter()
@@ -998,7 +1002,7 @@ pub fn diagnose(
     let penalty = |f: &Fitted| f.held_cost + 0.01 * f.cand.params().len() as f64;
     fits.sort_by(|a, b| penalty(a).total_cmp(&penalty(b)));
 
-    let base_scored = base_run_scored;
+    let base_scored = problem.base.clone();
     let mut causes = Vec::new();
     let mut extended = None;
     let mut accepted_cost = 1.0;
