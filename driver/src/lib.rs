@@ -150,8 +150,14 @@ impl Driver {
             self.integrator = 0.0;
             return;
         }
-        let e = v_ref - v;
         let u = self.control(v_ref, a_ref, v);
+        self.integrate(dt, v_ref - v, u);
+    }
+
+    /// The conditional integration of R2 for speed error `e` (m/s) and controller output `u`
+    /// (%): no integration while `u` saturates a pedal in the direction of `e`; |I| bounded.
+    #[inline]
+    fn integrate(&mut self, dt: f64, e: f64, u: f64) {
         let saturated = (u >= 100.0 && e > 0.0) || (self.p.brake_gain * u <= -100.0 && e < 0.0);
         if !saturated {
             let l = self.p.integrator_limit_pct;
@@ -233,4 +239,158 @@ plant_core::register_component!(
     "driver.pi",
     "PI speed-tracking driver with cycle acceleration feed-forward (R1-R3)",
     build
+);
+
+/// The PI driver of [`Driver`] tracking a measured speed on top of the measured pedals,
+/// registered as `driver.pedal_feedforward`: the bench driver for a log that has both the
+/// speed and the pedals its driver pressed.
+///
+/// ```text
+/// u_ff  = accel_ff                     if accel_ff > 0
+///       = -brake_ff / brake_gain       else                 (R3 inverted)
+/// u     = u_ff + kp * e + I            (no kff * a_ref: the logged pedals carry it)
+/// I    += ki * e * dt   with the saturation and bound rules of R2
+/// accel = clamp(u, 0, 100),  brake = clamp(-brake_gain * u, 0, 100)
+/// standstill (v_ref and v below stop_speed_kmh): the logged pedals unchanged, I = 0.
+/// ```
+///
+/// Why: a PI driver that follows a logged speed lags it by its own tracking error (it
+/// leaves the brake hold only once the logged speed has crossed the stop threshold, then
+/// presses harder to catch up), so the supervisory controller downstream sees other pedal
+/// peaks than the log's driver produced and decides other engine starts. With the logged
+/// pedals as feed-forward the model that wrote the log reproduces it (the correction stays
+/// near zero), and a plant that differs from the log (more mass, more drag) still follows
+/// the logged speed: the correction supplies the difference, and the energy signals show it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PedalFeedforwardDriver {
+    pi: Driver,
+}
+
+impl PedalFeedforwardDriver {
+    /// A driver with validated parameters (`kff_pct_per_m_per_s2` is not used) and I = 0.
+    pub fn new(p: DriverParams) -> Result<Self, ParamError> {
+        Ok(PedalFeedforwardDriver {
+            pi: Driver::new(p)?,
+        })
+    }
+
+    /// Integrator state I, %.
+    pub fn integrator(&self) -> f64 {
+        self.pi.integrator
+    }
+
+    /// The signed pedal command `u_ff` (%) equivalent to the pedals `(accel, brake)` (R3
+    /// inverted; the accelerator wins when both are pressed).
+    #[inline]
+    pub fn feedforward(&self, accel_pct: f64, brake_pct: f64) -> f64 {
+        if accel_pct > 0.0 {
+            accel_pct
+        } else {
+            -brake_pct.max(0.0) / self.pi.p.brake_gain
+        }
+    }
+
+    #[inline]
+    fn control(&self, v_ref: f64, v: f64, accel_ff: f64, brake_ff: f64) -> f64 {
+        self.feedforward(accel_ff, brake_ff)
+            + self.pi.p.kp_pct_per_m_per_s * (v_ref - v)
+            + self.pi.integrator
+    }
+
+    /// Pedals `(accel_pct, brake_pct)` for the measured speed `v_ref` (m/s), the vehicle
+    /// speed `v` (m/s) and the measured pedals (%). Pure.
+    #[inline]
+    pub fn pedals(&self, v_ref: f64, v: f64, accel_ff: f64, brake_ff: f64) -> (f64, f64) {
+        if self.pi.at_standstill(v_ref, v) {
+            return (accel_ff.clamp(0.0, 100.0), brake_ff.clamp(0.0, 100.0));
+        }
+        let u = self.control(v_ref, v, accel_ff, brake_ff);
+        (
+            u.clamp(0.0, 100.0),
+            (-self.pi.p.brake_gain * u).clamp(0.0, 100.0),
+        )
+    }
+
+    /// Advances the integrator over `dt` seconds (conditional integration as R2, reset at
+    /// standstill).
+    #[inline]
+    pub fn update(&mut self, dt: f64, v_ref: f64, v: f64, accel_ff: f64, brake_ff: f64) {
+        if self.pi.at_standstill(v_ref, v) {
+            self.pi.integrator = 0.0;
+            return;
+        }
+        let u = self.control(v_ref, v, accel_ff, brake_ff);
+        self.pi.integrate(dt, v_ref - v, u);
+    }
+}
+
+mod ff_ports {
+    plant_core::ports! {
+        inputs {
+            /// Measured speed v_ref, m/s (the log's `vehicle_speed`, linear).
+            speed_ref: Velocity = 0.0;
+            /// Vehicle speed v at t_k, m/s.
+            vehicle_speed: Velocity = 0.0;
+            /// Measured accelerator pedal, % (the log's `accel_pedal`, linear).
+            accel_ff: Percent = 0.0;
+            /// Measured brake pedal, % (the log's `brake_pedal`, linear).
+            brake_ff: Percent = 0.0;
+        }
+        outputs {
+            /// Accelerator pedal, % (0..100).
+            accel_pedal: Percent = 0.0 => [speed_ref, vehicle_speed, accel_ff, brake_ff];
+            /// Brake pedal, % (0..100).
+            brake_pedal: Percent = 0.0 => [speed_ref, vehicle_speed, accel_ff, brake_ff];
+        }
+    }
+}
+
+impl Component for PedalFeedforwardDriver {
+    fn kind(&self) -> &'static str {
+        "driver.pedal_feedforward"
+    }
+    fn input_ports(&self) -> Vec<InputPort> {
+        ff_ports::input_ports()
+    }
+    fn output_ports(&self) -> Vec<OutputPort> {
+        ff_ports::output_ports()
+    }
+    fn outputs(&self, _ctx: &StepCtx, u: Inputs<'_>, mut y: Outputs<'_>) {
+        use ff_ports::{input, output};
+        let (a, b) = self.pedals(
+            u.get(input::speed_ref),
+            u.get(input::vehicle_speed),
+            u.get(input::accel_ff),
+            u.get(input::brake_ff),
+        );
+        y.set(output::accel_pedal, a);
+        y.set(output::brake_pedal, b);
+    }
+    fn update(&mut self, ctx: &StepCtx, u: Inputs<'_>) {
+        use ff_ports::input;
+        PedalFeedforwardDriver::update(
+            self,
+            ctx.dt,
+            u.get(input::speed_ref),
+            u.get(input::vehicle_speed),
+            u.get(input::accel_ff),
+            u.get(input::brake_ff),
+        );
+    }
+    fn clone_box(&self) -> Box<dyn Component> {
+        Box::new(self.clone())
+    }
+}
+
+fn build_ff(
+    _ctx: &BuildCtx<'_>,
+    params: &serde_json::Value,
+) -> Result<Box<dyn Component>, ParamError> {
+    let p: DriverParams = plant_core::params::from_value(params)?;
+    Ok(Box::new(PedalFeedforwardDriver::new(p)?))
+}
+plant_core::register_component!(
+    "driver.pedal_feedforward",
+    "PI driver following a measured speed on top of the measured pedals (bench driver for logs with pedals)",
+    build_ff
 );

@@ -224,3 +224,55 @@ fn component_contract() {
         );
     }
 }
+
+fn reference_ff() -> plant_driver::PedalFeedforwardDriver {
+    plant_driver::PedalFeedforwardDriver::new(reference_driver().params().clone()).expect("valid")
+}
+
+proptest::proptest! {
+    /// On the measured speed the pedal feed-forward driver replays the measured pedals
+    /// exactly, and its integrator stays at 0 (a log of the model is reproduced).
+    #[test]
+    fn pedal_feedforward_replays_pedals_on_the_measured_speed(
+        v in 0.0f64..40.0,
+        accel in 0.0f64..100.0,
+        brake in 0.0f64..100.0,
+        pressed in 0usize..3,
+    ) {
+        let mut d = reference_ff();
+        // A driver presses one pedal at a time (or neither).
+        let (a, b) = match pressed { 0 => (accel, 0.0), 1 => (0.0, brake), _ => (0.0, 0.0) };
+        for _ in 0..50 {
+            let out = d.pedals(v, v, a, b);
+            // u_ff inverts R3, so the replay is exact up to the brake gain's rounding.
+            proptest::prop_assert!((out.0 - a).abs() < 1e-9 && (out.1 - b).abs() < 1e-9, "{out:?} vs {a} {b}");
+            d.update(0.01, v, v, a, b);
+        }
+        proptest::prop_assert_eq!(d.integrator(), 0.0);
+    }
+}
+
+#[test]
+fn pedal_feedforward_corrects_toward_the_measured_speed() {
+    let mut d = reference_ff();
+    // Slower than the log: more accelerator than logged, growing with the integrator.
+    let (a0, _) = d.pedals(10.0, 9.5, 20.0, 0.0);
+    assert!((a0 - (20.0 + 40.0 * 0.5)).abs() < 1e-12, "{a0}");
+    d.update(0.1, 10.0, 9.5, 20.0, 0.0);
+    assert!((d.integrator() - 8.0 * 0.5 * 0.1).abs() < 1e-12);
+    let (a1, _) = d.pedals(10.0, 9.5, 20.0, 0.0);
+    assert!(a1 > a0);
+    // Faster than the log while coasting: the correction brakes (brake gain 0.5).
+    let mut d = reference_ff();
+    let (a, b) = d.pedals(10.0, 10.5, 0.0, 0.0);
+    assert!(a == 0.0 && (b - 0.5 * 40.0 * 0.5).abs() < 1e-12, "{a} {b}");
+    // At standstill (both speeds below 0.5 km/h) the logged pedals pass unchanged, I = 0.
+    d.update(1.0, 0.1, 0.05, 12.0, 0.0);
+    assert_eq!(d.integrator(), 0.0);
+    assert_eq!(d.pedals(0.1, 0.05, 12.0, 30.0), (12.0, 30.0));
+}
+
+#[test]
+fn pedal_feedforward_is_registered() {
+    assert!(find_kind("driver.pedal_feedforward").is_some());
+}

@@ -8,8 +8,10 @@
 //!    model itself reaches; only the error on training rows enters the fit.
 //! 4. Ranking by the held-out error, normalised per signal by the baseline's; an extension is
 //!    significant when it lowers that error by at least [`SIGNIFICANT_GAIN`] (noise alone
-//!    cannot be predicted on held-out data, so it earns no gain). A second cause is looked for
-//!    with the first applied (forward selection).
+//!    cannot be predicted on held-out data, so it earns no gain). An extension of several
+//!    parameters is also fitted with each parameter alone; the simplest variant that explains
+//!    the data as well is kept. A second cause is looked for with the first applied and then
+//!    refitted jointly with it (forward selection).
 //! 5. The report: verdict, ranked causes with fitted parameters and held-out errors before and
 //!    after, and the extended topology.
 
@@ -35,8 +37,11 @@ use crate::metrics::Metrics;
 pub const SIGNIFICANT_GAIN: f64 = 0.10;
 /// Reduction that, once reached, counts as explaining the discrepancy (else "partly").
 pub const EXPLAINED_RATIO: f64 = 0.6;
-/// A cause may not make the primary signal's held-out RMSE worse by more than this, %.
-pub const PRIMARY_TOLERANCE_PCT: f64 = 2.0;
+/// A cause must also lower the primary signal's held-out RMSE by at least this, %: the
+/// primary is the signal the bench exists to explain, and on a closed-loop bench the other
+/// signals carry discrete events (an engine start a step apart) whose spikes a wrong cause
+/// can shift around on a noise-only log.
+pub const PRIMARY_MIN_GAIN_PCT: f64 = 5.0;
 /// Fewest rows in each part of the split.
 pub const MIN_ROWS: usize = 50;
 
@@ -68,6 +73,9 @@ pub enum Target {
     },
     /// Base parameters (`p2sim calibrate`), one target per parameter.
     Paths(Vec<PathTarget>),
+    /// Two candidates fitted jointly (the forward selection's refit): the values are the
+    /// first's parameters, then the second's.
+    Pair(Box<Candidate>, Box<Candidate>),
 }
 
 /// A parameter searched by a candidate.
@@ -107,6 +115,9 @@ pub struct Candidate {
     pub cause: String,
     /// Parameters searched.
     pub params: Vec<SearchParam>,
+    /// Parameters of the extension held at their neutral value (a nested variant that
+    /// searches only some of them), by key; reported with the fitted ones.
+    pub fixed: Vec<(String, f64)>,
     /// Where they apply.
     pub target: Target,
 }
@@ -118,7 +129,42 @@ impl Candidate {
             id: ext.id.to_string(),
             cause: ext.cause.to_string(),
             params: ext.params.iter().map(SearchParam::from).collect(),
+            fixed: Vec::new(),
             target,
+        }
+    }
+
+    /// The nested variants searched for the candidate: itself, and for an extension of
+    /// several parameters also each parameter alone (the others neutral). Over one log the
+    /// parameters of an extension often trade off (a constant drag against a speed-dependent
+    /// one); the simplest variant that explains the data as well names the effect.
+    pub fn variants(&self) -> Vec<Candidate> {
+        let mut out = vec![self.clone()];
+        if self.params.len() > 1 && matches!(self.target, Target::Param { .. }) {
+            for (k, p) in self.params.iter().enumerate() {
+                let mut v = self.clone();
+                v.params = vec![p.clone()];
+                v.fixed = self
+                    .params
+                    .iter()
+                    .enumerate()
+                    .filter(|&(j, _)| j != k)
+                    .map(|(_, q)| (q.key.clone(), q.neutral))
+                    .collect();
+                out.push(v);
+            }
+        }
+        out
+    }
+
+    /// The pair `first` then `second`, fitted jointly.
+    pub fn pair(first: &Candidate, second: &Candidate) -> Candidate {
+        Candidate {
+            id: format!("{} + {}", first.id, second.id),
+            cause: format!("{} {}", first.cause, second.cause),
+            params: first.params.iter().chain(&second.params).cloned().collect(),
+            fixed: Vec::new(),
+            target: Target::Pair(Box::new(first.clone()), Box::new(second.clone())),
         }
     }
 
@@ -132,6 +178,7 @@ impl Candidate {
                 ids.dedup();
                 ids.join(", ")
             }
+            Target::Pair(a, b) => format!("{} + {}", a.component(), b.component()),
         }
     }
     fn params(&self) -> &[SearchParam] {
@@ -216,10 +263,20 @@ pub fn apply(topo: &Topology, cand: &Candidate, values: &[f64]) -> Result<Topolo
             for (p, v) in cand.params().iter().zip(values) {
                 ext.insert(p.key.to_string(), Value::from(*v));
             }
+            for (key, v) in &cand.fixed {
+                ext.insert(key.clone(), Value::from(*v));
+            }
+        }
+        Target::Pair(a, b) => {
+            let n = a.params.len().min(values.len());
+            let t1 = apply(&t, a, &values[..n])?;
+            return apply(&t1, b, &values[n..]);
         }
         Target::Delay { signal } => {
+            // Added to the binding's own delay (a bench may bind a signal with one, such as
+            // the half-interval lead of the vehicle bench's pedal replay).
             for b in t.inputs.iter_mut().filter(|b| &b.signal == signal) {
-                b.delay_s = values[0].max(0.0);
+                b.delay_s += values[0].max(0.0);
             }
         }
         Target::Paths(targets) => {
@@ -461,6 +518,17 @@ fn start_value(p: &SearchParam) -> f64 {
 /// Calibrates `cand` on the training rows of `problem`, on top of `topo` (the baseline, or
 /// the baseline with causes already accepted).
 pub fn fit(problem: &Problem<'_>, topo: &Topology, cand: &Candidate) -> Result<Fitted, BenchError> {
+    fit_from(problem, topo, cand, None)
+}
+
+/// [`fit`], with the multi-parameter search started from `start` (values in the order of the
+/// candidate's parameters) and a smaller initial simplex, for a refit near a known point.
+pub fn fit_from(
+    problem: &Problem<'_>,
+    topo: &Topology,
+    cand: &Candidate,
+    start: Option<&[f64]>,
+) -> Result<Fitted, BenchError> {
     let ps = cand.params();
     let evaluations;
     let values: Vec<f64> = if ps.len() == 1 {
@@ -550,14 +618,25 @@ pub fn fit(problem: &Problem<'_>, topo: &Topology, cand: &Candidate) -> Result<F
             topo,
             cand,
         };
-        let start: Vec<f64> = ps
-            .iter()
-            .map(|p| value_to_unit(p, start_value(p)))
-            .collect();
+        let (start, step): (Vec<f64>, f64) = match start {
+            Some(s) if s.len() == ps.len() => (
+                ps.iter()
+                    .zip(s)
+                    .map(|(p, v)| value_to_unit(p, *v))
+                    .collect(),
+                0.08,
+            ),
+            _ => (
+                ps.iter()
+                    .map(|p| value_to_unit(p, start_value(p)))
+                    .collect(),
+                0.25,
+            ),
+        };
         let mut simplex = vec![start.clone()];
         for k in 0..ps.len() {
             let mut v = start.clone();
-            v[k] = if v[k] > 0.5 { v[k] - 0.25 } else { v[k] + 0.25 };
+            v[k] = if v[k] > 0.5 { v[k] - step } else { v[k] + step };
             simplex.push(v);
         }
         let solver = NelderMead::new(simplex)
@@ -867,6 +946,7 @@ fn cause_of(problem: &Problem<'_>, f: &Fitted, before: &Scored, before_cost: f64
             .iter()
             .zip(&f.values)
             .map(|(p, v)| (p.key.to_string(), *v))
+            .chain(f.cand.fixed.iter().cloned())
             .collect(),
         heldout_before: rmse_map(&problem.signals, &before.held),
         heldout_after: rmse_map(&problem.signals, &f.scored.held),
@@ -874,7 +954,7 @@ fn cause_of(problem: &Problem<'_>, f: &Fitted, before: &Scored, before_cost: f64
         combined_gain_percent: combined,
         significant: combined >= 100.0 * SIGNIFICANT_GAIN
             && f.train_cost < 1.0
-            && gain > -PRIMARY_TOLERANCE_PCT,
+            && gain >= PRIMARY_MIN_GAIN_PCT,
     }
 }
 
@@ -980,24 +1060,36 @@ pub fn diagnose(
         .collect();
     let regression = regress(&resid, &regressors(def.name, log));
 
+    // Every candidate in each of its nested variants; per candidate the simplest variant
+    // that explains the data as well (see `choose_variant`).
+    let jobs: Vec<(usize, Candidate)> = cands
+        .iter()
+        .enumerate()
+        .flat_map(|(k, c)| c.variants().into_iter().map(move |v| (k, v)))
+        .collect();
     let bar = if opts.progress && std::io::stderr().is_terminal() {
-        let b = indicatif::ProgressBar::new(cands.len() as u64);
+        let b = indicatif::ProgressBar::new(jobs.len() as u64);
         b.set_message("calibrating");
         b
     } else {
         indicatif::ProgressBar::hidden()
     };
-    let fits: Vec<Result<Fitted, BenchError>> = cands
+    let fitted: Vec<Result<(usize, Fitted), BenchError>> = jobs
         .par_iter()
-        .map(|c| {
-            let r = fit(&problem, &problem.topo, c);
+        .map(|(k, c)| {
+            let r = fit(&problem, &problem.topo, c).map(|f| (*k, f));
             bar.inc(1);
             r
         })
         .collect();
     bar.finish_and_clear();
-    let mut fits: Vec<Fitted> = fits.into_iter().collect::<Result<_, _>>()?;
-    let mut evaluations: usize = fits.iter().map(|f| f.evaluations).sum();
+    let fitted: Vec<(usize, Fitted)> = fitted.into_iter().collect::<Result<_, _>>()?;
+    let mut evaluations: usize = fitted.iter().map(|(_, f)| f.evaluations).sum();
+    let mut groups: Vec<Vec<Fitted>> = vec![Vec::new(); cands.len()];
+    for (k, f) in fitted {
+        groups[k].push(f);
+    }
+    let mut fits: Vec<Fitted> = groups.into_iter().filter_map(choose_variant).collect();
     // Rank by held-out error with a penalty per parameter.
     let penalty = |f: &Fitted| f.held_cost + 0.01 * f.cand.params().len() as f64;
     fits.sort_by(|a, b| penalty(a).total_cmp(&penalty(b)));
@@ -1010,35 +1102,39 @@ pub fn diagnose(
         let c1 = cause_of(&problem, best, &base_scored, 1.0);
         if c1.significant {
             accepted_cost = best.held_cost;
-            let topo1 = apply(&problem.topo, &best.cand, &best.values)?;
-            extended = Some(topo1.clone());
-            causes.push(c1);
-            // Forward selection: a second cause with the first applied.
-            if opts.second_cause && fits.len() > 1 {
-                let rest: Vec<&Fitted> = fits[1..].iter().take(5).collect();
-                let seconds: Vec<Result<Fitted, BenchError>> = rest
-                    .par_iter()
-                    .map(|f| fit(&problem, &topo1, &f.cand))
-                    .collect();
-                let mut seconds: Vec<Fitted> = seconds.into_iter().filter_map(Result::ok).collect();
-                evaluations += seconds.iter().map(|f| f.evaluations).sum::<usize>();
-                seconds.sort_by(|a, b| penalty(a).total_cmp(&penalty(b)));
-                if let Some(s) = seconds.first() {
-                    let rel = if accepted_cost > 0.0 {
-                        (accepted_cost - s.held_cost) / accepted_cost
-                    } else {
-                        0.0
+            extended = Some(apply(&problem.topo, &best.cand, &best.values)?);
+            // Forward selection: a second cause, refitted jointly with the first (a first
+            // cause fitted alone has absorbed part of the second's effect).
+            let second = if opts.second_cause && fits.len() > 1 {
+                let (s, n) = second_cause(&problem, best, &fits[1..])?;
+                evaluations += n;
+                s
+            } else {
+                None
+            };
+            match second {
+                Some((first_alone, pair)) => {
+                    let n1 = best.cand.params.len();
+                    let mut c1 = cause_of(&problem, &first_alone, &base_scored, 1.0);
+                    c1.significant = true;
+                    let second_part = Fitted {
+                        cand: match &pair.cand.target {
+                            Target::Pair(_, b) => (**b).clone(),
+                            _ => pair.cand.clone(),
+                        },
+                        values: pair.values[n1..].to_vec(),
+                        ..pair.clone()
                     };
-                    // Judged relative to the error left after the first cause.
-                    let mut c2 = cause_of(&problem, s, &best.scored, accepted_cost);
-                    c2.combined_gain_percent = 100.0 * rel;
-                    c2.significant = rel >= SIGNIFICANT_GAIN && s.train_cost < best.train_cost;
-                    if c2.significant {
-                        accepted_cost = s.held_cost;
-                        extended = Some(apply(&topo1, &s.cand, &s.values)?);
-                        causes.push(c2);
-                    }
+                    let mut c2 = cause_of(&problem, &second_part, &first_alone.scored, 1.0);
+                    c2.combined_gain_percent =
+                        100.0 * (best.held_cost - pair.held_cost) / best.held_cost.max(1e-300);
+                    c2.significant = true;
+                    accepted_cost = pair.held_cost;
+                    extended = Some(apply(&problem.topo, &pair.cand, &pair.values)?);
+                    causes.push(c1);
+                    causes.push(c2);
                 }
+                None => causes.push(c1),
             }
         }
     }
@@ -1078,6 +1174,132 @@ pub fn diagnose(
         evaluations,
         extended,
     })
+}
+
+/// Of the nested variants of one candidate (the full set first), the simplest that explains
+/// the data as well: the one-parameter variant with the lowest held-out error unless the full
+/// set lowers the error left by it by at least [`SIGNIFICANT_GAIN`] on both the training and
+/// the held-out rows.
+fn choose_variant(mut variants: Vec<Fitted>) -> Option<Fitted> {
+    if variants.len() <= 1 {
+        return variants.pop();
+    }
+    let full_at = variants
+        .iter()
+        .position(|f| f.cand.fixed.is_empty())
+        .unwrap_or(0);
+    let full = variants.swap_remove(full_at);
+    let single = variants
+        .into_iter()
+        .min_by(|a, b| a.held_cost.total_cmp(&b.held_cost))?;
+    let better = |a: f64, b: f64| a < (1.0 - SIGNIFICANT_GAIN) * b;
+    if better(full.held_cost, single.held_cost) && better(full.train_cost, single.train_cost) {
+        Some(full)
+    } else {
+        Some(single)
+    }
+}
+
+/// Reduction of the primary signal's held-out mean-square error (relative to the first cause
+/// alone) that makes a second cause significant, when the combined error does not drop by
+/// [`SIGNIFICANT_GAIN`] (and does not rise by more than that).
+pub const SECOND_PRIMARY_GAIN: f64 = 0.2;
+
+/// How many of the next-ranked candidates the forward selection refits with the first.
+pub const SECOND_CAUSE_CANDIDATES: usize = 4;
+
+/// The forward selection's second cause: each of the next-ranked candidates `rest` is fitted
+/// with `best` applied, then the pair is refitted jointly from there. A pair qualifies when it
+/// lowers the training error and does not raise the combined held-out error by more than
+/// [`SIGNIFICANT_GAIN`]; the best qualifying pair (by the smaller of its two held-out ratios,
+/// primary and combined) is accepted when it lowers the held-out error left by `best` by
+/// [`SIGNIFICANT_GAIN`] combined or by [`SECOND_PRIMARY_GAIN`] on the primary signal. Returns the first cause alone at its jointly fitted values, the pair,
+/// and the evaluations spent.
+#[allow(clippy::type_complexity)]
+fn second_cause(
+    problem: &Problem<'_>,
+    best: &Fitted,
+    rest: &[Fitted],
+) -> Result<(Option<(Fitted, Fitted)>, usize), BenchError> {
+    let topo1 = apply(&problem.topo, &best.cand, &best.values)?;
+    let pairs: Vec<Result<Fitted, BenchError>> = rest
+        .iter()
+        .filter(|f| f.cand.component() != best.cand.component() || f.cand.id != best.cand.id)
+        .take(SECOND_CAUSE_CANDIDATES)
+        .collect::<Vec<_>>()
+        .par_iter()
+        .map(|f| {
+            let s = fit(problem, &topo1, &f.cand)?;
+            let pair = Candidate::pair(&best.cand, &f.cand);
+            let start: Vec<f64> = best.values.iter().chain(&s.values).copied().collect();
+            let mut j = fit_from(problem, &problem.topo, &pair, Some(&start))?;
+            j.evaluations += s.evaluations;
+            // The joint search starts at the sequential point and may only improve on it.
+            if j.train_cost > s.train_cost {
+                let mut seq = s.clone();
+                seq.cand = pair;
+                seq.values = start;
+                seq.evaluations = j.evaluations;
+                return Ok(seq);
+            }
+            Ok(j)
+        })
+        .collect();
+    let pairs: Vec<Fitted> = pairs.into_iter().filter_map(Result::ok).collect();
+    let evaluations: usize = pairs.iter().map(|f| f.evaluations).sum();
+    // Each pair relative to the first cause alone, on the held-out rows: the primary signal's
+    // mean-square error and the combined error. The primary is the signal the bench is built
+    // to explain; the other signals of a closed-loop bench carry discrete events (an engine
+    // start one step earlier, a shift) whose spikes no parameter removes and which dilute
+    // the combined figure.
+    let prim0 = best.scored.held.first().map(|m| m.rmse).unwrap_or(f64::NAN);
+    let rel = |f: &Fitted| -> (f64, f64) {
+        let p = f.scored.held.first().map(|m| m.rmse).unwrap_or(f64::NAN);
+        let prim = if prim0 > 1e-12 {
+            (p / prim0).powi(2)
+        } else {
+            1.0
+        };
+        let comb = if best.held_cost > 0.0 {
+            f.held_cost / best.held_cost
+        } else {
+            1.0
+        };
+        (prim, comb)
+    };
+    let pair = pairs
+        .into_iter()
+        .filter(|f| {
+            let (prim, comb) = rel(f);
+            f.train_cost < best.train_cost && prim.is_finite() && comb <= 1.0 + SIGNIFICANT_GAIN
+        })
+        .min_by(|a, b| {
+            let (pa, ca) = rel(a);
+            let (pb, cb) = rel(b);
+            pa.min(ca).total_cmp(&pb.min(cb))
+        });
+    let Some(pair) = pair else {
+        return Ok((None, evaluations));
+    };
+    let (prim, comb) = rel(&pair);
+    if prim > 1.0 - SECOND_PRIMARY_GAIN && comb > 1.0 - SIGNIFICANT_GAIN {
+        return Ok((None, evaluations));
+    }
+    let mut evaluations = evaluations;
+    let n1 = best.cand.params.len();
+    let values1 = pair.values[..n1].to_vec();
+    let t1 = apply(&problem.topo, &best.cand, &values1)?;
+    let (scored, _) = problem.run(&t1)?;
+    evaluations += 1;
+    let first_alone = Fitted {
+        cand: best.cand.clone(),
+        values: values1,
+        train_cost: normalised(&scored.train, &problem.base.train),
+        held_cost: normalised(&scored.held, &problem.base.held),
+        scored,
+        evaluations: 0,
+    };
+    Ok((Some((first_alone, pair)), evaluations))
 }
 
 impl Diagnosis {
@@ -1255,6 +1477,7 @@ pub fn calibrate(
         id: "calibration".into(),
         cause: "base parameters calibrated on the training rows".into(),
         params,
+        fixed: Vec::new(),
         target: Target::Paths(targets),
     };
     let problem = Problem::new(def, t.clone(), log, train_fraction)?;

@@ -29,6 +29,7 @@ use plant_soft_ecus as _;
 
 /// Every component kind the shipped crates register.
 pub const EXPECTED_KINDS: &[&str] = &[
+    "driver.pedal_feedforward",
     "driver.pi",
     "drivetrain.chassis",
     "drivetrain.final_drive",

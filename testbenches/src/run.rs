@@ -179,6 +179,11 @@ pub struct RunSummary {
     /// Largest |speed error| where the driver was not at full pedal (the vehicle had the
     /// power to follow), km/h.
     pub speed_max_error_followable_kmh: f64,
+    /// Largest distance of the speed from the cycle's speed band within +-1 s of the same
+    /// time (the drive-trace tolerance of the US certification procedure, 40 CFR
+    /// 86.115-78: +-2 mph within +-1 s), km/h: a launch that is a few tenths of a second late
+    /// or early is not counted as a speed error.
+    pub speed_max_error_1s_window_kmh: f64,
     /// Share of the time at full accelerator pedal, %.
     pub full_pedal_time_pct: f64,
     /// Simulation steps over all repeats.
@@ -304,6 +309,7 @@ pub fn run_vehicle(
 
     let mut ref_speed = plant_data::Sampler::new(cycle.time.clone(), cycle.speed.clone());
     let (mut se2, mut se_max, mut se_max_follow, mut full_pedal) = (0.0f64, 0.0f64, 0.0f64, 0u64);
+    let mut se_max_window = 0.0f64;
     let mut e_batt = 0.0f64;
     let mut soc_start = f64::NAN;
     let start = Instant::now();
@@ -319,6 +325,18 @@ pub fn run_vehicle(
         let e = (v - ref_speed.linear(tr)) * 3.6;
         se2 += e * e;
         se_max = se_max.max(e.abs());
+        if e.abs() > se_max_window {
+            // Only a point that could raise the maximum needs the band (rare).
+            let (lo, hi) = speed_band(&cycle.time, &cycle.speed, tr, 1.0);
+            let d = if v < lo {
+                lo - v
+            } else if v > hi {
+                v - hi
+            } else {
+                0.0
+            };
+            se_max_window = se_max_window.max(d * 3.6);
+        }
         let pedal = probe.accel.map(|s| asm.value(s)).unwrap_or(0.0);
         if pedal >= 99.5 {
             full_pedal += 1;
@@ -379,6 +397,7 @@ pub fn run_vehicle(
         speed_rmse_kmh: (se2 / n_steps.max(1) as f64).sqrt(),
         speed_max_error_kmh: se_max,
         speed_max_error_followable_kmh: se_max_follow,
+        speed_max_error_1s_window_kmh: se_max_window,
         full_pedal_time_pct: 100.0 * full_pedal as f64 / n_steps.max(1) as f64,
         steps: n_steps,
         loop_failures: asm.loop_stats().failures,
@@ -394,7 +413,7 @@ impl RunSummary {
     /// Human-readable lines.
     pub fn table(&self) -> String {
         format!(
-            "{} on {}\n  distance            {:>10.3} km\n  duration            {:>10.1} s\n  fuel                {:>10.1} g  ({:.2} L/100 km, {:.1} Wh/km)\n  electric energy     {:>10.1} Wh/km\n  SOC                 {:>10.2} -> {:.2} %\n  speed error         {:>10.3} km/h RMS, max {:.2} km/h ({:.2} km/h where not at full pedal; full pedal {:.1} % of the time)\n  steps               {:>10}  ({:.0} steps/s)\n",
+            "{} on {}\n  distance            {:>10.3} km\n  duration            {:>10.1} s\n  fuel                {:>10.1} g  ({:.2} L/100 km, {:.1} Wh/km)\n  electric energy     {:>10.1} Wh/km\n  SOC                 {:>10.2} -> {:.2} %\n  speed error         {:>10.3} km/h RMS, max {:.2} km/h ({:.2} km/h where not at full pedal; full pedal {:.1} % of the time; {:.2} km/h outside the +-1 s band)\n  steps               {:>10}  ({:.0} steps/s)\n",
             self.vehicle,
             self.cycle,
             self.distance_km,
@@ -409,8 +428,64 @@ impl RunSummary {
             self.speed_max_error_kmh,
             self.speed_max_error_followable_kmh,
             self.full_pedal_time_pct,
+            self.speed_max_error_1s_window_kmh,
             self.steps,
             self.steps as f64 / self.wall_time_s.max(1e-9),
         )
+    }
+}
+
+/// The lowest and highest speed of the piecewise-linear cycle `(time, speed)` over
+/// `[t - half, t + half]` (clamped to the cycle's ends): its value at both window ends and at
+/// every cycle point inside.
+pub fn speed_band(time: &[f64], speed: &[f64], t: f64, half: f64) -> (f64, f64) {
+    let at = |x: f64| -> f64 {
+        let n = time.len();
+        if n == 0 {
+            return 0.0;
+        }
+        if x <= time[0] {
+            return speed[0];
+        }
+        if x >= time[n - 1] {
+            return speed[n - 1];
+        }
+        let j = time.partition_point(|&s| s <= x) - 1;
+        let f = (x - time[j]) / (time[j + 1] - time[j]);
+        speed[j] + f * (speed[j + 1] - speed[j])
+    };
+    let (a, b) = (t - half, t + half);
+    let (va, vb) = (at(a), at(b));
+    let (mut lo, mut hi) = (va.min(vb), va.max(vb));
+    let i0 = time.partition_point(|&s| s <= a);
+    for (&tk, &vk) in time[i0..].iter().zip(&speed[i0..]) {
+        if tk >= b {
+            break;
+        }
+        lo = lo.min(vk);
+        hi = hi.max(vk);
+    }
+    (lo, hi)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::speed_band;
+
+    #[test]
+    fn speed_band_of_a_launch() {
+        // 0 until 10 s, then 1 m/s2 to 20 m/s at 30 s.
+        let t = [0.0, 10.0, 30.0, 40.0];
+        let v = [0.0, 0.0, 20.0, 20.0];
+        assert_eq!(speed_band(&t, &v, 5.0, 1.0), (0.0, 0.0));
+        let (lo, hi) = speed_band(&t, &v, 10.5, 1.0);
+        assert!(lo == 0.0 && (hi - 1.5).abs() < 1e-12);
+        let (lo, hi) = speed_band(&t, &v, 20.0, 1.0);
+        assert!((lo - 9.0).abs() < 1e-12 && (hi - 11.0).abs() < 1e-12);
+        // A peak inside the window counts; the ends clamp.
+        let (lo, hi) = speed_band(&t, &v, 29.5, 1.0);
+        assert!((lo - 18.5).abs() < 1e-12 && hi == 20.0);
+        assert_eq!(speed_band(&t, &v, 45.0, 1.0), (20.0, 20.0));
+        assert_eq!(speed_band(&t, &v, -3.0, 1.0), (0.0, 0.0));
     }
 }

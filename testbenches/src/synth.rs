@@ -273,6 +273,36 @@ fn smooth_profile(rng: &mut Rng, n: usize, dt: f64, lo: f64, hi: f64, max_rate: 
     out
 }
 
+/// `log` resampled by zero-order hold onto rows `1 / rate_hz` apart over the same span: an
+/// excitation written by a 10 Hz controller and logged at a faster CAN rate (100 Hz: the
+/// 10 ms messages of the thesis's logs), where a transport delay shorter than the original
+/// interval becomes observable.
+pub fn resample_hold(log: &Log, rate_hz: f64) -> Result<Log, BenchError> {
+    let (Some(&t0), Some(&t1)) = (log.time.first(), log.time.last()) else {
+        return Err(BenchError::Other("resample_hold: empty log".into()));
+    };
+    if !(rate_hz.is_finite() && rate_hz > 0.0) {
+        return Err(BenchError::Other(format!(
+            "resample_hold: rate must be positive, found {rate_hz} Hz"
+        )));
+    }
+    let dt = 1.0 / rate_hz;
+    let n = ((t1 - t0) / dt + 1e-9).floor() as usize + 1;
+    let time: Vec<f64> = (0..n).map(|i| t0 + i as f64 * dt).collect();
+    let mut out = Log::new(log.source.clone(), time.clone()).map_err(BenchError::Log)?;
+    for c in log.columns() {
+        let mut sampler = plant_data::Sampler::new(log.time.clone(), c.values.clone());
+        // A row time is matched to a source row within 1e-9 s (0.1 * 3 is not 0.3).
+        let values = time.iter().map(|&t| sampler.hold(t + 1e-9)).collect();
+        out.add_column(Column {
+            values,
+            ..c.clone()
+        })
+        .map_err(BenchError::Log)?;
+    }
+    Ok(out)
+}
+
 /// The excitation log (true inputs, no noise) of `kind`, `duration_s` long at [`LOG_RATE_HZ`].
 pub fn excitation(kind: Excitation, duration_s: f64, seed: u64) -> Result<Log, BenchError> {
     let mut rng = Rng::new(seed.wrapping_mul(0x2545_F491_4F6C_DD1D).wrapping_add(17));

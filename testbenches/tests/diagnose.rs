@@ -186,17 +186,28 @@ fn ess_thermal() {
     ess_case("ess.thermal", "heat_capacity_scale", 0.5, 0.8, 5);
 }
 
-#[test]
-#[ignore = "known gap: a delay shorter than the 10 Hz logging interval is not identifiable from the log (any delay in (0, 0.1] s shifts the sampled response by one row); see the issue 5 note"]
-fn ess_current_delay() {
-    let seed = 6;
+/// A transport delay is observable only on a log sampled faster than the delay: at 10 Hz
+/// every delay in (0, 0.1] s shifts the held input by the same one row. These cases log the
+/// 10 Hz excitation at 100 Hz (10 ms CAN messages); the fit resolves the delay to the
+/// simulation step (10 ms, the centre of the plateau it cannot split).
+fn delay_case(bench: &'static str, kind: Excitation, signal: &str, seconds: f64, seed: u64) {
     let v = strength(seed, 0.03, 0.15);
     let case = Case {
-        bench: "ess",
-        hidden: Hidden::new("signal.delay", "delay_s", v).at("battery_current"),
+        bench,
+        hidden: Hidden::new("signal.delay", "delay_s", v).at(signal),
         compare: Compare::Param("delay_s"),
     };
-    feed_forward(&case, Excitation::Ess, 2400.0, seed);
+    let def = bench::bench(bench).expect("bench");
+    let ex = synth::excitation(kind, seconds, seed).expect("excitation");
+    let ex = synth::resample_hold(&ex, 100.0).expect("resample");
+    let log = synth::bench_log(def, &ex, std::slice::from_ref(&case.hidden), seed)
+        .expect("synthetic log");
+    check(&case, &log, &[]);
+}
+
+#[test]
+fn ess_current_delay() {
+    delay_case("ess", Excitation::Ess, "battery_current", 600.0, 6);
 }
 
 fn emachine_case(hidden: Hidden, key: &'static str, seed: u64) {
@@ -237,13 +248,13 @@ fn emachine_loss_scale() {
 }
 
 #[test]
-#[ignore = "known gap: the 10 ms step quantises the delay and the 10 Hz log hides sub-interval shifts; the fit lands on the wrong step (+32 %); see the issue 5 note"]
 fn emachine_command_delay() {
-    let seed = 9;
-    emachine_case(
-        Hidden::new("signal.delay", "delay_s", strength(seed, 0.03, 0.15)).at("motor_torque_cmd"),
-        "delay_s",
-        seed,
+    delay_case(
+        "emachine",
+        Excitation::Emachine,
+        "motor_torque_cmd",
+        300.0,
+        9,
     );
 }
 
@@ -330,7 +341,6 @@ fn vehicle_case(hidden: Hidden, compare: Compare, seed: u64, only: &[&str]) {
 }
 
 #[test]
-#[ignore = "known gap: the vehicle bench's driver follows the logged (already lagging) speed, so the baseline misses its own log by ~0.14 % SOC, which the fit absorbs (+63 %); see the issue 5 note"]
 fn vehicle_accessory_load() {
     let seed = 21;
     vehicle_case(
@@ -345,36 +355,24 @@ fn vehicle_accessory_load() {
     );
 }
 
-/// Hidden: `road_load_a_N` (80-250 N, B = C = 0). The three coefficients trade off over one
-/// cycle, so the comparison is the extra force at the log's mean moving speed.
+/// Hidden: `road_load_a_N` (80-250 N, B = C = 0). Over one cycle the three coefficients trade
+/// off; the nested variants of the fit (each coefficient alone) name the constant force.
 #[test]
 fn vehicle_road_load() {
     let seed = 22;
-    let at_mean_speed: Derive = |p, log| {
-        let v: Vec<f64> = log
-            .values("vehicle_speed")
-            .expect("speed")
-            .iter()
-            .filter(|&&x| x > 1.0)
-            .map(|x| x / 3.6)
-            .collect();
-        let m = v.iter().sum::<f64>() / v.len() as f64;
-        p("road_load_a_N") + p("road_load_b_N_s_per_m") * m + p("road_load_c_N_s2_per_m2") * m * m
-    };
     vehicle_case(
         Hidden::new(
             "chassis.road_load",
             "road_load_a_N",
             strength(seed, 80.0, 250.0),
         ),
-        Compare::Derived("extra force at the mean moving speed, N", at_mean_speed),
+        Compare::Param("road_load_a_N"),
         seed,
         &[],
     );
 }
 
 #[test]
-#[ignore = "known gap: the baseline driver-lag mismatch of the vehicle bench biases the fitted mass (+20 %); see the issue 5 note"]
 fn vehicle_mass() {
     let seed = 23;
     vehicle_case(
@@ -390,7 +388,6 @@ fn vehicle_mass() {
 }
 
 #[test]
-#[ignore = "known gap: the baseline driver-lag mismatch of the vehicle bench biases the fitted spin loss (-52 %); see the issue 5 note"]
 fn vehicle_spin_loss() {
     let seed = 24;
     vehicle_case(
@@ -407,7 +404,6 @@ fn vehicle_spin_loss() {
 
 /// Two hidden effects at once: both must be found (the first two causes, both significant).
 #[test]
-#[ignore = "known gap: with the driver-lag mismatch the second effect (accessory load) is not separated from the first; see the issue 5 note"]
 fn vehicle_two_effects() {
     let seed = 25;
     let hidden = [
@@ -466,4 +462,26 @@ fn ess_noise_only() {
     }
     println!("RESULT | noise only | {ok} / 20 no significant discrepancy");
     assert!(ok >= 19, "{ok} / 20");
+}
+
+/// Only noise on the closed-loop vehicle bench: a log of the model itself, with the discrete
+/// engine-start and shift timing the bench cannot reproduce exactly, is not "explained".
+/// Three seeds here (each diagnosis is a minute of CPU); the verdict must hold in all.
+#[test]
+fn vehicle_noise_only() {
+    let def = bench::bench("vehicle").expect("bench");
+    let mut ok = 0;
+    for seed in [130, 131, 132] {
+        let log = vehicle_log(&[], "udds", 500.0, seed);
+        let opts = DiagnoseOptions::default();
+        let d = diagnose(def, prepared(def, &log), &log, &opts).expect("diagnose");
+        let c = &d.causes[0];
+        println!(
+            "NOISE | vehicle seed {seed} | {} | best {} gain {:.1} % (all {:.1} %)",
+            d.verdict, c.id, c.gain_percent, c.combined_gain_percent
+        );
+        ok += usize::from(d.verdict == "no significant discrepancy");
+    }
+    println!("RESULT | vehicle noise only | {ok} / 3 no significant discrepancy");
+    assert_eq!(ok, 3, "{ok} / 3");
 }

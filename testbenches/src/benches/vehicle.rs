@@ -5,9 +5,18 @@
 //! - The PI driver follows the logged `vehicle_speed` (`speed_ref` linear, `accel_ref` the
 //!   slope of the row segment, as `wsu_p2` does with a cycle); `road_grade`, `ambient_temp`
 //!   and `ambient_pressure` come from the log when present (0 %, 25 degC, 101.325 kPa else).
-//!   Note that the reference is the logged (driven) speed, not the cycle the driver of the log
-//!   followed: the simulated driver lags the logged speed by its own tracking error, so even
-//!   a log of this very model is not reproduced exactly.
+//! - With both `accel_pedal` and `brake_pedal` in the log the driver is
+//!   `driver.pedal_feedforward` instead: the logged pedals (nearest sample) plus the PI correction
+//!   that keeps the vehicle on the logged speed, with no cycle-slope feed-forward. A plain PI
+//!   driver on the logged speed lags it by its own tracking error (it leaves the brake hold
+//!   only once the logged speed crosses the stop threshold, then presses harder to catch up),
+//!   so the HSC sees other pedal peaks than the log's driver made and starts the engine where
+//!   the log did not; on a log of this very model that costs about 0.14 % SOC over 500 s of
+//!   UDDS, which every candidate fit then absorbs. With the logged pedals the model that wrote
+//!   a log reproduces it up to the sub-sample timing of the pedal steps (an engine start a
+//!   tenth of a second apart at a launch near the H5 threshold), and a plant that differs
+//!   (more mass, drag, load) still follows the logged speed while the correction supplies the
+//!   difference, which the energy signals show.
 //! - Initial SOC from the first `battery_soc` (`ess.initial_soc_pct`), initial cell
 //!   temperature from the first `battery_temp` (`ess.initial_temp_degC`).
 //! - Supervisory mode: with a logged `hsc_mode`, the mode of its first nonzero value is forced
@@ -28,12 +37,9 @@
 //!   plant's and the HSC's. On a measured log the speed drifts with any error of the road load
 //!   or the torques (no feedback), which is what it shows.
 //! - The HSC's decisions (engine start on `P_dem` above 45 kW or on a motor torque short of the
-//!   demand, H5) follow the pedal: in `vehicle` and `vehicle_mixed` the PI driver follows the
-//!   logged speed with a lag of its own (at every launch it leaves the brake hold later than
-//!   the log's driver did, since the logged speed crosses the stop threshold later than the
-//!   cycle), presses harder to catch up, and starts the engine where the log did not. On a
-//!   CD log with engine starts this makes `fuel_used` the signal with the largest residual
-//!   even on a log of this very model (see the tests); in forced `ev` it does not arise.
+//!   demand, H5) follow the pedal, so they are the part of a closed-loop log that a bench
+//!   reproduces least exactly: a start one sample earlier or later leaves a spike in
+//!   `engine_torque` and `battery_current` that no parameter removes.
 //! - A log must start at rest (the chassis has no initial speed).
 //!
 //! Primary signals: `battery_soc` for `vehicle`, `battery_current` for `vehicle_mixed`,
@@ -135,11 +141,14 @@ pub fn first_mode(log: &Log) -> Option<f64> {
 }
 
 fn prepare(topo: &mut Topology, log: &Log) -> Result<(), BenchError> {
-    prepare_common(DEF.name, topo, log)
+    prepare_common(DEF.name, topo, log)?;
+    pedal_feedforward(topo, log);
+    Ok(())
 }
 
 fn prepare_mixed(topo: &mut Topology, log: &Log) -> Result<(), BenchError> {
     prepare_common(MIXED.name, topo, log)?;
+    pedal_feedforward(topo, log);
     topo.connections.retain(|c| c.to != "mcu.torque_request");
     topo.inputs.retain(|b| b.to != "mcu.torque_request");
     topo.inputs.push(InputBinding {
@@ -151,6 +160,56 @@ fn prepare_mixed(topo: &mut Topology, log: &Log) -> Result<(), BenchError> {
         window_s: 0.0,
     });
     Ok(())
+}
+
+/// With both `accel_pedal` and `brake_pedal` in the log, the driver becomes
+/// `driver.pedal_feedforward`: the logged pedals plus the PI correction that keeps the
+/// vehicle on the logged speed (no cycle-slope feed-forward; the pedals carry it). Without
+/// them the plain PI driver stays.
+fn pedal_feedforward(topo: &mut Topology, log: &Log) {
+    if !(log.has("accel_pedal") && log.has("brake_pedal")) {
+        return;
+    }
+    let Some(driver) = topo.components.iter_mut().find(|c| c.id == "driver") else {
+        return;
+    };
+    driver.kind = "driver.pedal_feedforward".into();
+    topo.inputs.retain(|b| {
+        !matches!(
+            b.to.as_str(),
+            "driver.accel_ref" | "driver.accel_ff" | "driver.brake_ff"
+        )
+    });
+    // The nearest sample (a hold shifted half a row interval earlier): a pedal step falls
+    // anywhere between two rows, and both pedals step at the same instant (brake released,
+    // accelerator pressed). Linear interpolation would ramp the brake off and the
+    // accelerator on across the whole interval before the step, so the vehicle would leave
+    // the brake hold early at every launch; the nearest sample is unbiased.
+    let half = 0.5 * median_interval(&log.time);
+    for (port, signal) in [
+        ("driver.accel_ff", "accel_pedal"),
+        ("driver.brake_ff", "brake_pedal"),
+    ] {
+        topo.inputs.push(InputBinding {
+            to: port.into(),
+            signal: signal.into(),
+            interp: Interp::Hold,
+            default: None,
+            delay_s: -half,
+            window_s: 0.0,
+        });
+    }
+}
+
+/// The median interval between the rows of `time`, s (0 for fewer than two rows).
+fn median_interval(time: &[f64]) -> f64 {
+    let mut d: Vec<f64> = time.windows(2).map(|w| w[1] - w[0]).collect();
+    if d.is_empty() {
+        return 0.0;
+    }
+    let k = d.len() / 2;
+    d.select_nth_unstable_by(k, f64::total_cmp);
+    d[k]
 }
 
 fn prepare_pedals(topo: &mut Topology, log: &Log) -> Result<(), BenchError> {
