@@ -7,8 +7,9 @@
 //!    simulation always covers the whole log, so the held-out rows start from the state the
 //!    model itself reaches; only the error on training rows enters the fit.
 //! 4. Ranking by the held-out error, normalised per signal by the baseline's; an extension is
-//!    significant when it lowers that error by at least [`SIGNIFICANT_GAIN`] (noise alone
-//!    cannot be predicted on held-out data, so it earns no gain). An extension of several
+//!    significant when it lowers that error by at least [`SIGNIFICANT_GAIN`] and the primary
+//!    signal's by [`PRIMARY_MIN_GAIN_PCT`] (or the combined error by twice as much; noise
+//!    alone cannot be predicted on held-out data, so it earns no gain). An extension of several
 //!    parameters is also fitted with each parameter alone; the simplest variant that explains
 //!    the data as well is kept. A second cause is looked for with the first applied and then
 //!    refitted jointly with it (forward selection).
@@ -37,10 +38,14 @@ use crate::metrics::Metrics;
 pub const SIGNIFICANT_GAIN: f64 = 0.10;
 /// Reduction that, once reached, counts as explaining the discrepancy (else "partly").
 pub const EXPLAINED_RATIO: f64 = 0.6;
-/// A cause must also lower the primary signal's held-out RMSE by at least this, %: the
-/// primary is the signal the bench exists to explain, and on a closed-loop bench the other
-/// signals carry discrete events (an engine start a step apart) whose spikes a wrong cause
-/// can shift around on a noise-only log.
+/// A cause may not make the primary signal's held-out RMSE worse by more than this, %.
+pub const PRIMARY_TOLERANCE_PCT: f64 = 2.0;
+/// A cause whose combined gain is below twice [`SIGNIFICANT_GAIN`] must also lower the primary
+/// signal's held-out RMSE by at least this, %: on a closed-loop bench the other signals carry
+/// discrete events (an engine start a step apart) whose spikes a wrong cause can shift around
+/// on a noise-only log (about 8-13 % combined gain with none on the primary). A cause of a
+/// signal independent of the primary (the cell temperature of the battery bench) still counts
+/// when its combined gain is large.
 pub const PRIMARY_MIN_GAIN_PCT: f64 = 5.0;
 /// Fewest rows in each part of the split.
 pub const MIN_ROWS: usize = 50;
@@ -952,9 +957,10 @@ fn cause_of(problem: &Problem<'_>, f: &Fitted, before: &Scored, before_cost: f64
         heldout_after: rmse_map(&problem.signals, &f.scored.held),
         gain_percent: gain,
         combined_gain_percent: combined,
-        significant: combined >= 100.0 * SIGNIFICANT_GAIN
-            && f.train_cost < 1.0
-            && gain >= PRIMARY_MIN_GAIN_PCT,
+        significant: f.train_cost < 1.0
+            && gain > -PRIMARY_TOLERANCE_PCT
+            && ((combined >= 100.0 * SIGNIFICANT_GAIN && gain >= PRIMARY_MIN_GAIN_PCT)
+                || combined >= 200.0 * SIGNIFICANT_GAIN),
     }
 }
 
@@ -1093,6 +1099,9 @@ pub fn diagnose(
     // Rank by held-out error with a penalty per parameter.
     let penalty = |f: &Fitted| f.held_cost + 0.01 * f.cand.params().len() as f64;
     fits.sort_by(|a, b| penalty(a).total_cmp(&penalty(b)));
+    // Significant causes first (in that order): a candidate that lowers only signals the
+    // criteria do not credit must not hide one that is significant.
+    fits.sort_by_key(|f| !cause_of(&problem, f, &problem.base, 1.0).significant);
 
     let base_scored = problem.base.clone();
     let mut causes = Vec::new();
