@@ -113,6 +113,9 @@ impl Component for FinalDrive {
         y.set(output::loss_power, self.loss_power(t_o, w));
     }
     fn update(&mut self, _ctx: &StepCtx, _u: Inputs<'_>) {}
+    fn stateless(&self) -> bool {
+        true
+    }
     fn clone_box(&self) -> Box<dyn Component> {
         Box::new(self.clone())
     }

@@ -203,6 +203,9 @@ impl Component for Transmission {
         y.set(output::loss_power, r.loss_power);
     }
     fn update(&mut self, _ctx: &StepCtx, _u: Inputs<'_>) {}
+    fn stateless(&self) -> bool {
+        true
+    }
     fn clone_box(&self) -> Box<dyn Component> {
         Box::new(self.clone())
     }

@@ -151,6 +151,9 @@ impl Component for HvBus {
         y.set(o::mcu_dc_current, mcu);
     }
     fn update(&mut self, _ctx: &StepCtx, _u: Inputs<'_>) {}
+    fn stateless(&self) -> bool {
+        true
+    }
     fn clone_box(&self) -> Box<dyn Component> {
         Box::new(*self)
     }
@@ -266,6 +269,9 @@ impl Component for Accessory {
         y.set(acc_ports::output::current, c);
     }
     fn update(&mut self, _ctx: &StepCtx, _u: Inputs<'_>) {}
+    fn stateless(&self) -> bool {
+        true
+    }
     fn clone_box(&self) -> Box<dyn Component> {
         Box::new(self.clone())
     }

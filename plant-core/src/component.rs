@@ -49,6 +49,11 @@ pub trait Component: Send + Sync {
         let _ = y;
         self.update(ctx, u);
     }
+    /// True when [`update`](Component::update) does nothing (the component has no state):
+    /// the assembly then leaves it out of the commit. The default is false.
+    fn stateless(&self) -> bool {
+        false
+    }
     /// A boxed copy (same parameters and state), so that an assembly can be cloned for
     /// parallel runs.
     fn clone_box(&self) -> Box<dyn Component>;

@@ -198,6 +198,9 @@ impl Component for Vcu {
         y.set(output::brake_torque, o.brake_torque);
     }
     fn update(&mut self, _ctx: &StepCtx, _u: Inputs<'_>) {}
+    fn stateless(&self) -> bool {
+        true
+    }
     fn clone_box(&self) -> Box<dyn Component> {
         Box::new(self.clone())
     }

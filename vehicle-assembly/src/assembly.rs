@@ -71,6 +71,16 @@ struct External {
     window_s: f64,
 }
 
+/// Where one component reads and writes the bus: its inputs are the bus slots
+/// `slots[in_start..in_end]`, its outputs the bus range `out_start..out_end`.
+#[derive(Debug, Clone, Copy)]
+struct Wire {
+    in_start: usize,
+    in_end: usize,
+    out_start: usize,
+    out_end: usize,
+}
+
 #[derive(Debug, Clone)]
 struct DelayLine {
     src: usize,
@@ -101,8 +111,9 @@ pub struct Assembly {
     comps: Vec<Box<dyn Component>>,
     in_ports: Vec<Vec<InputPort>>,
     out_ports: Vec<Vec<OutputPort>>,
-    in_slots: Vec<Vec<usize>>,
-    out_base: Vec<usize>,
+    wires: Vec<Wire>,
+    slots: Vec<usize>,
+    stateful: Vec<usize>,
     bus: Vec<f64>,
     schedule: Vec<Block>,
     externals: Vec<External>,
@@ -462,6 +473,19 @@ impl Assembly {
 
         let Plan { blocks } = plan(&out_ports, &direct, &out_base);
         let max_ports = in_ports.iter().map(|p| p.len()).max().unwrap_or(0);
+        let mut wires = Vec::with_capacity(n);
+        let mut flat = Vec::with_capacity(slots.iter().map(Vec::len).sum());
+        for (c, row) in slots.iter().enumerate() {
+            let in_start = flat.len();
+            flat.extend_from_slice(row);
+            wires.push(Wire {
+                in_start,
+                in_end: flat.len(),
+                out_start: out_base[c],
+                out_end: out_base[c] + out_ports[c].len(),
+            });
+        }
+        let stateful = (0..n).filter(|&c| !comps[c].stateless()).collect();
         Ok(Assembly {
             name: topo.name.clone(),
             ids,
@@ -469,8 +493,9 @@ impl Assembly {
             comps,
             in_ports,
             out_ports,
-            in_slots: slots,
-            out_base,
+            wires,
+            slots: flat,
+            stateful,
             bus,
             schedule: blocks,
             externals,
@@ -558,7 +583,7 @@ impl Assembly {
                     .collect::<Vec<_>>()
                     .join(", "),
             })?;
-        Ok(self.out_base[c] + o)
+        Ok(self.wires[c].out_start + o)
     }
 
     /// The quantity of output `"id.port"`.
@@ -627,9 +652,8 @@ impl Assembly {
         }
         let mut env = Env {
             comps: &self.comps,
-            in_slots: &self.in_slots,
-            out_base: &self.out_base,
-            out_len: &self.out_ports,
+            wires: &self.wires,
+            slots: &self.slots,
             bus: &mut self.bus,
             scratch: &mut self.scratch,
             ctx,
@@ -658,13 +682,13 @@ impl Assembly {
             step: self.step,
         };
         let bus = &self.bus[..];
-        for (c, comp) in self.comps.iter_mut().enumerate() {
-            let slots = &self.in_slots[c][..];
+        for &c in &self.stateful {
+            let w = self.wires[c];
+            let slots = &self.slots[w.in_start..w.in_end];
             let u = &mut self.scratch[..slots.len()];
             gather(u, bus, slots);
-            let base = self.out_base[c];
-            let y = &bus[base..base + self.out_ports[c].len()];
-            comp.update_with_outputs(&ctx, Inputs::new(u), y);
+            let y = &bus[w.out_start..w.out_end];
+            self.comps[c].update_with_outputs(&ctx, Inputs::new(u), y);
         }
         for d in &mut self.delays {
             self.delay_buf[d.start + d.pos] = self.bus[d.src];
@@ -725,26 +749,24 @@ fn ids_of(topo: &Topology) -> String {
 /// What a schedule block needs to evaluate components.
 pub(crate) struct Env<'a> {
     comps: &'a [Box<dyn Component>],
-    in_slots: &'a [Vec<usize>],
-    out_base: &'a [usize],
-    out_len: &'a [Vec<OutputPort>],
-    pub(crate) bus: &'a mut Vec<f64>,
-    scratch: &'a mut Vec<f64>,
+    wires: &'a [Wire],
+    slots: &'a [usize],
+    pub(crate) bus: &'a mut [f64],
+    scratch: &'a mut [f64],
     ctx: StepCtx,
 }
 
 impl Env<'_> {
     #[inline]
     pub(crate) fn compute_state(&mut self, c: usize) {
-        let slots = &self.in_slots[c][..];
+        let w = self.wires[c];
+        let slots = &self.slots[w.in_start..w.in_end];
         let u = &mut self.scratch[..slots.len()];
         gather(u, self.bus, slots);
-        let base = self.out_base[c];
-        let n = self.out_len[c].len();
         self.comps[c].state_outputs(
             &self.ctx,
             Inputs::new(u),
-            Outputs(&mut self.bus[base..base + n]),
+            Outputs(&mut self.bus[w.out_start..w.out_end]),
         );
     }
 
@@ -752,15 +774,14 @@ impl Env<'_> {
     /// outputs are written into the same bus.
     #[inline]
     pub(crate) fn compute(&mut self, c: usize) {
-        let slots = &self.in_slots[c][..];
+        let w = self.wires[c];
+        let slots = &self.slots[w.in_start..w.in_end];
         let u = &mut self.scratch[..slots.len()];
         gather(u, self.bus, slots);
-        let base = self.out_base[c];
-        let n = self.out_len[c].len();
         self.comps[c].outputs(
             &self.ctx,
             Inputs::new(u),
-            Outputs(&mut self.bus[base..base + n]),
+            Outputs(&mut self.bus[w.out_start..w.out_end]),
         );
     }
 }

@@ -32,6 +32,9 @@ mod battery_ports {
 struct Battery {
     emf_V: f64,
     r_ohm: f64,
+    /// Declares the component stateless (the assembly must then skip its update).
+    #[serde(default)]
+    declare_stateless: bool,
     #[serde(skip)]
     q: f64,
 }
@@ -55,6 +58,9 @@ impl Component for Battery {
     }
     fn update(&mut self, c: &StepCtx, u: Inputs<'_>) {
         self.q += c.dt * u.get(battery_ports::input::current);
+    }
+    fn stateless(&self) -> bool {
+        self.declare_stateless
     }
     fn clone_box(&self) -> Box<dyn Component> {
         Box::new(self.clone())
@@ -173,6 +179,18 @@ fn algebraic_loop_matches_the_quadratic() {
     }
     let after = a.loop_stats();
     assert!((after.evaluations - before.evaluations) as f64 / 100.0 <= 3.0);
+}
+
+#[test]
+fn a_stateless_component_is_left_out_of_the_commit() {
+    let mut v = loop_topology();
+    v["components"][0]["params"]["declare_stateless"] = json!(true);
+    let mut a = build(v).unwrap();
+    a.run_steps(10, |_| {});
+    a.evaluate();
+    // the update that would integrate the charge never ran; the loop still solves
+    assert_eq!(a.value(a.output_slot("bat.charge").unwrap()), 0.0);
+    assert!(a.value(a.output_slot("load.current").unwrap()) > 100.0);
 }
 
 #[test]
