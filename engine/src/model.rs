@@ -114,44 +114,6 @@ impl<'a> Row<'a> {
     }
 }
 
-/// A located cell of a 2-D table (flat indices of its corners and the weights), reusable on
-/// every table with the same axes; same arithmetic as `Table2D::eval`.
-#[derive(Clone, Copy)]
-struct Cell {
-    z00: usize,
-    z01: usize,
-    z10: usize,
-    z11: usize,
-    wx: f64,
-    wy: f64,
-}
-
-impl Cell {
-    #[inline]
-    fn at(t: &Table2D, x: f64, y: f64) -> Cell {
-        let ny = t.y().len();
-        let (i, wx, _) = locate(t.x(), x);
-        let (j, wy, _) = locate(t.y(), y);
-        let i1 = if t.x().len() > 1 { i + 1 } else { i };
-        let j1 = if ny > 1 { j + 1 } else { j };
-        Cell {
-            z00: i * ny + j,
-            z01: i * ny + j1,
-            z10: i1 * ny + j,
-            z11: i1 * ny + j1,
-            wx,
-            wy,
-        }
-    }
-    #[inline]
-    fn eval(&self, t: &Table2D) -> f64 {
-        let z = t.values();
-        let a = z[self.z00] + self.wy * (z[self.z01] - z[self.z00]);
-        let b = z[self.z10] + self.wy * (z[self.z11] - z[self.z10]);
-        a + self.wx * (b - a)
-    }
-}
-
 /// Upstream and throttle conditions held through one manifold step.
 #[derive(Debug, Clone, Copy)]
 struct StepConditions {
@@ -214,8 +176,6 @@ pub struct Engine {
     bt: Table2D,
     pr: Option<Table2D>,
     emis: Option<[Table2D; 4]>,
-    /// The emission maps share the axes of `fuel_rate` (one cell lookup for all five).
-    emis_shared: bool,
     // state
     p_map: f64,
     t_intake: f64,
@@ -266,10 +226,6 @@ impl Engine {
             .emissions
             .as_ref()
             .map(|e| [e.co2.clone(), e.co.clone(), e.hc.clone(), e.nox.clone()]);
-        let emis_shared = emis.as_ref().is_some_and(|ts| {
-            ts.iter()
-                .all(|t| t.x() == params.fuel_rate.x() && t.y() == params.fuel_rate.y())
-        });
         let pr_crit = (2.0 / (k + 1.0)).powf(k / (k - 1.0));
         let psi_choked = k.sqrt() * (2.0 / (k + 1.0)).powf((k + 1.0) / (2.0 * (k - 1.0)));
         Ok(Engine {
@@ -304,7 +260,6 @@ impl Engine {
             bt: bt.unwrap_or_else(|| Table2D::constant(0.0)),
             pr,
             emis,
-            emis_shared,
             p_map: START_PRESSURE_PA,
             t_intake: START_TEMPERATURE_K,
             p_amb_state: START_PRESSURE_PA,
@@ -720,27 +675,19 @@ impl Engine {
             } else {
                 t_b
             };
-            let cell = Cell::at(&self.params.fuel_rate, n, t);
+            // One located cell serves the emission maps too (when they share the axes).
+            let cell = self.params.fuel_rate.cell(n, t);
             let m_f = cell.eval(&self.params.fuel_rate).max(0.0) * 1e-3 * s;
             o.fuel_rate = m_f;
             o.fuel_power = m_f * self.lhv;
             match &self.emis {
                 Some(ts) => {
-                    let [co2, co, hc, nox] = if self.emis_shared {
-                        [
-                            cell.eval(&ts[0]),
-                            cell.eval(&ts[1]),
-                            cell.eval(&ts[2]),
-                            cell.eval(&ts[3]),
-                        ]
-                    } else {
-                        [
-                            ts[0].eval(n, t),
-                            ts[1].eval(n, t),
-                            ts[2].eval(n, t),
-                            ts[3].eval(n, t),
-                        ]
-                    };
+                    let [co2, co, hc, nox] = [
+                        cell.eval(&ts[0]),
+                        cell.eval(&ts[1]),
+                        cell.eval(&ts[2]),
+                        cell.eval(&ts[3]),
+                    ];
                     o.co2_rate = co2.max(0.0) * 1e-3 * s;
                     o.co_rate = co.max(0.0) * 1e-3 * s;
                     o.hc_rate = hc.max(0.0) * 1e-3 * s;

@@ -259,7 +259,15 @@ impl Component for Accessory {
         acc_ports::input_ports()
     }
     fn output_ports(&self) -> Vec<OutputPort> {
-        acc_ports::output_ports()
+        let mut ports = acc_ports::output_ports();
+        if self.extra_power_w == 0.0 {
+            // A constant current does not depend on the bus voltage: declaring no such
+            // feedthrough keeps the accessory out of the pack-bus algebraic loop.
+            ports[acc_ports::output::current.index()]
+                .feedthrough
+                .retain(|&i| i != acc_ports::input::bus_voltage.index());
+        }
+        ports
     }
     fn outputs(&self, _ctx: &StepCtx, u: Inputs<'_>, mut y: Outputs<'_>) {
         let c = self.current(

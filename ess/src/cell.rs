@@ -146,14 +146,16 @@ impl Cell {
         let ocv = t.ocv.eval(soc)
             + t.ocv_offset_low_v
             + (t.ocv_offset_high_v - t.ocv_offset_low_v) * soc / 100.0;
+        // One located cell for every table on the axes of R0 (the usual case).
+        let at = t.r0.cell(soc, tc);
         let mut c = CellCoeffs {
             ocv_v: ocv,
-            r0_ohm: t.r0.eval(soc, tc),
+            r0_ohm: at.eval(&t.r0),
             ..CellCoeffs::default()
         };
         for (k, b) in t.branches.iter().enumerate() {
-            let r = b.r.eval(soc, tc);
-            let cap = b.c.eval(soc, tc);
+            let r = at.eval(&b.r);
+            let cap = at.eval(&b.c);
             c.r_ohm[k] = r;
             c.c_f[k] = cap;
             c.tau_s[k] = r * cap;

@@ -645,7 +645,8 @@ fn accessory_current() {
     let kind = find_kind("ess.accessory").expect("registered");
     let mut v: Value = serde_json::from_str(ACC).unwrap();
     let c = (kind.build)(&ctx(), &v).unwrap();
-    assert_eq!(c.output_ports()[0].feedthrough, vec![0, 1]);
+    // A constant current depends on the enable flag only, not on the bus voltage.
+    assert_eq!(c.output_ports()[0].feedthrough, vec![0]);
     let s = StepCtx {
         t: 0.0,
         dt: 0.01,
@@ -660,6 +661,7 @@ fn accessory_current() {
     assert_eq!(eval(c.as_ref(), 0.0, 350.0), 0.0);
     v["ext"] = json!({"extra_power_W": 700.0});
     let c2 = (kind.build)(&ctx(), &v).unwrap();
+    assert_eq!(c2.output_ports()[0].feedthrough, vec![0, 1]);
     assert!((eval(c2.as_ref(), 1.0, 350.0) - 5.0).abs() < 1e-12);
     assert_eq!(eval(c2.as_ref(), 1.0, 0.5), 3.0, "no power term below 1 V");
     assert_eq!(eval(c2.as_ref(), 0.0, 350.0), 0.0);

@@ -33,7 +33,7 @@ pub use extension::{extensions, find_extension, ExtParam, Extension};
 pub use port::{In, InputPort, Inputs, Out, OutputPort, Outputs};
 pub use quantity::{q, Quantity, QuantityType};
 pub use registry::{find_kind, kinds, BuildCtx, ComponentKind};
-pub use table::{Table1D, Table2D, TableSpec};
+pub use table::{GridCell, Table1D, Table2D, TableSpec};
 
 /// Re-exported so that the [`ports!`] and registration macros work in dependent crates.
 pub use inventory;

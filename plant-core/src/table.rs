@@ -329,6 +329,52 @@ pub struct Table2D {
     /// Row-major: z[i * ny + j] at (x[i], y[j]).
     z: Vec<f64>,
     loc: [Locator; 2],
+    /// Fingerprint of the two axes (see [`Table2D::cell`]).
+    axes_key: u64,
+}
+
+/// A point located on the axes of a 2-D table: the four grid points around it and the
+/// bilinear weights. Tables on the same axes (a pack's R0, R1 and C1 over SOC and
+/// temperature, say) evaluate at one located point without searching their axes again.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GridCell {
+    z00: usize,
+    z01: usize,
+    z10: usize,
+    z11: usize,
+    wx: f64,
+    wy: f64,
+    x: f64,
+    y: f64,
+    axes_key: u64,
+}
+
+impl GridCell {
+    /// The value of `t` at the located point (bilinear, clamped; NaN for NaN input).
+    #[inline]
+    pub fn eval(&self, t: &Table2D) -> f64 {
+        if t.axes_key != self.axes_key {
+            return t.eval(self.x, self.y);
+        }
+        let z = &t.z;
+        let a = z[self.z00] + self.wy * (z[self.z01] - z[self.z00]);
+        let b = z[self.z10] + self.wy * (z[self.z11] - z[self.z10]);
+        a + self.wx * (b - a)
+    }
+    /// The located point `(x, y)`.
+    pub fn point(&self) -> (f64, f64) {
+        (self.x, self.y)
+    }
+}
+
+fn axes_key(x: &[f64], y: &[f64]) -> u64 {
+    use std::hash::{Hash, Hasher};
+    let mut h = std::collections::hash_map::DefaultHasher::new();
+    x.len().hash(&mut h);
+    for v in x.iter().chain(y) {
+        v.to_bits().hash(&mut h);
+    }
+    h.finish()
 }
 
 impl Table2D {
@@ -371,6 +417,7 @@ impl Table2D {
         let loc = [Locator::new(&x), Locator::new(&y)];
         Ok(Table2D {
             loc,
+            axes_key: axes_key(&x, &y),
             names: [names[0].into(), names[1].into()],
             units: [units[0].into(), units[1].into()],
             unit: unit.into(),
@@ -390,7 +437,40 @@ impl Table2D {
             y: vec![0.0],
             z: vec![v],
             loc: [Locator::default(), Locator::default()],
+            axes_key: axes_key(&[0.0], &[0.0]),
         }
+    }
+
+    /// Locates `(x, y)` on the axes: `t.cell(x, y).eval(u)` equals `u.eval(x, y)` for every
+    /// table `u`; on tables with the same axes as `t` it skips the axis search. (A table
+    /// on other axes falls back to [`eval`](Self::eval).)
+    #[inline]
+    pub fn cell(&self, x: f64, y: f64) -> GridCell {
+        let ny = self.y.len();
+        let (i, mut wx) = self.loc[0].locate(&self.x, x);
+        let (j, mut wy) = self.loc[1].locate(&self.y, y);
+        if x.is_nan() || y.is_nan() {
+            wx = f64::NAN;
+            wy = f64::NAN;
+        }
+        let i1 = if self.x.len() > 1 { i + 1 } else { i };
+        let j1 = if ny > 1 { j + 1 } else { j };
+        GridCell {
+            z00: i * ny + j,
+            z01: i * ny + j1,
+            z10: i1 * ny + j,
+            z11: i1 * ny + j1,
+            wx,
+            wy,
+            x,
+            y,
+            axes_key: self.axes_key,
+        }
+    }
+
+    /// True when `other` has the same axes (so one [`GridCell`] serves both).
+    pub fn same_axes(&self, other: &Table2D) -> bool {
+        self.x == other.x && self.y == other.y
     }
 
     /// z(x, y): bilinear inside the cell holding the point, each input clamped to its axis;
@@ -614,6 +694,27 @@ mod tests {
                     prop_assert!((t.eval(xi, yj) - t.at(i, j)).abs() < 1e-9);
                 }
             }
+        }
+
+        #[test]
+        fn a_located_cell_evaluates_like_eval(x in axis(), y in axis(), y2 in axis(),
+                                              seed in prop::collection::vec(-100.0f64..100.0, 64),
+                                              qx in -50.0f64..50.0, qy in -50.0f64..50.0) {
+            let grid = |xs: &[f64], ys: &[f64], k: usize| -> Table2D {
+                let z = (0..xs.len())
+                    .map(|i| (0..ys.len()).map(|j| seed[(i * 8 + j + k) % 64]).collect())
+                    .collect();
+                Table2D::new(xs.to_vec(), ys.to_vec(), z).unwrap()
+            };
+            let (t, u, other) = (grid(&x, &y, 0), grid(&x, &y, 7), grid(&x, &y2, 3));
+            prop_assert!(t.same_axes(&u));
+            let c = t.cell(qx, qy);
+            // same axes: the shortcut; other axes: the fallback. Both exactly eval.
+            prop_assert_eq!(c.eval(&t).to_bits(), t.eval(qx, qy).to_bits());
+            prop_assert_eq!(c.eval(&u).to_bits(), u.eval(qx, qy).to_bits());
+            prop_assert_eq!(c.eval(&other).to_bits(), other.eval(qx, qy).to_bits());
+            prop_assert!(t.cell(f64::NAN, qy).eval(&u).is_nan());
+            prop_assert!(t.cell(qx, f64::NAN).eval(&other).is_nan());
         }
     }
 }

@@ -423,13 +423,16 @@ impl Bms {
         } else {
             0.0
         };
+        // Both limit maps at one located point (they usually share the axes).
+        let limits = &self.p.discharge_current_limit;
+        let at = limits.cell(u.soc_pct, u.cell_temp_k - KELVIN);
         BmsOutputs {
             state: self.state,
             contactors_closed: self.contactors_closed(),
             precharge_current_a,
             precharge_voltage_v: self.v_bus,
-            discharge_limit_a: self.discharge_limit(u.soc_pct, u.cell_temp_k),
-            charge_limit_a: self.charge_limit(u.soc_pct, u.cell_temp_k),
+            discharge_limit_a: at.eval(limits),
+            charge_limit_a: at.eval(&self.p.charge_current_limit),
             resistance_estimate_ohm: self.r_est,
             fault: self.fault,
         }

@@ -380,10 +380,12 @@ impl Tcm {
             return None;
         }
         let v_kmh = v_mps * 3.6;
-        if g < top && v_kmh > self.upshift_speed(g, pedal) {
+        // One located point for both lines of gear g (they share the axes).
+        let at = self.up.cell(g as f64, pedal);
+        if g < top && v_kmh > at.eval(&self.up) {
             return Some(g + 1);
         }
-        if g > 1 && v_kmh < self.downshift_speed(g, pedal) {
+        if g > 1 && v_kmh < at.eval(&self.down) {
             let target = (2..g)
                 .rev()
                 .find(|&gp| v_kmh >= self.downshift_speed(gp, pedal))

@@ -547,3 +547,26 @@ fn repeated_runs_scale_the_steps() {
     );
     assert!((ten.distance_km / one.distance_km - 10.0).abs() < 0.2);
 }
+
+/// After every evaluation each output on the bus is what its component computes from the
+/// inputs on the bus (the schedule leaves no output at stale inputs, and drops only
+/// evaluations that would repeat one), up to the algebraic loop's tolerance.
+#[test]
+fn the_schedule_leaves_no_stale_output() {
+    for vehicle in ["wsu_p2", "bmw_i3"] {
+        let topo = load_vehicle(vehicle).expect("vehicle");
+        let cycle = Cycle::builtin("us06").expect("us06");
+        let mut worst = (0.0f64, String::new(), 0u64);
+        simulate(&topo, &cycle, &[], |k, a| {
+            let (d, at) = a.schedule_residual();
+            if d > worst.0 || d.is_nan() {
+                worst = (d, at, k);
+            }
+        });
+        println!(
+            "{vehicle}: largest schedule residual {:.2e} at {} (step {})",
+            worst.0, worst.1, worst.2
+        );
+        assert!(worst.0 < 1e-8, "{vehicle}: {worst:?}");
+    }
+}

@@ -674,6 +674,36 @@ impl Assembly {
         }
     }
 
+    /// Re-evaluates every component at the inputs now on the bus and returns the largest
+    /// difference from the outputs on the bus, relative to `max(1, |value|)`, with the output
+    /// it occurs at. After [`evaluate`](Self::evaluate) it is zero up to the algebraic loops'
+    /// tolerance when the schedule is sound (no output left at stale inputs). A check for tests
+    /// and new topologies: it allocates.
+    pub fn schedule_residual(&self) -> (f64, String) {
+        let ctx = StepCtx {
+            t: self.time(),
+            dt: self.dt,
+            step: self.step,
+        };
+        let mut worst = (0.0, String::new());
+        for (c, comp) in self.comps.iter().enumerate() {
+            let w = self.wires[c];
+            let u: Vec<f64> = self.slots[w.in_start..w.in_end]
+                .iter()
+                .map(|&s| self.bus[s])
+                .collect();
+            let mut y = self.bus[w.out_start..w.out_end].to_vec();
+            comp.outputs(&ctx, Inputs::new(&u), Outputs(&mut y));
+            for (o, (&fresh, &on_bus)) in y.iter().zip(&self.bus[w.out_start..]).enumerate() {
+                let d = (fresh - on_bus).abs() / on_bus.abs().max(1.0);
+                if d > worst.0 || (d.is_nan() && !worst.0.is_nan()) {
+                    worst = (d, format!("{}.{}", self.ids[c], self.out_ports[c][o].name));
+                }
+            }
+        }
+        worst
+    }
+
     /// Advances every state by one step with the converged inputs, then the delay lines.
     pub fn commit(&mut self) {
         let ctx = StepCtx {

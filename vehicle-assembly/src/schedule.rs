@@ -359,7 +359,74 @@ pub(crate) fn plan(
     // Components with no outputs at all still need no compute; those with outputs appear
     // above. (Every output node belongs to exactly one SCC, so every component with outputs
     // is computed at least once.)
-    Plan { blocks }
+    Plan {
+        blocks: drop_repeats(blocks, out_ports, direct, out_base),
+    }
+}
+
+/// Drops a full evaluation of a component whose inputs nobody has written since its last full
+/// evaluation in the step: outputs are a pure function of state and inputs, so it would write
+/// the same values again. (After an algebraic loop, its components were last evaluated at the
+/// converged tear values, which the tear slots keep.)
+fn drop_repeats(
+    blocks: Vec<Block>,
+    out_ports: &[Vec<OutputPort>],
+    direct: &[Vec<Option<(usize, usize)>>],
+    out_base: &[usize],
+) -> Vec<Block> {
+    let n_slots = out_base
+        .iter()
+        .zip(out_ports)
+        .map(|(b, p)| b + p.len())
+        .max()
+        .unwrap_or(0);
+    // Time of the last write of each output slot, and of each component's last full
+    // evaluation (0: none yet).
+    let mut written = vec![0usize; n_slots];
+    let mut full = vec![0usize; out_ports.len()];
+    let mut clock = 0usize;
+    let inputs_unchanged = |c: usize, written: &[usize], full: &[usize]| {
+        full[c] > 0
+            && direct[c]
+                .iter()
+                .flatten()
+                .all(|&(src, o)| written[out_base[src] + o] < full[c])
+    };
+    let stamp = |c: usize, written: &mut [usize], clock: usize, skip: &[usize]| {
+        for o in 0..out_ports[c].len() {
+            let slot = out_base[c] + o;
+            if !skip.contains(&slot) {
+                written[slot] = clock;
+            }
+        }
+    };
+    let mut kept = Vec::with_capacity(blocks.len());
+    for block in blocks {
+        clock += 1;
+        match &block {
+            Block::Compute(c) => {
+                if inputs_unchanged(*c, &written, &full) {
+                    continue;
+                }
+                stamp(*c, &mut written, clock, &[]);
+                full[*c] = clock;
+            }
+            Block::StateCompute(c) => stamp(*c, &mut written, clock, &[]),
+            Block::Loop(l) => {
+                // The tear slots are set at the start and restored after every evaluation.
+                for &s in &l.slots {
+                    written[s] = clock;
+                }
+                for e in &l.seq {
+                    clock += 1;
+                    stamp(e.comp, &mut written, clock, &l.slots);
+                    full[e.comp] = clock;
+                }
+            }
+        }
+        kept.push(block);
+    }
+    kept
 }
 
 fn make_loop(nodes: &[usize], succ: &[Vec<usize>], comp_of: &[usize]) -> LoopBlock {
