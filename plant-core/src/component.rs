@@ -34,7 +34,9 @@ pub trait Component: Send + Sync {
     /// Writes at least the outputs that depend on the state only (no declared feedthrough);
     /// the others may be left as they are. The assembly calls it where the schedule needs only
     /// such outputs, so a component with an expensive `outputs` can override it with a cheap
-    /// version. The default evaluates every output.
+    /// version. The default evaluates every output. The assembly calls it before any full
+    /// evaluation of the step and hands it the inputs of the component's last evaluation
+    /// (state-only outputs do not depend on them).
     fn state_outputs(&self, ctx: &StepCtx, u: Inputs<'_>, y: Outputs<'_>) {
         self.outputs(ctx, u, y);
     }

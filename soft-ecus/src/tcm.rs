@@ -480,6 +480,12 @@ mod ports {
             tc_lockup: Flag = 0.0 => [vehicle_speed, accel_pedal, brake_pedal];
             /// A shift is in progress (decided, ratio not yet stepped), flag.
             shifting: Flag = 0.0 => [vehicle_speed, accel_pedal, brake_pedal];
+            /// Target gear of the shift in progress (= gear when none).
+            target_gear: Index = 1.0 => [vehicle_speed, accel_pedal, brake_pedal];
+            /// Time since the shift decision, s (0 when not shifting).
+            shift_timer: Time = 0.0 => [vehicle_speed, accel_pedal, brake_pedal];
+            /// Time since the last ratio step, s.
+            time_in_gear: Time = 0.0 => [vehicle_speed, accel_pedal, brake_pedal];
         }
     }
 }
@@ -516,9 +522,23 @@ impl Component for Tcm {
         y.set(output::gear, s.gear as f64);
         y.set(output::tc_lockup, if s.locked { 1.0 } else { 0.0 });
         y.set(output::shifting, if s.shifting { 1.0 } else { 0.0 });
+        y.set(output::target_gear, s.target as f64);
+        y.set(output::shift_timer, s.shift_timer);
+        y.set(output::time_in_gear, s.time_in_gear);
     }
     fn update(&mut self, ctx: &StepCtx, u: Inputs<'_>) {
         self.state = self.step_state(ctx, &u);
+    }
+    fn update_with_outputs(&mut self, _ctx: &StepCtx, _u: Inputs<'_>, y: &[f64]) {
+        // The outputs carry the whole decided state: commit it without deciding again.
+        self.state = TcmState {
+            gear: y[output::gear.index()] as u8,
+            target: y[output::target_gear.index()] as u8,
+            shifting: y[output::shifting.index()] > 0.5,
+            shift_timer: y[output::shift_timer.index()],
+            time_in_gear: y[output::time_in_gear.index()],
+            locked: y[output::tc_lockup.index()] > 0.5,
+        };
     }
     fn clone_box(&self) -> Box<dyn Component> {
         Box::new(self.clone())
@@ -779,14 +799,18 @@ mod tests {
     fn component_timing() {
         let mut t = tcm();
         let u = [kmh(150.0), 20.0, 0.0];
-        let mut y = [0.0; 3];
+        let mut y = [0.0; 6];
         let ctx0 = StepCtx {
             t: 0.0,
             dt: DT,
             step: 0,
         };
         t.outputs(&ctx0, Inputs::new(&u), Outputs(&mut y));
-        assert_eq!(y, [1.0, 0.0, 0.0]);
+        assert_eq!(
+            y,
+            [1.0, 0.0, 0.0, 1.0, 0.0, 1.0],
+            "time in gear starts at the minimum"
+        );
         t.update(&ctx0, Inputs::new(&u));
         assert_eq!(
             t.state(),
@@ -810,11 +834,14 @@ mod tests {
                 [
                     s.gear as f64,
                     if s.locked { 1.0 } else { 0.0 },
-                    if s.shifting { 1.0 } else { 0.0 }
+                    if s.shifting { 1.0 } else { 0.0 },
+                    s.target as f64,
+                    s.shift_timer,
+                    s.time_in_gear,
                 ]
             );
             if k == 1 {
-                assert_eq!(y, [1.0, 0.0, 1.0], "first decision in step 1");
+                assert_eq!(y[..4], [1.0, 0.0, 1.0, 2.0], "first decision in step 1");
             }
             if k == 41 {
                 assert_eq!(y[0], 2.0);
@@ -825,7 +852,17 @@ mod tests {
             .iter()
             .map(|p| p.name.to_string())
             .collect();
-        assert_eq!(names, ["gear", "tc_lockup", "shifting"]);
+        assert_eq!(
+            names,
+            [
+                "gear",
+                "tc_lockup",
+                "shifting",
+                "target_gear",
+                "shift_timer",
+                "time_in_gear"
+            ]
+        );
         let names: Vec<String> = t.input_ports().iter().map(|p| p.name.to_string()).collect();
         assert_eq!(names, ["vehicle_speed", "accel_pedal", "brake_pedal"]);
         assert!(plant_core::find_kind("soft_ecus.tcm").is_some());
@@ -874,6 +911,26 @@ mod tests {
                     prop_assert!((1..=8).contains(&s.gear));
                     prop_assert!((1..=8).contains(&s.target));
                     prop_assert!(!s.locked || s.gear >= 3);
+                }
+            }
+        }
+
+        #[test]
+        fn committing_the_outputs_equals_deciding_again(
+            steps in proptest::collection::vec((0.0f64..260.0, 0.0f64..100.0, 0.0f64..100.0, 1u32..100), 1..30),
+        ) {
+            let (mut a, mut b) = (tcm(), tcm());
+            let mut k = 0u64;
+            for (v, p, br, n) in steps {
+                for _ in 0..n {
+                    let ctx = StepCtx { t: k as f64 * DT, dt: DT, step: k };
+                    let u = [kmh(v), p, br];
+                    let mut y = [0.0; 6];
+                    a.outputs(&ctx, Inputs::new(&u), Outputs(&mut y));
+                    a.update_with_outputs(&ctx, Inputs::new(&u), &y);
+                    b.update(&ctx, Inputs::new(&u));
+                    prop_assert_eq!(a.state, b.state);
+                    k += 1;
                 }
             }
         }

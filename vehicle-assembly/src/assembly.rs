@@ -113,13 +113,15 @@ pub struct Assembly {
     out_ports: Vec<Vec<OutputPort>>,
     wires: Vec<Wire>,
     slots: Vec<usize>,
-    stateful: Vec<usize>,
+    /// Components with a state, and whether the inputs of their last evaluation are final.
+    stateful: Vec<(usize, bool)>,
     bus: Vec<f64>,
     schedule: Vec<Block>,
     externals: Vec<External>,
     delays: Vec<DelayLine>,
     delay_buf: Vec<f64>,
-    scratch: Vec<f64>,
+    /// The inputs of each component's last evaluation (ranges as in `slots`).
+    inputs: Vec<f64>,
     record: Vec<RecordColumn>,
     dt: f64,
     t0: f64,
@@ -471,8 +473,10 @@ impl Assembly {
             });
         }
 
-        let Plan { blocks } = plan(&out_ports, &direct, &out_base);
-        let max_ports = in_ports.iter().map(|p| p.len()).max().unwrap_or(0);
+        let Plan {
+            blocks,
+            inputs_final,
+        } = plan(&out_ports, &direct, &out_base);
         let mut wires = Vec::with_capacity(n);
         let mut flat = Vec::with_capacity(slots.iter().map(Vec::len).sum());
         for (c, row) in slots.iter().enumerate() {
@@ -485,7 +489,11 @@ impl Assembly {
                 out_end: out_base[c] + out_ports[c].len(),
             });
         }
-        let stateful = (0..n).filter(|&c| !comps[c].stateless()).collect();
+        let stateful = (0..n)
+            .filter(|&c| !comps[c].stateless())
+            .map(|c| (c, inputs_final[c]))
+            .collect();
+        let inputs = vec![0.0; flat.len()];
         Ok(Assembly {
             name: topo.name.clone(),
             ids,
@@ -501,7 +509,7 @@ impl Assembly {
             externals,
             delays,
             delay_buf,
-            scratch: vec![0.0; max_ports],
+            inputs,
             record,
             dt: topo.time_step_s,
             t0: 0.0,
@@ -655,7 +663,7 @@ impl Assembly {
             wires: &self.wires,
             slots: &self.slots,
             bus: &mut self.bus,
-            scratch: &mut self.scratch,
+            inputs: &mut self.inputs,
             ctx,
         };
         for block in &mut self.schedule {
@@ -712,17 +720,21 @@ impl Assembly {
             step: self.step,
         };
         let bus = &self.bus[..];
-        for &c in &self.stateful {
+        for &(c, inputs_final) in &self.stateful {
             let w = self.wires[c];
-            let slots = &self.slots[w.in_start..w.in_end];
-            let u = &mut self.scratch[..slots.len()];
-            gather(u, bus, slots);
+            let u = &mut self.inputs[w.in_start..w.in_end];
+            if !inputs_final {
+                gather(u, bus, &self.slots[w.in_start..w.in_end]);
+            }
             let y = &bus[w.out_start..w.out_end];
             self.comps[c].update_with_outputs(&ctx, Inputs::new(u), y);
         }
         for d in &mut self.delays {
             self.delay_buf[d.start + d.pos] = self.bus[d.src];
-            d.pos = (d.pos + 1) % d.len;
+            d.pos += 1;
+            if d.pos == d.len {
+                d.pos = 0;
+            }
             self.bus[d.dst] = self.delay_buf[d.start + d.pos];
         }
         self.step += 1;
@@ -782,32 +794,31 @@ pub(crate) struct Env<'a> {
     wires: &'a [Wire],
     slots: &'a [usize],
     pub(crate) bus: &'a mut [f64],
-    scratch: &'a mut [f64],
+    inputs: &'a mut [f64],
     ctx: StepCtx,
 }
 
 impl Env<'_> {
+    /// Evaluates the state-only outputs of component `c`. They do not depend on the inputs,
+    /// so no inputs are gathered: it sees those of its last evaluation.
     #[inline]
     pub(crate) fn compute_state(&mut self, c: usize) {
         let w = self.wires[c];
-        let slots = &self.slots[w.in_start..w.in_end];
-        let u = &mut self.scratch[..slots.len()];
-        gather(u, self.bus, slots);
         self.comps[c].state_outputs(
             &self.ctx,
-            Inputs::new(u),
+            Inputs::new(&self.inputs[w.in_start..w.in_end]),
             Outputs(&mut self.bus[w.out_start..w.out_end]),
         );
     }
 
-    /// Evaluates component `c`: its inputs are copied out of the bus first, because its
-    /// outputs are written into the same bus.
+    /// Evaluates component `c`: its inputs are copied out of the bus first (into its own
+    /// input buffer, which the commit reuses), because its outputs are written into the same
+    /// bus.
     #[inline]
     pub(crate) fn compute(&mut self, c: usize) {
         let w = self.wires[c];
-        let slots = &self.slots[w.in_start..w.in_end];
-        let u = &mut self.scratch[..slots.len()];
-        gather(u, self.bus, slots);
+        let u = &mut self.inputs[w.in_start..w.in_end];
+        gather(u, self.bus, &self.slots[w.in_start..w.in_end]);
         self.comps[c].outputs(
             &self.ctx,
             Inputs::new(u),

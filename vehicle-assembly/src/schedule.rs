@@ -20,6 +20,9 @@ pub(crate) enum Block {
 /// The schedule.
 pub(crate) struct Plan {
     pub(crate) blocks: Vec<Block>,
+    /// Per component: its last full evaluation in the step saw its final inputs (nothing
+    /// writes them afterwards), so the commit can reuse the inputs gathered for it.
+    pub(crate) inputs_final: Vec<bool>,
 }
 
 #[derive(Debug, Clone)]
@@ -359,21 +362,24 @@ pub(crate) fn plan(
     // Components with no outputs at all still need no compute; those with outputs appear
     // above. (Every output node belongs to exactly one SCC, so every component with outputs
     // is computed at least once.)
+    let (blocks, inputs_final) = drop_repeats(blocks, out_ports, direct, out_base);
     Plan {
-        blocks: drop_repeats(blocks, out_ports, direct, out_base),
+        blocks,
+        inputs_final,
     }
 }
 
 /// Drops a full evaluation of a component whose inputs nobody has written since its last full
 /// evaluation in the step: outputs are a pure function of state and inputs, so it would write
 /// the same values again. (After an algebraic loop, its components were last evaluated at the
-/// converged tear values, which the tear slots keep.)
+/// converged tear values, which the tear slots keep.) Also returns, per component, whether
+/// its inputs are final at its last full evaluation.
 fn drop_repeats(
     blocks: Vec<Block>,
     out_ports: &[Vec<OutputPort>],
     direct: &[Vec<Option<(usize, usize)>>],
     out_base: &[usize],
-) -> Vec<Block> {
+) -> (Vec<Block>, Vec<bool>) {
     let n_slots = out_base
         .iter()
         .zip(out_ports)
@@ -411,7 +417,14 @@ fn drop_repeats(
                 stamp(*c, &mut written, clock, &[]);
                 full[*c] = clock;
             }
-            Block::StateCompute(c) => stamp(*c, &mut written, clock, &[]),
+            Block::StateCompute(c) => {
+                // State-only outputs do not change within a step: after a full evaluation
+                // they are on the bus already.
+                if full[*c] > 0 {
+                    continue;
+                }
+                stamp(*c, &mut written, clock, &[]);
+            }
             Block::Loop(l) => {
                 // The tear slots are set at the start and restored after every evaluation.
                 for &s in &l.slots {
@@ -426,7 +439,10 @@ fn drop_repeats(
         }
         kept.push(block);
     }
-    kept
+    let inputs_final = (0..out_ports.len())
+        .map(|c| inputs_unchanged(c, &written, &full))
+        .collect();
+    (kept, inputs_final)
 }
 
 fn make_loop(nodes: &[usize], succ: &[Vec<usize>], comp_of: &[usize]) -> LoopBlock {

@@ -107,32 +107,39 @@ impl Sampler {
 
 impl Sampler {
     /// The slope of the linear interpolant over the centred window `[t - w/2, t + w/2]`
-    /// (clamped to the series), per second. Binary search: no cursor state.
-    pub fn window_slope(&self, t: f64, w: f64) -> f64 {
-        let ts = &self.series.time;
-        let n = ts.len();
+    /// (clamped to the series), per second. Both ends are found from the cursor (O(1) for
+    /// calls moving forward in time).
+    pub fn window_slope(&mut self, t: f64, w: f64) -> f64 {
+        let n = self.series.time.len();
         if n < 2 || w.is_nan() || w <= 0.0 {
             return 0.0;
         }
+        let ts = &self.series.time;
         let a = (t - 0.5 * w).max(ts[0]);
         let b = (t + 0.5 * w).min(ts[n - 1]);
         if b <= a {
             return 0.0;
         }
-        (self.linear_at(b) - self.linear_at(a)) / (b - a)
+        self.seek(a);
+        let ia = self.cursor;
+        let mut ib = ia;
+        while ib + 1 < n && self.series.time[ib + 1] <= b {
+            ib += 1;
+        }
+        (self.linear_in(ib, b) - self.linear_in(ia, a)) / (b - a)
     }
 
-    fn linear_at(&self, t: f64) -> f64 {
+    /// The linear interpolant at `t` in segment `i` (`time[i] <= t`), clamped at the ends.
+    fn linear_in(&self, i: usize, t: f64) -> f64 {
         let ts = &self.series.time;
         let vs = &self.series.values;
         let n = ts.len();
         if t <= ts[0] {
             return vs[0];
         }
-        if t >= ts[n - 1] {
+        if i + 1 >= n || t >= ts[n - 1] {
             return vs[n - 1];
         }
-        let i = ts.partition_point(|&x| x <= t) - 1;
         let w = (t - ts[i]) / (ts[i + 1] - ts[i]);
         vs[i] + w * (vs[i + 1] - vs[i])
     }
@@ -160,5 +167,47 @@ mod tests {
         assert_eq!(a.sample(-1.0, Interp::Hold), 0.0);
         assert!((a.window_slope(1.0, 1.0) - 1.0).abs() < 1e-12);
         assert!((a.window_slope(0.25, 0.5) - 2.0).abs() < 1e-12);
+    }
+
+    /// The interpolant by binary search, for reference.
+    fn linear_ref(ts: &[f64], vs: &[f64], t: f64) -> f64 {
+        let n = ts.len();
+        if t <= ts[0] {
+            return vs[0];
+        }
+        if t >= ts[n - 1] {
+            return vs[n - 1];
+        }
+        let i = ts.partition_point(|&x| x <= t) - 1;
+        vs[i] + (t - ts[i]) / (ts[i + 1] - ts[i]) * (vs[i + 1] - vs[i])
+    }
+
+    proptest::proptest! {
+        #[test]
+        fn window_slope_from_the_cursor_matches_a_search(
+            steps in proptest::collection::vec((0.01f64..2.0, -5.0f64..5.0), 2..40),
+            queries in proptest::collection::vec((-3.0f64..60.0, 0.0f64..4.0), 1..60),
+        ) {
+            let mut t = 0.0;
+            let (ts, vs): (Vec<f64>, Vec<f64>) = steps
+                .iter()
+                .map(|&(dt, v)| {
+                    t += dt;
+                    (t, v)
+                })
+                .unzip();
+            let mut a = Sampler::new(Series::new(Arc::from(ts.clone()), Arc::from(vs.clone())).unwrap());
+            for (q, w) in queries {
+                let lo = (q - 0.5 * w).max(ts[0]);
+                let hi = (q + 0.5 * w).min(ts[ts.len() - 1]);
+                let expect = if w <= 0.0 || hi <= lo {
+                    0.0
+                } else {
+                    (linear_ref(&ts, &vs, hi) - linear_ref(&ts, &vs, lo)) / (hi - lo)
+                };
+                let got = a.window_slope(q, w);
+                proptest::prop_assert!((got - expect).abs() <= 1e-9 * expect.abs().max(1.0), "{got} vs {expect}");
+            }
+        }
     }
 }
