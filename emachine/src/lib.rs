@@ -22,7 +22,10 @@
 // Parameter fields carry the unit-suffixed keys of the reference files (`coolant_temp_degC`).
 #![allow(non_snake_case)]
 
-use plant_core::params::{check_efficiency, check_finite, check_non_negative, check_positive};
+use plant_core::params::{
+    check_efficiency, check_finite, check_non_negative, check_positive, check_torque_curve,
+    from_value_named,
+};
 use plant_core::{
     BuildCtx, Component, InputPort, Inputs, OutputPort, Outputs, ParamError, StepCtx, Table1D,
     Table2D,
@@ -192,52 +195,6 @@ impl EMachineParams {
     }
 }
 
-/// [`plant_core::params::from_value`], with the name of a missing field appended to the path.
-pub fn from_value_named<T: serde::de::DeserializeOwned>(
-    value: &serde_json::Value,
-) -> Result<T, ParamError> {
-    plant_core::params::from_value(value).map_err(|e| {
-        let missing = e
-            .message
-            .strip_prefix("missing field `")
-            .and_then(|rest| rest.split('`').next())
-            .map(str::to_string);
-        match missing {
-            Some(field) => ParamError::new(field, e.message.clone()).within(&e.path),
-            None => e,
-        }
-    })
-}
-
-fn check_curve(path: &str, t: &Table1D, motoring: bool) -> Result<(), ParamError> {
-    if t.axis_unit() != "rpm" {
-        return Err(ParamError::new(
-            format!("{path}.axes[0].unit"),
-            format!("must be \"rpm\", found \"{}\"", t.axis_unit()),
-        ));
-    }
-    if t.unit() != "Nm" {
-        return Err(ParamError::new(
-            format!("{path}.unit"),
-            format!("must be \"Nm\", found \"{}\"", t.unit()),
-        ));
-    }
-    for (i, &v) in t.y().iter().enumerate() {
-        if (motoring && v < 0.0) || (!motoring && v > 0.0) {
-            let want = if motoring {
-                "not be negative (motoring)"
-            } else {
-                "not be positive (generating)"
-            };
-            return Err(ParamError::new(
-                format!("{path}.values[{i}]"),
-                format!("must {want}, found {v}"),
-            ));
-        }
-    }
-    Ok(())
-}
-
 /// Checks the e-machine file (ranges, signs, units, axes); paths relative to the file.
 pub fn validate_machine(m: &MachineParams) -> Result<(), ParamError> {
     check_positive("max_speed_rpm", m.max_speed_rpm)?;
@@ -245,14 +202,14 @@ pub fn validate_machine(m: &MachineParams) -> Result<(), ParamError> {
     check_positive("peak_torque_Nm", m.peak_torque_Nm)?;
     check_positive("peak_power_W", m.peak_power_W)?;
     check_positive("base_speed_rpm", m.base_speed_rpm)?;
-    check_curve("peak_torque_motoring", &m.peak_torque_motoring, true)?;
-    check_curve("peak_torque_generating", &m.peak_torque_generating, false)?;
-    check_curve(
+    check_torque_curve("peak_torque_motoring", &m.peak_torque_motoring, true)?;
+    check_torque_curve("peak_torque_generating", &m.peak_torque_generating, false)?;
+    check_torque_curve(
         "continuous_torque_motoring",
         &m.continuous_torque_motoring,
         true,
     )?;
-    check_curve(
+    check_torque_curve(
         "continuous_torque_generating",
         &m.continuous_torque_generating,
         false,

@@ -6,7 +6,7 @@
 
 use serde::de::DeserializeOwned;
 
-use crate::ParamError;
+use crate::{ParamError, Table1D};
 
 /// Deserializes `value` into `T`, naming the JSON path of the first field that fails.
 pub fn from_value<T: DeserializeOwned>(value: &serde_json::Value) -> Result<T, ParamError> {
@@ -20,6 +20,53 @@ pub fn from_value<T: DeserializeOwned>(value: &serde_json::Value) -> Result<T, P
             Err(ParamError::new(path, e.to_string()))
         }
     }
+}
+
+/// [`from_value`], with the name of a missing field appended to the path (serde reports a
+/// missing field at its parent).
+pub fn from_value_named<T: DeserializeOwned>(value: &serde_json::Value) -> Result<T, ParamError> {
+    from_value(value).map_err(|e| {
+        let missing = e
+            .message
+            .strip_prefix("missing field `")
+            .and_then(|rest| rest.split('`').next())
+            .map(str::to_string);
+        match missing {
+            Some(field) => ParamError::new(field, e.message.clone()).within(&e.path),
+            None => e,
+        }
+    })
+}
+
+/// Checks a machine torque curve over speed: axis in rpm, values in Nm, none negative when
+/// `motoring` (none positive otherwise). The error names `path` and the offending entry.
+pub fn check_torque_curve(path: &str, t: &Table1D, motoring: bool) -> Result<(), ParamError> {
+    if t.axis_unit() != "rpm" {
+        return Err(ParamError::new(
+            format!("{path}.axes[0].unit"),
+            format!("must be \"rpm\", found \"{}\"", t.axis_unit()),
+        ));
+    }
+    if t.unit() != "Nm" {
+        return Err(ParamError::new(
+            format!("{path}.unit"),
+            format!("must be \"Nm\", found \"{}\"", t.unit()),
+        ));
+    }
+    for (i, &v) in t.y().iter().enumerate() {
+        if (motoring && v < 0.0) || (!motoring && v > 0.0) {
+            let want = if motoring {
+                "not be negative (motoring)"
+            } else {
+                "not be positive (generating)"
+            };
+            return Err(ParamError::new(
+                format!("{path}.values[{i}]"),
+                format!("must {want}, found {v}"),
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// Checks that `v` is finite.

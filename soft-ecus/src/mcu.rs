@@ -31,7 +31,10 @@
 // Parameter fields carry the unit-suffixed keys of the reference files (`dc_voltage_min_V`).
 #![allow(non_snake_case)]
 
-use plant_core::params::{check_efficiency, check_finite, check_non_negative, check_positive};
+use plant_core::params::{
+    check_efficiency, check_finite, check_non_negative, check_positive, check_torque_curve,
+    from_value_named,
+};
 use plant_core::{
     BuildCtx, Component, InputPort, Inputs, OutputPort, Outputs, ParamError, StepCtx, Table1D,
 };
@@ -133,52 +136,6 @@ pub struct McuComponentParams {
     pub ext: McuExt,
 }
 
-/// [`plant_core::params::from_value`], with the name of a missing field appended to the path.
-fn from_value_named<T: serde::de::DeserializeOwned>(
-    value: &serde_json::Value,
-) -> Result<T, ParamError> {
-    plant_core::params::from_value(value).map_err(|e| {
-        let missing = e
-            .message
-            .strip_prefix("missing field `")
-            .and_then(|r| r.split('`').next())
-            .map(str::to_string);
-        match missing {
-            Some(field) => ParamError::new(field, e.message.clone()).within(&e.path),
-            None => e,
-        }
-    })
-}
-
-fn check_curve(path: &str, t: &Table1D, motoring: bool) -> Result<(), ParamError> {
-    if t.axis_unit() != "rpm" {
-        return Err(ParamError::new(
-            format!("{path}.axes[0].unit"),
-            format!("must be \"rpm\", found \"{}\"", t.axis_unit()),
-        ));
-    }
-    if t.unit() != "Nm" {
-        return Err(ParamError::new(
-            format!("{path}.unit"),
-            format!("must be \"Nm\", found \"{}\"", t.unit()),
-        ));
-    }
-    for (i, &v) in t.y().iter().enumerate() {
-        if (motoring && v < 0.0) || (!motoring && v > 0.0) {
-            let want = if motoring {
-                "not be negative (motoring)"
-            } else {
-                "not be positive (generating)"
-            };
-            return Err(ParamError::new(
-                format!("{path}.values[{i}]"),
-                format!("must {want}, found {v}"),
-            ));
-        }
-    }
-    Ok(())
-}
-
 impl McuComponentParams {
     /// Deserializes and validates; errors name the JSON path (`mcu.over_voltage_fault_V`).
     pub fn from_json(value: &serde_json::Value) -> Result<Self, ParamError> {
@@ -244,15 +201,16 @@ impl McuComponentParams {
         let e = &self.emachine;
         let w = |e: ParamError| e.within("emachine");
         check_positive("max_speed_rpm", e.max_speed_rpm).map_err(w)?;
-        check_curve("peak_torque_motoring", &e.peak_torque_motoring, true).map_err(w)?;
-        check_curve("peak_torque_generating", &e.peak_torque_generating, false).map_err(w)?;
-        check_curve(
+        check_torque_curve("peak_torque_motoring", &e.peak_torque_motoring, true).map_err(w)?;
+        check_torque_curve("peak_torque_generating", &e.peak_torque_generating, false)
+            .map_err(w)?;
+        check_torque_curve(
             "continuous_torque_motoring",
             &e.continuous_torque_motoring,
             true,
         )
         .map_err(w)?;
-        check_curve(
+        check_torque_curve(
             "continuous_torque_generating",
             &e.continuous_torque_generating,
             false,

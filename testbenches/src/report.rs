@@ -10,6 +10,7 @@ use std::fmt::Write as _;
 use std::io;
 use std::path::{Path, PathBuf};
 
+use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 use serde_json::Value;
 
@@ -240,6 +241,36 @@ fn axis_label(v: f64, span: f64) -> String {
     }
 }
 
+/// A white chart over time `x` and values `y` with the caption, labelled axes and a light
+/// mesh: the frame of the overlay and residual plots.
+fn time_chart<'a, DB: DrawingBackend + 'a>(
+    root: &'a DrawingArea<DB, plotters::coord::Shift>,
+    caption: String,
+    (x0, x1): (f64, f64),
+    (y0, y1): (f64, f64),
+    y_label: String,
+) -> io::Result<ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>> {
+    root.fill(&WHITE).map_err(plot_err)?;
+    let mut chart = ChartBuilder::on(root)
+        .caption(caption, ("sans-serif", 20))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(80)
+        .build_cartesian_2d(x0..x1, y0..y1)
+        .map_err(plot_err)?;
+    chart
+        .configure_mesh()
+        .x_label_formatter(&|v| axis_label(*v, x1 - x0))
+        .y_label_formatter(&|v| axis_label(*v, y1 - y0))
+        .x_desc("time, s")
+        .y_desc(y_label)
+        .label_style(("sans-serif", 14))
+        .light_line_style(RGBColor(235, 235, 235))
+        .draw()
+        .map_err(plot_err)?;
+    Ok(chart)
+}
+
 fn y_desc(signal: &str, unit: &str) -> String {
     if unit.is_empty() || unit == "-" {
         signal.to_string()
@@ -260,27 +291,13 @@ fn overlay_svg(
     let mut buf = String::new();
     {
         let root = SVGBackend::with_string(&mut buf, OVERLAY_SIZE).into_drawing_area();
-        root.fill(&WHITE).map_err(plot_err)?;
-        let mut chart = ChartBuilder::on(&root)
-            .caption(
-                format!("{signal}: simulated vs measured"),
-                ("sans-serif", 20),
-            )
-            .margin(12)
-            .x_label_area_size(40)
-            .y_label_area_size(80)
-            .build_cartesian_2d(x0..x1, y0..y1)
-            .map_err(plot_err)?;
-        chart
-            .configure_mesh()
-            .x_label_formatter(&|v| axis_label(*v, x1 - x0))
-            .y_label_formatter(&|v| axis_label(*v, y1 - y0))
-            .x_desc("time, s")
-            .y_desc(y_desc(signal, unit))
-            .label_style(("sans-serif", 14))
-            .light_line_style(RGBColor(235, 235, 235))
-            .draw()
-            .map_err(plot_err)?;
+        let mut chart = time_chart(
+            &root,
+            format!("{signal}: simulated vs measured"),
+            (x0, x1),
+            (y0, y1),
+            y_desc(signal, unit),
+        )?;
         for (name, values, color, width) in [
             ("measured", meas, MEAS_COLOR, 2),
             ("simulated", sim, SIM_COLOR, 1),
@@ -319,31 +336,13 @@ fn residual_svg(signal: &str, unit: &str, time: &[f64], residual: &[f64]) -> io:
     let mut buf = String::new();
     {
         let root = SVGBackend::with_string(&mut buf, RESIDUAL_SIZE).into_drawing_area();
-        root.fill(&WHITE).map_err(plot_err)?;
-        let mut chart = ChartBuilder::on(&root)
-            .caption(
-                format!("{signal}: residual (simulated - measured)"),
-                ("sans-serif", 20),
-            )
-            .margin(12)
-            .x_label_area_size(40)
-            .y_label_area_size(80)
-            .build_cartesian_2d(x0..x1, y0..y1)
-            .map_err(plot_err)?;
-        chart
-            .configure_mesh()
-            .x_label_formatter(&|v| axis_label(*v, x1 - x0))
-            .y_label_formatter(&|v| axis_label(*v, y1 - y0))
-            .x_desc("time, s")
-            .y_desc(if unit.is_empty() || unit == "-" {
-                "error".to_string()
-            } else {
-                format!("error, {unit}")
-            })
-            .label_style(("sans-serif", 14))
-            .light_line_style(RGBColor(235, 235, 235))
-            .draw()
-            .map_err(plot_err)?;
+        let mut chart = time_chart(
+            &root,
+            format!("{signal}: residual (simulated - measured)"),
+            (x0, x1),
+            (y0, y1),
+            y_desc("error", unit),
+        )?;
         chart
             .draw_series(LineSeries::new(
                 vec![(x0, 0.0), (x1, 0.0)],
