@@ -637,7 +637,13 @@ impl Engine {
         let tf = self.friction_torque(w);
         let turning = speed_rad_s > 0.0;
         let m_i = self.cylinder_flow(self.p_map, w, self.t_intake);
-        let t_b = self.fuelled_torque(n, tf, m_i);
+        // T_b is read only fuelled, for the E14 report after a fuelled step, and by the
+        // map-only air flow: an unfuelled engine (most of a charge-depleting run) skips it.
+        let t_b = if self.fuelled_prev || (turning && (fuel_on || self.map_only)) {
+            self.fuelled_torque(n, tf, m_i)
+        } else {
+            0.0
+        };
         let fuelled = fuel_on && turning;
         let torque = if !turning {
             0.0
