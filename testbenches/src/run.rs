@@ -131,7 +131,7 @@ pub struct RunOptions {
     pub decimate: usize,
     /// `--set` overrides.
     pub overrides: Vec<(String, Value)>,
-    /// Show a progress bar (on a terminal, runs longer than a second).
+    /// Show a progress bar (runs longer than a second, when stdout and stderr are terminals).
     pub progress: bool,
 }
 
@@ -313,7 +313,9 @@ pub fn run_vehicle(
     let mut e_batt = 0.0f64;
     let mut soc_start = f64::NAN;
     let start = Instant::now();
-    let show = opts.progress && std::io::stderr().is_terminal();
+    // On a terminal only: no bar when the output is piped or redirected (nor on a piped
+    // stderr, where the bar is drawn).
+    let show = opts.progress && std::io::stdout().is_terminal() && std::io::stderr().is_terminal();
     let bar = indicatif::ProgressBar::hidden();
     bar.set_length(n_steps);
     let mut shown = false;
