@@ -205,7 +205,9 @@ impl Component for Driver {
     fn output_ports(&self) -> Vec<OutputPort> {
         ports::output_ports()
     }
-    fn outputs(&self, _ctx: &StepCtx, u: Inputs<'_>, mut y: Outputs<'_>) {
+    fn outputs(&self, _ctx: &StepCtx, u: Inputs<'_>, y: Outputs<'_>) {
+        let u = u.fixed::<{ input::COUNT }>();
+        let mut y = y.fixed::<{ output::COUNT }>();
         let (a, b) = self.pedals(
             u.get(input::speed_ref),
             u.get(input::accel_ref),
@@ -215,6 +217,7 @@ impl Component for Driver {
         y.set(output::brake_pedal, b);
     }
     fn update(&mut self, ctx: &StepCtx, u: Inputs<'_>) {
+        let u = u.fixed::<{ input::COUNT }>();
         Driver::update(
             self,
             ctx.dt,
@@ -355,7 +358,9 @@ impl Component for PedalFeedforwardDriver {
     fn output_ports(&self) -> Vec<OutputPort> {
         ff_ports::output_ports()
     }
-    fn outputs(&self, _ctx: &StepCtx, u: Inputs<'_>, mut y: Outputs<'_>) {
+    fn outputs(&self, _ctx: &StepCtx, u: Inputs<'_>, y: Outputs<'_>) {
+        let u = u.fixed::<{ input::COUNT }>();
+        let mut y = y.fixed::<{ output::COUNT }>();
         use ff_ports::{input, output};
         let (a, b) = self.pedals(
             u.get(input::speed_ref),
@@ -367,6 +372,7 @@ impl Component for PedalFeedforwardDriver {
         y.set(output::brake_pedal, b);
     }
     fn update(&mut self, ctx: &StepCtx, u: Inputs<'_>) {
+        let u = u.fixed::<{ input::COUNT }>();
         use ff_ports::input;
         PedalFeedforwardDriver::update(
             self,

@@ -365,7 +365,7 @@ impl Chassis {
         f
     }
 
-    fn inputs(u: &Inputs<'_>) -> ChassisInputs {
+    fn inputs(u: &plant_core::FixedInputs<'_, { input::COUNT }>) -> ChassisInputs {
         ChassisInputs {
             axle_torque: u.get(input::axle_torque),
             brake_torque: u.get(input::brake_torque),
@@ -389,7 +389,9 @@ impl Component for Chassis {
     fn output_ports(&self) -> Vec<OutputPort> {
         ports::output_ports()
     }
-    fn outputs(&self, _ctx: &StepCtx, u: Inputs<'_>, mut y: Outputs<'_>) {
+    fn outputs(&self, _ctx: &StepCtx, u: Inputs<'_>, y: Outputs<'_>) {
+        let u = u.fixed::<{ input::COUNT }>();
+        let mut y = y.fixed::<{ output::COUNT }>();
         let f = self.forces(self.v, &Self::inputs(&u));
         let v = self.v;
         y.set(output::vehicle_speed, v);
@@ -401,12 +403,14 @@ impl Component for Chassis {
         y.set(output::grade_power, f.grade * v);
         y.set(output::brake_power, f.brake_torque * v / self.radius);
     }
-    fn state_outputs(&self, _ctx: &StepCtx, _u: Inputs<'_>, mut y: Outputs<'_>) {
+    fn state_outputs(&self, _ctx: &StepCtx, _u: Inputs<'_>, y: Outputs<'_>) {
+        let mut y = y.fixed::<{ output::COUNT }>();
         y.set(output::vehicle_speed, self.v);
         y.set(output::wheel_speed, self.v / self.radius);
         y.set(output::distance, self.distance);
     }
     fn update(&mut self, ctx: &StepCtx, u: Inputs<'_>) {
+        let u = u.fixed::<{ input::COUNT }>();
         self.step(ctx.dt, &Self::inputs(&u));
     }
     fn clone_box(&self) -> Box<dyn Component> {

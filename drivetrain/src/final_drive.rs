@@ -101,7 +101,9 @@ impl Component for FinalDrive {
     fn output_ports(&self) -> Vec<OutputPort> {
         ports::output_ports()
     }
-    fn outputs(&self, _ctx: &StepCtx, u: Inputs<'_>, mut y: Outputs<'_>) {
+    fn outputs(&self, _ctx: &StepCtx, u: Inputs<'_>, y: Outputs<'_>) {
+        let u = u.fixed::<{ input::COUNT }>();
+        let mut y = y.fixed::<{ output::COUNT }>();
         let t_o = u.get(input::input_torque);
         let w = u.get(input::wheel_speed);
         y.set(output::input_speed, self.input_speed(w));

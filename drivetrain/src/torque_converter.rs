@@ -367,7 +367,9 @@ impl Component for TorqueConverter {
     fn output_ports(&self) -> Vec<OutputPort> {
         ports::output_ports()
     }
-    fn outputs(&self, _ctx: &StepCtx, u: Inputs<'_>, mut y: Outputs<'_>) {
+    fn outputs(&self, _ctx: &StepCtx, u: Inputs<'_>, y: Outputs<'_>) {
+        let u = u.fixed::<{ input::COUNT }>();
+        let mut y = y.fixed::<{ output::COUNT }>();
         let ratio = u.get(input::gear_ratio);
         let locked = u.flag(input::locked) && ratio > 0.0;
         let w_t = u.get(input::turbine_speed);
@@ -388,6 +390,7 @@ impl Component for TorqueConverter {
         }
     }
     fn update(&mut self, ctx: &StepCtx, u: Inputs<'_>) {
+        let u = u.fixed::<{ input::COUNT }>();
         self.advance(
             ctx.dt,
             u.get(input::engine_torque) + u.get(input::motor_torque),

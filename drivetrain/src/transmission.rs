@@ -190,7 +190,9 @@ impl Component for Transmission {
     fn output_ports(&self) -> Vec<OutputPort> {
         ports::output_ports()
     }
-    fn outputs(&self, _ctx: &StepCtx, u: Inputs<'_>, mut y: Outputs<'_>) {
+    fn outputs(&self, _ctx: &StepCtx, u: Inputs<'_>, y: Outputs<'_>) {
+        let u = u.fixed::<{ input::COUNT }>();
+        let mut y = y.fixed::<{ output::COUNT }>();
         let gear = Self::gear_index(u.get(input::gear));
         let r = self.evaluate(gear, u.get(input::input_torque), u.get(input::output_speed));
         y.set(output::input_speed, r.input_speed);

@@ -647,7 +647,9 @@ impl Component for EMachine {
         v[output::motor_temp.index()].start = self.coolant_k;
         v
     }
-    fn outputs(&self, _ctx: &StepCtx, u: Inputs<'_>, mut y: Outputs<'_>) {
+    fn outputs(&self, _ctx: &StepCtx, u: Inputs<'_>, y: Outputs<'_>) {
+        let u = u.fixed::<{ input::COUNT }>();
+        let mut y = y.fixed::<{ output::COUNT }>();
         let op = self.operate(
             u.get(input::torque_cmd),
             u.get(input::speed),
@@ -665,10 +667,12 @@ impl Component for EMachine {
         y.set(output::torque_max, op.torque_max);
         y.set(output::torque_min, op.torque_min);
     }
-    fn state_outputs(&self, _ctx: &StepCtx, _u: Inputs<'_>, mut y: Outputs<'_>) {
+    fn state_outputs(&self, _ctx: &StepCtx, _u: Inputs<'_>, y: Outputs<'_>) {
+        let mut y = y.fixed::<{ output::COUNT }>();
         y.set(output::motor_temp, self.winding_k);
     }
     fn update(&mut self, ctx: &StepCtx, u: Inputs<'_>) {
+        let u = u.fixed::<{ input::COUNT }>();
         self.step(
             ctx.dt,
             u.get(input::torque_cmd),
@@ -677,6 +681,7 @@ impl Component for EMachine {
         );
     }
     fn update_with_outputs(&mut self, ctx: &StepCtx, _u: Inputs<'_>, y: &[f64]) {
+        let y = plant_core::fixed_outputs::<{ output::COUNT }>(y);
         // The machine loss of this step's operating point is an output already.
         self.advance_thermal(ctx.dt, y[output::machine_loss.index()]);
     }

@@ -68,7 +68,9 @@ impl Component for MeanValueEngine {
     fn output_ports(&self) -> Vec<OutputPort> {
         ports::output_ports()
     }
-    fn outputs(&self, _ctx: &StepCtx, u: Inputs<'_>, mut y: Outputs<'_>) {
+    fn outputs(&self, _ctx: &StepCtx, u: Inputs<'_>, y: Outputs<'_>) {
+        let u = u.fixed::<{ input::COUNT }>();
+        let mut y = y.fixed::<{ output::COUNT }>();
         let o = self
             .engine
             .outputs(u.flag(input::fuel_on), u.get(input::speed));
@@ -86,6 +88,7 @@ impl Component for MeanValueEngine {
         y.set(output::nox_rate, o.nox_rate);
     }
     fn update(&mut self, ctx: &StepCtx, u: Inputs<'_>) {
+        let u = u.fixed::<{ input::COUNT }>();
         self.engine.update(
             ctx.dt,
             u.get(input::throttle),
@@ -96,6 +99,8 @@ impl Component for MeanValueEngine {
         );
     }
     fn update_with_outputs(&mut self, ctx: &StepCtx, u: Inputs<'_>, y: &[f64]) {
+        let u = u.fixed::<{ input::COUNT }>();
+        let y = plant_core::fixed_outputs::<{ output::COUNT }>(y);
         // The step's outputs are on the bus already: advance without evaluating them again.
         let o = EngineOutputs {
             torque: y[output::torque.index()],

@@ -129,8 +129,10 @@ impl Component for HvBus {
     fn output_ports(&self) -> Vec<OutputPort> {
         bus_ports::output_ports()
     }
-    fn outputs(&self, _ctx: &StepCtx, u: Inputs<'_>, mut y: Outputs<'_>) {
+    fn outputs(&self, _ctx: &StepCtx, u: Inputs<'_>, y: Outputs<'_>) {
         use bus_ports::{input as i, output as o};
+        let u = u.fixed::<{ i::COUNT }>();
+        let mut y = y.fixed::<{ o::COUNT }>();
         let s = HvBus::state(u.get(i::bms_state), u.flag(i::contactors_closed));
         let v_bus = HvBus::bus_voltage(s, u.get(i::precharge_voltage), u.get(i::pack_voltage));
         let mcu = match s {
@@ -269,7 +271,9 @@ impl Component for Accessory {
         }
         ports
     }
-    fn outputs(&self, _ctx: &StepCtx, u: Inputs<'_>, mut y: Outputs<'_>) {
+    fn outputs(&self, _ctx: &StepCtx, u: Inputs<'_>, y: Outputs<'_>) {
+        let u = u.fixed::<{ acc_ports::input::COUNT }>();
+        let mut y = y.fixed::<{ acc_ports::output::COUNT }>();
         let c = self.current(
             u.flag(acc_ports::input::enabled),
             u.get(acc_ports::input::bus_voltage),

@@ -411,7 +411,9 @@ impl Component for Pack {
     fn output_ports(&self) -> Vec<OutputPort> {
         ports::output_ports()
     }
-    fn outputs(&self, _ctx: &StepCtx, u: Inputs<'_>, mut y: Outputs<'_>) {
+    fn outputs(&self, _ctx: &StepCtx, u: Inputs<'_>, y: Outputs<'_>) {
+        let u = u.fixed::<{ ports::input::COUNT }>();
+        let mut y = y.fixed::<{ ports::output::COUNT }>();
         let i = u.get(ports::input::current);
         y.set(ports::output::voltage, self.terminal_voltage(i));
         y.set(ports::output::soc, self.soc_pct());
@@ -424,7 +426,8 @@ impl Component for Pack {
             self.params.insulation_resistance_ohm,
         );
     }
-    fn state_outputs(&self, _ctx: &StepCtx, _u: Inputs<'_>, mut y: Outputs<'_>) {
+    fn state_outputs(&self, _ctx: &StepCtx, _u: Inputs<'_>, y: Outputs<'_>) {
+        let mut y = y.fixed::<{ ports::output::COUNT }>();
         y.set(ports::output::soc, self.soc_pct());
         y.set(ports::output::cell_temp, self.cell_temp_k());
         y.set(ports::output::ocv_voltage, self.ocv_voltage());
@@ -435,6 +438,7 @@ impl Component for Pack {
         );
     }
     fn update(&mut self, ctx: &StepCtx, u: Inputs<'_>) {
+        let u = u.fixed::<{ ports::input::COUNT }>();
         self.step(
             ctx.dt,
             u.get(ports::input::current),

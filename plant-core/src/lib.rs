@@ -30,7 +30,9 @@ pub mod units;
 pub use component::{Component, StepCtx};
 pub use error::{ParamError, TableError};
 pub use extension::{extensions, find_extension, ExtParam, Extension};
-pub use port::{In, InputPort, Inputs, Out, OutputPort, Outputs};
+pub use port::{
+    fixed_outputs, FixedInputs, FixedOutputs, In, InputPort, Inputs, Out, OutputPort, Outputs,
+};
 pub use quantity::{q, Quantity, QuantityType};
 pub use registry::{find_kind, kinds, BuildCtx, ComponentKind};
 pub use table::{GridCell, Table1D, Table2D, TableSpec};

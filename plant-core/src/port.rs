@@ -128,12 +128,48 @@ impl<'a> Inputs<'a> {
     pub fn flag<Q>(&self, port: In<Q>) -> bool {
         self.0[port.0] > 0.5
     }
+
+    /// The first `N` inputs as a fixed-size view (`N` = the component's `input::COUNT`): one
+    /// length check here, and none for the reads by port handle that follow (the handles are
+    /// constants below `N`). Panics when there are fewer than `N` inputs, which the assembly
+    /// never hands a component.
+    #[inline(always)]
+    pub fn fixed<const N: usize>(self) -> FixedInputs<'a, N> {
+        match self.0.first_chunk::<N>() {
+            Some(a) => FixedInputs(a),
+            None => panic!("{} inputs given, {N} declared", self.0.len()),
+        }
+    }
+}
+
+/// [`Inputs`] as an array of the component's `N` ports (see [`Inputs::fixed`]).
+#[derive(Clone, Copy)]
+pub struct FixedInputs<'a, const N: usize>(pub &'a [f64; N]);
+
+impl<const N: usize> FixedInputs<'_, N> {
+    /// The value of input `port`, in its bus unit.
+    #[inline(always)]
+    pub fn get<Q>(&self, port: In<Q>) -> f64 {
+        self.0[port.0]
+    }
+
+    /// The value of input number `index`.
+    #[inline(always)]
+    pub fn at(&self, index: usize) -> f64 {
+        self.0[index]
+    }
+
+    /// Input `port` read as a flag (`> 0.5`).
+    #[inline(always)]
+    pub fn flag<Q>(&self, port: In<Q>) -> bool {
+        self.0[port.0] > 0.5
+    }
 }
 
 /// Write view of a component's outputs for one evaluation.
 pub struct Outputs<'a>(pub &'a mut [f64]);
 
-impl Outputs<'_> {
+impl<'a> Outputs<'a> {
     /// Sets output `port`, in its bus unit.
     #[inline(always)]
     pub fn set<Q>(&mut self, port: Out<Q>, value: f64) {
@@ -143,6 +179,40 @@ impl Outputs<'_> {
     #[inline(always)]
     pub fn set_at(&mut self, index: usize, value: f64) {
         self.0[index] = value;
+    }
+
+    /// The first `N` outputs as a fixed-size view (`N` = the component's `output::COUNT`):
+    /// one length check here, none for the writes by port handle. Panics when there are fewer
+    /// than `N` outputs, which the assembly never hands a component.
+    #[inline(always)]
+    pub fn fixed<const N: usize>(self) -> FixedOutputs<'a, N> {
+        let len = self.0.len();
+        match self.0.first_chunk_mut::<N>() {
+            Some(a) => FixedOutputs(a),
+            None => panic!("{len} outputs given, {N} declared"),
+        }
+    }
+}
+
+/// [`Outputs`] as an array of the component's `N` ports (see [`Outputs::fixed`]).
+pub struct FixedOutputs<'a, const N: usize>(pub &'a mut [f64; N]);
+
+impl<const N: usize> FixedOutputs<'_, N> {
+    /// Sets output `port`, in its bus unit.
+    #[inline(always)]
+    pub fn set<Q>(&mut self, port: Out<Q>, value: f64) {
+        self.0[port.0] = value;
+    }
+}
+
+/// The outputs of a step as an array of the component's `N` ports, for
+/// [`Component::update_with_outputs`](crate::Component::update_with_outputs). Panics when
+/// there are fewer than `N`, which the assembly never hands a component.
+#[inline(always)]
+pub fn fixed_outputs<const N: usize>(y: &[f64]) -> &[f64; N] {
+    match y.first_chunk::<N>() {
+        Some(a) => a,
+        None => panic!("{} outputs given, {N} declared", y.len()),
     }
 }
 
@@ -248,4 +318,41 @@ macro_rules! ports {
             )*]
         }
     };
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        #[test]
+        fn fixed_views_read_and_write_like_the_slices(v in prop::collection::vec(-1e6f64..1e6, 4..12)) {
+            let u = Inputs::new(&v);
+            let f = u.fixed::<4>();
+            for i in 0..4 {
+                let h: In<crate::q::Power> = In::new(i);
+                prop_assert_eq!(f.get(h).to_bits(), u.get(h).to_bits());
+                prop_assert_eq!(f.flag(h), u.flag(h));
+                prop_assert_eq!(f.at(i).to_bits(), u.at(i).to_bits());
+            }
+            let mut a = v.clone();
+            let mut b = v.clone();
+            let mut fy = Outputs(&mut a).fixed::<4>();
+            let mut sy = Outputs(&mut b);
+            for i in 0..4 {
+                let h: Out<crate::q::Power> = Out::new(i);
+                fy.set(h, i as f64);
+                sy.set(h, i as f64);
+            }
+            prop_assert_eq!(&a, &b);
+            prop_assert_eq!(fixed_outputs::<4>(&a), &b[..4]);
+        }
+    }
+
+    #[test]
+    #[should_panic(expected = "2 inputs given, 3 declared")]
+    fn a_short_input_slice_is_named() {
+        let _ = Inputs::new(&[1.0, 2.0]).fixed::<3>();
+    }
 }

@@ -606,7 +606,7 @@ mod ports {
 }
 pub use ports::{input, output};
 
-fn read_inputs(u: &Inputs<'_>) -> BmsInputs {
+fn read_inputs(u: &plant_core::FixedInputs<'_, { input::COUNT }>) -> BmsInputs {
     BmsInputs {
         soc_pct: u.get(input::soc),
         cell_temp_k: u.get(input::cell_temp),
@@ -629,7 +629,9 @@ impl Component for Bms {
     fn output_ports(&self) -> Vec<OutputPort> {
         ports::output_ports()
     }
-    fn outputs(&self, _ctx: &StepCtx, u: Inputs<'_>, mut y: Outputs<'_>) {
+    fn outputs(&self, _ctx: &StepCtx, u: Inputs<'_>, y: Outputs<'_>) {
+        let u = u.fixed::<{ input::COUNT }>();
+        let mut y = y.fixed::<{ output::COUNT }>();
         let o = Bms::outputs(self, &read_inputs(&u));
         y.set(output::state, o.state.id());
         y.set(
@@ -644,9 +646,12 @@ impl Component for Bms {
         y.set(output::fault_code, o.fault.code());
     }
     fn update(&mut self, ctx: &StepCtx, u: Inputs<'_>) {
+        let u = u.fixed::<{ input::COUNT }>();
         Bms::update(self, ctx.dt, &read_inputs(&u));
     }
     fn update_with_outputs(&mut self, ctx: &StepCtx, u: Inputs<'_>, y: &[f64]) {
+        let u = u.fixed::<{ input::COUNT }>();
+        let y = plant_core::fixed_outputs::<{ output::COUNT }>(y);
         let limits = (
             y[output::discharge_limit.index()],
             y[output::charge_limit.index()],
@@ -1009,7 +1014,7 @@ mod tests {
             };
             c.outputs(&ctx, Inputs::new(&u), Outputs(&mut y));
             c.update(&ctx, Inputs::new(&u));
-            let o = plain.step(DT, &read_inputs(&Inputs::new(&u)));
+            let o = plain.step(DT, &read_inputs(&Inputs::new(&u).fixed()));
             assert_eq!(y[output::state.index()], o.state.id());
             assert_eq!(y[output::precharge_current.index()], o.precharge_current_a);
         }

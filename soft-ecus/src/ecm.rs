@@ -449,7 +449,7 @@ pub struct EcmComponent {
     pub ecm: Ecm,
 }
 
-fn read_inputs(u: &Inputs<'_>) -> EcmInputs {
+fn read_inputs(u: &plant_core::FixedInputs<'_, { input::COUNT }>) -> EcmInputs {
     EcmInputs {
         engine_on: u.flag(input::engine_on),
         torque_request_nm: u.get(input::torque_request),
@@ -469,12 +469,15 @@ impl Component for EcmComponent {
     fn output_ports(&self) -> Vec<OutputPort> {
         ports::output_ports()
     }
-    fn outputs(&self, _ctx: &StepCtx, u: Inputs<'_>, mut y: Outputs<'_>) {
+    fn outputs(&self, _ctx: &StepCtx, u: Inputs<'_>, y: Outputs<'_>) {
+        let u = u.fixed::<{ input::COUNT }>();
+        let mut y = y.fixed::<{ output::COUNT }>();
         let d = self.ecm.decide(&read_inputs(&u));
         y.set(output::throttle, d.throttle_pct);
         y.set(output::fuel_on, if d.fuel_on { 1.0 } else { 0.0 });
     }
     fn update(&mut self, ctx: &StepCtx, u: Inputs<'_>) {
+        let u = u.fixed::<{ input::COUNT }>();
         self.ecm.update(ctx.dt, &read_inputs(&u));
     }
     fn clone_box(&self) -> Box<dyn Component> {

@@ -1027,7 +1027,7 @@ mod ports {
 }
 pub use ports::{input, output};
 
-fn read_inputs(u: &Inputs<'_>) -> HscInputs {
+fn read_inputs(u: &plant_core::FixedInputs<'_, { input::COUNT }>) -> HscInputs {
     HscInputs {
         accel_pedal_pct: u.get(input::accel_pedal),
         brake_pedal_pct: u.get(input::brake_pedal),
@@ -1104,7 +1104,9 @@ impl Component for Hsc {
     fn output_ports(&self) -> Vec<OutputPort> {
         ports::output_ports()
     }
-    fn outputs(&self, _ctx: &StepCtx, u: Inputs<'_>, mut y: Outputs<'_>) {
+    fn outputs(&self, _ctx: &StepCtx, u: Inputs<'_>, y: Outputs<'_>) {
+        let u = u.fixed::<{ input::COUNT }>();
+        let mut y = y.fixed::<{ output::COUNT }>();
         let (o, next) = self.decide(&read_inputs(&u));
         y.set(output::state_code, encode_state(&next));
         y.set(output::engine_on, flag(o.engine_on));
@@ -1117,9 +1119,11 @@ impl Component for Hsc {
         y.set(output::motor_torque_min, o.motor_torque_min_nm);
     }
     fn update(&mut self, _ctx: &StepCtx, u: Inputs<'_>) {
+        let u = u.fixed::<{ input::COUNT }>();
         Hsc::update(self, &read_inputs(&u));
     }
     fn update_with_outputs(&mut self, _ctx: &StepCtx, _u: Inputs<'_>, y: &[f64]) {
+        let y = plant_core::fixed_outputs::<{ output::COUNT }>(y);
         // The decision of this step is in the outputs: commit it without deciding again.
         self.state = decode_state(y[output::state_code.index()]);
     }

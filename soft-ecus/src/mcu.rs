@@ -475,7 +475,7 @@ pub mod ports {
 use ports::{input, output};
 
 #[inline]
-fn read(u: &Inputs<'_>) -> McuInputs {
+fn read(u: &plant_core::FixedInputs<'_, { input::COUNT }>) -> McuInputs {
     McuInputs {
         torque_request: u.get(input::torque_request),
         speed: u.get(input::speed),
@@ -504,7 +504,9 @@ impl Component for Mcu {
     fn output_ports(&self) -> Vec<OutputPort> {
         ports::output_ports()
     }
-    fn outputs(&self, ctx: &StepCtx, u: Inputs<'_>, mut y: Outputs<'_>) {
+    fn outputs(&self, ctx: &StepCtx, u: Inputs<'_>, y: Outputs<'_>) {
+        let u = u.fixed::<{ input::COUNT }>();
+        let mut y = y.fixed::<{ output::COUNT }>();
         let o = self.evaluate(ctx.dt, &read(&u));
         y.set(output::torque_cmd, o.torque_cmd);
         y.set(output::fault, flag(o.fault));
@@ -512,16 +514,20 @@ impl Component for Mcu {
         y.set(output::ov_severe, flag(o.ov_severe));
         y.set(output::shutdown_request, flag(o.shutdown_request));
     }
-    fn state_outputs(&self, _ctx: &StepCtx, _u: Inputs<'_>, mut y: Outputs<'_>) {
+    fn state_outputs(&self, _ctx: &StepCtx, _u: Inputs<'_>, y: Outputs<'_>) {
+        let mut y = y.fixed::<{ output::COUNT }>();
         // The latched fault alone (the schedule asks for it before the command is known).
         let faulted = self.is_faulted();
         y.set(output::fault, flag(faulted));
         y.set(output::shutdown_request, flag(faulted));
     }
     fn update(&mut self, ctx: &StepCtx, u: Inputs<'_>) {
+        let u = u.fixed::<{ input::COUNT }>();
         self.step(ctx.dt, &read(&u));
     }
     fn update_with_outputs(&mut self, _ctx: &StepCtx, u: Inputs<'_>, y: &[f64]) {
+        let u = u.fixed::<{ input::COUNT }>();
+        let y = plant_core::fixed_outputs::<{ output::COUNT }>(y);
         // The step's command is an output already: latch the faults and keep the command
         // (the start of the next ramp) without evaluating the torque curves again.
         let i = read(&u);

@@ -492,7 +492,11 @@ mod ports {
 pub use ports::{input, output};
 
 impl Tcm {
-    fn step_state(&self, ctx: &StepCtx, u: &Inputs<'_>) -> TcmState {
+    fn step_state(
+        &self,
+        ctx: &StepCtx,
+        u: &plant_core::FixedInputs<'_, { input::COUNT }>,
+    ) -> TcmState {
         if ctx.step == 0 {
             self.state
         } else {
@@ -517,7 +521,9 @@ impl Component for Tcm {
     fn output_ports(&self) -> Vec<OutputPort> {
         ports::output_ports()
     }
-    fn outputs(&self, ctx: &StepCtx, u: Inputs<'_>, mut y: Outputs<'_>) {
+    fn outputs(&self, ctx: &StepCtx, u: Inputs<'_>, y: Outputs<'_>) {
+        let u = u.fixed::<{ input::COUNT }>();
+        let mut y = y.fixed::<{ output::COUNT }>();
         let s = self.step_state(ctx, &u);
         y.set(output::gear, s.gear as f64);
         y.set(output::tc_lockup, if s.locked { 1.0 } else { 0.0 });
@@ -527,9 +533,11 @@ impl Component for Tcm {
         y.set(output::time_in_gear, s.time_in_gear);
     }
     fn update(&mut self, ctx: &StepCtx, u: Inputs<'_>) {
+        let u = u.fixed::<{ input::COUNT }>();
         self.state = self.step_state(ctx, &u);
     }
     fn update_with_outputs(&mut self, _ctx: &StepCtx, _u: Inputs<'_>, y: &[f64]) {
+        let y = plant_core::fixed_outputs::<{ output::COUNT }>(y);
         // The outputs carry the whole decided state: commit it without deciding again.
         self.state = TcmState {
             gear: y[output::gear.index()] as u8,

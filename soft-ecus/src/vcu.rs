@@ -182,7 +182,9 @@ impl Component for Vcu {
     fn output_ports(&self) -> Vec<OutputPort> {
         ports::output_ports()
     }
-    fn outputs(&self, _ctx: &StepCtx, u: Inputs<'_>, mut y: Outputs<'_>) {
+    fn outputs(&self, _ctx: &StepCtx, u: Inputs<'_>, y: Outputs<'_>) {
+        let u = u.fixed::<{ input::COUNT }>();
+        let mut y = y.fixed::<{ output::COUNT }>();
         let o = self.decide(
             u.get(input::accel_pedal),
             u.get(input::brake_pedal),
