@@ -130,6 +130,27 @@ pub struct Assembly {
     period: f64,
 }
 
+/// The index of port `port` among `names` (the inputs or outputs of component `id`), or an
+/// error naming the known ports.
+fn find_port<'n>(
+    context: &str,
+    id: &str,
+    direction: &'static str,
+    names: impl Iterator<Item = &'n std::borrow::Cow<'static, str>> + Clone,
+    port: &str,
+) -> Result<usize, AssemblyError> {
+    names
+        .clone()
+        .position(|n| n == port)
+        .ok_or_else(|| AssemblyError::UnknownPort {
+            context: context.into(),
+            id: id.into(),
+            direction,
+            port: port.into(),
+            known: names.map(|n| n.as_ref()).collect::<Vec<_>>().join(", "),
+        })
+}
+
 fn parse_path<'a>(context: &str, path: &'a str) -> Result<(&'a str, &'a str), AssemblyError> {
     split_path(path).ok_or_else(|| AssemblyError::BadPath {
         context: context.into(),
@@ -253,37 +274,23 @@ impl Assembly {
                     known: ids.join(", "),
                 })
         };
-        let find_in = |context: &str, c: usize, port: &str| -> Result<usize, AssemblyError> {
-            in_ports[c]
-                .iter()
-                .position(|p| p.name == port)
-                .ok_or_else(|| AssemblyError::UnknownPort {
-                    context: context.into(),
-                    id: ids[c].clone(),
-                    direction: "input",
-                    port: port.into(),
-                    known: in_ports[c]
-                        .iter()
-                        .map(|p| p.name.as_ref())
-                        .collect::<Vec<_>>()
-                        .join(", "),
-                })
+        let find_in = |context: &str, c: usize, port: &str| {
+            find_port(
+                context,
+                &ids[c],
+                "input",
+                in_ports[c].iter().map(|p| &p.name),
+                port,
+            )
         };
-        let find_out = |context: &str, c: usize, port: &str| -> Result<usize, AssemblyError> {
-            out_ports[c]
-                .iter()
-                .position(|p| p.name == port)
-                .ok_or_else(|| AssemblyError::UnknownPort {
-                    context: context.into(),
-                    id: ids[c].clone(),
-                    direction: "output",
-                    port: port.into(),
-                    known: out_ports[c]
-                        .iter()
-                        .map(|p| p.name.as_ref())
-                        .collect::<Vec<_>>()
-                        .join(", "),
-                })
+        let find_out = |context: &str, c: usize, port: &str| {
+            find_port(
+                context,
+                &ids[c],
+                "output",
+                out_ports[c].iter().map(|p| &p.name),
+                port,
+            )
         };
 
         // driver of each input: (slot, description); direct[c][i] = Some((src comp, src output)).
@@ -577,20 +584,8 @@ impl Assembly {
                 known: self.ids.join(", "),
             }
         })?;
-        let o = self.out_ports[c]
-            .iter()
-            .position(|p| p.name == port)
-            .ok_or_else(|| AssemblyError::UnknownPort {
-                context: "probe".into(),
-                id: id.into(),
-                direction: "output",
-                port: port.into(),
-                known: self.out_ports[c]
-                    .iter()
-                    .map(|p| p.name.as_ref())
-                    .collect::<Vec<_>>()
-                    .join(", "),
-            })?;
+        let names = self.out_ports[c].iter().map(|p| &p.name);
+        let o = find_port("probe", id, "output", names, port)?;
         Ok(self.wires[c].out_start + o)
     }
 
