@@ -153,12 +153,6 @@ impl<const N: usize> FixedInputs<'_, N> {
         self.0[port.0]
     }
 
-    /// The value of input number `index`.
-    #[inline(always)]
-    pub fn at(&self, index: usize) -> f64 {
-        self.0[index]
-    }
-
     /// Input `port` read as a flag (`> 0.5`).
     #[inline(always)]
     pub fn flag<Q>(&self, port: In<Q>) -> bool {
@@ -334,7 +328,6 @@ mod tests {
                 let h: In<crate::q::Power> = In::new(i);
                 prop_assert_eq!(f.get(h).to_bits(), u.get(h).to_bits());
                 prop_assert_eq!(f.flag(h), u.flag(h));
-                prop_assert_eq!(f.at(i).to_bits(), u.at(i).to_bits());
             }
             let mut a = v.clone();
             let mut b = v.clone();
