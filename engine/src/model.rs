@@ -749,29 +749,6 @@ impl Engine {
         ambient_pa: f64,
     ) {
         self.initialize(ambient_pa);
-        self.advance(
-            o,
-            dt,
-            throttle_pct,
-            fuel_on,
-            speed_rad_s,
-            ambient_k,
-            ambient_pa,
-        );
-    }
-
-    /// The state update of [`update`](Engine::update) with the step's outputs `o` already
-    /// computed.
-    fn advance(
-        &mut self,
-        o: &EngineOutputs,
-        dt: f64,
-        throttle_pct: f64,
-        fuel_on: bool,
-        speed_rad_s: f64,
-        ambient_k: f64,
-        ambient_pa: f64,
-    ) {
         self.fuel_used += o.fuel_rate * dt;
         self.totals.co2 += o.co2_rate * dt;
         self.totals.co += o.co_rate * dt;
