@@ -359,9 +359,9 @@ impl Component for PedalFeedforwardDriver {
         ff_ports::output_ports()
     }
     fn outputs(&self, _ctx: &StepCtx, u: Inputs<'_>, y: Outputs<'_>) {
+        use ff_ports::{input, output};
         let u = u.fixed::<{ input::COUNT }>();
         let mut y = y.fixed::<{ output::COUNT }>();
-        use ff_ports::{input, output};
         let (a, b) = self.pedals(
             u.get(input::speed_ref),
             u.get(input::vehicle_speed),
@@ -372,8 +372,8 @@ impl Component for PedalFeedforwardDriver {
         y.set(output::brake_pedal, b);
     }
     fn update(&mut self, ctx: &StepCtx, u: Inputs<'_>) {
-        let u = u.fixed::<{ input::COUNT }>();
         use ff_ports::input;
+        let u = u.fixed::<{ input::COUNT }>();
         PedalFeedforwardDriver::update(
             self,
             ctx.dt,
