@@ -405,6 +405,28 @@ impl Cycle {
 }
 
 /// Linear interpolation of `values` over `time` at `t`, clamped outside (binary search).
+/// The lowest and highest speed of the piecewise-linear cycle `(time, speed)` over
+/// `[t - half, t + half]` (clamped to the cycle's ends): its value at both window ends and at
+/// every cycle point inside. The band of the drive-trace tolerance (40 CFR 86.115: within
+/// +-1 s of the trace).
+pub fn speed_band(time: &[f64], speed: &[f64], t: f64, half: f64) -> (f64, f64) {
+    if time.is_empty() {
+        return (0.0, 0.0);
+    }
+    let (a, b) = (t - half, t + half);
+    let (va, vb) = (interp(time, speed, a), interp(time, speed, b));
+    let (mut lo, mut hi) = (va.min(vb), va.max(vb));
+    let i0 = time.partition_point(|&s| s <= a);
+    for (&tk, &vk) in time[i0..].iter().zip(&speed[i0..]) {
+        if tk >= b {
+            break;
+        }
+        lo = lo.min(vk);
+        hi = hi.max(vk);
+    }
+    (lo, hi)
+}
+
 fn interp(time: &[f64], values: &[f64], t: f64) -> f64 {
     let n = time.len().min(values.len());
     if n == 0 {
@@ -424,6 +446,23 @@ fn interp(time: &[f64], values: &[f64], t: f64) -> f64 {
 #[cfg(test)]
 #[allow(clippy::unwrap_used)]
 mod tests {
+    #[test]
+    fn speed_band_of_a_launch() {
+        // 0 until 10 s, then 1 m/s2 to 20 m/s at 30 s.
+        let t = [0.0, 10.0, 30.0, 40.0];
+        let v = [0.0, 0.0, 20.0, 20.0];
+        assert_eq!(speed_band(&t, &v, 5.0, 1.0), (0.0, 0.0));
+        let (lo, hi) = speed_band(&t, &v, 10.5, 1.0);
+        assert!(lo == 0.0 && (hi - 1.5).abs() < 1e-12);
+        let (lo, hi) = speed_band(&t, &v, 20.0, 1.0);
+        assert!((lo - 9.0).abs() < 1e-12 && (hi - 11.0).abs() < 1e-12);
+        // A peak inside the window counts; the ends clamp.
+        let (lo, hi) = speed_band(&t, &v, 29.5, 1.0);
+        assert!((lo - 18.5).abs() < 1e-12 && hi == 20.0);
+        assert_eq!(speed_band(&t, &v, 45.0, 1.0), (20.0, 20.0));
+        assert_eq!(speed_band(&t, &v, -3.0, 1.0), (0.0, 0.0));
+    }
+
     use super::*;
 
     #[test]

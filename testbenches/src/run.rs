@@ -4,7 +4,7 @@ use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::time::Instant;
 
-use plant_cycles::Cycle;
+use plant_cycles::{speed_band, Cycle};
 use plant_vehicle_assembly::resolve::resolve_params;
 use plant_vehicle_assembly::{Assembly, AssemblyError, BuildOptions, Topology};
 use serde::Serialize;
@@ -308,6 +308,8 @@ pub fn run_vehicle(
     };
 
     let mut ref_speed = plant_data::Sampler::new(cycle.time.clone(), cycle.speed.clone());
+    let mut ref_before = ref_speed.clone();
+    let mut ref_after = ref_speed.clone();
     let (mut se2, mut se_max, mut se_max_follow, mut full_pedal) = (0.0f64, 0.0f64, 0.0f64, 0u64);
     let mut se_max_window = 0.0f64;
     let mut e_batt = 0.0f64;
@@ -327,8 +329,12 @@ pub fn run_vehicle(
         let e = (v - ref_speed.linear(tr)) * 3.6;
         se2 += e * e;
         se_max = se_max.max(e.abs());
-        if e.abs() > se_max_window {
-            // Only a point that could raise the maximum needs the band (rare).
+        // Only a point that could raise the maximum needs the band, and only off the hull of
+        // the trace at t - 1, t and t + 1, which the band contains (O(1) samplers).
+        let near = (ref_before.linear(tr - 1.0), ref_after.linear(tr + 1.0));
+        let r = v - e / 3.6;
+        let inside = v >= r.min(near.0).min(near.1) && v <= r.max(near.0).max(near.1);
+        if e.abs() > se_max_window && !inside {
             let (lo, hi) = speed_band(&cycle.time, &cycle.speed, tr, 1.0);
             let d = if v < lo {
                 lo - v
@@ -434,60 +440,5 @@ impl RunSummary {
             self.steps,
             self.steps as f64 / self.wall_time_s.max(1e-9),
         )
-    }
-}
-
-/// The lowest and highest speed of the piecewise-linear cycle `(time, speed)` over
-/// `[t - half, t + half]` (clamped to the cycle's ends): its value at both window ends and at
-/// every cycle point inside.
-pub fn speed_band(time: &[f64], speed: &[f64], t: f64, half: f64) -> (f64, f64) {
-    let at = |x: f64| -> f64 {
-        let n = time.len();
-        if n == 0 {
-            return 0.0;
-        }
-        if x <= time[0] {
-            return speed[0];
-        }
-        if x >= time[n - 1] {
-            return speed[n - 1];
-        }
-        let j = time.partition_point(|&s| s <= x) - 1;
-        let f = (x - time[j]) / (time[j + 1] - time[j]);
-        speed[j] + f * (speed[j + 1] - speed[j])
-    };
-    let (a, b) = (t - half, t + half);
-    let (va, vb) = (at(a), at(b));
-    let (mut lo, mut hi) = (va.min(vb), va.max(vb));
-    let i0 = time.partition_point(|&s| s <= a);
-    for (&tk, &vk) in time[i0..].iter().zip(&speed[i0..]) {
-        if tk >= b {
-            break;
-        }
-        lo = lo.min(vk);
-        hi = hi.max(vk);
-    }
-    (lo, hi)
-}
-
-#[cfg(test)]
-mod tests {
-    use super::speed_band;
-
-    #[test]
-    fn speed_band_of_a_launch() {
-        // 0 until 10 s, then 1 m/s2 to 20 m/s at 30 s.
-        let t = [0.0, 10.0, 30.0, 40.0];
-        let v = [0.0, 0.0, 20.0, 20.0];
-        assert_eq!(speed_band(&t, &v, 5.0, 1.0), (0.0, 0.0));
-        let (lo, hi) = speed_band(&t, &v, 10.5, 1.0);
-        assert!(lo == 0.0 && (hi - 1.5).abs() < 1e-12);
-        let (lo, hi) = speed_band(&t, &v, 20.0, 1.0);
-        assert!((lo - 9.0).abs() < 1e-12 && (hi - 11.0).abs() < 1e-12);
-        // A peak inside the window counts; the ends clamp.
-        let (lo, hi) = speed_band(&t, &v, 29.5, 1.0);
-        assert!((lo - 18.5).abs() < 1e-12 && hi == 20.0);
-        assert_eq!(speed_band(&t, &v, 45.0, 1.0), (20.0, 20.0));
-        assert_eq!(speed_band(&t, &v, -3.0, 1.0), (0.0, 0.0));
     }
 }
