@@ -347,23 +347,22 @@ pub struct GridCell {
     x: f64,
     y: f64,
     axes_key: u64,
+    /// Number of grid values of the table located on.
+    len: usize,
 }
 
 impl GridCell {
     /// The value of `t` at the located point (bilinear, clamped; NaN for NaN input).
     #[inline]
     pub fn eval(&self, t: &Table2D) -> f64 {
-        if t.axes_key != self.axes_key {
+        // The grid size too, so that even a hash collision cannot index off the table.
+        if t.axes_key != self.axes_key || t.z.len() != self.len {
             return t.eval(self.x, self.y);
         }
         let z = &t.z;
         let a = z[self.z00] + self.wy * (z[self.z01] - z[self.z00]);
         let b = z[self.z10] + self.wy * (z[self.z11] - z[self.z10]);
         a + self.wx * (b - a)
-    }
-    /// The located point `(x, y)`.
-    pub fn point(&self) -> (f64, f64) {
-        (self.x, self.y)
     }
 }
 
@@ -465,6 +464,7 @@ impl Table2D {
             x,
             y,
             axes_key: self.axes_key,
+            len: self.z.len(),
         }
     }
 
