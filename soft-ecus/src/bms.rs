@@ -459,10 +459,8 @@ impl Bms {
         let k = 1.0 + p.overcurrent_margin;
         let (dis_lim, chg_lim) = limits.unwrap_or_else(|| {
             (
-                p.discharge_current_limit
-                    .eval(u.soc_pct, u.cell_temp_k - KELVIN),
-                p.charge_current_limit
-                    .eval(u.soc_pct, u.cell_temp_k - KELVIN),
+                self.discharge_limit(u.soc_pct, u.cell_temp_k),
+                self.charge_limit(u.soc_pct, u.cell_temp_k),
             )
         });
         let oc_time = p.overcurrent_time_s;
@@ -559,7 +557,7 @@ impl Bms {
     /// One step: the outputs for the present state, then the update over `dt` seconds.
     pub fn step(&mut self, dt: f64, u: &BmsInputs) -> BmsOutputs {
         let y = self.outputs(u);
-        self.update(dt, u);
+        self.update_with_limits(dt, u, Some((y.discharge_limit_a, y.charge_limit_a)));
         y
     }
 }
