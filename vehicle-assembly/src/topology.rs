@@ -122,6 +122,20 @@ pub struct InputBinding {
     pub window_s: f64,
 }
 
+impl InputBinding {
+    /// Input `to` reads log signal `signal` by `interp`, with no default, delay or window.
+    pub fn new(to: impl Into<String>, signal: impl Into<String>, interp: Interp) -> Self {
+        InputBinding {
+            to: to.into(),
+            signal: signal.into(),
+            interp,
+            default: None,
+            delay_s: 0.0,
+            window_s: 0.0,
+        }
+    }
+}
+
 fn is_zero(v: &f64) -> bool {
     *v == 0.0
 }

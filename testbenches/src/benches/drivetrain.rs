@@ -85,14 +85,11 @@ fn prepare(topo: &mut Topology, log: &Log) -> Result<(), BenchError> {
     if log.has(FRICTION_BRAKE_TORQUE) {
         topo.inputs
             .retain(|b| b.to != "chassis.brake_pedal" && b.to != "chassis.brake_torque");
-        topo.inputs.push(InputBinding {
-            to: "chassis.brake_torque".into(),
-            signal: FRICTION_BRAKE_TORQUE.into(),
-            interp: Interp::Linear,
-            default: None,
-            delay_s: 0.0,
-            window_s: 0.0,
-        });
+        topo.inputs.push(InputBinding::new(
+            "chassis.brake_torque",
+            FRICTION_BRAKE_TORQUE,
+            Interp::Linear,
+        ));
     }
     Ok(())
 }

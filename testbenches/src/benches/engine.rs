@@ -43,14 +43,11 @@ fn prepare(topo: &mut Topology, log: &Log) -> Result<(), BenchError> {
     if log.has("throttle") {
         topo.connections.retain(|c| c.to != "engine.throttle");
         topo.inputs.retain(|b| b.to != "engine.throttle");
-        topo.inputs.push(InputBinding {
-            to: "engine.throttle".into(),
-            signal: "throttle".into(),
-            interp: Interp::Linear,
-            default: None,
-            delay_s: 0.0,
-            window_s: 0.0,
-        });
+        topo.inputs.push(InputBinding::new(
+            "engine.throttle",
+            "throttle",
+            Interp::Linear,
+        ));
         if !log.has("accel_pedal") {
             if let Some(b) = topo.input_binding_mut("ecm.accel_pedal") {
                 b.default = Some(100.0);

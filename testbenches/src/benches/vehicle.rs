@@ -151,14 +151,11 @@ fn prepare_mixed(topo: &mut Topology, log: &Log) -> Result<(), BenchError> {
     pedal_feedforward(topo, log);
     topo.connections.retain(|c| c.to != "mcu.torque_request");
     topo.inputs.retain(|b| b.to != "mcu.torque_request");
-    topo.inputs.push(InputBinding {
-        to: "mcu.torque_request".into(),
-        signal: "motor_torque_cmd".into(),
-        interp: Interp::Linear,
-        default: None,
-        delay_s: 0.0,
-        window_s: 0.0,
-    });
+    topo.inputs.push(InputBinding::new(
+        "mcu.torque_request",
+        "motor_torque_cmd",
+        Interp::Linear,
+    ));
     Ok(())
 }
 
@@ -170,7 +167,7 @@ fn pedal_feedforward(topo: &mut Topology, log: &Log) {
     if !(log.has("accel_pedal") && log.has("brake_pedal")) {
         return;
     }
-    let Some(driver) = topo.components.iter_mut().find(|c| c.id == "driver") else {
+    let Some(driver) = topo.component_mut("driver") else {
         return;
     };
     driver.kind = "driver.pedal_feedforward".into();
@@ -191,12 +188,8 @@ fn pedal_feedforward(topo: &mut Topology, log: &Log) {
         ("driver.brake_ff", "brake_pedal"),
     ] {
         topo.inputs.push(InputBinding {
-            to: port.into(),
-            signal: signal.into(),
-            interp: Interp::Hold,
-            default: None,
             delay_s: -half,
-            window_s: 0.0,
+            ..InputBinding::new(port, signal, Interp::Hold)
         });
     }
 }
@@ -223,12 +216,8 @@ fn prepare_pedals(topo: &mut Topology, log: &Log) -> Result<(), BenchError> {
             _ => continue,
         };
         bindings.push(InputBinding {
-            to: c.to.clone(),
-            signal: signal.into(),
-            interp: Interp::Linear,
-            default: None,
             delay_s: f64::from(c.delay) * dt,
-            window_s: 0.0,
+            ..InputBinding::new(c.to.clone(), signal, Interp::Linear)
         });
     }
     topo.connections
