@@ -123,9 +123,22 @@ impl Driver {
     /// Controller output `u`, % (R2), with the present integrator; meaningless at standstill.
     #[inline]
     pub fn control(&self, v_ref: f64, a_ref: f64, v: f64) -> f64 {
-        self.p.kff_pct_per_m_per_s2 * a_ref
-            + self.p.kp_pct_per_m_per_s * (v_ref - v)
-            + self.integrator
+        self.control_ff(self.p.kff_pct_per_m_per_s2 * a_ref, v_ref, v)
+    }
+
+    /// `u` of R2 with the feed-forward term `ff` (%) in place of `kff * a_ref`.
+    #[inline]
+    fn control_ff(&self, ff: f64, v_ref: f64, v: f64) -> f64 {
+        ff + self.p.kp_pct_per_m_per_s * (v_ref - v) + self.integrator
+    }
+
+    /// The pedals `(accel_pct, brake_pct)` of controller output `u` (R3).
+    #[inline]
+    fn split(&self, u: f64) -> (f64, f64) {
+        (
+            u.clamp(0.0, 100.0),
+            (-self.p.brake_gain * u).clamp(0.0, 100.0),
+        )
     }
 
     /// Pedals `(accel_pct, brake_pct)`, both in 0..100, for reference speed `v_ref` (m/s),
@@ -135,22 +148,25 @@ impl Driver {
         if self.at_standstill(v_ref, v) {
             return (0.0, self.p.stop_brake_pedal_pct);
         }
-        let u = self.control(v_ref, a_ref, v);
-        (
-            u.clamp(0.0, 100.0),
-            (-self.p.brake_gain * u).clamp(0.0, 100.0),
-        )
+        self.split(self.control(v_ref, a_ref, v))
     }
 
     /// Advances the integrator over a step of `dt` seconds with the inputs of the step
     /// (conditional integration, |I| bounded; reset to 0 at standstill).
     #[inline]
     pub fn update(&mut self, dt: f64, v_ref: f64, a_ref: f64, v: f64) {
+        self.update_ff(dt, self.p.kff_pct_per_m_per_s2 * a_ref, v_ref, v);
+    }
+
+    /// [`update`](Driver::update) with the feed-forward term `ff` (%) in place of
+    /// `kff * a_ref`.
+    #[inline]
+    fn update_ff(&mut self, dt: f64, ff: f64, v_ref: f64, v: f64) {
         if self.at_standstill(v_ref, v) {
-            self.integrator = 0.0;
+            self.reset();
             return;
         }
-        let u = self.control(v_ref, a_ref, v);
+        let u = self.control_ff(ff, v_ref, v);
         self.integrate(dt, v_ref - v, u);
     }
 
@@ -293,13 +309,6 @@ impl PedalFeedforwardDriver {
         }
     }
 
-    #[inline]
-    fn control(&self, v_ref: f64, v: f64, accel_ff: f64, brake_ff: f64) -> f64 {
-        self.feedforward(accel_ff, brake_ff)
-            + self.pi.p.kp_pct_per_m_per_s * (v_ref - v)
-            + self.pi.integrator
-    }
-
     /// Pedals `(accel_pct, brake_pct)` for the measured speed `v_ref` (m/s), the vehicle
     /// speed `v` (m/s) and the measured pedals (%). Pure.
     #[inline]
@@ -307,23 +316,16 @@ impl PedalFeedforwardDriver {
         if self.pi.at_standstill(v_ref, v) {
             return (accel_ff.clamp(0.0, 100.0), brake_ff.clamp(0.0, 100.0));
         }
-        let u = self.control(v_ref, v, accel_ff, brake_ff);
-        (
-            u.clamp(0.0, 100.0),
-            (-self.pi.p.brake_gain * u).clamp(0.0, 100.0),
-        )
+        let ff = self.feedforward(accel_ff, brake_ff);
+        self.pi.split(self.pi.control_ff(ff, v_ref, v))
     }
 
     /// Advances the integrator over `dt` seconds (conditional integration as R2, reset at
     /// standstill).
     #[inline]
     pub fn update(&mut self, dt: f64, v_ref: f64, v: f64, accel_ff: f64, brake_ff: f64) {
-        if self.pi.at_standstill(v_ref, v) {
-            self.pi.integrator = 0.0;
-            return;
-        }
-        let u = self.control(v_ref, v, accel_ff, brake_ff);
-        self.pi.integrate(dt, v_ref - v, u);
+        let ff = self.feedforward(accel_ff, brake_ff);
+        self.pi.update_ff(dt, ff, v_ref, v);
     }
 }
 
