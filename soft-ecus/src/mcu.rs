@@ -416,9 +416,15 @@ impl Mcu {
     /// for the ramp. Returns the evaluation (with the flags before the latch).
     pub fn step(&mut self, dt: f64, u: &McuInputs) -> McuOutput {
         let out = self.evaluate(dt, u);
-        self.faults |= out.new_faults;
-        self.last_cmd = out.torque_cmd;
+        self.commit(out.new_faults, out.torque_cmd);
         out
+    }
+
+    /// Latches the faults met in the step and keeps its command for the next ramp.
+    #[inline]
+    fn commit(&mut self, new_faults: u8, torque_cmd: f64) {
+        self.faults |= new_faults;
+        self.last_cmd = torque_cmd;
     }
 
     /// A fault is latched.
@@ -531,8 +537,8 @@ impl Component for Mcu {
         // The step's command is an output already: latch the faults and keep the command
         // (the start of the next ramp) without evaluating the torque curves again.
         let i = read(&u);
-        self.faults |= self.fault_conditions(i.speed, i.dc_voltage, i.motor_temp);
-        self.last_cmd = y[output::torque_cmd.index()];
+        let new_faults = self.fault_conditions(i.speed, i.dc_voltage, i.motor_temp);
+        self.commit(new_faults, y[output::torque_cmd.index()]);
     }
     fn clone_box(&self) -> Box<dyn Component> {
         Box::new(self.clone())
