@@ -619,17 +619,6 @@ impl Engine {
         }
     }
 
-    /// Fuel map lookup (g/s -> kg/s, unscaled).
-    #[inline]
-    fn fuel_map(&self, n: f64, t_b: f64) -> f64 {
-        let t = if self.map_only {
-            t_b.min(self.params.wot_torque.eval(n))
-        } else {
-            t_b
-        };
-        self.params.fuel_rate.eval(n, t).max(0.0) / 1000.0
-    }
-
     /// y = g(x, u): the outputs at the present state for `fuel_on` and `speed_rad_s` (pure).
     pub fn outputs(&self, fuel_on: bool, speed_rad_s: f64) -> EngineOutputs {
         let w = speed_rad_s.max(0.0);
@@ -653,6 +642,16 @@ impl Engine {
             -tf
         };
         let reported_torque = if self.fuelled_prev { t_b } else { -tf };
+        // The fuel-map cell at (N, T): for the fuel and emissions when fuelled, and for the
+        // map-only air flow (located once for both).
+        let cell = (fuelled || (self.map_only && turning)).then(|| {
+            let t = if self.map_only {
+                t_b.min(self.params.wot_torque.eval(n))
+            } else {
+                t_b
+            };
+            self.params.fuel_rate.cell(n, t)
+        });
         let mut o = EngineOutputs {
             torque,
             reported_torque,
@@ -662,27 +661,17 @@ impl Engine {
             } else {
                 self.p_map
             },
-            air_mass_flow: if self.map_only {
-                if turning {
-                    self.fuel_map(n, t_b) * self.afr
-                } else {
-                    0.0
-                }
-            } else {
-                m_i
+            air_mass_flow: match (self.map_only, &cell) {
+                (true, Some(c)) => c.eval(&self.params.fuel_rate).max(0.0) / 1000.0 * self.afr,
+                (true, None) => 0.0,
+                (false, _) => m_i,
             },
             fuel_used: self.fuel_used,
             ..EngineOutputs::default()
         };
-        if fuelled {
+        if let (true, Some(cell)) = (fuelled, cell) {
             let s = self.fuel_scale;
-            let t = if self.map_only {
-                t_b.min(self.params.wot_torque.eval(n))
-            } else {
-                t_b
-            };
-            // One located cell serves the emission maps too (when they share the axes).
-            let cell = self.params.fuel_rate.cell(n, t);
+            // The located cell serves the emission maps too (when they share the axes).
             let m_f = cell.eval(&self.params.fuel_rate).max(0.0) * 1e-3 * s;
             o.fuel_rate = m_f;
             o.fuel_power = m_f * self.lhv;
