@@ -359,7 +359,12 @@ impl GridCell {
         if t.axes_key != self.axes_key || t.z.len() != self.len {
             return t.eval(self.x, self.y);
         }
-        let z = &t.z;
+        self.interpolate(&t.z)
+    }
+
+    /// The bilinear rule on the grid values `z` of the table located on.
+    #[inline(always)]
+    fn interpolate(&self, z: &[f64]) -> f64 {
         let a = z[self.z00] + self.wy * (z[self.z01] - z[self.z00]);
         let b = z[self.z10] + self.wy * (z[self.z11] - z[self.z10]);
         a + self.wx * (b - a)
@@ -480,19 +485,7 @@ impl Table2D {
         if x.is_nan() || y.is_nan() {
             return f64::NAN;
         }
-        let ny = self.y.len();
-        let (i, wx) = self.loc[0].locate(&self.x, x);
-        let (j, wy) = self.loc[1].locate(&self.y, y);
-        let i1 = if self.x.len() > 1 { i + 1 } else { i };
-        let j1 = if ny > 1 { j + 1 } else { j };
-        let z = &self.z;
-        let z00 = z[i * ny + j];
-        let z01 = z[i * ny + j1];
-        let z10 = z[i1 * ny + j];
-        let z11 = z[i1 * ny + j1];
-        let a = z00 + wy * (z01 - z00);
-        let b = z10 + wy * (z11 - z10);
-        a + wx * (b - a)
+        self.cell(x, y).interpolate(&self.z)
     }
 
     /// First axis.
