@@ -1095,13 +1095,21 @@ pub fn diagnose(
     for (k, f) in fitted {
         groups[k].push(f);
     }
-    let mut fits: Vec<Fitted> = groups.into_iter().filter_map(choose_variant).collect();
+    let fits: Vec<Fitted> = groups.into_iter().filter_map(choose_variant).collect();
     // Rank by held-out error with a penalty per parameter.
     let penalty = |f: &Fitted| f.held_cost + 0.01 * f.cand.params().len() as f64;
-    fits.sort_by(|a, b| penalty(a).total_cmp(&penalty(b)));
     // Significant causes first (in that order): a candidate that lowers only signals the
-    // criteria do not credit must not hide one that is significant.
-    fits.sort_by_key(|f| !cause_of(&problem, f, &problem.base, 1.0).significant);
+    // criteria do not credit must not hide one that is significant. One sort; the
+    // significance (which scores the fit) is computed once per candidate.
+    let mut keyed: Vec<(bool, f64, Fitted)> = fits
+        .into_iter()
+        .map(|f| {
+            let insignificant = !cause_of(&problem, &f, &problem.base, 1.0).significant;
+            (insignificant, penalty(&f), f)
+        })
+        .collect();
+    keyed.sort_by(|a, b| a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)));
+    let fits: Vec<Fitted> = keyed.into_iter().map(|(_, _, f)| f).collect();
 
     let base_scored = problem.base.clone();
     let mut causes = Vec::new();
