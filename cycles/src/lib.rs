@@ -355,14 +355,22 @@ impl Cycle {
         Cycle::new(self.name.clone(), time, speed, grade)
     }
 
-    /// The cycle played `n` times back to back (`n` <= 1: unchanged). Each repetition starts one
-    /// first-step interval (`time[1] - time[0]`) after the previous one ends.
+    /// The period of the cycle played back to back, s: its duration plus one first-step
+    /// interval (`time[1] - time[0]`); 0 for a cycle of fewer than two points.
+    pub fn period(&self) -> f64 {
+        if self.time.len() < 2 {
+            return 0.0;
+        }
+        self.duration() + (self.time[1] - self.time[0])
+    }
+
+    /// The cycle played `n` times back to back (`n` <= 1: unchanged). Each repetition starts
+    /// one [`period`](Cycle::period) after the previous one.
     pub fn repeat(&self, n: usize) -> Cycle {
         if n <= 1 || self.time.len() < 2 {
             return self.clone();
         }
-        let t0 = self.time[0];
-        let period = self.duration() + (self.time[1] - t0);
+        let period = self.period();
         let mut c = Cycle {
             name: format!("{}x{n}", self.name),
             time: Vec::with_capacity(self.len() * n),

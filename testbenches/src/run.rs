@@ -264,11 +264,7 @@ pub fn run_vehicle(
     };
     // Repeats read the cycle periodically instead of copying it: memory stays flat.
     let repeats = opts.repeat.max(1);
-    let period = if cycle.time.len() >= 2 {
-        cycle.duration() + (cycle.time[1] - cycle.time[0])
-    } else {
-        0.0
-    };
+    let period = cycle.period();
     let log = cycle.to_log()?;
     let source = LogSource::new(&log);
     let build = BuildOptions {
