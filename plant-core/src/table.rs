@@ -482,6 +482,8 @@ impl Table2D {
     /// NaN for NaN input.
     #[inline]
     pub fn eval(&self, x: f64, y: f64) -> f64 {
+        // The rule of `cell` + `GridCell::eval`, written out: going through a `GridCell`
+        // here costs about 2 % of the vehicle's step (measured).
         if x.is_nan() || y.is_nan() {
             return f64::NAN;
         }
