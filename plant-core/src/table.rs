@@ -483,11 +483,23 @@ impl Table2D {
     #[inline]
     pub fn eval(&self, x: f64, y: f64) -> f64 {
         // The rule of `cell` + `GridCell::eval`, written out: going through a `GridCell`
-        // here costs about 2 % of the vehicle's step (measured).
+        // here cost about 2 % more instructions per vehicle step (measured).
         if x.is_nan() || y.is_nan() {
             return f64::NAN;
         }
-        self.cell(x, y).interpolate(&self.z)
+        let ny = self.y.len();
+        let (i, wx) = self.loc[0].locate(&self.x, x);
+        let (j, wy) = self.loc[1].locate(&self.y, y);
+        let i1 = if self.x.len() > 1 { i + 1 } else { i };
+        let j1 = if ny > 1 { j + 1 } else { j };
+        let z = &self.z;
+        let z00 = z[i * ny + j];
+        let z01 = z[i * ny + j1];
+        let z10 = z[i1 * ny + j];
+        let z11 = z[i1 * ny + j1];
+        let a = z00 + wy * (z01 - z00);
+        let b = z10 + wy * (z11 - z10);
+        a + wx * (b - a)
     }
 
     /// First axis.
