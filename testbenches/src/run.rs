@@ -304,8 +304,6 @@ pub fn run_vehicle(
     };
 
     let mut ref_speed = plant_data::Sampler::new(cycle.time.clone(), cycle.speed.clone());
-    let mut ref_before = ref_speed.clone();
-    let mut ref_after = ref_speed.clone();
     let (mut se2, mut se_max, mut se_max_follow, mut full_pedal) = (0.0f64, 0.0f64, 0.0f64, 0u64);
     let mut se_max_window = 0.0f64;
     let mut e_batt = 0.0f64;
@@ -325,12 +323,8 @@ pub fn run_vehicle(
         let e = (v - ref_speed.linear(tr)) * 3.6;
         se2 += e * e;
         se_max = se_max.max(e.abs());
-        // Only a point that could raise the maximum needs the band, and only off the hull of
-        // the trace at t - 1, t and t + 1, which the band contains (O(1) samplers).
-        let near = (ref_before.linear(tr - 1.0), ref_after.linear(tr + 1.0));
-        let r = v - e / 3.6;
-        let inside = v >= r.min(near.0).min(near.1) && v <= r.max(near.0).max(near.1);
-        if e.abs() > se_max_window && !inside {
+        if e.abs() > se_max_window {
+            // Only a point that could raise the maximum needs the band.
             let (lo, hi) = speed_band(&cycle.time, &cycle.speed, tr, 1.0);
             let d = if v < lo {
                 lo - v
