@@ -1,5 +1,6 @@
 //! [`LogError`]: everything that can go wrong reading a log or a column map.
 
+use plant_core::text::num;
 use thiserror::Error;
 
 /// An error reading a log or a column map. Every variant names the file (or the map), and the
@@ -32,7 +33,7 @@ pub enum LogError {
         value: String,
     },
     /// `time` goes backwards or repeats a value.
-    #[error("{file}: row {row}, column {column}: time {value} s does not increase (previous row: {previous} s)")]
+    #[error("{file}: row {row}, column {column}: time {v} s does not increase (previous row: {p} s)", v = num(*.value), p = num(*.previous))]
     TimeNotIncreasing {
         /// File (or stream) name.
         file: String,
@@ -113,6 +114,41 @@ pub enum LogError {
         /// What is wrong.
         message: String,
     },
+    /// A value outside the plausible range of its signal (after the column map's scaling).
+    #[error("{file}: row {row}, column {column}: {v} {unit} is outside the plausible range {lo}..{hi} {unit} of {signal} (docs/LOG_SCHEMA.md; --allow-implausible accepts it)", v = num(*.value), lo = num(.range.0), hi = num(.range.1))]
+    Implausible {
+        /// File (or stream) name.
+        file: String,
+        /// 1-based line number in the file.
+        row: u64,
+        /// Column header as written in the file (for a mapped signal: the source column and
+        /// the signal it feeds).
+        column: String,
+        /// The LOG_SCHEMA signal.
+        signal: String,
+        /// The value in the signal's canonical unit.
+        value: f64,
+        /// The canonical unit.
+        unit: String,
+        /// The plausible range, canonical unit.
+        range: (f64, f64),
+    },
+    /// Time jumps by more than the allowed multiple of the log's median row interval.
+    #[error("{file}: rows {row_before}-{row}: time jumps {g} s, {r} times the log's median interval of {m} s (the limit is {limit} times; --hold-gaps holds the values across a gap, --split-at-gaps runs each part on its own)", g = num(*.gap_s), m = num(*.median_s), r = num((.gap_s / .median_s).round()))]
+    Gap {
+        /// File (or stream) name.
+        file: String,
+        /// 1-based line number of the row before the gap.
+        row_before: u64,
+        /// 1-based line number of the row after the gap.
+        row: u64,
+        /// The gap, s.
+        gap_s: f64,
+        /// The median row interval of the log, s.
+        median_s: f64,
+        /// The allowed multiple of the median interval.
+        limit: f64,
+    },
     /// A column map that is not valid (bad JSON, unknown `derive`, unknown map name).
     #[error("column map {map}: {message}")]
     InvalidMap {
@@ -153,6 +189,8 @@ impl LogError {
             | LogError::UnknownSignal { file, .. }
             | LogError::DuplicateColumn { file, .. }
             | LogError::Malformed { file, .. }
+            | LogError::Implausible { file, .. }
+            | LogError::Gap { file, .. }
             | LogError::Io { file, .. }
             | LogError::Empty { file, .. } => file,
             LogError::InvalidMap { map, .. } => map,
@@ -166,6 +204,8 @@ impl LogError {
             | LogError::NonFinite { row, .. }
             | LogError::TimeNotIncreasing { row, .. }
             | LogError::MissingTime { row, .. }
+            | LogError::Implausible { row, .. }
+            | LogError::Gap { row, .. }
             | LogError::Malformed { row, .. } => Some(*row),
             _ => None,
         }
@@ -179,6 +219,7 @@ impl LogError {
             | LogError::TimeNotIncreasing { column, .. }
             | LogError::MissingTime { column, .. }
             | LogError::MissingColumn { column, .. }
+            | LogError::Implausible { column, .. }
             | LogError::UnknownUnit { column, .. }
             | LogError::DuplicateColumn { column, .. } => Some(column),
             LogError::MissingSource { source_column, .. } => Some(source_column),

@@ -29,7 +29,7 @@ pub mod signals;
 pub mod writer;
 
 pub use error::LogError;
-pub use log::{grade_from_elevation, Column, Log, Sampler};
+pub use log::{grade_from_elevation, Column, GapPolicy, Log, ReadOptions, Sampler, GAP_LIMIT};
 pub use maps::{ColumnMap, Derive, MapEntry, RepeatedTime};
 pub use reference::{parameter_sets, reference_file, reference_files};
 pub use signals::{signal, signals, Signal};

@@ -13,6 +13,7 @@ use plant_core::Quantity;
 use crate::error::LogError;
 use crate::maps::{ColumnMap, Derive, RepeatedTime};
 use crate::signals::{self, Signal};
+use plant_core::text;
 
 /// One column of a [`Log`] (every column except `time`, which is [`Log::time`]).
 #[derive(Debug, Clone, PartialEq)]
@@ -72,6 +73,51 @@ pub struct Log {
     columns: Vec<Column>,
     /// 1-based line number in the source file of each row (empty for a constructed log).
     lines: Vec<u64>,
+    /// Rows that start a new part of a log split at its gaps ([`GapPolicy::Split`]), ascending,
+    /// never 0; empty for a log in one piece.
+    breaks: Vec<usize>,
+}
+
+/// Largest time step between two rows, as a multiple of the log's median row interval, that
+/// [`GapPolicy::Error`] accepts. The Panasonic 18650PF drive-cycle files log a rest at 60 s
+/// before a cycle logged at 0.1 s (600 times); a 1 h hole in a 0.1 s log is 36,000 times.
+pub const GAP_LIMIT: f64 = 1000.0;
+
+/// What a log reader does with a time gap longer than [`GAP_LIMIT`] times the median row
+/// interval (a logger that stopped, a file joined from two drives).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum GapPolicy {
+    /// An error naming the two rows (the default: a gap bridged by interpolation is silent).
+    #[default]
+    Error,
+    /// The values of the row before the gap hold until the row after it (a row is inserted
+    /// just before the later row), as for a signal that did not change while not logged.
+    Hold,
+    /// The log is kept whole but marked in parts ([`Log::segments`]); a bench runs each part
+    /// from its own first row.
+    Split,
+    /// Rows are taken as they are, a gap interpolated like any interval (identification reads
+    /// rows, not steps: an HPPC test logs its hour-long rests sparsely).
+    Keep,
+}
+
+/// How a log is read: the plausibility check and the gap rule.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct ReadOptions {
+    /// Accept values outside their signal's plausible range ([`Signal::range`]); values must
+    /// still be finite.
+    pub allow_implausible: bool,
+    /// Gaps longer than [`GAP_LIMIT`] median intervals.
+    pub gaps: GapPolicy,
+}
+
+impl ReadOptions {
+    /// Every check off but finiteness: implausible values accepted, gaps kept. For logs the
+    /// program wrote itself and for identification data.
+    pub const PERMISSIVE: ReadOptions = ReadOptions {
+        allow_implausible: true,
+        gaps: GapPolicy::Keep,
+    };
 }
 
 impl Log {
@@ -91,12 +137,24 @@ impl Log {
             time,
             columns: Vec::new(),
             lines: Vec::new(),
+            breaks: Vec::new(),
         })
     }
 
     /// Reads a LOG_SCHEMA CSV file (`.csv`, or `.csv.gz` read transparently), optionally through
-    /// a column map. Errors name the file, row and column.
+    /// a column map, with the default checks ([`ReadOptions::default`]: values inside their
+    /// plausible range, no gap longer than [`GAP_LIMIT`] median intervals). Errors name the
+    /// file, row and column.
     pub fn read(path: &Path, map: Option<&ColumnMap>) -> Result<Log, LogError> {
+        Log::read_with(path, map, &ReadOptions::default())
+    }
+
+    /// [`Log::read`] with the checks of `opts`.
+    pub fn read_with(
+        path: &Path,
+        map: Option<&ColumnMap>,
+        opts: &ReadOptions,
+    ) -> Result<Log, LogError> {
         let name = path.display().to_string();
         let file = File::open(path).map_err(|e| LogError::Io {
             file: name.clone(),
@@ -106,27 +164,131 @@ impl Log {
             .extension()
             .is_some_and(|e| e.eq_ignore_ascii_case("gz"));
         if is_gz {
-            Log::from_reader(
+            Log::from_reader_with(
                 &name,
                 flate2::read::MultiGzDecoder::new(BufReader::new(file)),
                 map,
+                opts,
             )
         } else {
-            Log::from_reader(&name, file, map)
+            Log::from_reader_with(&name, BufReader::new(file), map, opts)
         }
     }
 
-    /// Reads a LOG_SCHEMA CSV stream; `name` is used in error messages and as [`Log::source`].
+    /// Reads a LOG_SCHEMA CSV stream with the default checks (see [`Log::read`]); `name` is
+    /// used in error messages and as [`Log::source`].
     pub fn from_reader<R: Read>(
         name: &str,
         reader: R,
         map: Option<&ColumnMap>,
     ) -> Result<Log, LogError> {
+        Log::from_reader_with(name, reader, map, &ReadOptions::default())
+    }
+
+    /// [`Log::from_reader`] with the checks of `opts`.
+    pub fn from_reader_with<R: Read>(
+        name: &str,
+        reader: R,
+        map: Option<&ColumnMap>,
+        opts: &ReadOptions,
+    ) -> Result<Log, LogError> {
         let raw = RawTable::read(name, reader)?;
-        match map {
-            None => build_plain(name, raw),
-            Some(m) => build_mapped(name, raw, m),
+        let mut log = match map {
+            None => build_plain(name, raw, opts)?,
+            Some(m) => build_mapped(name, raw, m, opts)?,
+        };
+        log.apply_gap_policy(opts.gaps)?;
+        Ok(log)
+    }
+
+    /// Rows where time jumps by more than [`GAP_LIMIT`] times the median row interval: the
+    /// index of the row after each gap, and the median interval (s).
+    pub fn gaps(&self) -> (Vec<usize>, f64) {
+        let n = self.time.len();
+        if n < 3 {
+            return (Vec::new(), 0.0);
         }
+        let mut d: Vec<f64> = self.time.windows(2).map(|w| w[1] - w[0]).collect();
+        let mid = d.len() / 2;
+        let (_, m, _) = d.select_nth_unstable_by(mid, f64::total_cmp);
+        let median = *m;
+        let limit = GAP_LIMIT * median;
+        let rows = (1..n)
+            .filter(|&i| self.time[i] - self.time[i - 1] > limit)
+            .collect();
+        (rows, median)
+    }
+
+    /// The largest interval between two rows: its size (s) and the index of the row after it
+    /// (`None` for a log of one row).
+    pub fn largest_interval(&self) -> Option<(f64, usize)> {
+        (1..self.time.len())
+            .map(|i| (self.time[i] - self.time[i - 1], i))
+            .max_by(|a, b| a.0.total_cmp(&b.0))
+    }
+
+    fn apply_gap_policy(&mut self, policy: GapPolicy) -> Result<(), LogError> {
+        if policy == GapPolicy::Keep {
+            return Ok(());
+        }
+        let (rows, median) = self.gaps();
+        let Some(&first) = rows.first() else {
+            return Ok(());
+        };
+        match policy {
+            GapPolicy::Keep => {}
+            GapPolicy::Error => {
+                return Err(LogError::Gap {
+                    file: self.source.clone(),
+                    row_before: self.line(first - 1),
+                    row: self.line(first),
+                    gap_s: self.time[first] - self.time[first - 1],
+                    median_s: median,
+                    limit: GAP_LIMIT,
+                })
+            }
+            GapPolicy::Split => self.breaks = rows,
+            GapPolicy::Hold => {
+                // One held row just before each row after a gap (a median interval earlier).
+                let n = self.time.len() + rows.len();
+                let mut keep = Vec::with_capacity(n);
+                let mut g = rows.iter().peekable();
+                for i in 0..self.time.len() {
+                    if g.peek() == Some(&&i) {
+                        g.next();
+                        keep.push((i - 1, self.time[i] - median));
+                    }
+                    keep.push((i, self.time[i]));
+                }
+                self.time = keep.iter().map(|&(_, t)| t).collect();
+                for c in &mut self.columns {
+                    c.values = keep.iter().map(|&(i, _)| c.values[i]).collect();
+                }
+                if !self.lines.is_empty() {
+                    self.lines = keep.iter().map(|&(i, _)| self.lines[i]).collect();
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// The 1-based line number of row `i` (as in a file with one header line when the log
+    /// was constructed).
+    fn line(&self, i: usize) -> u64 {
+        self.lines.get(i).copied().unwrap_or(i as u64 + 2)
+    }
+
+    /// The row ranges of the log's parts: one range over every row unless the log was read
+    /// with [`GapPolicy::Split`] and has gaps.
+    pub fn segments(&self) -> Vec<std::ops::Range<usize>> {
+        let mut out = Vec::with_capacity(self.breaks.len() + 1);
+        let mut a = 0;
+        for &b in &self.breaks {
+            out.push(a..b);
+            a = b;
+        }
+        out.push(a..self.time.len());
+        out
     }
 
     /// The column `name` (a signal name, a pass-through column's name, or its full header such
@@ -253,6 +415,12 @@ impl Log {
             } else {
                 self.lines[a..b].to_vec()
             },
+            breaks: self
+                .breaks
+                .iter()
+                .filter(|&&r| r > a && r < b)
+                .map(|&r| r - a)
+                .collect(),
         }
     }
 
@@ -548,13 +716,19 @@ impl RawTable {
             {
                 continue; // blank line
             }
-            if rec.len() > ncol {
+            if rec.len() != ncol {
                 return Err(LogError::Malformed {
                     file: name.to_string(),
                     row: line,
-                    message: format!("{} cells for {} columns", rec.len(), ncol),
+                    message: format!(
+                        "{} cells for {} columns (every row has one cell per column; a signal \
+                         not sampled in a row has an empty cell)",
+                        rec.len(),
+                        ncol
+                    ),
                 });
             }
+            let text = |cell: &[u8]| plant_core::text::clip(String::from_utf8_lossy(cell).trim());
             for (i, col) in cols.iter_mut().enumerate() {
                 let cell = rec.get(i).unwrap_or(b"");
                 match parse_cell(cell) {
@@ -562,8 +736,8 @@ impl RawTable {
                         return Err(LogError::NonFinite {
                             file: name.to_string(),
                             row: line,
-                            column: headers[i].clone(),
-                            value: String::from_utf8_lossy(cell).trim().to_string(),
+                            column: plant_core::text::clip(&headers[i]),
+                            value: text(cell),
                         })
                     }
                     Ok(v) => col.push(v),
@@ -571,8 +745,8 @@ impl RawTable {
                         return Err(LogError::NonNumeric {
                             file: name.to_string(),
                             row: line,
-                            column: headers[i].clone(),
-                            value: String::from_utf8_lossy(cell).trim().to_string(),
+                            column: plant_core::text::clip(&headers[i]),
+                            value: text(cell),
                         })
                     }
                 }
@@ -675,12 +849,53 @@ fn unknown_unit(file: &str, column: &str, unit: &str, quantity: Option<Quantity>
     }
 }
 
-/// Converts a raw column by the header's rules: a table signal to its canonical unit, a
-/// pass-through column unchanged. `None` when never sampled.
+/// Checks one column's values, in the canonical unit of `sig`, before the not-sampled cells are
+/// filled: each finite (a map's scale can overflow) and, unless `opts` allows it, inside the
+/// signal's plausible range. `column` is the name the error shows.
+fn check_values(
+    file: &str,
+    column: &str,
+    sig: &Signal,
+    values: &[f64],
+    lines: &[u64],
+    opts: &ReadOptions,
+) -> Result<(), LogError> {
+    let row = |i: usize| lines.get(i).copied().unwrap_or(i as u64 + 2);
+    for (i, &v) in values.iter().enumerate() {
+        if v.is_nan() {
+            continue;
+        }
+        if v.is_infinite() {
+            return Err(LogError::NonFinite {
+                file: file.into(),
+                row: row(i),
+                column: plant_core::text::clip(column),
+                value: format!("{} {} after the conversion to {}", text::num(v), sig.unit, sig.name),
+            });
+        }
+        if !opts.allow_implausible && !sig.plausible(v) {
+            return Err(LogError::Implausible {
+                file: file.into(),
+                row: row(i),
+                column: plant_core::text::clip(column),
+                signal: sig.name.into(),
+                value: v,
+                unit: sig.unit.into(),
+                range: sig.range,
+            });
+        }
+    }
+    Ok(())
+}
+
+/// Converts a raw column by the header's rules: a table signal to its canonical unit (checked
+/// by [`check_values`]), a pass-through column unchanged. `None` when never sampled.
 fn plain_column(
     file: &str,
     header: &str,
     mut values: Vec<f64>,
+    lines: &[u64],
+    opts: &ReadOptions,
 ) -> Result<Option<Column>, LogError> {
     let (name, unit) = signals::split_header(header);
     match signals::signal(name) {
@@ -691,11 +906,12 @@ fn plain_column(
                     .conversion_from(u)
                     .ok_or_else(|| unknown_unit(file, header, u, Some(s.quantity)))?,
             };
-            if !fill(&mut values) {
-                return Ok(None);
-            }
             if conv != plant_core::units::Conversion::IDENTITY {
                 values.iter_mut().for_each(|v| *v = conv.to_bus(*v));
+            }
+            check_values(file, header, s, &values, lines, opts)?;
+            if !fill(&mut values) {
+                return Ok(None);
             }
             Ok(Some(Column {
                 name: s.name.to_string(),
@@ -720,7 +936,22 @@ fn plain_column(
     }
 }
 
-fn build_plain(file: &str, raw: RawTable) -> Result<Log, LogError> {
+/// Checks the time column's range (an absurd time stamp is a reading error, not a log that
+/// lasts longer than f64 steps can count).
+fn check_time_range(
+    file: &str,
+    column: &str,
+    time: &[f64],
+    lines: &[u64],
+    opts: &ReadOptions,
+) -> Result<(), LogError> {
+    match signals::signal("time") {
+        Some(sig) => check_values(file, column, sig, time, lines, opts),
+        None => Ok(()),
+    }
+}
+
+fn build_plain(file: &str, raw: RawTable, opts: &ReadOptions) -> Result<Log, LogError> {
     let RawTable {
         headers,
         cols,
@@ -746,7 +977,7 @@ fn build_plain(file: &str, raw: RawTable) -> Result<Log, LogError> {
             time = Some((header, t));
             continue;
         }
-        if let Some(col) = plain_column(file, &header, values)? {
+        if let Some(col) = plain_column(file, &header, values, &lines, opts)? {
             if columns.iter().any(|c| c.name == col.name) {
                 return Err(LogError::DuplicateColumn {
                     file: file.into(),
@@ -763,15 +994,22 @@ fn build_plain(file: &str, raw: RawTable) -> Result<Log, LogError> {
         });
     };
     check_time(file, &theader, &time, &lines)?;
+    check_time_range(file, &theader, &time, &lines, opts)?;
     Ok(Log {
         source: file.to_string(),
         time,
         columns,
         lines,
+        breaks: Vec::new(),
     })
 }
 
-fn build_mapped(file: &str, raw: RawTable, map: &ColumnMap) -> Result<Log, LogError> {
+fn build_mapped(
+    file: &str,
+    raw: RawTable,
+    map: &ColumnMap,
+    opts: &ReadOptions,
+) -> Result<Log, LogError> {
     let mut used = vec![false; raw.headers.len()];
     let mut time: Option<(String, Vec<f64>)> = None;
     let mut columns: Vec<Column> = Vec::new();
@@ -802,6 +1040,7 @@ fn build_mapped(file: &str, raw: RawTable, map: &ColumnMap) -> Result<Log, LogEr
         };
         used[src] = true;
         let header = &raw.headers[src];
+        let label = format!("{header} (as {target})");
         let mut values = raw.cols[src].clone();
         let unit = entry.unit.as_deref().or(signals::split_header(header).1);
         if let Some(Derive::GradeFromElevation) = entry.derive {
@@ -872,7 +1111,10 @@ fn build_mapped(file: &str, raw: RawTable, map: &ColumnMap) -> Result<Log, LogEr
                 .iter()
                 .map(|&v| tc.to_bus(v * tconv.0 + tconv.1))
                 .collect();
-            let grade = grade_from_elevation(&t, &speed, &elev, entry.window_m.unwrap_or(50.0));
+            let mut grade =
+                grade_from_elevation(&t, &speed, &elev, entry.window_m.unwrap_or(50.0));
+            entry.clamp_values(&mut grade);
+            check_values(file, &label, sig, &grade, &raw.lines, opts)?;
             columns.push(Column {
                 name: sig.name.into(),
                 unit: sig.unit.into(),
@@ -887,20 +1129,18 @@ fn build_mapped(file: &str, raw: RawTable, map: &ColumnMap) -> Result<Log, LogEr
                 .ok_or_else(|| unknown_unit(&map.name, target, u, Some(sig.quantity)))?,
             None => units::Conversion::IDENTITY,
         };
-        if sig.name == "time" {
-            let t: Vec<f64> = values
-                .iter()
-                .map(|&v| conv.to_bus(v * entry.scale + entry.offset))
-                .collect();
-            time = Some((header.clone(), t));
-            continue;
-        }
-        if !fill(&mut values) {
-            continue;
-        }
         values
             .iter_mut()
             .for_each(|v| *v = conv.to_bus(*v * entry.scale + entry.offset));
+        if sig.name == "time" {
+            time = Some((header.clone(), values));
+            continue;
+        }
+        entry.clamp_values(&mut values);
+        check_values(file, &label, sig, &values, &raw.lines, opts)?;
+        if !fill(&mut values) {
+            continue;
+        }
         columns.push(Column {
             name: sig.name.into(),
             unit: sig.unit.into(),
@@ -932,7 +1172,7 @@ fn build_mapped(file: &str, raw: RawTable, map: &ColumnMap) -> Result<Log, LogEr
             if columns.iter().any(|c| c.name == name) {
                 continue;
             }
-            if let Some(col) = plain_column(file, header, raw.cols[i].clone())? {
+            if let Some(col) = plain_column(file, header, raw.cols[i].clone(), &raw.lines, opts)? {
                 if columns.iter().any(|c| c.name == col.name) {
                     continue;
                 }
@@ -967,11 +1207,13 @@ fn build_mapped(file: &str, raw: RawTable, map: &ColumnMap) -> Result<Log, LogEr
         }
     }
     check_time(file, &theader, &time, &lines)?;
+    check_time_range(file, &theader, &time, &lines, opts)?;
     Ok(Log {
         source: file.to_string(),
         time,
         columns,
         lines,
+        breaks: Vec::new(),
     })
 }
 

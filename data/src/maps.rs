@@ -18,7 +18,8 @@
 //! are read by the plain LOG_SCHEMA rules (a mapped signal wins over an unmapped column of
 //! the same name). `"repeated_time": "keep_last"` (or `"keep_first"`) drops rows that
 //! repeat the previous row's time instead of rejecting the file (time going backwards stays
-//! an error).
+//! an error). `"clamp": [lo, hi]` bounds a signal to a data set's known range before the
+//! plausibility check. The format, field by field: `docs/COLUMN_MAPS.md`.
 //!
 //! Shipped maps ([`ColumnMap::builtin_names`]): `panasonic_18650pf`, `bmw_i3_tum`,
 //! `fastsim_cycle`.
@@ -83,9 +84,25 @@ pub struct MapEntry {
     /// Smoothing window of a derived grade, m of distance (default 50).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub window_m: Option<f64>,
+    /// `[lo, hi]` in the signal's canonical unit: values outside are set to the nearer bound
+    /// before the plausibility check (a data set's known quirk, such as a pedal logged past
+    /// 100 %; say why in `description`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub clamp: Option<[f64; 2]>,
     /// Free text.
     #[serde(default, skip_serializing_if = "String::is_empty")]
     pub description: String,
+}
+
+impl MapEntry {
+    /// Applies [`MapEntry::clamp`] to values in the canonical unit (NaN, not sampled, stays).
+    pub fn clamp_values(&self, values: &mut [f64]) {
+        if let Some([lo, hi]) = self.clamp {
+            for v in values.iter_mut().filter(|v| !v.is_nan()) {
+                *v = v.clamp(lo, hi);
+            }
+        }
+    }
 }
 
 /// What to do with a row whose time equals the previous row's (some real data sets repeat a
@@ -155,6 +172,15 @@ impl ColumnMap {
             })?;
             if !e.scale.is_finite() || !e.offset.is_finite() {
                 return Err(bad(format!("{target}: scale and offset must be finite")));
+            }
+            if let Some([lo, hi]) = e.clamp {
+                if !(lo.is_finite() && hi.is_finite() && lo <= hi) {
+                    return Err(bad(format!(
+                        "{target}: clamp must be [lo, hi] with finite lo <= hi, found [{}, {}]",
+                        plant_core::text::num(lo),
+                        plant_core::text::num(hi)
+                    )));
+                }
             }
             let unit_err = |u: &str, q: Quantity| LogError::UnknownUnit {
                 file: format!("column map {}", self.name),

@@ -13,6 +13,9 @@ pub struct Signal {
     pub unit: &'static str,
     /// Physical quantity, which fixes the accepted units and the SI bus unit.
     pub quantity: Quantity,
+    /// Plausible range in the canonical unit, inclusive: what a road vehicle or a cell test can
+    /// log. A value outside is a reading error or a wrong column map (`docs/LOG_SCHEMA.md`).
+    pub range: (f64, f64),
     /// One-line description, including the sign convention where there is one.
     pub doc: &'static str,
 }
@@ -40,6 +43,11 @@ impl Signal {
         self.quantity.bus_unit()
     }
 
+    /// Whether `canonical` (in the canonical unit) lies inside [`Signal::range`].
+    pub fn plausible(&self, canonical: f64) -> bool {
+        canonical >= self.range.0 && canonical <= self.range.1
+    }
+
     /// Conversion from values in `unit` to this signal's canonical unit, or `None` when `unit`
     /// does not measure this signal's quantity.
     pub fn conversion_from(&self, unit: &str) -> Option<Conversion> {
@@ -54,45 +62,45 @@ fn canonical_conversion(quantity: Quantity, unit: &str) -> Conversion {
 }
 
 macro_rules! table {
-    ($( $name:literal, $unit:literal, $q:ident, $doc:literal; )*) => {
+    ($( $name:literal, $unit:literal, $q:ident, $lo:literal, $hi:literal, $doc:literal; )*) => {
         static SIGNALS: &[Signal] = &[
-            $( Signal { name: $name, unit: $unit, quantity: Quantity::$q, doc: $doc }, )*
+            $( Signal { name: $name, unit: $unit, quantity: Quantity::$q, range: ($lo, $hi), doc: $doc }, )*
         ];
     };
 }
 
 table! {
-    "time", "s", Time, "Time from the start of the log, s; strictly increasing, need not be evenly spaced.";
-    "vehicle_speed", "km/h", Velocity, "Vehicle speed, km/h.";
-    "distance", "km", Length, "Distance travelled, km.";
-    "accel_pedal", "%", Percent, "Accelerator pedal position, 0..100 %.";
-    "accel_pedal_2", "%", Percent, "Second (redundant) accelerator pedal sensor, 0..100 %.";
-    "brake_pedal", "%", Percent, "Brake pedal position, 0..100 %.";
-    "shift_lever", "-", Index, "Shift lever position index.";
-    "road_grade", "%", Percent, "Road grade, % (rise/run * 100, positive uphill).";
-    "ambient_temp", "degC", Temperature, "Ambient air temperature, degC.";
-    "ambient_pressure", "kPa", Pressure, "Ambient air pressure, kPa.";
-    "gear", "-", Index, "Engaged transmission gear (0 = neutral).";
-    "tc_lockup", "-", Flag, "Torque-converter lock-up clutch engaged, 0/1.";
-    "trans_output_speed", "rpm", AngularVelocity, "Transmission output shaft speed, rpm.";
-    "engine_speed", "rpm", AngularVelocity, "Engine crankshaft speed, rpm.";
-    "engine_torque", "Nm", Torque, "Engine brake torque, Nm.";
-    "throttle", "%", Percent, "Throttle plate opening, 0..100 %.";
-    "manifold_pressure", "kPa", Pressure, "Intake manifold absolute pressure, kPa.";
-    "air_mass_flow", "g/s", MassFlow, "Engine intake air mass flow, g/s.";
-    "fuel_rate", "g/s", MassFlow, "Fuel mass flow, g/s.";
-    "fuel_used", "g", Mass, "Cumulative fuel used, g.";
-    "motor_speed", "rpm", AngularVelocity, "Electric machine shaft speed, rpm.";
-    "motor_torque_cmd", "Nm", Torque, "Electric machine torque command, Nm (positive motoring).";
-    "motor_torque", "Nm", Torque, "Electric machine shaft torque, Nm (positive motoring).";
-    "motor_temp", "degC", Temperature, "Electric machine temperature, degC.";
-    "mcu_dc_current", "A", Current, "Motor controller DC-link current, A (positive drawn from the bus).";
-    "battery_current", "A", Current, "Battery pack current, A (positive discharging).";
-    "battery_voltage", "V", Voltage, "Battery pack terminal voltage, V.";
-    "battery_soc", "%", Percent, "Battery state of charge, 0..100 %.";
-    "battery_temp", "degC", Temperature, "Battery (cell) temperature, degC.";
-    "dcdc_current", "A", Current, "DC/DC converter HV-side current, A (positive drawn from the bus).";
-    "hsc_mode", "-", Index, "Hybrid supervisory controller mode: 0 off, 1 CD, 2 CS, 3 engine only, 4 EV.";
+    "time", "s", Time, -1e10, 1e10, "Time from the start of the log, s; strictly increasing, need not be evenly spaced.";
+    "vehicle_speed", "km/h", Velocity, 0.0, 500.0, "Vehicle speed, km/h.";
+    "distance", "km", Length, 0.0, 2e6, "Distance travelled, km.";
+    "accel_pedal", "%", Percent, 0.0, 100.0, "Accelerator pedal position, 0..100 %.";
+    "accel_pedal_2", "%", Percent, 0.0, 100.0, "Second (redundant) accelerator pedal sensor, 0..100 %.";
+    "brake_pedal", "%", Percent, 0.0, 100.0, "Brake pedal position, 0..100 %.";
+    "shift_lever", "-", Index, 0.0, 3.0, "Shift lever position index.";
+    "road_grade", "%", Percent, -50.0, 50.0, "Road grade, % (rise/run * 100, positive uphill).";
+    "ambient_temp", "degC", Temperature, -60.0, 70.0, "Ambient air temperature, degC.";
+    "ambient_pressure", "kPa", Pressure, 40.0, 120.0, "Ambient air pressure, kPa.";
+    "gear", "-", Index, -1.0, 12.0, "Engaged transmission gear (0 = neutral).";
+    "tc_lockup", "-", Flag, 0.0, 1.0, "Torque-converter lock-up clutch engaged, 0/1.";
+    "trans_output_speed", "rpm", AngularVelocity, -3000.0, 15000.0, "Transmission output shaft speed, rpm.";
+    "engine_speed", "rpm", AngularVelocity, 0.0, 12000.0, "Engine crankshaft speed, rpm.";
+    "engine_torque", "Nm", Torque, -1000.0, 3000.0, "Engine brake torque, Nm.";
+    "throttle", "%", Percent, 0.0, 100.0, "Throttle plate opening, 0..100 %.";
+    "manifold_pressure", "kPa", Pressure, 0.0, 400.0, "Intake manifold absolute pressure, kPa.";
+    "air_mass_flow", "g/s", MassFlow, 0.0, 2000.0, "Engine intake air mass flow, g/s.";
+    "fuel_rate", "g/s", MassFlow, 0.0, 200.0, "Fuel mass flow, g/s.";
+    "fuel_used", "g", Mass, 0.0, 1e7, "Cumulative fuel used, g.";
+    "motor_speed", "rpm", AngularVelocity, -30000.0, 30000.0, "Electric machine shaft speed, rpm.";
+    "motor_torque_cmd", "Nm", Torque, -5000.0, 5000.0, "Electric machine torque command, Nm (positive motoring).";
+    "motor_torque", "Nm", Torque, -5000.0, 5000.0, "Electric machine shaft torque, Nm (positive motoring).";
+    "motor_temp", "degC", Temperature, -60.0, 250.0, "Electric machine temperature, degC.";
+    "mcu_dc_current", "A", Current, -2000.0, 2000.0, "Motor controller DC-link current, A (positive drawn from the bus).";
+    "battery_current", "A", Current, -2000.0, 2000.0, "Battery pack current, A (positive discharging).";
+    "battery_voltage", "V", Voltage, 0.0, 1500.0, "Battery pack terminal voltage, V.";
+    "battery_soc", "%", Percent, 0.0, 100.0, "Battery state of charge, 0..100 %.";
+    "battery_temp", "degC", Temperature, -60.0, 150.0, "Battery (cell) temperature, degC.";
+    "dcdc_current", "A", Current, -2000.0, 2000.0, "DC/DC converter HV-side current, A (positive drawn from the bus).";
+    "hsc_mode", "-", Index, 0.0, 4.0, "Hybrid supervisory controller mode: 0 off, 1 CD, 2 CS, 3 engine only, 4 EV.";
 }
 
 /// Every signal of the LOG_SCHEMA table, in table order (`time` first).

@@ -4,7 +4,7 @@
 use std::io::Write;
 use std::path::Path;
 
-use plant_data::{ColumnMap, Log, LogError, LogWriter, Sampler};
+use plant_data::{ColumnMap, GapPolicy, Log, LogError, LogWriter, ReadOptions, Sampler};
 use proptest::prelude::*;
 
 fn read(text: &str) -> Result<Log, LogError> {
@@ -145,8 +145,13 @@ fn zero_order_hold_and_leading_gap() {
     assert_eq!(log.len(), 5);
     assert_eq!(log.duration(), 4.0);
     assert_eq!(log.line_of(0), Some(2));
-    // Short rows: the missing trailing cells are not sampled.
-    let log = read("time,a,b\n0,1,2\n1\n2,3\n").unwrap();
+    // A short row is an error naming it (a cell not sampled is an empty cell, not a missing one).
+    let e = read("time,a,b\n0,1,2\n1\n2,3\n").unwrap_err();
+    assert!(
+        matches!(&e, LogError::Malformed { row: 3, message, .. } if message.contains("1 cells for 3 columns")),
+        "{e}"
+    );
+    let log = read("time,a,b\n0,1,2\n1,,\n2,3,\n").unwrap();
     assert_eq!(log.values("a").unwrap(), &[1.0, 1.0, 3.0]);
     assert_eq!(log.values("b").unwrap(), &[2.0, 2.0, 2.0]);
 }
@@ -156,14 +161,14 @@ fn unit_conversion() {
     let log = read(
         "time[ms],vehicle_speed[mph],ambient_temp[degF],battery_temp[K],motor_speed[rad/s],distance[mi],\
          ambient_pressure[bar],fuel_rate[kg/h],fuel_used[kg],accel_pedal[-],x[kW],y\n\
-         0,10,212,300,100,1,1,3.6,1,0.5,2,3\n\
+         0,10,122,300,100,1,1,3.6,1,0.5,2,3\n\
          500,20,32,273.15,0,2,1,3.6,1,0.5,2,3\n",
     )
     .unwrap();
     assert_eq!(log.time, vec![0.0, 0.5]);
     let v = |n: &str| log.values(n).unwrap().to_vec();
     assert!(close(v("vehicle_speed")[0], 16.09344, 1e-9));
-    assert!(close(v("ambient_temp")[0], 100.0, 1e-9) && close(v("ambient_temp")[1], 0.0, 1e-9));
+    assert!(close(v("ambient_temp")[0], 50.0, 1e-9) && close(v("ambient_temp")[1], 0.0, 1e-9));
     assert!(close(v("battery_temp")[0], 26.85, 1e-9));
     assert!(close(v("motor_speed")[0], 954.929_658_551_372, 1e-9));
     assert!(close(v("distance")[1], 3.218_688, 1e-12));
@@ -486,9 +491,14 @@ fn other_measured_files_read() {
         "pan18650pf_0C_hppc.csv.gz",
         "pan18650pf_n20C_trise_us06.csv.gz",
     ] {
-        let log = Log::read(
+        // HPPC tests log their hour-long rests sparsely: read as identification reads them.
+        let log = Log::read_with(
             &measured(&format!("battery_panasonic_18650pf/{f}")),
             Some(&pan),
+            &ReadOptions {
+                gaps: GapPolicy::Keep,
+                ..Default::default()
+            },
         )
         .unwrap();
         log.require(&["battery_voltage", "battery_current"])
@@ -543,7 +553,7 @@ proptest! {
             }
             w.finish().unwrap();
         }
-        let log = Log::from_reader("rt.csv", buf.as_slice(), None).unwrap();
+        let log = Log::from_reader_with("rt.csv", buf.as_slice(), None, &ReadOptions::PERMISSIVE).unwrap();
         prop_assert_eq!(&log.time, &time);
         for (name, col) in names.iter().zip(&cols) {
             // Expected: zero-order hold with the leading gap backfilled; never sampled = absent.
@@ -606,4 +616,119 @@ fn bmw_grade_stats() {
         eprintln!("{trip}: mean |grade| {mean_abs:.2} %, max {max:.1} %");
         assert!(mean_abs < 6.0, "{trip}: mean |grade| {mean_abs}");
     }
+}
+
+#[test]
+fn implausible_values_name_row_column_and_range() {
+    // A current of 1e30 A, a SOC of 150 %, a grade of 1e6 %: each an error naming where.
+    for (text, row, column, signal) in [
+        ("time,battery_current\n0,1\n1,1e30\n", 3, "battery_current", "battery_current"),
+        ("time,battery_soc\n0,150\n", 2, "battery_soc", "battery_soc"),
+        ("time,road_grade[-]\n0,0\n1,0\n2,1e4\n", 4, "road_grade[-]", "road_grade"),
+        ("time,vehicle_speed\n0,0\n1,-3\n", 3, "vehicle_speed", "vehicle_speed"),
+        ("time\n1e308\n", 2, "time", "time"),
+    ] {
+        let e = read(text).unwrap_err();
+        assert!(
+            matches!(&e, LogError::Implausible { row: r, column: c, signal: s, .. }
+                if *r == row && c == column && s == signal),
+            "{text:?}: {e}"
+        );
+        let msg = e.to_string();
+        assert!(msg.contains("plausible range") && msg.len() < 300, "{msg}");
+        // Allowed on request: the values are read as written.
+        let opts = ReadOptions {
+            allow_implausible: true,
+            ..Default::default()
+        };
+        Log::from_reader_with("t.csv", text.as_bytes(), None, &opts).unwrap();
+    }
+    // The map's scaling comes first: a sign flip of a negative speed column is plausible, a
+    // scale of 1e308 overflows (not finite even when implausible values are allowed).
+    let map = ColumnMap::from_json(
+        "m",
+        r#"{"name":"m","columns":{"time":{"from":"t"},"vehicle_speed":{"from":"v","scale":-1},
+            "battery_current":{"from":"i","scale":1e308}}}"#,
+    )
+    .unwrap();
+    let e = Log::from_reader("m.csv", "t,v,i\n0,-5,1\n1,-6,10\n".as_bytes(), Some(&map))
+        .unwrap_err();
+    assert!(
+        matches!(&e, LogError::Implausible { row: 2, column, .. } if column == "i (as battery_current)"),
+        "{e}"
+    );
+    let e = Log::from_reader_with(
+        "m.csv",
+        "t,v,i\n0,-5,1\n1,-6,10\n".as_bytes(),
+        Some(&map),
+        &ReadOptions::PERMISSIVE,
+    )
+    .unwrap_err();
+    assert!(matches!(&e, LogError::NonFinite { row: 3, .. }), "{e}");
+    // A clamp bounds a data set's known quirk before the check.
+    let map = ColumnMap::from_json(
+        "m",
+        r#"{"name":"m","columns":{"time":{"from":"t"},"accel_pedal":{"from":"p","clamp":[0,100]}}}"#,
+    )
+    .unwrap();
+    let log = Log::from_reader("m.csv", "t,p\n0,50\n1,135\n".as_bytes(), Some(&map)).unwrap();
+    assert_eq!(log.values("accel_pedal").unwrap(), &[50.0, 100.0]);
+    assert!(ColumnMap::from_json(
+        "m",
+        r#"{"name":"m","columns":{"accel_pedal":{"from":"p","clamp":[5,1]}}}"#
+    )
+    .is_err());
+    // Every plausible range holds the signal's own everyday values and excludes absurd ones.
+    for s in plant_data::signals() {
+        assert!(s.range.0 < s.range.1, "{}", s.name);
+        assert!(!s.plausible(1e30) && !s.plausible(-1e30), "{}", s.name);
+    }
+}
+
+#[test]
+fn gaps_are_errors_unless_held_or_split() {
+    // 0.1 s rows with a 1 h hole after row 5 (line 6).
+    let mut text = String::from("time,battery_current\n");
+    for i in 0..10 {
+        let t = if i < 5 { i as f64 * 0.1 } else { 3600.0 + i as f64 * 0.1 };
+        text.push_str(&format!("{t},{}\n", i));
+    }
+    let e = read(&text).unwrap_err();
+    assert!(
+        matches!(&e, LogError::Gap { row_before: 6, row: 7, .. }),
+        "{e}"
+    );
+    assert!(e.to_string().contains("--hold-gaps"), "{e}");
+    let opts = |gaps| ReadOptions {
+        gaps,
+        ..Default::default()
+    };
+    // Hold: one row inserted before the row after the gap, with the values before it.
+    let log = Log::from_reader_with("t.csv", text.as_bytes(), None, &opts(GapPolicy::Hold)).unwrap();
+    assert_eq!(log.len(), 11);
+    assert_eq!(log.values("battery_current").unwrap()[5], 4.0);
+    assert!((log.time[5] - (log.time[6] - 0.1)).abs() < 1e-9);
+    assert!((log.linear_at("battery_current", 1800.0).unwrap() - 4.0).abs() < 1e-12);
+    // Split: the rows as they are, in two parts; a slice keeps the parts it holds.
+    let log =
+        Log::from_reader_with("t.csv", text.as_bytes(), None, &opts(GapPolicy::Split)).unwrap();
+    assert_eq!(log.len(), 10);
+    assert_eq!(log.segments(), vec![0..5, 5..10]);
+    assert_eq!(log.slice(2, 8).segments(), vec![0..3, 3..6]);
+    assert_eq!(log.slice(5, 10).segments(), vec![0..5]);
+    // Keep: as before.
+    let log = Log::from_reader_with("t.csv", text.as_bytes(), None, &opts(GapPolicy::Keep)).unwrap();
+    assert_eq!(log.segments(), vec![0..10]);
+    // An uneven log within the limit is no gap.
+    let log = read("time,a\n0,1\n0.1,1\n0.2,1\n30,1\n30.1,1\n").unwrap();
+    assert_eq!(log.gaps().0, Vec::<usize>::new());
+}
+
+#[test]
+fn long_cells_are_quoted_short() {
+    let cell = "x".repeat(20_000);
+    let e = read(&format!("time,a\n0,{cell}\n")).unwrap_err();
+    let msg = e.to_string();
+    assert!(msg.len() < 200, "{} bytes", msg.len());
+    assert!(msg.contains("row 2") && msg.contains("column a"), "{msg}");
 }

@@ -25,6 +25,7 @@ pub mod port;
 pub mod quantity;
 pub mod registry;
 pub mod table;
+pub mod text;
 pub mod units;
 
 pub use component::{Component, StepCtx};

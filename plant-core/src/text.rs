@@ -1,0 +1,97 @@
+//! Text for messages a user reads: numbers in a readable width and quoted text clipped to a
+//! bounded length, so that an error naming a bad cell or value stays one short line whatever
+//! the input held.
+
+/// Longest quoted text an error message shows, in characters (longer text is clipped with `...`).
+pub const MAX_QUOTED: usize = 80;
+
+/// A number for a message: plain decimal between 1e-4 and 1e9 in magnitude (shortest text that
+/// round-trips), scientific notation outside (`1e308`, not 309 digits); `NaN`, `inf`, `-inf`
+/// as such.
+pub fn num(v: f64) -> String {
+    if !v.is_finite() {
+        return if v.is_nan() {
+            "NaN".into()
+        } else if v > 0.0 {
+            "inf".into()
+        } else {
+            "-inf".into()
+        };
+    }
+    let a = v.abs();
+    if a == 0.0 || (1e-4..1e9).contains(&a) {
+        format!("{v}")
+    } else {
+        format!("{v:e}")
+    }
+}
+
+/// `text` clipped to [`MAX_QUOTED`] characters (the first 77 and `...`).
+pub fn clip(text: &str) -> String {
+    clip_to(text, MAX_QUOTED)
+}
+
+/// `text` clipped to `max` characters (at least 4): the first `max - 3` characters and `...`.
+pub fn clip_to(text: &str, max: usize) -> String {
+    let max = max.max(4);
+    if text.chars().count() <= max {
+        return text.to_string();
+    }
+    let mut s: String = text.chars().take(max - 3).collect();
+    s.push_str("...");
+    s
+}
+
+/// Every double-quoted run of `message` longer than [`MAX_QUOTED`] characters clipped (for
+/// messages built by other crates, such as serde's `invalid type: string "..."`).
+pub fn clip_quoted(message: &str) -> String {
+    let mut out = String::with_capacity(message.len().min(4096));
+    let mut rest = message;
+    while let Some(i) = rest.find('"') {
+        out.push_str(&rest[..=i]);
+        rest = &rest[i + 1..];
+        match rest.find('"') {
+            Some(j) => {
+                out.push_str(&clip(&rest[..j]));
+                out.push('"');
+                rest = &rest[j + 1..];
+            }
+            None => {
+                out.push_str(&clip(rest));
+                rest = "";
+            }
+        }
+    }
+    out.push_str(rest);
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn numbers_stay_short() {
+        assert_eq!(num(1e308), "1e308");
+        assert_eq!(num(-2.5e-7), "-2.5e-7");
+        assert_eq!(num(12.25), "12.25");
+        assert_eq!(num(0.0), "0");
+        assert_eq!(num(f64::NAN), "NaN");
+        assert_eq!(num(f64::NEG_INFINITY), "-inf");
+        assert!(num(123456789.0).len() < 12);
+    }
+
+    #[test]
+    fn quoted_text_is_clipped() {
+        let long = "x".repeat(20_000);
+        let m = clip_quoted(&format!("a.json: invalid type: string \"{long}\", expected f64"));
+        assert!(m.len() < 200, "{m}");
+        assert!(m.ends_with("\", expected f64"), "{m}");
+        assert_eq!(clip_quoted("no quotes"), "no quotes");
+        assert_eq!(clip_quoted("\"short\""), "\"short\"");
+        let unterminated = clip_quoted(&format!("x \"{long}"));
+        assert!(unterminated.len() < 100);
+        assert_eq!(clip_to("abcdef", 5), "ab...");
+        assert_eq!(clip("é".repeat(100).as_str()).chars().count(), 80);
+    }
+}
