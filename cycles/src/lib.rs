@@ -15,7 +15,8 @@
 
 use std::path::Path;
 
-use plant_data::{ColumnMap, Log, LogError, Sampler};
+use plant_core::text::num;
+use plant_data::{ColumnMap, Log, LogError, ReadOptions, Sampler};
 use thiserror::Error;
 
 /// An error building, reading or transforming a cycle.
@@ -129,11 +130,13 @@ impl Cycle {
             speed,
             grade,
         };
-        c.check(&|i| i as u64 + 1)?;
+        c.check(&|i| i as u64 + 1, true)?;
         Ok(c)
     }
 
-    fn check(&self, row: &dyn Fn(usize) -> u64) -> Result<(), CycleError> {
+    /// Checks lengths, finiteness, increasing time, non-negative speed and, when `plausible`,
+    /// the LOG_SCHEMA plausible ranges of time, speed and grade (`docs/LOG_SCHEMA.md`).
+    fn check(&self, row: &dyn Fn(usize) -> u64, plausible: bool) -> Result<(), CycleError> {
         let file = &self.name;
         let n = self.time.len();
         let grade_len = self.grade.as_ref().map_or(n, Vec::len);
@@ -159,30 +162,57 @@ impl Cycle {
             row: row(i),
             message,
         };
+        let range = |name: &str| {
+            plant_data::signal(name)
+                .map(|s| s.range)
+                .unwrap_or((f64::NEG_INFINITY, f64::INFINITY))
+        };
+        let (t_range, v_range, g_range) =
+            (range("time"), range("vehicle_speed"), range("road_grade"));
+        let outside = |x: f64, r: (f64, f64)| plausible && !(x >= r.0 && x <= r.1);
+        let implausible = |what: &str, x: f64, unit: &str, r: (f64, f64)| {
+            format!(
+                "{what} {} {unit} is outside the plausible range {}..{} {unit} \
+                 (docs/LOG_SCHEMA.md; --allow-implausible accepts it)",
+                num(x),
+                num(r.0),
+                num(r.1)
+            )
+        };
         for i in 0..n {
             let t = self.time[i];
             if !t.is_finite() {
-                return Err(bad(i, format!("time {t} is not finite")));
+                return Err(bad(i, format!("time {} is not finite", num(t))));
+            }
+            if outside(t, t_range) {
+                return Err(bad(i, implausible("time", t, "s", t_range)));
             }
             if i > 0 && t <= self.time[i - 1] {
                 return Err(bad(
                     i,
                     format!(
-                        "time {t} s does not increase (previous {} s)",
-                        self.time[i - 1]
+                        "time {} s does not increase (previous {} s)",
+                        num(t),
+                        num(self.time[i - 1])
                     ),
                 ));
             }
             let v = self.speed[i];
             if !v.is_finite() {
-                return Err(bad(i, format!("speed {v} is not finite")));
+                return Err(bad(i, format!("speed {} is not finite", num(v))));
             }
             if v < 0.0 {
-                return Err(bad(i, format!("speed {:.3} km/h is negative", v * 3.6)));
+                return Err(bad(i, format!("speed {} km/h is negative", num(v * 3.6))));
+            }
+            if outside(v * 3.6, v_range) {
+                return Err(bad(i, implausible("speed", v * 3.6, "km/h", v_range)));
             }
             if let Some(g) = &self.grade {
                 if !g[i].is_finite() {
-                    return Err(bad(i, format!("grade {} is not finite", g[i])));
+                    return Err(bad(i, format!("grade {} is not finite", num(g[i]))));
+                }
+                if outside(g[i], g_range) {
+                    return Err(bad(i, implausible("grade", g[i], "%", g_range)));
                 }
             }
         }
@@ -218,24 +248,43 @@ impl Cycle {
     /// `road_grade`, or a FASTSim cycle file (`cycSecs`, `cycMps`, `cycGrade`). Errors name the
     /// file and row.
     pub fn from_csv(path: &Path) -> Result<Cycle, CycleError> {
-        match Log::read(path, None) {
-            Ok(log) => Cycle::from_log(&log),
+        Cycle::from_csv_with(path, None, &ReadOptions::default())
+    }
+
+    /// Reads a cycle from a file through a column map (see [`plant_data::maps`]).
+    pub fn from_csv_with_map(path: &Path, map: &ColumnMap) -> Result<Cycle, CycleError> {
+        Cycle::from_csv_with(path, Some(map), &ReadOptions::default())
+    }
+
+    /// Reads a cycle from a file, through `map` when given (else as [`Cycle::from_csv`]:
+    /// LOG_SCHEMA or FASTSim), with the reader's checks `opts` (plausible ranges, gaps). A
+    /// measured log is a cycle: its `vehicle_speed` and `road_grade`.
+    pub fn from_csv_with(
+        path: &Path,
+        map: Option<&ColumnMap>,
+        opts: &ReadOptions,
+    ) -> Result<Cycle, CycleError> {
+        if let Some(m) = map {
+            return Cycle::from_log_with(&Log::read_with(path, Some(m), opts)?, opts);
+        }
+        match Log::read_with(path, None, opts) {
+            Ok(log) => Cycle::from_log_with(&log, opts),
             Err(LogError::MissingColumn { column, .. }) if column == "time" => {
-                let log = Log::read(path, Some(&fastsim_map()?))?;
-                Cycle::from_log(&log)
+                let log = Log::read_with(path, Some(&fastsim_map()?), opts)?;
+                Cycle::from_log_with(&log, opts)
             }
             Err(e) => Err(e.into()),
         }
     }
 
-    /// Reads a cycle from a file through a column map (see [`plant_data::maps`]).
-    pub fn from_csv_with_map(path: &Path, map: &ColumnMap) -> Result<Cycle, CycleError> {
-        Cycle::from_log(&Log::read(path, Some(map))?)
-    }
-
     /// The cycle of a log: `vehicle_speed` (required) and `road_grade` when present. The name
     /// is the file stem of [`Log::source`]. Errors name the row of the log's file.
     pub fn from_log(log: &Log) -> Result<Cycle, CycleError> {
+        Cycle::from_log_with(log, &ReadOptions::default())
+    }
+
+    /// [`Cycle::from_log`], with the plausible ranges checked unless `opts` allows otherwise.
+    pub fn from_log_with(log: &Log, opts: &ReadOptions) -> Result<Cycle, CycleError> {
         log.require(&["vehicle_speed"])?;
         let kmh = log.values("vehicle_speed").unwrap_or(&[]);
         let speed: Vec<f64> = kmh.iter().map(|v| v / 3.6).collect();
@@ -246,30 +295,45 @@ impl Cycle {
             speed,
             grade,
         };
-        c.check(&|i| log.line_of(i).unwrap_or(i as u64 + 1))
-            .map_err(|e| match e {
-                CycleError::Invalid { row, message, .. } => CycleError::Invalid {
-                    file: log.source.clone(),
-                    row,
-                    message,
-                },
-                CycleError::Unusable { message, .. } => CycleError::Unusable {
-                    file: log.source.clone(),
-                    message,
-                },
-                e => e,
-            })?;
+        c.check(
+            &|i| log.line_of(i).unwrap_or(i as u64 + 1),
+            !opts.allow_implausible,
+        )
+        .map_err(|e| match e {
+            CycleError::Invalid { row, message, .. } => CycleError::Invalid {
+                file: log.source.clone(),
+                row,
+                message,
+            },
+            CycleError::Unusable { message, .. } => CycleError::Unusable {
+                file: log.source.clone(),
+                message,
+            },
+            e => e,
+        })?;
         Ok(c)
     }
 
     /// A shipped cycle by name, or else a cycle file at the path `name_or_path`.
     pub fn load(name_or_path: &str) -> Result<Cycle, CycleError> {
-        if let Some(c) = Cycle::builtin(name_or_path) {
-            return Ok(c);
+        Cycle::load_with(name_or_path, None, &ReadOptions::default())
+    }
+
+    /// A shipped cycle by name, or else a cycle file read through `map` (when given) with the
+    /// reader's checks `opts`.
+    pub fn load_with(
+        name_or_path: &str,
+        map: Option<&ColumnMap>,
+        opts: &ReadOptions,
+    ) -> Result<Cycle, CycleError> {
+        if map.is_none() {
+            if let Some(c) = Cycle::builtin(name_or_path) {
+                return Ok(c);
+            }
         }
         let path = Path::new(name_or_path);
         if path.is_file() {
-            return Cycle::from_csv(path);
+            return Cycle::from_csv_with(path, map, opts);
         }
         Err(CycleError::Unknown {
             name: name_or_path.to_string(),

@@ -4,7 +4,7 @@
 use std::path::PathBuf;
 
 use plant_cycles::{Cycle, CycleError};
-use plant_data::{Log, LogError};
+use plant_data::{Log, LogError, ReadOptions};
 
 fn tmp(name: &str, text: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("plant_cycles_{}", std::process::id()));
@@ -43,11 +43,38 @@ fn bad_cycles_name_the_row() {
     let p = tmp("neg.csv", "time,vehicle_speed\n0,0\n1,5\n2,-3\n");
     let e = Cycle::from_csv(&p).unwrap_err();
     assert!(
+        matches!(&e, CycleError::Log(LogError::Implausible { row: 4, file, .. }) if file.ends_with("neg.csv")),
+        "{e}"
+    );
+    // Read past the plausibility check, the cycle still refuses a negative speed.
+    let e = Cycle::from_csv_with(&p, None, &ReadOptions::PERMISSIVE).unwrap_err();
+    assert!(
         matches!(&e, CycleError::Invalid { row: 4, file, .. } if file.ends_with("neg.csv")),
         "{e}"
     );
     assert!(
         e.to_string().contains("row 4") && e.to_string().contains("negative"),
+        "{e}"
+    );
+    // Implausible speed and grade, in a file or built: errors naming the row.
+    let p = tmp("grade.csv", "time,vehicle_speed,road_grade\n0,0,0\n1,5,1e6\n");
+    let e = Cycle::from_csv(&p).unwrap_err();
+    assert!(
+        matches!(&e, CycleError::Log(LogError::Implausible { row: 3, .. })),
+        "{e}"
+    );
+    let e = Cycle::new("x", vec![0.0, 1.0], vec![0.0, 1e4], None).unwrap_err();
+    assert!(
+        matches!(&e, CycleError::Invalid { row: 2, message, .. } if message.contains("plausible")),
+        "{e}"
+    );
+    let e = Cycle::new("x", vec![0.0, 1.0], vec![0.0, 1.0], Some(vec![0.0, -80.0])).unwrap_err();
+    assert!(matches!(&e, CycleError::Invalid { row: 2, .. }), "{e}");
+    // A gap of 1e9 s in a 1 s cycle is an error naming the rows.
+    let p = tmp("gap.csv", "time,vehicle_speed\n0,0\n1,5\n2,5\n1000000000,5\n");
+    let e = Cycle::from_csv(&p).unwrap_err();
+    assert!(
+        matches!(&e, CycleError::Log(LogError::Gap { row_before: 4, row: 5, .. })),
         "{e}"
     );
     let p = tmp("back.csv", "time,vehicle_speed\n0,0\n2,5\n1,3\n");
