@@ -22,6 +22,7 @@
 //! ```
 
 pub mod error;
+pub mod files;
 pub mod log;
 pub mod maps;
 pub mod reference;
@@ -29,8 +30,9 @@ pub mod signals;
 pub mod writer;
 
 pub use error::LogError;
+pub use files::{check_outputs, write_atomic, AtomicFile};
 pub use log::{grade_from_elevation, Column, GapPolicy, Log, ReadOptions, Sampler, GAP_LIMIT};
 pub use maps::{ColumnMap, Derive, MapEntry, RepeatedTime};
 pub use reference::{parameter_sets, reference_file, reference_files};
 pub use signals::{signal, signals, Signal};
-pub use writer::LogWriter;
+pub use writer::{LogWriter, Precision, OUTPUT_PRECISION};

@@ -76,6 +76,9 @@ pub struct Log {
     /// Rows that start a new part of a log split at its gaps ([`GapPolicy::Split`]), ascending,
     /// never 0; empty for a log in one piece.
     breaks: Vec<usize>,
+    /// Per column read from a file: the row of its first sampled value (the rows before hold
+    /// it backfilled). Absent for a constructed column: row 0.
+    first_rows: Vec<(String, usize)>,
 }
 
 /// Largest time step between two rows, as a multiple of the log's median row interval, that
@@ -138,6 +141,7 @@ impl Log {
             columns: Vec::new(),
             lines: Vec::new(),
             breaks: Vec::new(),
+            first_rows: Vec::new(),
         })
     }
 
@@ -259,6 +263,9 @@ impl Log {
                         keep.push((i - 1, self.time[i] - median));
                     }
                     keep.push((i, self.time[i]));
+                }
+                for (_, f) in &mut self.first_rows {
+                    *f = keep.iter().position(|&(i, _)| i == *f).unwrap_or(*f);
                 }
                 self.time = keep.iter().map(|&(_, t)| t).collect();
                 for c in &mut self.columns {
@@ -421,7 +428,31 @@ impl Log {
                 .filter(|&&r| r > a && r < b)
                 .map(|&r| r - a)
                 .collect(),
+            first_rows: self
+                .first_rows
+                .iter()
+                .map(|(n, r)| (n.clone(), r.saturating_sub(a)))
+                .collect(),
         }
+    }
+
+    /// The row where column `name` was first sampled in the file (its earlier rows hold that
+    /// value, backfilled): where a value that seeds an initial state comes from. 0 for a
+    /// constructed column; `None` for an absent one.
+    pub fn first_sampled(&self, name: &str) -> Option<usize> {
+        let c = self.column(name)?;
+        Some(
+            self.first_rows
+                .iter()
+                .find(|(n, _)| *n == c.name)
+                .map_or(0, |(_, r)| *r),
+        )
+    }
+
+    /// The 1-based line number in the file of row `index` (as in a file with one header line
+    /// for a constructed log).
+    pub fn line_number(&self, index: usize) -> u64 {
+        self.line(index)
     }
 
     /// Shifts time so that the first row is at t = 0.
@@ -473,6 +504,7 @@ impl Log {
     }
 
     fn put(&mut self, col: Column) {
+        self.first_rows.retain(|(n, _)| *n != col.name);
         match self.columns.iter_mut().find(|c| c.name == col.name) {
             Some(c) => *c = col,
             None => self.columns.push(col),
@@ -776,12 +808,10 @@ impl RawTable {
     }
 }
 
-/// Fills NaN gaps by zero-order hold and a leading gap with the first value. Returns false when
-/// the column was never sampled.
-fn fill(values: &mut [f64]) -> bool {
-    let Some(first) = values.iter().position(|v| !v.is_nan()) else {
-        return false;
-    };
+/// Fills NaN gaps by zero-order hold and a leading gap with the first value. Returns the
+/// index of the first sampled value, `None` when the column was never sampled.
+fn fill(values: &mut [f64]) -> Option<usize> {
+    let first = values.iter().position(|v| !v.is_nan())?;
     let v0 = values[first];
     values[..first].iter_mut().for_each(|v| *v = v0);
     let mut last = v0;
@@ -792,7 +822,7 @@ fn fill(values: &mut [f64]) -> bool {
             last = *v;
         }
     }
-    true
+    Some(first)
 }
 
 fn check_time(file: &str, column: &str, time: &[f64], lines: &[u64]) -> Result<(), LogError> {
@@ -896,7 +926,7 @@ fn plain_column(
     mut values: Vec<f64>,
     lines: &[u64],
     opts: &ReadOptions,
-) -> Result<Option<Column>, LogError> {
+) -> Result<Option<(Column, usize)>, LogError> {
     let (name, unit) = signals::split_header(header);
     match signals::signal(name) {
         Some(s) => {
@@ -910,28 +940,34 @@ fn plain_column(
                 values.iter_mut().for_each(|v| *v = conv.to_bus(*v));
             }
             check_values(file, header, s, &values, lines, opts)?;
-            if !fill(&mut values) {
+            let Some(first) = fill(&mut values) else {
                 return Ok(None);
-            }
-            Ok(Some(Column {
-                name: s.name.to_string(),
-                unit: s.unit.to_string(),
-                quantity: Some(s.quantity),
-                values,
-            }))
+            };
+            Ok(Some((
+                Column {
+                    name: s.name.to_string(),
+                    unit: s.unit.to_string(),
+                    quantity: Some(s.quantity),
+                    values,
+                },
+                first,
+            )))
         }
         None => {
-            if !fill(&mut values) {
+            let Some(first) = fill(&mut values) else {
                 return Ok(None);
-            }
+            };
             let unit = unit.unwrap_or("");
             let quantity = units::lookup(unit).map(|(q, _)| q);
-            Ok(Some(Column {
-                name: name.to_string(),
-                unit: unit.to_string(),
-                quantity,
-                values,
-            }))
+            Ok(Some((
+                Column {
+                    name: name.to_string(),
+                    unit: unit.to_string(),
+                    quantity,
+                    values,
+                },
+                first,
+            )))
         }
     }
 }
@@ -959,6 +995,7 @@ fn build_plain(file: &str, raw: RawTable, opts: &ReadOptions) -> Result<Log, Log
     } = raw;
     let mut time: Option<(String, Vec<f64>)> = None;
     let mut columns: Vec<Column> = Vec::new();
+    let mut first_rows: Vec<(String, usize)> = Vec::new();
     for (header, values) in headers.into_iter().zip(cols) {
         let (name, unit) = signals::split_header(&header);
         if name == "time" {
@@ -977,13 +1014,14 @@ fn build_plain(file: &str, raw: RawTable, opts: &ReadOptions) -> Result<Log, Log
             time = Some((header, t));
             continue;
         }
-        if let Some(col) = plain_column(file, &header, values, &lines, opts)? {
+        if let Some((col, first)) = plain_column(file, &header, values, &lines, opts)? {
             if columns.iter().any(|c| c.name == col.name) {
                 return Err(LogError::DuplicateColumn {
                     file: file.into(),
                     column: col.name,
                 });
             }
+            first_rows.push((col.name.clone(), first));
             columns.push(col);
         }
     }
@@ -1001,6 +1039,7 @@ fn build_plain(file: &str, raw: RawTable, opts: &ReadOptions) -> Result<Log, Log
         columns,
         lines,
         breaks: Vec::new(),
+        first_rows,
     })
 }
 
@@ -1013,6 +1052,7 @@ fn build_mapped(
     let mut used = vec![false; raw.headers.len()];
     let mut time: Option<(String, Vec<f64>)> = None;
     let mut columns: Vec<Column> = Vec::new();
+    let mut first_rows: Vec<(String, usize)> = Vec::new();
     let missing = |target: &str, source: &str| LogError::MissingSource {
         file: file.into(),
         map: map.name.clone(),
@@ -1071,9 +1111,10 @@ fn build_mapped(
                 unknown_unit(&map.name, speed_name, sunit, Some(Quantity::Velocity))
             })?;
             let mut speed = raw.cols[si].clone();
-            if !fill(&mut values) || !fill(&mut speed) {
+            let (Some(first), Some(_)) = (fill(&mut values), fill(&mut speed)) else {
                 continue;
-            }
+            };
+            first_rows.push((sig.name.into(), first));
             let elev: Vec<f64> = values
                 .iter()
                 .map(|&v| elev_conv.to_bus(v * entry.scale + entry.offset))
@@ -1138,9 +1179,10 @@ fn build_mapped(
         }
         entry.clamp_values(&mut values);
         check_values(file, &label, sig, &values, &raw.lines, opts)?;
-        if !fill(&mut values) {
+        let Some(first) = fill(&mut values) else {
             continue;
-        }
+        };
+        first_rows.push((sig.name.into(), first));
         columns.push(Column {
             name: sig.name.into(),
             unit: sig.unit.into(),
@@ -1172,10 +1214,13 @@ fn build_mapped(
             if columns.iter().any(|c| c.name == name) {
                 continue;
             }
-            if let Some(col) = plain_column(file, header, raw.cols[i].clone(), &raw.lines, opts)? {
+            if let Some((col, first)) =
+                plain_column(file, header, raw.cols[i].clone(), &raw.lines, opts)?
+            {
                 if columns.iter().any(|c| c.name == col.name) {
                     continue;
                 }
+                first_rows.push((col.name.clone(), first));
                 columns.push(col);
             }
         }
@@ -1196,6 +1241,11 @@ fn build_mapped(
             })
             .collect();
         if keep.iter().any(|k| !k) {
+            // A first sample on a dropped row moves to the next kept row.
+            for (_, f) in &mut first_rows {
+                let kept_before = keep[..*f].iter().filter(|k| **k).count();
+                *f = kept_before;
+            }
             let filt = |v: &mut Vec<f64>| {
                 let mut it = keep.iter();
                 v.retain(|_| *it.next().unwrap_or(&true));
@@ -1214,6 +1264,7 @@ fn build_mapped(
         columns,
         lines,
         breaks: Vec::new(),
+        first_rows,
     })
 }
 

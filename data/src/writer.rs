@@ -2,66 +2,142 @@
 //! accumulates in memory), so a simulated run and a measured run can be compared column by
 //! column with [`crate::Log::read`].
 
-use std::fs::File;
 use std::io::{self, BufWriter, Write};
 use std::path::Path;
 
+use crate::files::AtomicFile;
 use crate::signals;
+use plant_core::text::num;
 use plant_core::units::Conversion;
 
-/// Streaming CSV writer: header `time,<names...>` with plain names, values in canonical units
-/// formatted with `{}` (shortest text that round-trips the f64). A NaN is written as an empty
-/// cell (not sampled: the reader holds the previous value).
+/// How many digits a value keeps in the file.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Precision {
+    /// The shortest text that reads back as the same f64 (up to 17 digits).
+    Full,
+    /// This many significant digits (time keeps microseconds, whatever its size).
+    Significant(u8),
+}
+
+/// The precision of the files the command line writes: 7 significant digits (0.1 mV on a
+/// 400 V pack, 1e-5 % of SOC), time to the microsecond.
+pub const OUTPUT_PRECISION: Precision = Precision::Significant(7);
+
+/// Streaming CSV writer: header `time[s],<name>[<unit>],...` (a LOG_SCHEMA signal with its
+/// canonical unit, another column with the unit it was given), values in canonical units. A
+/// NaN is written as an empty cell (not sampled: the reader holds the previous value).
 pub struct LogWriter<W: Write> {
     out: W,
     names: Vec<String>,
     to_canonical: Vec<Conversion>,
+    precision: Precision,
     rows: u64,
     line: String,
 }
 
-impl LogWriter<Box<dyn Write>> {
-    /// Creates the file at `path` (gzip-compressed when it ends in `.gz`) and writes the header.
-    pub fn create(path: &Path, names: &[&str]) -> io::Result<LogWriter<Box<dyn Write>>> {
-        let file = BufWriter::new(File::create(path)?);
-        let out: Box<dyn Write> = if path
+/// The file behind [`LogWriter::create`]: plain or gzip-compressed, written atomically.
+pub enum FileSink {
+    /// A plain CSV file.
+    Plain(BufWriter<AtomicFile>),
+    /// A `.gz` file.
+    Gz(flate2::write::GzEncoder<BufWriter<AtomicFile>>),
+}
+
+impl Write for FileSink {
+    fn write(&mut self, buf: &[u8]) -> io::Result<usize> {
+        match self {
+            FileSink::Plain(w) => w.write(buf),
+            FileSink::Gz(w) => w.write(buf),
+        }
+    }
+    fn flush(&mut self) -> io::Result<()> {
+        match self {
+            FileSink::Plain(w) => w.flush(),
+            FileSink::Gz(w) => w.flush(),
+        }
+    }
+}
+
+impl FileSink {
+    /// Finishes the stream and renames the file into place.
+    pub fn close(self) -> io::Result<()> {
+        let buf = match self {
+            FileSink::Plain(w) => w,
+            FileSink::Gz(w) => w.finish()?,
+        };
+        buf.into_inner().map_err(|e| e.into_error())?.commit()
+    }
+}
+
+impl LogWriter<FileSink> {
+    /// Starts the file at `path` (gzip-compressed when it ends in `.gz`) and writes the
+    /// header; the file appears, whole, at [`LogWriter::close`]. `columns` are (name, unit):
+    /// the unit of a LOG_SCHEMA signal is always its canonical one.
+    pub fn create(path: &Path, columns: &[(&str, &str)]) -> io::Result<LogWriter<FileSink>> {
+        let file = BufWriter::new(AtomicFile::create(path)?);
+        let out = if path
             .extension()
             .is_some_and(|e| e.eq_ignore_ascii_case("gz"))
         {
-            Box::new(flate2::write::GzEncoder::new(
+            FileSink::Gz(flate2::write::GzEncoder::new(
                 file,
                 flate2::Compression::default(),
             ))
         } else {
-            Box::new(file)
+            FileSink::Plain(file)
         };
-        LogWriter::new(out, names)
+        let mut w = LogWriter::with_units(out, columns)?;
+        w.precision = OUTPUT_PRECISION;
+        Ok(w)
+    }
+
+    /// Flushes, finishes and renames the file into place.
+    pub fn close(self) -> io::Result<()> {
+        let mut out = self.out;
+        out.flush()?;
+        out.close()
     }
 }
 
 impl<W: Write> LogWriter<W> {
     /// A writer over `out` for the columns `names` (without `time`, which is always first);
-    /// writes the header line. Names are written as given (use plain LOG_SCHEMA names).
-    pub fn new(mut out: W, names: &[&str]) -> io::Result<LogWriter<W>> {
-        if let Some(bad) = names
+    /// writes the header line. A LOG_SCHEMA signal's header carries its canonical unit
+    /// (`vehicle_speed[km/h]`); another name is written as given. Values keep full precision.
+    pub fn new(out: W, names: &[&str]) -> io::Result<LogWriter<W>> {
+        let cols: Vec<(&str, &str)> = names.iter().map(|n| (*n, "")).collect();
+        LogWriter::with_units(out, &cols)
+    }
+
+    /// A writer over `out` for the columns (name, unit): a LOG_SCHEMA signal gets its
+    /// canonical unit whatever `unit` says, another column `name[unit]` (plain `name` for an
+    /// empty unit). Values keep full precision ([`LogWriter::precision`] to change it).
+    pub fn with_units(mut out: W, columns: &[(&str, &str)]) -> io::Result<LogWriter<W>> {
+        let bad_text = |s: &str| s.contains([',', '"', '\n', '\r', '[', ']']);
+        if let Some((bad, _)) = columns
             .iter()
-            .find(|n| n.contains([',', '"', '\n', '\r']) || **n == "time")
+            .find(|(n, u)| bad_text(n) || bad_text(u) || n.is_empty() || *n == "time")
         {
             return Err(io::Error::new(
                 io::ErrorKind::InvalidInput,
                 format!("bad column name {bad:?}"),
             ));
         }
-        let mut header = String::from("time");
-        for n in names {
+        let mut header = String::from("time[s]");
+        for (n, u) in columns {
             header.push(',');
             header.push_str(n);
+            let unit = signals::signal(n).map_or(*u, |s| s.unit);
+            if !unit.is_empty() {
+                header.push('[');
+                header.push_str(unit);
+                header.push(']');
+            }
         }
         header.push('\n');
         out.write_all(header.as_bytes())?;
-        let to_canonical = names
+        let to_canonical = columns
             .iter()
-            .map(|n| match signals::signal(n) {
+            .map(|(n, _)| match signals::signal(n) {
                 // bus -> canonical: canonical = (bus - offset) / factor
                 Some(s) => {
                     let c = s.bus_conversion();
@@ -75,11 +151,18 @@ impl<W: Write> LogWriter<W> {
             .collect();
         Ok(LogWriter {
             out,
-            names: names.iter().map(|s| s.to_string()).collect(),
+            names: columns.iter().map(|(n, _)| n.to_string()).collect(),
             to_canonical,
+            precision: Precision::Full,
             rows: 0,
             line: String::new(),
         })
+    }
+
+    /// The writer with values written at `precision`.
+    pub fn precision(mut self, precision: Precision) -> LogWriter<W> {
+        self.precision = precision;
+        self
     }
 
     /// The column names (without `time`).
@@ -115,11 +198,23 @@ impl<W: Write> LogWriter<W> {
         if !time.is_finite() {
             return Err(io::Error::new(
                 io::ErrorKind::InvalidInput,
-                format!("time {time} is not finite"),
+                format!("time {} is not finite", num(time)),
             ));
         }
         self.line.clear();
-        let _ = write!(self.line, "{time}");
+        match self.precision {
+            Precision::Full => {
+                let _ = write!(self.line, "{time}");
+            }
+            Precision::Significant(_) => {
+                let t = if time.abs() < 9e9 {
+                    (time * 1e6).round() / 1e6
+                } else {
+                    time
+                };
+                self.line.push_str(&num(t));
+            }
+        }
         for (i, &v) in values.iter().enumerate() {
             self.line.push(',');
             if v.is_nan() {
@@ -133,10 +228,19 @@ impl<W: Write> LogWriter<W> {
             if v.is_infinite() {
                 return Err(io::Error::new(
                     io::ErrorKind::InvalidInput,
-                    format!("column {}: {v} is not finite", self.names[i]),
+                    format!("column {}: {} is not finite", self.names[i], num(v)),
                 ));
             }
-            let _ = write!(self.line, "{v}");
+            match self.precision {
+                Precision::Full => {
+                    let _ = write!(self.line, "{v}");
+                }
+                Precision::Significant(d) => {
+                    let digits = d.clamp(1, 17) as usize - 1;
+                    let rounded: f64 = format!("{v:.digits$e}").parse().unwrap_or(v);
+                    self.line.push_str(&num(rounded));
+                }
+            }
         }
         self.line.push('\n');
         self.out.write_all(self.line.as_bytes())?;
@@ -144,10 +248,38 @@ impl<W: Write> LogWriter<W> {
         Ok(())
     }
 
-    /// Flushes and returns the underlying writer (for a `.gz` file created by
-    /// [`LogWriter::create`], dropping it finishes the gzip stream).
+    /// Flushes and returns the underlying writer (for a file made by [`LogWriter::create`],
+    /// call [`LogWriter::close`] instead, which puts the file in place).
     pub fn finish(mut self) -> io::Result<W> {
         self.out.flush()?;
         Ok(self.out)
+    }
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn headers_carry_units_and_values_a_sensible_precision() {
+        let mut buf = Vec::new();
+        {
+            let mut w = LogWriter::with_units(
+                &mut buf,
+                &[("vehicle_speed", "m/s"), ("brake_torque", "Nm"), ("n", "")],
+            )
+            .unwrap()
+            .precision(OUTPUT_PRECISION);
+            w.write_row(123456.789, &[57.528119040658, 1.0 / 3.0, 1e-300])
+                .unwrap();
+            w.finish().unwrap();
+        }
+        let text = String::from_utf8(buf).unwrap();
+        assert_eq!(
+            text,
+            "time[s],vehicle_speed[km/h],brake_torque[Nm],n\n123456.789,57.52812,0.3333333,1e-300\n"
+        );
+        assert!(LogWriter::new(Vec::new(), &["a[b]"]).is_err());
     }
 }

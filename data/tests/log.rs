@@ -291,10 +291,12 @@ fn gz_read() {
     // Writer to .gz and back.
     let path2 = dir.join("out.csv.gz");
     {
-        let mut w = LogWriter::create(&path2, &["vehicle_speed", "gear"]).unwrap();
+        let mut w = LogWriter::create(&path2, &[("vehicle_speed", ""), ("gear", "")]).unwrap();
         w.write_bus_row(0.0, &[10.0, 1.0]).unwrap();
         w.write_bus_row(0.5, &[f64::NAN, 2.0]).unwrap();
-        w.finish().unwrap();
+        // Nothing is in place before the writer closes.
+        assert!(!path2.exists());
+        w.close().unwrap();
     }
     let log = Log::read(&path2, None).unwrap();
     assert!(close(log.values("vehicle_speed").unwrap()[1], 36.0, 1e-12));
@@ -731,4 +733,15 @@ fn long_cells_are_quoted_short() {
     let msg = e.to_string();
     assert!(msg.len() < 200, "{} bytes", msg.len());
     assert!(msg.contains("row 2") && msg.contains("column a"), "{msg}");
+}
+
+#[test]
+fn first_sampled_rows() {
+    let log = read("time,battery_soc,gear\n0,,1\n1,,\n2,80,\n3,79,2\n").unwrap();
+    assert_eq!(log.first_sampled("battery_soc"), Some(2));
+    assert_eq!(log.line_number(2), 4);
+    assert_eq!(log.first_sampled("gear"), Some(0));
+    assert_eq!(log.first_sampled("nope"), None);
+    assert_eq!(log.slice(1, 4).first_sampled("battery_soc"), Some(1));
+    assert_eq!(log.clone().with_constant("battery_soc", 50.0).first_sampled("battery_soc"), Some(0));
 }

@@ -169,12 +169,7 @@ impl Assembly {
         signals: &dyn SignalSource,
         opts: &BuildOptions,
     ) -> Result<Assembly, AssemblyError> {
-        if !(topo.time_step_s.is_finite() && topo.time_step_s > 0.0) {
-            return Err(AssemblyError::Invalid(format!(
-                "topology {}: time_step_s must be positive, found {}",
-                topo.name, topo.time_step_s
-            )));
-        }
+        crate::limits::check_time_step(&topo.name, topo.time_step_s)?;
         let dt = topo.time_step_s;
         let mut index: HashMap<&str, usize> = HashMap::new();
         for (i, c) in topo.components.iter().enumerate() {
@@ -331,6 +326,13 @@ impl Assembly {
                 });
             }
             let src = out_base[fc] + fo;
+            if conn.delay > crate::limits::MAX_DELAY_STEPS {
+                return Err(AssemblyError::Invalid(format!(
+                    "connections[{k}].delay: {} steps exceed the limit of {} steps",
+                    conn.delay,
+                    crate::limits::MAX_DELAY_STEPS
+                )));
+            }
             if conn.delay == 0 {
                 in_slots[tc][ti] = Some(src);
                 direct[tc][ti] = Some((fc, fo));
@@ -415,16 +417,16 @@ impl Assembly {
             };
             if !b.delay_s.is_finite() {
                 return Err(AssemblyError::Invalid(format!(
-                    "{context}: delay_s must be finite, found {}",
-                    b.delay_s
+                    "{context}.delay_s: must be finite, found {}",
+                    plant_core::text::num(b.delay_s)
                 )));
             }
             let slot = bus.len();
             bus.push(in_ports[tc][ti].start);
             if !(b.window_s.is_finite() && b.window_s >= 0.0) {
                 return Err(AssemblyError::Invalid(format!(
-                    "{context}: window_s must be >= 0, found {}",
-                    b.window_s
+                    "{context}.window_s: must be finite and >= 0, found {}",
+                    plant_core::text::num(b.window_s)
                 )));
             }
             externals.push(External {
@@ -547,7 +549,7 @@ impl Assembly {
         self.t0 = t0;
     }
 
-    /// Makes every external input periodic: it is read at `t mod period` (0 switches this
+    /// Makes every external input periodic: it is read at `t0 + (t - t0) mod period` (0 switches this
     /// off). A cycle driven N times back to back then needs no N-fold copy of its data, so
     /// memory does not grow with the run.
     pub fn set_input_period(&mut self, period: f64) {
@@ -642,7 +644,7 @@ impl Assembly {
             step: self.step,
         };
         let ts = if self.period > 0.0 {
-            t.rem_euclid(self.period)
+            self.t0 + (t - self.t0).rem_euclid(self.period)
         } else {
             t
         };

@@ -144,6 +144,18 @@ pub enum AssemblyError {
         /// What is wrong.
         message: String,
     },
+    /// A job longer than the step limit ([`crate::limits::MAX_STEPS`] unless allowed more).
+    #[error("{cause}: {steps} steps of {dt} s exceed the limit of {limit} steps (--max-steps N allows more; docs/LIMITS.md)")]
+    TooManySteps {
+        /// The step count asked for.
+        steps: String,
+        /// The step, s.
+        dt: String,
+        /// The limit.
+        limit: u64,
+        /// What sets the duration.
+        cause: String,
+    },
     /// A bad step or option.
     #[error("{0}")]
     Invalid(String),

@@ -19,6 +19,7 @@
 
 pub mod assembly;
 pub mod error;
+pub mod limits;
 pub mod resolve;
 mod schedule;
 pub mod series;
@@ -26,6 +27,7 @@ pub mod topology;
 
 pub use assembly::{Assembly, BuildOptions, LoopStats, NoSignals, RecordColumn, SignalSource};
 pub use error::AssemblyError;
+pub use limits::{step_count, MAX_STEPS};
 pub use resolve::{parse_value, FileResolver};
 pub use series::{Sampler, Series};
 pub use topology::{ComponentSpec, Connection, InputBinding, Interp, RecordSpec, Topology};

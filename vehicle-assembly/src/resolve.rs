@@ -75,41 +75,69 @@ fn merge(base: &mut Value, over: Value) {
 
 /// Resolves a component's `params` to one JSON object (rules in [`crate::topology`]).
 /// Returns the value and the name of the main file (for error messages; empty when inline).
+/// A file that includes itself, directly or through others, is an error naming both files.
 pub fn resolve_params(
     resolver: &dyn FileResolver,
     id: &str,
     base: &str,
     params: &Value,
 ) -> Result<(Value, String), AssemblyError> {
-    resolve_depth(resolver, id, base, params, 0)
+    resolve_in(resolver, id, base, params, &mut Vec::new())
 }
 
-fn resolve_depth(
+/// Deepest chain of included files.
+const MAX_INCLUDE_DEPTH: usize = 16;
+
+/// Loads `reference` seen from `base` as a link of the include `chain` (the files being
+/// resolved, outermost first) and resolves what it holds.
+fn include(
+    resolver: &dyn FileResolver,
+    id: &str,
+    base: &str,
+    reference: &str,
+    chain: &mut Vec<String>,
+) -> Result<(Value, String), AssemblyError> {
+    let (v, name) = load(resolver, id, base, reference)?;
+    if let Some(i) = chain.iter().position(|f| *f == name) {
+        let includer = chain.last().cloned().unwrap_or_default();
+        let via = if i + 1 < chain.len() {
+            format!(" (through {})", chain[i + 1..].join(", "))
+        } else {
+            String::new()
+        };
+        return Err(AssemblyError::ParamFile {
+            id: id.into(),
+            file: includer,
+            message: format!("includes {name}, which includes it again{via}: an include loop"),
+        });
+    }
+    if chain.len() >= MAX_INCLUDE_DEPTH {
+        return Err(AssemblyError::ParamFile {
+            id: id.into(),
+            file: name,
+            message: format!("parameter files nest more than {MAX_INCLUDE_DEPTH} deep"),
+        });
+    }
+    chain.push(name.clone());
+    let r = resolve_in(resolver, id, &dir_of(&name), &v, chain);
+    chain.pop();
+    Ok((r?.0, name))
+}
+
+fn resolve_in(
     resolver: &dyn FileResolver,
     id: &str,
     base: &str,
     params: &Value,
-    depth: usize,
+    chain: &mut Vec<String>,
 ) -> Result<(Value, String), AssemblyError> {
-    if depth > 8 {
-        return Err(AssemblyError::ParamFile {
-            id: id.into(),
-            file: String::new(),
-            message: "parameter references nest too deep (a file including itself?)".into(),
-        });
-    }
     match params {
-        Value::String(reference) => {
-            let (v, name) = load(resolver, id, base, reference)?;
-            let (v, _) = resolve_depth(resolver, id, &dir_of(&name), &v, depth + 1)?;
-            Ok((v, name))
-        }
+        Value::String(reference) => include(resolver, id, base, reference, chain),
         Value::Object(map) => {
             let mut out = Value::Object(Default::default());
             let mut file = String::new();
             if let Some(Value::String(reference)) = map.get("$base") {
-                let (v, name) = load(resolver, id, base, reference)?;
-                let (v, _) = resolve_depth(resolver, id, &dir_of(&name), &v, depth + 1)?;
+                let (v, name) = include(resolver, id, base, reference, chain)?;
                 out = v;
                 file = name;
             }
@@ -120,7 +148,7 @@ fn resolve_depth(
                 }
                 let v = match v {
                     Value::String(s) if s.ends_with(".json") => {
-                        resolve_depth(resolver, id, base, v, depth + 1)?.0
+                        include(resolver, id, base, s, chain)?.0
                     }
                     _ => v.clone(),
                 };
@@ -238,6 +266,29 @@ mod tests {
         let e =
             resolve_params(&r, "c", "builtin:ref", &Value::String("nope.json".into())).unwrap_err();
         assert!(e.to_string().contains("nope.json"), "{e}");
+    }
+
+    #[test]
+    fn include_loops_name_both_files() {
+        let mut m = HashMap::new();
+        m.insert("d/a.json".to_string(), r#"{"$base": "b.json", "x": 1}"#.to_string());
+        m.insert("d/b.json".to_string(), r#"{"sub": "a.json"}"#.to_string());
+        m.insert("d/c.json".to_string(), r#""c.json""#.to_string());
+        let r = Mem(m);
+        let e = resolve_params(&r, "ess", "d", &Value::String("a.json".into())).unwrap_err();
+        let msg = e.to_string();
+        assert!(
+            msg.contains("d/b.json") && msg.contains("includes d/a.json") && msg.contains("loop"),
+            "{msg}"
+        );
+        let e = resolve_params(&r, "ess", "d", &Value::String("c.json".into())).unwrap_err();
+        assert!(e.to_string().contains("d/c.json: includes d/c.json"), "{e}");
+        // The same file twice, side by side, is no loop.
+        let mut m = HashMap::new();
+        m.insert("d/a.json".to_string(), r#"{"p": "b.json", "q": "b.json"}"#.to_string());
+        m.insert("d/b.json".to_string(), r#"{"w": 4}"#.to_string());
+        let (v, _) = resolve_params(&Mem(m), "c", "d", &Value::String("a.json".into())).unwrap();
+        assert_eq!(v["q"]["w"], 4);
     }
 
     #[test]
