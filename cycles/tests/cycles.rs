@@ -57,7 +57,10 @@ fn bad_cycles_name_the_row() {
         "{e}"
     );
     // Implausible speed and grade, in a file or built: errors naming the row.
-    let p = tmp("grade.csv", "time,vehicle_speed,road_grade\n0,0,0\n1,5,1e6\n");
+    let p = tmp(
+        "grade.csv",
+        "time,vehicle_speed,road_grade\n0,0,0\n1,5,1e6\n",
+    );
     let e = Cycle::from_csv(&p).unwrap_err();
     assert!(
         matches!(&e, CycleError::Log(LogError::Implausible { row: 3, .. })),
@@ -71,10 +74,20 @@ fn bad_cycles_name_the_row() {
     let e = Cycle::new("x", vec![0.0, 1.0], vec![0.0, 1.0], Some(vec![0.0, -80.0])).unwrap_err();
     assert!(matches!(&e, CycleError::Invalid { row: 2, .. }), "{e}");
     // A gap of 1e9 s in a 1 s cycle is an error naming the rows.
-    let p = tmp("gap.csv", "time,vehicle_speed\n0,0\n1,5\n2,5\n1000000000,5\n");
+    let p = tmp(
+        "gap.csv",
+        "time,vehicle_speed\n0,0\n1,5\n2,5\n1000000000,5\n",
+    );
     let e = Cycle::from_csv(&p).unwrap_err();
     assert!(
-        matches!(&e, CycleError::Log(LogError::Gap { row_before: 4, row: 5, .. })),
+        matches!(
+            &e,
+            CycleError::Log(LogError::Gap {
+                row_before: 4,
+                row: 5,
+                ..
+            })
+        ),
         "{e}"
     );
     let p = tmp("back.csv", "time,vehicle_speed\n0,0\n2,5\n1,3\n");

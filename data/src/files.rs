@@ -218,7 +218,10 @@ mod tests {
         let input = d.join("in.csv");
         std::fs::write(&input, "time\n0\n").unwrap();
         let e = check_outputs(&[("--data", &input)], &[("--out", &input)]).unwrap_err();
-        assert!(e.contains("--out") && e.contains("--data") && e.contains("in.csv"), "{e}");
+        assert!(
+            e.contains("--out") && e.contains("--data") && e.contains("in.csv"),
+            "{e}"
+        );
         // Through a symlink, `..` and a hard link.
         #[cfg(unix)]
         {
@@ -231,11 +234,10 @@ mod tests {
             // A dangling symlink whose target would be the input's path is caught too.
             let dangling = d.join("dangling.csv");
             std::os::unix::fs::symlink(d.join("later.csv"), &dangling).unwrap();
-            assert!(check_outputs(
-                &[("--data", &d.join("later.csv"))],
-                &[("--out", &dangling)]
-            )
-            .is_err());
+            assert!(
+                check_outputs(&[("--data", &d.join("later.csv"))], &[("--out", &dangling)])
+                    .is_err()
+            );
         }
         let dotted = d.join("x").join("..").join("in.csv");
         std::fs::create_dir_all(d.join("x")).unwrap();

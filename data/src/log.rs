@@ -900,7 +900,12 @@ fn check_values(
                 file: file.into(),
                 row: row(i),
                 column: plant_core::text::clip(column),
-                value: format!("{} {} after the conversion to {}", text::num(v), sig.unit, sig.name),
+                value: format!(
+                    "{} {} after the conversion to {}",
+                    text::num(v),
+                    sig.unit,
+                    sig.name
+                ),
             });
         }
         if !opts.allow_implausible && !sig.plausible(v) {
@@ -1152,8 +1157,7 @@ fn build_mapped(
                 .iter()
                 .map(|&v| tc.to_bus(v * tconv.0 + tconv.1))
                 .collect();
-            let mut grade =
-                grade_from_elevation(&t, &speed, &elev, entry.window_m.unwrap_or(50.0));
+            let mut grade = grade_from_elevation(&t, &speed, &elev, entry.window_m.unwrap_or(50.0));
             entry.clamp_values(&mut grade);
             check_values(file, &label, sig, &grade, &raw.lines, opts)?;
             columns.push(Column {

@@ -624,10 +624,25 @@ fn bmw_grade_stats() {
 fn implausible_values_name_row_column_and_range() {
     // A current of 1e30 A, a SOC of 150 %, a grade of 1e6 %: each an error naming where.
     for (text, row, column, signal) in [
-        ("time,battery_current\n0,1\n1,1e30\n", 3, "battery_current", "battery_current"),
+        (
+            "time,battery_current\n0,1\n1,1e30\n",
+            3,
+            "battery_current",
+            "battery_current",
+        ),
         ("time,battery_soc\n0,150\n", 2, "battery_soc", "battery_soc"),
-        ("time,road_grade[-]\n0,0\n1,0\n2,1e4\n", 4, "road_grade[-]", "road_grade"),
-        ("time,vehicle_speed\n0,0\n1,-3\n", 3, "vehicle_speed", "vehicle_speed"),
+        (
+            "time,road_grade[-]\n0,0\n1,0\n2,1e4\n",
+            4,
+            "road_grade[-]",
+            "road_grade",
+        ),
+        (
+            "time,vehicle_speed\n0,0\n1,-3\n",
+            3,
+            "vehicle_speed",
+            "vehicle_speed",
+        ),
         ("time\n1e308\n", 2, "time", "time"),
     ] {
         let e = read(text).unwrap_err();
@@ -653,8 +668,8 @@ fn implausible_values_name_row_column_and_range() {
             "battery_current":{"from":"i","scale":1e308}}}"#,
     )
     .unwrap();
-    let e = Log::from_reader("m.csv", "t,v,i\n0,-5,1\n1,-6,10\n".as_bytes(), Some(&map))
-        .unwrap_err();
+    let e =
+        Log::from_reader("m.csv", "t,v,i\n0,-5,1\n1,-6,10\n".as_bytes(), Some(&map)).unwrap_err();
     assert!(
         matches!(&e, LogError::Implausible { row: 2, column, .. } if column == "i (as battery_current)"),
         "{e}"
@@ -692,12 +707,23 @@ fn gaps_are_errors_unless_held_or_split() {
     // 0.1 s rows with a 1 h hole after row 5 (line 6).
     let mut text = String::from("time,battery_current\n");
     for i in 0..10 {
-        let t = if i < 5 { i as f64 * 0.1 } else { 3600.0 + i as f64 * 0.1 };
+        let t = if i < 5 {
+            i as f64 * 0.1
+        } else {
+            3600.0 + i as f64 * 0.1
+        };
         text.push_str(&format!("{t},{}\n", i));
     }
     let e = read(&text).unwrap_err();
     assert!(
-        matches!(&e, LogError::Gap { row_before: 6, row: 7, .. }),
+        matches!(
+            &e,
+            LogError::Gap {
+                row_before: 6,
+                row: 7,
+                ..
+            }
+        ),
         "{e}"
     );
     assert!(e.to_string().contains("--hold-gaps"), "{e}");
@@ -706,7 +732,8 @@ fn gaps_are_errors_unless_held_or_split() {
         ..Default::default()
     };
     // Hold: one row inserted before the row after the gap, with the values before it.
-    let log = Log::from_reader_with("t.csv", text.as_bytes(), None, &opts(GapPolicy::Hold)).unwrap();
+    let log =
+        Log::from_reader_with("t.csv", text.as_bytes(), None, &opts(GapPolicy::Hold)).unwrap();
     assert_eq!(log.len(), 11);
     assert_eq!(log.values("battery_current").unwrap()[5], 4.0);
     assert!((log.time[5] - (log.time[6] - 0.1)).abs() < 1e-9);
@@ -719,7 +746,8 @@ fn gaps_are_errors_unless_held_or_split() {
     assert_eq!(log.slice(2, 8).segments(), vec![0..3, 3..6]);
     assert_eq!(log.slice(5, 10).segments(), vec![0..5]);
     // Keep: as before.
-    let log = Log::from_reader_with("t.csv", text.as_bytes(), None, &opts(GapPolicy::Keep)).unwrap();
+    let log =
+        Log::from_reader_with("t.csv", text.as_bytes(), None, &opts(GapPolicy::Keep)).unwrap();
     assert_eq!(log.segments(), vec![0..10]);
     // An uneven log within the limit is no gap.
     let log = read("time,a\n0,1\n0.1,1\n0.2,1\n30,1\n30.1,1\n").unwrap();
@@ -743,5 +771,10 @@ fn first_sampled_rows() {
     assert_eq!(log.first_sampled("gear"), Some(0));
     assert_eq!(log.first_sampled("nope"), None);
     assert_eq!(log.slice(1, 4).first_sampled("battery_soc"), Some(1));
-    assert_eq!(log.clone().with_constant("battery_soc", 50.0).first_sampled("battery_soc"), Some(0));
+    assert_eq!(
+        log.clone()
+            .with_constant("battery_soc", 50.0)
+            .first_sampled("battery_soc"),
+        Some(0)
+    );
 }

@@ -349,6 +349,15 @@ pub enum IdentifyError {
     /// The OCV test has no discharge.
     #[error("OCV test: no discharge (positive current) found")]
     OcvNoDischarge,
+    /// The OCV test discharges less than the HPPC test: it stops before the empty cell (a
+    /// truncated file), so its capacity and the low-SOC OCV would be wrong.
+    #[error("OCV test: it discharges {ocv_ah:.4} Ah, less than the {hppc_ah:.4} Ah the HPPC test discharges (a slow discharge goes deeper than pulses under load): it does not reach the empty cell; give the whole test, or the capacity (IdentifyOptions::capacity_ah)")]
+    OcvTruncated {
+        /// Deepest discharged charge of the OCV test, Ah.
+        ocv_ah: f64,
+        /// Deepest discharged charge of the HPPC tests, Ah.
+        hppc_ah: f64,
+    },
     /// An option is invalid.
     #[error("invalid option: {0}")]
     Option(String),
@@ -735,6 +744,38 @@ pub fn identify(
         (c, "IdentifyOptions::capacity_ah".to_string())
     } else if let Some(op) = &ocv_prep {
         let qmax = op.q.iter().fold(f64::NEG_INFINITY, |a, b| a.max(*b));
+        // Both tests start full (their start SOCs): the slow discharge reaches at least the
+        // charge the pulses under load did. Less is a test cut short.
+        let q_hppc = preps
+            .iter()
+            .map(|p| {
+                p.q.iter().fold(0.0f64, |a, b| a.max(*b))
+                    * (opts.ocv_start_soc_pct / opts.hppc_start_soc_pct.max(1e-9))
+            })
+            .fold(0.0f64, f64::max);
+        if qmax < 0.95 * q_hppc {
+            return Err(IdentifyError::OcvTruncated {
+                ocv_ah: qmax,
+                hppc_ah: q_hppc,
+            });
+        }
+        let (v_ocv, v_hppc) = (
+            op.log
+                .voltage_v
+                .iter()
+                .copied()
+                .fold(f64::INFINITY, f64::min),
+            preps
+                .iter()
+                .flat_map(|p| p.log.voltage_v.iter().copied())
+                .fold(f64::INFINITY, f64::min),
+        );
+        if v_ocv > v_hppc + 0.2 {
+            warnings.push(format!(
+                "OCV test: its lowest voltage {v_ocv:.3} V lies {:.3} V above the HPPC test's lowest {v_hppc:.3} V: check that it reaches the discharge cut-off",
+                v_ocv - v_hppc
+            ));
+        }
         let c = qmax / (opts.ocv_start_soc_pct / 100.0).max(1e-9);
         (
             c,

@@ -523,3 +523,61 @@ fn errors_are_reported() {
     );
     assert!(e.to_string().contains("usable pulses"));
 }
+
+/// A C/20 discharge (from full) of the `Truth` cell, sampled every 60 s, cut at `to_soc` %.
+fn slow_discharge(tr: &Truth, to_soc: f64) -> CellTest {
+    let mut c = CellTest::default();
+    let i = tr.cap / 20.0;
+    let (mut t, mut soc) = (0.0_f64, 100.0_f64);
+    while soc > to_soc {
+        c.time_s.push(t);
+        c.current_a.push(if t == 0.0 { 0.0 } else { i });
+        c.voltage_v.push(
+            ocv(soc)
+                - if t == 0.0 {
+                    0.0
+                } else {
+                    (tr.r0 + tr.r.iter().sum::<f64>()) * i
+                },
+        );
+        c.temp_c.push(25.0);
+        t += 60.0;
+        soc -= 100.0 * i * 60.0 / 3600.0 / tr.cap;
+    }
+    c
+}
+
+#[test]
+fn truncated_ocv_test_is_refused() {
+    let tr = Truth {
+        cap: 2.0,
+        r0: 0.020,
+        r: vec![0.015],
+        tau: vec![20.0],
+    };
+    let hppc = synth(&tr);
+    // The HPPC discharges to about 20 % SOC: an OCV test cut at 75 % discharges far less.
+    let e = identify(
+        &[hppc.clone()],
+        Some(&slow_discharge(&tr, 75.0)),
+        &IdentifyOptions::default(),
+    )
+    .unwrap_err();
+    assert!(matches!(e, IdentifyError::OcvTruncated { .. }), "{e}");
+    assert!(
+        e.to_string().contains("does not reach the empty cell"),
+        "{e}"
+    );
+    // The whole discharge is accepted and gives the capacity.
+    let id = identify(
+        &[hppc],
+        Some(&slow_discharge(&tr, 0.5)),
+        &IdentifyOptions::default(),
+    )
+    .unwrap();
+    assert!(
+        within(id.report.capacity_ah, tr.cap, 0.02),
+        "{}",
+        id.report.capacity_ah
+    );
+}

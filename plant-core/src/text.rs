@@ -84,7 +84,9 @@ mod tests {
     #[test]
     fn quoted_text_is_clipped() {
         let long = "x".repeat(20_000);
-        let m = clip_quoted(&format!("a.json: invalid type: string \"{long}\", expected f64"));
+        let m = clip_quoted(&format!(
+            "a.json: invalid type: string \"{long}\", expected f64"
+        ));
         assert!(m.len() < 200, "{m}");
         assert!(m.ends_with("\", expected f64"), "{m}");
         assert_eq!(clip_quoted("no quotes"), "no quotes");

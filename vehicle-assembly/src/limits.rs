@@ -87,11 +87,17 @@ mod tests {
 
     #[test]
     fn step_counts_are_checked() {
-        assert_eq!(step_count(1369.0, 0.01, MAX_STEPS, String::new).unwrap(), 136_901);
+        assert_eq!(
+            step_count(1369.0, 0.01, MAX_STEPS, String::new).unwrap(),
+            136_901
+        );
         assert_eq!(step_count(0.0, 0.01, MAX_STEPS, String::new).unwrap(), 1);
         let e = step_count(1e308, 0.01, MAX_STEPS, || "a log".into()).unwrap_err();
         assert!(matches!(e, AssemblyError::TooManySteps { .. }), "{e}");
-        assert!(e.to_string().contains("a log") && e.to_string().contains("--max-steps"), "{e}");
+        assert!(
+            e.to_string().contains("a log") && e.to_string().contains("--max-steps"),
+            "{e}"
+        );
         let e = step_count(1e6, 0.01, MAX_STEPS, || "x".into()).unwrap_err();
         assert!(e.to_string().contains("100000001 steps"), "{e}");
         assert!(step_count(1e6, 0.01, 200_000_000, String::new).is_ok());

@@ -271,7 +271,10 @@ mod tests {
     #[test]
     fn include_loops_name_both_files() {
         let mut m = HashMap::new();
-        m.insert("d/a.json".to_string(), r#"{"$base": "b.json", "x": 1}"#.to_string());
+        m.insert(
+            "d/a.json".to_string(),
+            r#"{"$base": "b.json", "x": 1}"#.to_string(),
+        );
         m.insert("d/b.json".to_string(), r#"{"sub": "a.json"}"#.to_string());
         m.insert("d/c.json".to_string(), r#""c.json""#.to_string());
         let r = Mem(m);
@@ -285,7 +288,10 @@ mod tests {
         assert!(e.to_string().contains("d/c.json: includes d/c.json"), "{e}");
         // The same file twice, side by side, is no loop.
         let mut m = HashMap::new();
-        m.insert("d/a.json".to_string(), r#"{"p": "b.json", "q": "b.json"}"#.to_string());
+        m.insert(
+            "d/a.json".to_string(),
+            r#"{"p": "b.json", "q": "b.json"}"#.to_string(),
+        );
         m.insert("d/b.json".to_string(), r#"{"w": 4}"#.to_string());
         let (v, _) = resolve_params(&Mem(m), "c", "d", &Value::String("a.json".into())).unwrap();
         assert_eq!(v["q"]["w"], 4);
