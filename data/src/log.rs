@@ -511,6 +511,16 @@ impl Log {
         }
     }
 
+    /// Applies `f` to every column in place (the rows, their line numbers and parts stay).
+    pub fn map_columns(&mut self, mut f: impl FnMut(&mut Column)) {
+        let n = self.time.len();
+        for c in &mut self.columns {
+            f(c);
+            c.values
+                .resize(n, c.values.last().copied().unwrap_or(f64::NAN));
+        }
+    }
+
     /// Keeps only the columns named in `names` (`time` is always kept).
     pub fn retain(&mut self, names: &[&str]) {
         self.columns.retain(|c| names.iter().any(|n| c.matches(n)));

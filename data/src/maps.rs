@@ -263,7 +263,7 @@ impl ColumnMap {
                 ),
             });
         }
-        let text = std::fs::read_to_string(path).map_err(|e| LogError::Io {
+        let text = crate::files::read_json_text(path).map_err(|e| LogError::Io {
             file: name_or_path.to_string(),
             message: e.to_string(),
         })?;

@@ -19,9 +19,10 @@ pub enum Precision {
     Significant(u8),
 }
 
-/// The precision of the files the command line writes: 7 significant digits (0.1 mV on a
-/// 400 V pack, 1e-5 % of SOC), time to the microsecond.
-pub const OUTPUT_PRECISION: Precision = Precision::Significant(7);
+/// The precision of the files the command line writes: 9 significant digits (1 uV on a
+/// 400 V pack, 1e-7 % of SOC; a simulated log read back into a bench reproduces the run to
+/// about 1e-8 relative), time to the microsecond.
+pub const OUTPUT_PRECISION: Precision = Precision::Significant(9);
 
 /// Streaming CSV writer: header `time[s],<name>[<unit>],...` (a LOG_SCHEMA signal with its
 /// canonical unit, another column with the unit it was given), values in canonical units. A
@@ -278,7 +279,7 @@ mod tests {
         let text = String::from_utf8(buf).unwrap();
         assert_eq!(
             text,
-            "time[s],vehicle_speed[km/h],brake_torque[Nm],n\n123456.789,57.52812,0.3333333,1e-300\n"
+            "time[s],vehicle_speed[km/h],brake_torque[Nm],n\n123456.789,57.528119,0.333333333,1e-300\n"
         );
         assert!(LogWriter::new(Vec::new(), &["a[b]"]).is_err());
     }

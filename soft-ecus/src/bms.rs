@@ -154,6 +154,27 @@ impl BmsState {
     pub fn id(self) -> f64 {
         self as u8 as f64
     }
+
+    /// The state of a bus id (rounded to the nearest integer), `None` for an unknown id.
+    pub fn from_index(id: f64) -> Option<BmsState> {
+        match id.round() as i64 {
+            0 => Some(BmsState::Off),
+            1 => Some(BmsState::Precharge),
+            2 => Some(BmsState::Closed),
+            3 => Some(BmsState::Fault),
+            _ => None,
+        }
+    }
+
+    /// The name (`OFF`, `PRECHARGE`, `CLOSED`, `FAULT`).
+    pub fn name(self) -> &'static str {
+        match self {
+            BmsState::Off => "OFF",
+            BmsState::Precharge => "PRECHARGE",
+            BmsState::Closed => "CLOSED",
+            BmsState::Fault => "FAULT",
+        }
+    }
 }
 
 /// Fault codes of the `fault_code` output (the first cause found; 0 = none).

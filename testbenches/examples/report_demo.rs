@@ -29,7 +29,12 @@ fn main() -> Result<()> {
         bail!("usage: report_demo BENCH DATA OUT_DIR [--map MAP] [--params FILE]");
     };
     let def = bench::bench(bench_name)?;
-    let log = cli::read_log(&PathBuf::from(data), map.as_deref(), &[])?;
+    let log = cli::read_log(
+        &PathBuf::from(data),
+        map.as_deref(),
+        &[],
+        &Default::default(),
+    )?;
     let opts = BenchOptions {
         params: params.clone(),
         decimate: 1,

@@ -2,10 +2,12 @@
 
 use std::path::PathBuf;
 
+use plant_core::text::num;
 use plant_core::units;
+use plant_data::writer::FileSink;
 use plant_data::{Log, LogError, LogWriter};
 use plant_vehicle_assembly::resolve::resolve_params;
-use plant_vehicle_assembly::{Assembly, AssemblyError, BuildOptions, Topology};
+use plant_vehicle_assembly::{step_count, Assembly, AssemblyError, BuildOptions, Topology};
 use serde::Serialize;
 use serde_json::Value;
 use thiserror::Error;
@@ -44,9 +46,52 @@ pub enum BenchError {
         /// What failed.
         message: String,
     },
+    /// A value of the log that sets an initial state is out of the component's range.
+    #[error("{file}: row {row}, column {column}: {value} {unit} sets {target}, which {message}")]
+    Seed {
+        /// Log.
+        file: String,
+        /// 1-based line number of the value.
+        row: u64,
+        /// Log column.
+        column: String,
+        /// The value, canonical unit.
+        value: String,
+        /// Its unit.
+        unit: String,
+        /// The parameter it sets, `id.param`.
+        target: String,
+        /// What the component says.
+        message: String,
+    },
+    /// The simulation left the range where its values are finite.
+    #[error("{data}: the simulation became non-finite at t = {time} s (log row {row}): {port} = {value}; the model was driven outside its valid range (check the inputs near that row)")]
+    NonFinite {
+        /// Log.
+        data: String,
+        /// Time, s.
+        time: String,
+        /// 1-based line of the log row at that time.
+        row: u64,
+        /// The first non-finite output.
+        port: String,
+        /// Its value.
+        value: String,
+    },
     /// Anything else with a clear message.
     #[error("{0}")]
     Other(String),
+}
+
+/// A parameter a bench sets from the first value of a log column (an initial state).
+#[derive(Debug, Clone, Copy)]
+pub struct Seed {
+    /// Component id.
+    pub component: &'static str,
+    /// Parameter path.
+    pub param: &'static str,
+    /// The log signal it comes from.
+    pub signal: &'static str,
 }
 
 /// A compared signal: the log column and the output that simulates it.
@@ -80,6 +125,9 @@ pub struct BenchDef {
     pub compared: &'static [Compared],
     /// Per-log preparation.
     pub prepare: PrepareFn,
+    /// The parameters `prepare` sets from the log's first values, so that a value the
+    /// component refuses is reported as the log's row and column.
+    pub seeds: &'static [Seed],
 }
 
 impl BenchDef {
@@ -152,7 +200,7 @@ pub fn first(log: &Log, name: &str) -> Option<f64> {
 }
 
 /// Options of a bench run.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone)]
 pub struct BenchOptions {
     /// Parameter file replacing the bench component's parameters.
     pub params: Option<String>,
@@ -162,13 +210,52 @@ pub struct BenchOptions {
     pub out: Option<PathBuf>,
     /// Record every n-th step into `out` (>= 1).
     pub decimate: usize,
+    /// Largest number of steps of the run ([`plant_vehicle_assembly::MAX_STEPS`] by default).
+    pub max_steps: u64,
+}
+
+impl Default for BenchOptions {
+    fn default() -> Self {
+        BenchOptions {
+            params: None,
+            overrides: Vec::new(),
+            out: None,
+            decimate: 1,
+            max_steps: plant_vehicle_assembly::MAX_STEPS,
+        }
+    }
+}
+
+/// What sets the step count of a run over rows `a..b` of `log`, for the limit's message: the
+/// rows, their span and the largest interval between two of them.
+pub fn duration_cause(log: &Log, a: usize, b: usize) -> String {
+    let b = b.min(log.len()).max(a + 1);
+    let span = log.time[b - 1] - log.time[a];
+    let mut s = format!(
+        "the log {}: rows {}-{} span {} s",
+        log.source,
+        log.line_number(a),
+        log.line_number(b - 1),
+        num(span)
+    );
+    if let Some((gap, i)) = log.slice(a, b).largest_interval() {
+        if gap > 0.1 * span {
+            s.push_str(&format!(
+                ", of which {} s between rows {} and {}",
+                num(gap),
+                log.line_number(a + i - 1),
+                log.line_number(a + i)
+            ));
+        }
+    }
+    s
 }
 
 /// Streams the recorded columns of an assembly (the topology's `record` list) to a
 /// LOG_SCHEMA CSV in canonical units, every n-th step, without keeping rows in memory.
 pub struct Recorder {
     path: PathBuf,
-    writer: LogWriter<Box<dyn std::io::Write>>,
+    writer: LogWriter<FileSink>,
     columns: Vec<(usize, units::Conversion)>,
     row: Vec<f64>,
     every: u64,
@@ -182,11 +269,26 @@ impl Recorder {
         path: &std::path::Path,
         decimate: usize,
     ) -> Result<Recorder, BenchError> {
-        let names: Vec<&str> = asm
+        // Each column in the canonical unit of its LOG_SCHEMA signal, else in the unit its
+        // record name brackets (`friction_brake_torque [Nm]`) when that measures its quantity,
+        // else in the bus unit.
+        let cols: Vec<(&str, &str, units::Conversion)> = asm
             .record_columns()
             .iter()
-            .map(|c| c.name.as_str())
+            .map(|c| {
+                let (name, bracket) = plant_data::signals::split_header(&c.name);
+                let unit = match plant_data::signal(name) {
+                    Some(s) => s.unit,
+                    None => bracket
+                        .filter(|u| units::conversion(c.quantity, u).is_some())
+                        .unwrap_or(c.quantity.bus_unit()),
+                };
+                let conv =
+                    units::conversion(c.quantity, unit).unwrap_or(units::Conversion::IDENTITY);
+                (name, unit, conv)
+            })
             .collect();
+        let names: Vec<(&str, &str)> = cols.iter().map(|(n, u, _)| (*n, *u)).collect();
         let writer = LogWriter::create(path, &names).map_err(|e| BenchError::Io {
             path: path.display().to_string(),
             message: e.to_string(),
@@ -194,15 +296,8 @@ impl Recorder {
         let columns: Vec<(usize, units::Conversion)> = asm
             .record_columns()
             .iter()
-            .map(|c| {
-                let unit = plant_data::signal(&c.name)
-                    .map(|s| s.unit)
-                    .unwrap_or(c.quantity.bus_unit());
-                (
-                    c.slot,
-                    units::conversion(c.quantity, unit).unwrap_or(units::Conversion::IDENTITY),
-                )
-            })
+            .zip(&cols)
+            .map(|(c, (_, _, conv))| (c.slot, *conv))
             .collect();
         let row = vec![0.0; columns.len()];
         Ok(Recorder {
@@ -228,19 +323,30 @@ impl Recorder {
         }
     }
 
-    /// Flushes the file; the first write error, if any.
+    /// Writes the row of the present step whatever the decimation (the last step of a run).
+    pub fn observe_now(&mut self, asm: &Assembly) {
+        if self.error.is_some() {
+            return;
+        }
+        for (k, (slot, conv)) in self.columns.iter().enumerate() {
+            self.row[k] = conv.from_bus(asm.value(*slot));
+        }
+        if let Err(e) = self.writer.write_row(asm.time(), &self.row) {
+            self.error = Some(e.to_string());
+        }
+    }
+
+    /// Finishes the file and puts it in place (it replaces an earlier file only now, whole);
+    /// the first write error, if any, and then nothing is replaced.
     pub fn finish(self) -> Result<(), BenchError> {
         let path = self.path.display().to_string();
         if let Some(message) = self.error {
             return Err(BenchError::Io { path, message });
         }
-        self.writer
-            .finish()
-            .map(|_| ())
-            .map_err(|e| BenchError::Io {
-                path,
-                message: e.to_string(),
-            })
+        self.writer.close().map_err(|e| BenchError::Io {
+            path,
+            message: e.to_string(),
+        })
     }
 }
 
@@ -290,6 +396,9 @@ pub struct BenchRun {
     pub signals: Vec<SignalReport>,
     /// The aligned values.
     pub trace: Trace,
+    /// What the user should know about the run (loops that did not converge, simulated
+    /// values outside their plausible range, the parts of a log split at its gaps).
+    pub warnings: Vec<String>,
 }
 
 impl BenchRun {
@@ -309,6 +418,7 @@ impl BenchRun {
             "duration_s": self.duration_s,
             "loop_failures": self.loop_failures,
             "signals": sig,
+            "warnings": self.warnings,
         })
     }
 
@@ -329,12 +439,6 @@ impl BenchRun {
                 r.signal, r.unit, m.rmse, m.mae, m.max_abs, m.bias, fe
             ));
         }
-        if self.loop_failures > 0 {
-            s.push_str(&format!(
-                "warning: {} algebraic-loop solves did not converge\n",
-                self.loop_failures
-            ));
-        }
         s
     }
 }
@@ -345,7 +449,7 @@ pub fn run_bench(def: &BenchDef, log: &Log, opts: &BenchOptions) -> Result<Bench
     log.require(&refs)?;
     let mut topo = def.topology(opts.params.as_deref())?;
     let named = |e| name_params_file(e, def.component, opts.params.as_deref());
-    (def.prepare)(&mut topo, log).map_err(named)?;
+    (def.prepare)(&mut topo, log).map_err(|e| seed_error(def, log, named(e)))?;
     simulate(def, &topo, log, opts).map_err(named)
 }
 
@@ -373,7 +477,43 @@ fn name_params_file(e: BenchError, component: &str, params: Option<&str>) -> Ben
     }
 }
 
-/// Runs a prepared bench topology on `log` and compares.
+/// A component's refusal of a parameter the bench set from the log ([`BenchDef::seeds`]),
+/// reported as the log's row and column of the value.
+fn seed_error(def: &BenchDef, log: &Log, e: BenchError) -> BenchError {
+    let BenchError::Assembly(AssemblyError::Param {
+        id, path, message, ..
+    }) = &e
+    else {
+        return e;
+    };
+    let Some(seed) = def
+        .seeds
+        .iter()
+        .find(|s| s.component == id && s.param == path && log.has(s.signal))
+    else {
+        return e;
+    };
+    let (Some(col), Some(row)) = (log.column(seed.signal), log.first_sampled(seed.signal)) else {
+        return e;
+    };
+    BenchError::Seed {
+        file: log.source.clone(),
+        row: log.line_number(row),
+        column: seed.signal.into(),
+        value: num(col.values[row]),
+        unit: col.unit.clone(),
+        target: format!("{id}.{path}"),
+        message: message.clone(),
+    }
+}
+
+/// How often (in steps) a run checks that every value on the bus is finite.
+pub const FINITE_CHECK_STEPS: u64 = 16;
+
+/// Runs a prepared bench topology on `log` and compares. A log split at its gaps
+/// ([`plant_data::GapPolicy::Split`]) runs part by part, each from its own first row (the
+/// topology prepared again on the part); accumulated signals (fuel, distance) continue from
+/// the log's value at the part's first row.
 pub fn simulate(
     def: &BenchDef,
     topo: &Topology,
@@ -393,22 +533,171 @@ pub fn simulate(
                 .join(", "),
         });
     }
+    let segments = log.segments();
+    // Every part's step count first: a job past the limit is refused before it starts.
+    let dt = topo.time_step_s;
+    plant_vehicle_assembly::limits::check_time_step(&topo.name, dt)?;
+    let mut counts = Vec::with_capacity(segments.len());
+    let mut total = 0u64;
+    for seg in &segments {
+        let span = log.time[seg.end - 1] - log.time[seg.start];
+        let left = opts.max_steps.saturating_sub(total);
+        let n = step_count(span, dt, left, || {
+            let mut c = duration_cause(log, seg.start, seg.end);
+            if segments.len() > 1 {
+                c.push_str(&format!(" (part of {} after the split)", segments.len()));
+            }
+            c
+        })?;
+        total += n;
+        counts.push(n);
+    }
+
+    let mut trace = Trace {
+        time: log.time.clone(),
+        ..Default::default()
+    };
+    for c in &compared {
+        let col = log
+            .column(c.signal)
+            .ok_or_else(|| BenchError::Other(format!("log lost column {}", c.signal)))?;
+        trace.signals.push(c.signal.to_string());
+        trace.units.push(col.unit.clone());
+        trace.meas.push(col.values.clone());
+        trace.sim.push(Vec::with_capacity(log.len()));
+        trace.accumulated.push(c.accumulated);
+    }
+    let mut warnings = Vec::new();
+    let mut recorder: Option<Recorder> = None;
+    let mut loop_failures = 0u64;
+    let mut steps = 0u64;
+    for (k, seg) in segments.iter().enumerate() {
+        let part;
+        let (seg_log, seg_topo) = if segments.len() == 1 {
+            (log, std::borrow::Cow::Borrowed(topo))
+        } else {
+            part = log.slice(seg.start, seg.end);
+            let mut t = topo.clone();
+            if k > 0 {
+                (def.prepare)(&mut t, &part).map_err(|e| seed_error(def, &part, e))?;
+            }
+            (&part, std::borrow::Cow::Owned(t))
+        };
+        let first_sim = trace.sim.iter().map(Vec::len).collect::<Vec<_>>();
+        let failures = simulate_part(
+            def,
+            &seg_topo,
+            seg_log,
+            opts,
+            &compared,
+            counts[k],
+            &mut trace.sim,
+            &mut recorder,
+        )?;
+        loop_failures += failures;
+        steps += counts[k];
+        if k > 0 {
+            // Accumulated counters restart at zero in the model: continue from the log.
+            for (j, c) in compared.iter().enumerate() {
+                if !c.accumulated {
+                    continue;
+                }
+                let i0 = first_sim[j];
+                if let (Some(&sim0), Some(&meas0)) = (trace.sim[j].get(i0), trace.meas[j].get(i0)) {
+                    let off = meas0 - sim0;
+                    trace.sim[j][i0..].iter_mut().for_each(|v| *v += off);
+                }
+            }
+        }
+    }
+    if let Some(r) = recorder {
+        r.finish()?;
+    }
+    if segments.len() > 1 {
+        let rows: Vec<String> = segments
+            .iter()
+            .map(|s| {
+                format!(
+                    "rows {}-{}",
+                    log.line_number(s.start),
+                    log.line_number(s.end - 1)
+                )
+            })
+            .collect();
+        warnings.push(format!(
+            "the log is split at its gaps into {} parts run one by one, each from its own first row: {}",
+            segments.len(),
+            rows.join(", ")
+        ));
+    }
+    if loop_failures > 0 {
+        warnings.push(format!(
+            "{loop_failures} algebraic-loop solves did not converge (the best iterate was kept)"
+        ));
+    }
+    // Simulated values a log of this signal could not hold.
+    for (j, name) in trace.signals.iter().enumerate() {
+        let Some(sig) = plant_data::signal(name) else {
+            continue;
+        };
+        if let Some(i) = trace.sim[j].iter().position(|&v| !sig.plausible(v)) {
+            warnings.push(format!(
+                "the simulated {name} reaches {} {} at t = {} s, outside its plausible range {}..{} {}: the model is outside the conditions it was made for",
+                num(trace.sim[j][i]),
+                sig.unit,
+                num(trace.time[i]),
+                num(sig.range.0),
+                num(sig.range.1),
+                sig.unit
+            ));
+        }
+    }
+    let signals = (0..trace.signals.len())
+        .map(|k| SignalReport {
+            signal: trace.signals[k].clone(),
+            unit: trace.units[k].clone(),
+            metrics: Metrics::compute(&trace.sim[k], &trace.meas[k], None, trace.accumulated[k]),
+        })
+        .collect();
+    Ok(BenchRun {
+        bench: def.name.into(),
+        data: log.source.clone(),
+        steps,
+        duration_s: steps as f64 * dt,
+        loop_failures,
+        signals,
+        trace,
+        warnings,
+    })
+}
+
+/// One part of [`simulate`]: builds the assembly on `log` (a part of the whole), runs `n_steps`
+/// and appends the simulated values at the part's rows to `sim`. Returns the loop failures.
+#[allow(clippy::too_many_arguments)]
+fn simulate_part(
+    def: &BenchDef,
+    topo: &Topology,
+    log: &Log,
+    opts: &BenchOptions,
+    compared: &[&Compared],
+    n_steps: u64,
+    sim: &mut [Vec<f64>],
+    recorder: &mut Option<Recorder>,
+) -> Result<u64, BenchError> {
     let source = LogSource::new(log);
     let build = BuildOptions {
         base: String::new(),
         overrides: opts.overrides.clone(),
     };
-    let mut asm = Assembly::build(topo, &Resolver, &source, &build)?;
+    let mut asm = Assembly::build(topo, &Resolver, &source, &build)
+        .map_err(|e| seed_error(def, log, e.into()))?;
     let t0 = log.time[0];
-    let t_end = log.time[log.time.len() - 1];
     asm.set_start_time(t0);
     let dt = asm.dt();
-    let n_steps = ((t_end - t0) / dt + 1e-9).floor() as u64 + 1;
 
     // Probes and canonical conversions of the compared signals.
     let mut probes = Vec::new();
-    let mut trace = Trace::default();
-    for c in &compared {
+    for c in compared {
         let slot = asm.output_slot(c.port)?;
         let q = asm
             .output_quantity(c.port)
@@ -423,55 +712,48 @@ pub fn simulate(
             ))
         })?;
         probes.push((slot, conv));
-        trace.signals.push(c.signal.to_string());
-        trace.units.push(col.unit.clone());
-        trace.meas.push(col.values.clone());
-        trace.sim.push(Vec::with_capacity(log.len()));
-        trace.accumulated.push(c.accumulated);
     }
-    trace.time = log.time.clone();
-
-    // Optional streamed output of the recorded columns.
-    let mut recorder = match &opts.out {
-        Some(path) => Some(Recorder::create(&asm, path, opts.decimate)?),
-        None => None,
-    };
+    if let (Some(path), None) = (&opts.out, recorder.as_ref()) {
+        *recorder = Some(Recorder::create(&asm, path, opts.decimate)?);
+    }
     let mut row = 0usize;
     let nrows = log.len();
-    asm.run_steps(n_steps, |a| {
-        let t = a.time();
+    let mut bad: Option<(f64, String, f64)> = None;
+    for k in 0..n_steps {
+        asm.evaluate();
+        if (k % FINITE_CHECK_STEPS == 0 || k + 1 == n_steps) && !asm.bus_is_finite() {
+            if let Some((port, v)) = asm.first_non_finite() {
+                bad = Some((asm.time(), port, v));
+                break;
+            }
+        }
+        let t = asm.time();
         while row < nrows && log.time[row] < t + dt - 1e-9 {
-            for (k, (slot, conv)) in probes.iter().enumerate() {
-                trace.sim[k].push(conv.from_bus(a.value(*slot)));
+            for (j, (slot, conv)) in probes.iter().enumerate() {
+                sim[j].push(conv.from_bus(asm.value(*slot)));
             }
             row += 1;
         }
         if let Some(r) = recorder.as_mut() {
-            r.observe(a);
+            r.observe(&asm);
         }
-    });
-    if let Some(r) = recorder {
-        r.finish()?;
+        asm.commit();
+    }
+    if let Some((t, port, v)) = bad {
+        let row = log.time.partition_point(|&x| x <= t).saturating_sub(1);
+        return Err(BenchError::NonFinite {
+            data: log.source.clone(),
+            time: num(t),
+            row: log.line_number(row),
+            port,
+            value: num(v),
+        });
     }
     // Rows at the very end (after the last step) take the last simulated value.
-    for s in &mut trace.sim {
+    for s in sim.iter_mut() {
         let last = s.last().copied().unwrap_or(f64::NAN);
-        s.resize(nrows, last);
+        let target = s.len() + (nrows - row.min(nrows));
+        s.resize(target, last);
     }
-    let signals = (0..trace.signals.len())
-        .map(|k| SignalReport {
-            signal: trace.signals[k].clone(),
-            unit: trace.units[k].clone(),
-            metrics: Metrics::compute(&trace.sim[k], &trace.meas[k], None, trace.accumulated[k]),
-        })
-        .collect();
-    Ok(BenchRun {
-        bench: def.name.into(),
-        data: log.source.clone(),
-        steps: n_steps,
-        duration_s: n_steps as f64 * dt,
-        loop_failures: asm.loop_stats().failures,
-        signals,
-        trace,
-    })
+    Ok(asm.loop_stats().failures)
 }

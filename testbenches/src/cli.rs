@@ -1,17 +1,72 @@
-//! The `p2sim` command line.
+//! The `p2sim` command line: argument definitions, the checks every command shares (files,
+//! logs, limits) and the commands themselves. Results go to stdout, warnings to stderr (and
+//! into `warnings` of `--json`); errors are one line with exit code 2 (`main.rs`).
 
 use std::path::{Path, PathBuf};
 
 use anyhow::{anyhow, bail, Context, Result};
-use clap::{Args, Parser, Subcommand};
-use plant_data::{ColumnMap, Log};
+use clap::{Args, CommandFactory, Parser, Subcommand};
+use plant_core::text::num;
+use plant_data::{ColumnMap, GapPolicy, Log, ReadOptions};
+use plant_vehicle_assembly::{Topology, MAX_STEPS};
 use serde_json::Value;
 
 use crate::bench::{self, BenchOptions};
+use crate::out::{print, print_json, warn};
+
+/// The version `--version` prints: the package version and the git revision it was built from.
+pub const VERSION: &str = concat!(
+    env!("CARGO_PKG_VERSION"),
+    " (git ",
+    env!("P2SIM_GIT_REV"),
+    ")"
+);
+
+const MAIN_EXAMPLES: &str = "\
+Examples:
+  p2sim run
+  p2sim run --cycle hwfet --mode cs --soc-init 25 --json
+  p2sim list
+
+Bad input prints one line naming the file, row and column (or the topology path) and exits
+with code 2. Limits (steps, step size, file sizes, log gaps): docs/LIMITS.md; the log
+schema and its plausible ranges: docs/LOG_SCHEMA.md; every --json field: docs/JSON_OUTPUT.md.";
+
+const RUN_EXAMPLES: &str = "\
+Examples:
+  p2sim run
+  p2sim run --vehicle wsu_p2_stock --cycle us06 --json
+  p2sim run --cycle hwfet --mode cs --soc-init 25
+  p2sim run --vehicle bmw_i3 --cycle wltc_3b
+  p2sim run --cycle data/measured/vehicle_bmw_i3_tum_realdriving/TripA04.csv.gz --map bmw_i3_tum --vehicle bmw_i3";
+
+const BENCH_EXAMPLES: &str = "\
+Examples:
+  p2sim bench ess --data data/measured/battery_panasonic_18650pf/pan18650pf_25C_us06.csv.gz --map panasonic_18650pf --params data/params/panasonic_18650pf_25C_rc2.json
+  p2sim bench edrive --data data/measured/vehicle_bmw_i3_tum_realdriving/TripA04.csv.gz --map bmw_i3_tum --json
+  p2sim bench ess --data data/measured/battery_panasonic_18650pf/pan18650pf_25C_hppc.csv.gz --map panasonic_18650pf --params data/params/panasonic_18650pf_25C_rc2.json --hold-gaps";
+
+const IDENTIFY_EXAMPLES: &str = "\
+Examples:
+  p2sim identify ess --hppc data/measured/battery_panasonic_18650pf/pan18650pf_25C_hppc.csv.gz --ocv data/measured/battery_panasonic_18650pf/pan18650pf_25C_c20_ocv.csv --map panasonic_18650pf --model rc2 --out cell_rc2.json";
+
+const VALIDATE_EXAMPLES: &str = "\
+Examples:
+  p2sim validate edrive --data data/measured/vehicle_bmw_i3_tum_realdriving/TripA04.csv.gz --map bmw_i3_tum --report report_a04
+  p2sim validate ess --data data/measured/battery_panasonic_18650pf/pan18650pf_0C_us06.csv.gz --map panasonic_18650pf --params data/params/panasonic_18650pf_0C_rc2.json --json";
+
+const DIAGNOSE_EXAMPLES: &str = "\
+Examples:
+  p2sim diagnose edrive --data data/measured/vehicle_bmw_i3_tum_realdriving/TripA04.csv.gz --map bmw_i3_tum
+  p2sim diagnose edrive --data data/measured/vehicle_bmw_i3_tum_realdriving/TripA04.csv.gz --map bmw_i3_tum --extension accessory.load --write-extended a04_extended.json --json";
+
+const CALIBRATE_EXAMPLES: &str = "\
+Examples:
+  p2sim calibrate edrive --data data/measured/vehicle_bmw_i3_tum_realdriving/TripA04.csv.gz --map bmw_i3_tum --param acc.hv_current_A=0..20 --out acc_calibrated.json";
 
 /// p2sim: plant models of hybrid vehicles, validated against measured data.
 #[derive(Debug, Parser)]
-#[command(name = "p2sim", version, about)]
+#[command(name = "p2sim", version = VERSION, about, after_help = MAIN_EXAMPLES)]
 pub struct Cli {
     /// What to do.
     #[command(subcommand)]
@@ -21,28 +76,100 @@ pub struct Cli {
 /// Sub-commands.
 #[derive(Debug, Subcommand)]
 pub enum Command {
-    /// Registered component kinds, benches, shipped parameter sets and data maps.
-    List,
+    /// Registered component kinds, benches, model extensions, vehicles, cycles, parameter sets
+    /// and data maps.
+    List(ListArgs),
     /// Run a bench feed-forward on a measured log and compare.
+    #[command(after_help = BENCH_EXAMPLES)]
     Bench(BenchArgs),
     /// Identify parameters from test data.
+    #[command(after_help = IDENTIFY_EXAMPLES)]
     Identify(IdentifyArgs),
     /// Run the closed-loop vehicle over a drive cycle (default: wsu_p2 on UDDS, charge
     /// depleting).
+    #[command(after_help = RUN_EXAMPLES)]
     Run(RunArgs),
     /// A bench's metrics per signal and per operating regime, optionally an HTML report.
+    #[command(after_help = VALIDATE_EXAMPLES)]
     Validate(ValidateArgs),
     /// What the simulation gets wrong and why: residual regression, every applicable model
     /// extension calibrated on the first part of the log and scored on the rest.
+    #[command(after_help = DIAGNOSE_EXAMPLES)]
     Diagnose(DiagnoseArgs),
     /// Fit chosen base parameters of a bench's components on the first part of a log.
+    #[command(after_help = CALIBRATE_EXAMPLES)]
     Calibrate(CalibrateArgs),
+    /// Print a shell completion script (bash, zsh, fish, elvish, powershell).
+    #[command(after_help = "Examples:\n  p2sim completions bash")]
+    Completions(CompletionsArgs),
+    /// Print the man page (roff), or write one page per command into a folder.
+    #[command(after_help = "Examples:\n  p2sim man")]
+    Man(ManArgs),
+}
+
+/// `p2sim list`.
+#[derive(Debug, Args)]
+pub struct ListArgs {
+    /// Print one JSON object.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// `p2sim completions`.
+#[derive(Debug, Args)]
+pub struct CompletionsArgs {
+    /// The shell.
+    pub shell: clap_complete::Shell,
+}
+
+/// `p2sim man`.
+#[derive(Debug, Args)]
+pub struct ManArgs {
+    /// Write `p2sim.1` and `p2sim-<command>.1` into this folder instead of printing
+    /// `p2sim.1`.
+    #[arg(long)]
+    pub dir: Option<PathBuf>,
+}
+
+fn bench_help() -> String {
+    let names: Vec<&str> = bench::benches().iter().map(|b| b.name).collect();
+    format!("Bench name: {}", names.join(", "))
+}
+
+fn vehicle_help() -> String {
+    format!(
+        "Vehicle: a shipped name ({}) or a topology JSON file",
+        crate::builtin::VEHICLES.join(", ")
+    )
+}
+
+fn cycle_help() -> String {
+    format!(
+        "Cycle: a shipped name ({}) or a CSV with time and vehicle_speed (a measured log's speed and grade, with --map for a logger's own columns)",
+        plant_cycles::Cycle::builtin_names().join(", ")
+    )
+}
+
+fn mode_help() -> String {
+    format!(
+        "Supervisory mode: {} (cd: charge depleting, the reference strategy)",
+        crate::run::Mode::NAMES.join(", ")
+    )
+}
+
+/// The limit on a job's steps.
+#[derive(Debug, Args, Clone)]
+pub struct LimitArgs {
+    /// Largest number of simulation steps the job may take (docs/LIMITS.md).
+    #[arg(long, value_name = "N", default_value_t = MAX_STEPS)]
+    pub max_steps: u64,
 }
 
 /// Options naming a bench and its model.
 #[derive(Debug, Args, Clone)]
 pub struct ModelArgs {
     /// Bench name (see `p2sim list`).
+    #[arg(help = bench_help())]
     pub bench: String,
     /// Log and map.
     #[command(flatten)]
@@ -55,8 +182,15 @@ pub struct ModelArgs {
     #[arg(long)]
     pub topology: Option<PathBuf>,
     /// Override one parameter: ID.PARAM=VALUE.
-    #[arg(long = "set", value_name = "ID.PARAM=VALUE")]
+    #[arg(
+        long = "set",
+        value_name = "ID.PARAM=VALUE",
+        allow_hyphen_values = true
+    )]
     pub sets: Vec<String>,
+    /// Step limit.
+    #[command(flatten)]
+    pub limits: LimitArgs,
 }
 
 /// `p2sim validate`.
@@ -65,9 +199,13 @@ pub struct ValidateArgs {
     /// Bench, log and model.
     #[command(flatten)]
     pub model: ModelArgs,
-    /// Write an HTML report (plots, residuals, histograms, regimes) and its JSON here.
+    /// Write an HTML report (plots, residuals, histograms, regimes) and its JSON into this
+    /// folder (new, empty, or an earlier report).
     #[arg(long)]
     pub report: Option<PathBuf>,
+    /// Write the report into a folder that holds other files (report files are replaced).
+    #[arg(long)]
+    pub force: bool,
     /// Print one JSON object.
     #[arg(long)]
     pub json: bool,
@@ -83,14 +221,18 @@ pub struct DiagnoseArgs {
     #[arg(long = "extension", value_name = "ID")]
     pub extensions: Vec<String>,
     /// Share of the log (from its start) used for fitting; the rest is held out.
-    #[arg(long, default_value_t = 0.6)]
+    #[arg(long, default_value_t = 0.6, allow_negative_numbers = true)]
     pub train_fraction: f64,
     /// Write the bench topology extended with the accepted causes (for `validate --topology`).
     #[arg(long)]
     pub write_extended: Option<PathBuf>,
-    /// Write an HTML report of the extended model (or the baseline when nothing is found).
+    /// Write an HTML report of the extended model (or the baseline when nothing is found)
+    /// into this folder (new, empty, or an earlier report).
     #[arg(long)]
     pub report: Option<PathBuf>,
+    /// Write the report into a folder that holds other files (report files are replaced).
+    #[arg(long)]
+    pub force: bool,
     /// Print one JSON object.
     #[arg(long)]
     pub json: bool,
@@ -103,10 +245,16 @@ pub struct CalibrateArgs {
     #[command(flatten)]
     pub model: ModelArgs,
     /// A parameter to fit: ID.PARAM[=LO..HI] (a table is fitted as a scale of its values).
-    #[arg(long = "param", value_name = "ID.PARAM[=LO..HI]", required = true)]
-    pub params: Vec<String>,
+    #[arg(
+        long = "param",
+        id = "fit_param",
+        value_name = "ID.PARAM[=LO..HI]",
+        required = true,
+        allow_hyphen_values = true
+    )]
+    pub fit: Vec<String>,
     /// Share of the log (from its start) used for fitting.
-    #[arg(long, default_value_t = 0.6)]
+    #[arg(long, default_value_t = 0.6, allow_negative_numbers = true)]
     pub train_fraction: f64,
     /// Output: the calibrated parameters of the component (or the topology when several
     /// components were calibrated).
@@ -120,18 +268,20 @@ pub struct CalibrateArgs {
 /// `p2sim run`.
 #[derive(Debug, Args)]
 pub struct RunArgs {
-    /// Vehicle: a shipped name (wsu_p2, wsu_p2_stock) or a topology JSON file.
-    #[arg(long, default_value = "wsu_p2")]
+    /// Vehicle.
+    #[arg(long, default_value = "wsu_p2", help = vehicle_help())]
     pub vehicle: String,
-    /// Cycle: a shipped name (udds, hwfet, us06, wltc_3b, wltc_3a, nedc) or a CSV with
-    /// time and vehicle_speed (a measured log's speed trace works too).
-    #[arg(long, default_value = "udds")]
+    /// Cycle.
+    #[arg(long, default_value = "udds", help = cycle_help())]
     pub cycle: String,
-    /// Supervisory mode: cd (charge depleting, the reference strategy), cs, engine-only, ev.
-    #[arg(long, default_value = "cd")]
+    /// Column map for a cycle read from a logger's file: a shipped map's name or a JSON file.
+    #[arg(long)]
+    pub map: Option<String>,
+    /// Supervisory mode.
+    #[arg(long, default_value = "cd", help = mode_help())]
     pub mode: String,
     /// Initial state of charge, %.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub soc_init: Option<f64>,
     /// Drive the cycle N times back to back.
     #[arg(long, default_value_t = 1)]
@@ -143,11 +293,28 @@ pub struct RunArgs {
     #[arg(long, default_value_t = 10)]
     pub decimate: usize,
     /// Override one parameter: ID.PARAM=VALUE.
-    #[arg(long = "set", value_name = "ID.PARAM=VALUE")]
+    #[arg(
+        long = "set",
+        value_name = "ID.PARAM=VALUE",
+        allow_hyphen_values = true
+    )]
     pub sets: Vec<String>,
+    /// Accept cycle values outside their plausible range (docs/LOG_SCHEMA.md).
+    #[arg(long)]
+    pub allow_implausible: bool,
+    /// Hold the cycle's speed across a gap in its time instead of refusing it.
+    #[arg(long)]
+    pub hold_gaps: bool,
+    /// Step limit.
+    #[command(flatten)]
+    pub limits: LimitArgs,
     /// Print one JSON object.
     #[arg(long)]
     pub json: bool,
+    /// Add the wall-clock time to the JSON object (`timing`); without it the JSON of two runs
+    /// is identical.
+    #[arg(long)]
+    pub timing: bool,
 }
 
 /// Options shared by the commands that read a measured log.
@@ -159,15 +326,43 @@ pub struct DataArgs {
     /// Column map: a shipped map's name or a JSON file.
     #[arg(long)]
     pub map: Option<String>,
-    /// A signal the log lacks, as a constant in its canonical unit: NAME=VALUE.
-    #[arg(long = "const", value_name = "NAME=VALUE")]
+    /// A signal the log lacks, as a constant in its canonical unit: NAME=VALUE (a LOG_SCHEMA
+    /// signal).
+    #[arg(long = "const", value_name = "NAME=VALUE", allow_hyphen_values = true)]
     pub consts: Vec<String>,
+    /// Accept log values outside their signal's plausible range (docs/LOG_SCHEMA.md).
+    #[arg(long)]
+    pub allow_implausible: bool,
+    /// Hold the values of the row before a time gap until the row after it, instead of
+    /// refusing the log (a gap is longer than 1000 times the median row interval).
+    #[arg(long, conflicts_with = "split_at_gaps")]
+    pub hold_gaps: bool,
+    /// Run each part of a log between its time gaps on its own, from its own first row.
+    #[arg(long)]
+    pub split_at_gaps: bool,
+}
+
+impl DataArgs {
+    /// The reader's checks these options ask for.
+    pub fn read_options(&self) -> ReadOptions {
+        ReadOptions {
+            allow_implausible: self.allow_implausible,
+            gaps: if self.hold_gaps {
+                GapPolicy::Hold
+            } else if self.split_at_gaps {
+                GapPolicy::Split
+            } else {
+                GapPolicy::Error
+            },
+        }
+    }
 }
 
 /// `p2sim bench`.
 #[derive(Debug, Args)]
 pub struct BenchArgs {
     /// Bench name (see `p2sim list`).
+    #[arg(help = bench_help())]
     pub bench: String,
     /// Log and map.
     #[command(flatten)]
@@ -176,14 +371,21 @@ pub struct BenchArgs {
     #[arg(long)]
     pub params: Option<PathBuf>,
     /// Override one parameter: ID.PARAM=VALUE.
-    #[arg(long = "set", value_name = "ID.PARAM=VALUE")]
+    #[arg(
+        long = "set",
+        value_name = "ID.PARAM=VALUE",
+        allow_hyphen_values = true
+    )]
     pub sets: Vec<String>,
-    /// Write the simulated log (LOG_SCHEMA CSV).
+    /// Write the simulated log (LOG_SCHEMA CSV, units in the header).
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// Record every N-th step into --out.
     #[arg(long, default_value_t = 10)]
     pub decimate: usize,
+    /// Step limit.
+    #[command(flatten)]
+    pub limits: LimitArgs,
     /// Print one JSON object instead of tables.
     #[arg(long)]
     pub json: bool,
@@ -206,10 +408,13 @@ pub struct IdentifyArgs {
     /// Equivalent-circuit order.
     #[arg(long, default_value = "rc1", value_parser = ["rc1", "rc2"])]
     pub model: String,
-    /// Output parameter file (cell level, 1s1p).
+    /// Accept log values outside their signal's plausible range (docs/LOG_SCHEMA.md).
     #[arg(long)]
-    pub out: PathBuf,
-    /// Print the identification report as JSON.
+    pub allow_implausible: bool,
+    /// Output parameter file (cell level, 1s1p); without it only the summary is printed.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Print the identification report and the parameters as one JSON object.
     #[arg(long)]
     pub json: bool,
 }
@@ -217,70 +422,187 @@ pub struct IdentifyArgs {
 /// Runs a parsed command line.
 pub fn run(cli: Cli) -> Result<()> {
     match cli.command {
-        Command::List => list(),
+        Command::List(a) => list(a),
         Command::Bench(a) => bench_cmd(a),
         Command::Identify(a) => crate::identify::identify_cmd(a),
         Command::Run(a) => run_cmd(a),
         Command::Validate(a) => validate_cmd(a),
         Command::Diagnose(a) => diagnose_cmd(a),
         Command::Calibrate(a) => calibrate_cmd(a),
+        Command::Completions(a) => {
+            let mut buf = Vec::new();
+            clap_complete::generate(a.shell, &mut Cli::command(), "p2sim", &mut buf);
+            print(&String::from_utf8_lossy(&buf))
+        }
+        Command::Man(a) => man_cmd(a),
     }
 }
 
-fn list() -> Result<()> {
-    println!("component kinds:");
-    for k in plant_core::kinds() {
-        println!("  {:<30} {}", k.kind, k.summary);
+fn man_cmd(a: ManArgs) -> Result<()> {
+    let cmd = Cli::command();
+    match a.dir {
+        None => {
+            let mut buf = Vec::new();
+            clap_mangen::Man::new(cmd).render(&mut buf)?;
+            print(&String::from_utf8_lossy(&buf))
+        }
+        Some(dir) => {
+            std::fs::create_dir_all(&dir).with_context(|| dir.display().to_string())?;
+            let mut pages = vec![("p2sim.1".to_string(), cmd.clone())];
+            for sub in cmd.get_subcommands() {
+                let name = format!("p2sim-{}", sub.get_name());
+                pages.push((format!("{name}.1"), sub.clone().name(name)));
+            }
+            for (file, c) in pages {
+                let mut buf = Vec::new();
+                clap_mangen::Man::new(c).render(&mut buf)?;
+                let path = dir.join(&file);
+                plant_data::write_atomic(&path, &buf)
+                    .with_context(|| path.display().to_string())?;
+            }
+            print(&format!("man pages written to {}\n", dir.display()))
+        }
     }
-    println!("benches:");
-    for b in bench::benches() {
-        println!("  {:<30} {}", b.name, b.summary);
-    }
-    println!("model extensions (diagnose):");
-    for e in plant_core::extensions() {
-        let params: Vec<String> = e
-            .params
+}
+
+fn list(a: ListArgs) -> Result<()> {
+    let kinds: Vec<(&str, &str)> = plant_core::kinds()
+        .iter()
+        .map(|k| (k.kind, k.summary))
+        .collect();
+    let benches: Vec<(&str, &str)> = bench::benches()
+        .iter()
+        .map(|b| (b.name, b.summary))
+        .collect();
+    let exts: Vec<(&str, &str, String)> = plant_core::extensions()
+        .iter()
+        .map(|e| {
+            let params: Vec<String> = e
+                .params
+                .iter()
+                .map(|p| format!("{} [{}..{}]", p.key, num(p.lo), num(p.hi)))
+                .collect();
+            (e.id, e.kind, params.join(", "))
+        })
+        .collect();
+    let cycles = plant_cycles::Cycle::builtin_names();
+    let sets = plant_data::parameter_sets();
+    let maps = ColumnMap::builtin_names();
+    if a.json {
+        let obj = |v: &[(&str, &str)]| -> Value {
+            v.iter()
+                .map(|(k, s)| (k.to_string(), Value::from(*s)))
+                .collect::<serde_json::Map<_, _>>()
+                .into()
+        };
+        let ext: serde_json::Map<String, Value> = exts
             .iter()
-            .map(|p| format!("{} [{}..{}]", p.key, p.lo, p.hi))
+            .map(|(id, kind, p)| {
+                (
+                    id.to_string(),
+                    serde_json::json!({"kind": kind, "params": p}),
+                )
+            })
             .collect();
-        println!("  {:<30} {} ({})", e.id, e.kind, params.join(", "));
+        return print_json(
+            serde_json::json!({
+                "kinds": obj(&kinds),
+                "benches": obj(&benches),
+                "extensions": ext,
+                "vehicles": crate::builtin::VEHICLES,
+                "cycles": cycles,
+                "parameter_sets": sets,
+                "maps": maps,
+            }),
+            &[],
+        );
     }
-    println!("vehicles:");
+    let mut s = String::from("component kinds:\n");
+    for (k, d) in &kinds {
+        s.push_str(&format!("  {k:<30} {d}\n"));
+    }
+    s.push_str("benches:\n");
+    for (b, d) in &benches {
+        s.push_str(&format!("  {b:<30} {d}\n"));
+    }
+    s.push_str("model extensions (diagnose):\n");
+    for (id, kind, p) in &exts {
+        s.push_str(&format!("  {id:<30} {kind} ({p})\n"));
+    }
+    s.push_str("vehicles:\n");
     for v in crate::builtin::VEHICLES {
-        println!("  {v}");
+        s.push_str(&format!("  {v}\n"));
     }
-    println!("cycles:");
-    println!("  {}", plant_cycles::Cycle::builtin_names().join(", "));
-    println!("parameter sets:");
-    for p in plant_data::parameter_sets() {
-        println!("  {p}");
+    s.push_str(&format!("cycles:\n  {}\n", cycles.join(", ")));
+    s.push_str("parameter sets:\n");
+    for p in sets {
+        s.push_str(&format!("  {p}\n"));
     }
-    println!("data maps:");
-    for m in ColumnMap::builtin_names() {
-        println!("  {m}");
+    s.push_str("data maps:\n");
+    for m in maps {
+        s.push_str(&format!("  {m}\n"));
     }
-    Ok(())
+    print(&s)
 }
 
-/// Reads a log with an optional map and `--const` values.
-pub fn read_log(path: &Path, map: Option<&str>, consts: &[String]) -> Result<Log> {
+/// A map's file, when `map` names one rather than a shipped map.
+fn map_file(map: Option<&str>) -> Option<PathBuf> {
+    map.filter(|m| ColumnMap::builtin(m).is_none())
+        .map(PathBuf::from)
+}
+
+/// Reads a log with an optional map, the reader's checks and `--const` values (each a
+/// LOG_SCHEMA signal, in its canonical unit, inside its plausible range unless allowed).
+pub fn read_log(
+    path: &Path,
+    map: Option<&str>,
+    consts: &[String],
+    opts: &ReadOptions,
+) -> Result<Log> {
     let map = match map {
         Some(m) => Some(ColumnMap::load(m)?),
         None => None,
     };
-    let mut log = Log::read(path, map.as_ref())?;
+    let mut log = Log::read_with(path, map.as_ref(), opts)?;
     for c in consts {
         let (name, value) = c
             .split_once('=')
             .ok_or_else(|| anyhow!("--const {c}: expected NAME=VALUE"))?;
+        let name = name.trim();
+        let Some(sig) = plant_data::signal(name).filter(|s| s.name != "time") else {
+            let known: Vec<&str> = plant_data::signals()
+                .iter()
+                .map(|s| s.name)
+                .filter(|n| *n != "time")
+                .collect();
+            bail!(
+                "--const {c}: \"{name}\" is not a LOG_SCHEMA signal; signals: {}",
+                known.join(", ")
+            );
+        };
         let v: f64 = value
             .trim()
             .parse()
-            .map_err(|_| anyhow!("--const {c}: \"{value}\" is not a number"))?;
+            .map_err(|_| anyhow!("--const {c}: \"{}\" is not a number", value.trim()))?;
         if !v.is_finite() {
             bail!("--const {c}: the value must be finite");
         }
-        log = log.with_constant(name.trim(), v);
+        if !opts.allow_implausible && !sig.plausible(v) {
+            bail!(
+                "--const {c}: {} {} is outside the plausible range {}..{} {} of {name} (docs/LOG_SCHEMA.md; --allow-implausible accepts it)",
+                num(v),
+                sig.unit,
+                num(sig.range.0),
+                num(sig.range.1),
+                sig.unit
+            );
+        }
+        if log.has(name) {
+            warn(&format!(
+                "--const {c}: replaces the log's own column {name}"
+            ));
+        }
+        log = log.with_constant(name, v);
     }
     Ok(log)
 }
@@ -300,25 +622,130 @@ pub fn parse_sets(sets: &[String]) -> Result<Vec<(String, Value)>> {
         .collect()
 }
 
+/// The parameter files a topology names (file references in its components' `params`,
+/// relative to `base`), for the output guard.
+fn referenced_files(topo: &Topology, base: &Path) -> Vec<PathBuf> {
+    fn walk(v: &Value, base: &Path, out: &mut Vec<PathBuf>) {
+        match v {
+            Value::String(s) if s.ends_with(".json") && !s.starts_with("builtin:") => {
+                out.push(base.join(s));
+            }
+            Value::Object(m) => m.values().for_each(|x| walk(x, base, out)),
+            _ => {}
+        }
+    }
+    let mut out = Vec::new();
+    for c in &topo.components {
+        walk(&c.params, base, &mut out);
+    }
+    out
+}
+
+/// Refuses outputs that are inputs of the command (or each other).
+fn guard(inputs: &[(&str, PathBuf)], outputs: &[(&str, &Path)]) -> Result<()> {
+    let inputs: Vec<(&str, &Path)> = inputs.iter().map(|(n, p)| (*n, p.as_path())).collect();
+    plant_data::check_outputs(&inputs, outputs).map_err(|e| anyhow!(e))
+}
+
+/// Refuses a `--report` folder that holds files other than an earlier report (unless
+/// `force`), and one where the report would overwrite an input.
+fn guard_report(dir: &Path, force: bool, inputs: &[(&str, PathBuf)]) -> Result<()> {
+    if dir.exists() && !dir.is_dir() {
+        bail!("--report {}: is a file, not a folder", dir.display());
+    }
+    let nonempty = std::fs::read_dir(dir).is_ok_and(|mut e| e.next().is_some());
+    if nonempty && !force && !crate::report::is_report_dir(dir) {
+        bail!(
+            "--report {}: the folder holds files that are not an earlier p2sim report; choose a new folder, or --force to write the report (index.html, report.json, *.svg) into it",
+            dir.display()
+        );
+    }
+    let canon_dir = std::fs::canonicalize(dir).ok();
+    for (name, p) in inputs {
+        let Some(resolved) = plant_data::files::resolve_output(p) else {
+            continue;
+        };
+        let in_dir = canon_dir.is_some() && resolved.parent() == canon_dir.as_deref();
+        let report_name = resolved
+            .file_name()
+            .is_some_and(|f| crate::report::is_report_file(&f.to_string_lossy()));
+        if in_dir && report_name {
+            bail!(
+                "--report {}: the report would overwrite the input {name} {}",
+                dir.display(),
+                p.display()
+            );
+        }
+    }
+    Ok(())
+}
+
+/// The inputs of a command that reads a log: `--data`, a map file, `--params`, `--topology`
+/// and the parameter files it names.
+fn model_inputs(m: &ModelArgs) -> Vec<(&'static str, PathBuf)> {
+    let mut v = vec![("--data", m.data.data.clone())];
+    if let Some(f) = map_file(m.data.map.as_deref()) {
+        v.push(("--map", f));
+    }
+    if let Some(p) = &m.params {
+        v.push(("--params", p.clone()));
+    }
+    if let Some(t) = &m.topology {
+        v.push(("--topology", t.clone()));
+        if let Ok(text) = plant_data::files::read_json_text(t) {
+            if let Ok(topo) = Topology::from_json(&text) {
+                let base = t.parent().unwrap_or(Path::new("."));
+                for f in referenced_files(&topo, base) {
+                    v.push(("a parameter file of --topology", f));
+                }
+            }
+        }
+    }
+    v
+}
+
+fn print_warnings(warnings: &[String]) {
+    for w in warnings {
+        warn(w);
+    }
+}
+
 fn bench_cmd(a: BenchArgs) -> Result<()> {
+    let mut inputs = vec![("--data", a.data.data.clone())];
+    if let Some(f) = map_file(a.data.map.as_deref()) {
+        inputs.push(("--map", f));
+    }
+    if let Some(p) = &a.params {
+        inputs.push(("--params", p.clone()));
+    }
+    if let Some(o) = &a.out {
+        guard(&inputs, &[("--out", o)])?;
+    }
     let def = bench::bench(&a.bench)?;
-    let log = read_log(&a.data.data, a.data.map.as_deref(), &a.data.consts)?;
+    let log = read_log(
+        &a.data.data,
+        a.data.map.as_deref(),
+        &a.data.consts,
+        &a.data.read_options(),
+    )?;
     let opts = BenchOptions {
         params: a.params.as_ref().map(|p| p.to_string_lossy().into_owned()),
         overrides: parse_sets(&a.sets)?,
         out: a.out.clone(),
-        decimate: a.decimate,
+        decimate: a.decimate.max(1),
+        max_steps: a.limits.max_steps,
     };
     let run = bench::run_bench(def, &log, &opts).with_context(|| format!("{} bench", def.name))?;
+    print_warnings(&run.warnings);
     if a.json {
-        println!("{}", serde_json::to_string_pretty(&run.to_json())?);
+        print_json(run.to_json(), &[])
     } else {
-        print!("{}", run.table());
+        let mut s = run.table();
         if let Some(o) = &a.out {
-            println!("simulated log written to {}", o.display());
+            s.push_str(&format!("simulated log written to {}\n", o.display()));
         }
+        print(&s)
     }
-    Ok(())
 }
 
 fn run_cmd(a: RunArgs) -> Result<()> {
@@ -326,9 +753,55 @@ fn run_cmd(a: RunArgs) -> Result<()> {
     if a.repeat == 0 {
         bail!("--repeat must be at least 1");
     }
+    if a.decimate == 0 {
+        bail!("--decimate must be at least 1");
+    }
     let mode = Mode::parse(&a.mode).map_err(|e| anyhow!("--mode: {e}"))?;
+    let mut inputs = Vec::new();
+    if Path::new(&a.vehicle).is_file() {
+        inputs.push(("--vehicle", PathBuf::from(&a.vehicle)));
+        if let Ok(text) = plant_data::files::read_json_text(Path::new(&a.vehicle)) {
+            if let Ok(topo) = Topology::from_json(&text) {
+                let base = Path::new(&a.vehicle).parent().unwrap_or(Path::new("."));
+                for f in referenced_files(&topo, base) {
+                    inputs.push(("a parameter file of --vehicle", f));
+                }
+            }
+        }
+    }
+    if Path::new(&a.cycle).is_file() {
+        inputs.push(("--cycle", PathBuf::from(&a.cycle)));
+    }
+    if let Some(f) = map_file(a.map.as_deref()) {
+        inputs.push(("--map", f));
+    }
+    if let Some(o) = &a.out {
+        guard(&inputs, &[("--out", o)])?;
+    }
     let topo = load_vehicle(&a.vehicle)?;
-    let cycle = plant_cycles::Cycle::load(&a.cycle)?;
+    let map = match &a.map {
+        Some(m) => Some(ColumnMap::load(m)?),
+        None => None,
+    };
+    let ropts = ReadOptions {
+        allow_implausible: a.allow_implausible,
+        gaps: if a.hold_gaps {
+            GapPolicy::Hold
+        } else {
+            GapPolicy::Error
+        },
+    };
+    if map.is_some()
+        && plant_cycles::Cycle::builtin(&a.cycle).is_some()
+        && !Path::new(&a.cycle).is_file()
+    {
+        bail!(
+            "--map {}: the cycle {} is a shipped cycle, not a file to read through a map",
+            a.map.as_deref().unwrap_or_default(),
+            a.cycle
+        );
+    }
+    let cycle = plant_cycles::Cycle::load_with(&a.cycle, map.as_ref(), &ropts)?;
     let opts = RunOptions {
         mode,
         soc_init: a.soc_init,
@@ -337,17 +810,26 @@ fn run_cmd(a: RunArgs) -> Result<()> {
         decimate: a.decimate,
         overrides: parse_sets(&a.sets)?,
         progress: !a.json,
+        max_steps: a.limits.max_steps,
     };
     let s = run_vehicle(&topo, &cycle, &opts)?;
+    print_warnings(&s.warnings);
     if a.json {
-        println!("{}", serde_json::to_string_pretty(&s)?);
-    } else {
-        print!("{}", s.table());
-        if let Some(o) = &a.out {
-            println!("log written to {}", o.display());
+        let mut v = serde_json::to_value(&s)?;
+        if a.timing {
+            v["timing"] = serde_json::json!({
+                "wall_s": s.wall_time_s,
+                "steps_per_s": s.steps as f64 / s.wall_time_s.max(1e-9),
+            });
         }
+        print_json(v, &[])
+    } else {
+        let mut text = s.table();
+        if let Some(o) = &a.out {
+            text.push_str(&format!("log written to {}\n", o.display()));
+        }
+        print(&text)
     }
-    Ok(())
 }
 
 /// The bench, its prepared topology, the log and the `--set` overrides of a model command.
@@ -361,12 +843,18 @@ type ModelSetup = (
 /// The bench, its prepared topology and the log of a model command.
 fn model_setup(m: &ModelArgs) -> Result<ModelSetup> {
     let def = bench::bench(&m.bench)?;
-    let log = read_log(&m.data.data, m.data.map.as_deref(), &m.data.consts)?;
+    let log = read_log(
+        &m.data.data,
+        m.data.map.as_deref(),
+        &m.data.consts,
+        &m.data.read_options(),
+    )?;
     let refs: Vec<&str> = def.required.to_vec();
     log.require(&refs)?;
     let mut topo = match &m.topology {
         Some(p) => {
-            let text = std::fs::read_to_string(p).with_context(|| p.display().to_string())?;
+            let text =
+                plant_data::files::read_json_text(p).with_context(|| p.display().to_string())?;
             plant_vehicle_assembly::Topology::from_json(&text)
                 .map_err(|e| anyhow!("topology {}: {e}", p.display()))?
         }
@@ -377,6 +865,19 @@ fn model_setup(m: &ModelArgs) -> Result<ModelSetup> {
                 .as_deref(),
         )?,
     };
+    // The step count of the whole job before anything runs.
+    let dt = topo.time_step_s;
+    plant_vehicle_assembly::limits::check_time_step(&topo.name, dt)?;
+    let mut total = 0u64;
+    for seg in log.segments() {
+        let span = log.time[seg.end - 1] - log.time[seg.start];
+        total += plant_vehicle_assembly::step_count(
+            span,
+            dt,
+            m.limits.max_steps.saturating_sub(total),
+            || bench::duration_cause(&log, seg.start, seg.end),
+        )?;
+    }
     (def.prepare)(&mut topo, &log)?;
     let sets = parse_sets(&m.sets)?;
     for (path, value) in &sets {
@@ -384,7 +885,11 @@ fn model_setup(m: &ModelArgs) -> Result<ModelSetup> {
             .split_once('.')
             .ok_or_else(|| anyhow!("--set {path}: expected ID.PARAM=VALUE"))?;
         if topo.component(id).is_none() {
-            bail!("--set {path}: no component \"{id}\"");
+            let ids: Vec<&str> = topo.components.iter().map(|c| c.id.as_str()).collect();
+            bail!(
+                "--set {path}: no component \"{id}\"; components: {}",
+                ids.join(", ")
+            );
         }
         let p = bench::inline_params(&mut topo, id)?;
         plant_vehicle_assembly::resolve::set_path(p, rest, value.clone())
@@ -393,18 +898,22 @@ fn model_setup(m: &ModelArgs) -> Result<ModelSetup> {
     Ok((def, topo, log, sets))
 }
 
+fn bench_options(m: &ModelArgs) -> BenchOptions {
+    BenchOptions {
+        max_steps: m.limits.max_steps,
+        ..Default::default()
+    }
+}
+
 fn validate_cmd(a: ValidateArgs) -> Result<()> {
+    let inputs = model_inputs(&a.model);
+    if let Some(dir) = &a.report {
+        guard_report(dir, a.force, &inputs)?;
+    }
     let (def, topo, log, _) = model_setup(&a.model)?;
-    let run = bench::simulate(
-        def,
-        &topo,
-        &log,
-        &BenchOptions {
-            decimate: 1,
-            ..Default::default()
-        },
-    )
-    .with_context(|| format!("{} bench", def.name))?;
+    let run = bench::simulate(def, &topo, &log, &bench_options(&a.model))
+        .with_context(|| format!("{} bench", def.name))?;
+    print_warnings(&run.warnings);
     let regimes = crate::regimes::split(&log, &run.trace);
     let mut out = run.to_json();
     out["regimes"] = serde_json::to_value(&regimes)?;
@@ -415,32 +924,52 @@ fn validate_cmd(a: ValidateArgs) -> Result<()> {
         out["report"] = Value::from(page.display().to_string());
     }
     if a.json {
-        println!("{}", serde_json::to_string_pretty(&out)?);
-    } else {
-        print!("{}", run.table());
-        println!("by regime (rmse of each signal):");
-        for r in &regimes {
-            let cells: Vec<String> = r
-                .signals
-                .iter()
-                .map(|(s, m)| format!("{s} {:.4}", m.rmse))
-                .collect();
-            println!(
-                "  {:<14} {:<16} {:>6.1} %  {}",
-                r.family,
-                r.regime,
-                r.share_pct,
-                cells.join(", ")
-            );
-        }
-        if let Some(p) = out.get("report") {
-            println!("report: {}", p.as_str().unwrap_or_default());
-        }
+        return print_json(out, &[]);
+    }
+    let mut s = run.table();
+    s.push_str("by regime (rmse of each signal):\n");
+    for r in &regimes {
+        let cells: Vec<String> = r
+            .signals
+            .iter()
+            .map(|(s, m)| format!("{s} {:.4}", m.rmse))
+            .collect();
+        s.push_str(&format!(
+            "  {:<14} {:<16} {:>6.1} %  {}\n",
+            r.family,
+            r.regime,
+            r.share_pct,
+            cells.join(", ")
+        ));
+    }
+    if let Some(p) = out.get("report") {
+        s.push_str(&format!("report: {}\n", p.as_str().unwrap_or_default()));
+    }
+    print(&s)
+}
+
+fn check_train_fraction(f: f64) -> Result<()> {
+    if !(f.is_finite() && f > 0.0 && f < 1.0) {
+        bail!(
+            "--train-fraction {}: must lie strictly between 0 and 1",
+            num(f)
+        );
     }
     Ok(())
 }
 
 fn diagnose_cmd(a: DiagnoseArgs) -> Result<()> {
+    check_train_fraction(a.train_fraction)?;
+    let inputs = model_inputs(&a.model);
+    if let Some(p) = &a.write_extended {
+        guard(&inputs, &[("--write-extended", p)])?;
+    }
+    if let Some(dir) = &a.report {
+        guard_report(dir, a.force, &inputs)?;
+        if let Some(p) = &a.write_extended {
+            guard_report(dir, true, &[("--write-extended", p.clone())])?;
+        }
+    }
     let (def, topo, log, _) = model_setup(&a.model)?;
     let opts = crate::diagnose::DiagnoseOptions {
         train_fraction: a.train_fraction,
@@ -451,21 +980,13 @@ fn diagnose_cmd(a: DiagnoseArgs) -> Result<()> {
     let d = crate::diagnose::diagnose(def, topo.clone(), &log, &opts)?;
     if let Some(path) = &a.write_extended {
         let t = d.extended.as_ref().unwrap_or(&topo);
-        std::fs::write(path, serde_json::to_string_pretty(t)? + "\n")
+        plant_data::write_atomic(path, (serde_json::to_string_pretty(t)? + "\n").as_bytes())
             .with_context(|| path.display().to_string())?;
     }
     let mut out = serde_json::to_value(&d)?;
     if let Some(dir) = &a.report {
         let t = d.extended.as_ref().unwrap_or(&topo);
-        let run = bench::simulate(
-            def,
-            t,
-            &log,
-            &BenchOptions {
-                decimate: 1,
-                ..Default::default()
-            },
-        )?;
+        let run = bench::simulate(def, t, &log, &bench_options(&a.model))?;
         let regimes = crate::regimes::split(&log, &run.trace);
         let title = format!(
             "{} bench on {}: diagnosis ({})",
@@ -482,48 +1003,59 @@ fn diagnose_cmd(a: DiagnoseArgs) -> Result<()> {
         out["report"] = Value::from(page.display().to_string());
     }
     if a.json {
-        println!("{}", serde_json::to_string_pretty(&out)?);
-    } else {
-        print!("{}", d.table());
-        if let Some(p) = &a.write_extended {
-            println!("extended topology written to {}", p.display());
-        }
+        return print_json(out, &[]);
     }
-    Ok(())
+    let mut s = d.table();
+    if let Some(p) = &a.write_extended {
+        s.push_str(&format!("extended topology written to {}\n", p.display()));
+    }
+    if let Some(p) = out.get("report") {
+        s.push_str(&format!("report: {}\n", p.as_str().unwrap_or_default()));
+    }
+    print(&s)
 }
 
 fn calibrate_cmd(a: CalibrateArgs) -> Result<()> {
+    check_train_fraction(a.train_fraction)?;
+    let inputs = model_inputs(&a.model);
+    guard(&inputs, &[("--out", &a.out)])?;
     let (def, topo, log, _) = model_setup(&a.model)?;
     let specs: Vec<crate::diagnose::CalibrateSpec> = a
-        .params
+        .fit
         .iter()
         .map(|p| crate::diagnose::CalibrateSpec::parse(p).map_err(|e| anyhow!(e)))
         .collect::<Result<_>>()?;
     let c = crate::diagnose::calibrate(def, topo, &log, &specs, a.train_fraction)?;
     let mut ids: Vec<&str> = specs.iter().map(|s| s.id.as_str()).collect();
+    ids.sort_unstable();
     ids.dedup();
     let written = if ids.len() == 1 {
         c.topology
             .component(ids[0])
             .map(|s| s.params.clone())
-            .unwrap_or(Value::Null)
+            .ok_or_else(|| anyhow!("calibrate: component {} vanished", ids[0]))?
     } else {
         serde_json::to_value(&c.topology)?
     };
-    std::fs::write(&a.out, serde_json::to_string_pretty(&written)? + "\n")
-        .with_context(|| a.out.display().to_string())?;
+    plant_data::write_atomic(
+        &a.out,
+        (serde_json::to_string_pretty(&written)? + "\n").as_bytes(),
+    )
+    .with_context(|| a.out.display().to_string())?;
     if a.json {
-        println!("{}", serde_json::to_string_pretty(&c.result)?);
-    } else {
-        for (k, v) in &c.result.params {
-            println!("{k} = {v:.6}");
-        }
-        println!(
-            "held-out RMSE of {}: {:.1} % lower",
-            def.primary(),
-            c.result.gain_percent
-        );
-        println!("written to {}", a.out.display());
+        let mut v = serde_json::to_value(&c.result)?;
+        v["written"] = Value::from(a.out.display().to_string());
+        return print_json(v, &[]);
     }
-    Ok(())
+    let mut s = String::new();
+    for (k, v) in &c.result.params {
+        s.push_str(&format!("{k} = {v:.6}\n"));
+    }
+    s.push_str(&format!(
+        "held-out RMSE of {}: {:.1} % lower\n",
+        def.primary(),
+        c.result.gain_percent
+    ));
+    s.push_str(&format!("written to {}\n", a.out.display()));
+    print(&s)
 }

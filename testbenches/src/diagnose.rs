@@ -977,9 +977,8 @@ pub fn robust_start(log: &Log, window: f64) -> Result<Log, BenchError> {
         .take_while(|&&t| t - t0 <= window + 1e-9)
         .count()
         .max(1);
-    let mut out = Log::new(log.source.clone(), log.time.clone())?;
-    for c in log.columns() {
-        let mut c = c.clone();
+    let mut out = log.clone();
+    out.map_columns(|c| {
         if !c.is_discrete() && n > 1 {
             let head: Vec<f64> = c.values[..n]
                 .iter()
@@ -990,8 +989,7 @@ pub fn robust_start(log: &Log, window: f64) -> Result<Log, BenchError> {
                 c.values[0] = head.iter().sum::<f64>() / head.len() as f64;
             }
         }
-        out.add_column(c)?;
-    }
+    });
     Ok(out)
 }
 

@@ -1,10 +1,11 @@
 //! `p2sim identify ess`: cell parameters from HPPC (and OCV) logs.
 
 use anyhow::{bail, Context, Result};
-use plant_data::Log;
-use plant_ess::identify::{identify, CellTest, IdentifyOptions, RcOrder};
+use plant_data::{GapPolicy, Log, ReadOptions};
+use plant_ess::identify::{identify, CellTest, IdentifyOptions, IdentifyReport, RcOrder};
 
 use crate::cli::{read_log, IdentifyArgs};
+use crate::out::{print, print_json, warn};
 
 /// A log as an identification test: current (+ discharge, A), voltage (V), cell temperature
 /// (degC, the ambient or 25 degC when not logged), and the `ah_Ah` charge counter when the log
@@ -30,39 +31,142 @@ pub fn cell_test(log: &Log) -> Result<CellTest> {
     })
 }
 
+/// The human summary of an identification: capacity, OCV, and per temperature the pulses,
+/// the fitted parameters' range over SOC and the fit RMSE.
+pub fn summary(report: &IdentifyReport, order: RcOrder) -> String {
+    let range = |v: &mut dyn Iterator<Item = f64>| {
+        let (lo, hi) = v
+            .filter(|x| x.is_finite())
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
+                (a.min(x), b.max(x))
+            });
+        if lo.is_finite() {
+            format!("{lo:.4}..{hi:.4}")
+        } else {
+            "-".into()
+        }
+    };
+    let mut s = format!(
+        "capacity       {:.4} Ah ({})\nOCV            {} ({} relaxed rest points)\nthermal hA     {:.4} W/K ({})\n",
+        report.capacity_ah,
+        report.capacity_source,
+        report.ocv_method,
+        report.rest_points.len(),
+        report.ha_w_per_k,
+        report.ha_source
+    );
+    for t in &report.temperatures {
+        let fitted: usize = t.points.iter().map(|p| p.n_fitted).sum();
+        s.push_str(&format!(
+            "HPPC log {} at {:.1} degC: {} pulses ({} with an RC fit), {} SOC points {}..{} %, SOC by {}\n",
+            t.log_index + 1,
+            t.temp_c,
+            t.pulses.len(),
+            fitted,
+            t.points.len(),
+            t.points.first().map_or("-".into(), |p| format!("{:.1}", p.soc_pct)),
+            t.points.last().map_or("-".into(), |p| format!("{:.1}", p.soc_pct)),
+            t.soc_source
+        ));
+        s.push_str(&format!(
+            "  R0 {} ohm",
+            range(&mut t.points.iter().map(|p| p.r0_ohm))
+        ));
+        match order {
+            RcOrder::Rc1 => s.push_str(&format!(
+                ", R1 {} ohm, tau1 {} s; fit RMSE per pulse set {} mV\n",
+                range(&mut t.points.iter().map(|p| p.r1_ohm)),
+                range(&mut t.points.iter().map(|p| p.tau1_s)),
+                range(&mut t.points.iter().map(|p| p.rmse_rc1_mv)),
+            )),
+            RcOrder::Rc2 => s.push_str(&format!(
+                ", R1 {} ohm, tau1 {} s, R2 {} ohm, tau2 {} s; fit RMSE per pulse set {} mV\n",
+                range(&mut t.points.iter().map(|p| p.dp_r1_ohm)),
+                range(&mut t.points.iter().map(|p| p.dp_tau1_s)),
+                range(&mut t.points.iter().map(|p| p.dp_r2_ohm)),
+                range(&mut t.points.iter().map(|p| p.dp_tau2_s)),
+                range(&mut t.points.iter().map(|p| p.rmse_rc2_mv)),
+            )),
+        }
+    }
+    s
+}
+
 /// Runs the command.
 pub fn identify_cmd(a: IdentifyArgs) -> Result<()> {
     if a.what != "ess" {
         bail!("identify {}: only `ess` can be identified", a.what);
     }
+    // Outputs never onto the tests.
+    if let Some(out) = &a.out {
+        let mut inputs: Vec<(&str, &std::path::Path)> =
+            a.hppc.iter().map(|p| ("--hppc", p.as_path())).collect();
+        if let Some(o) = &a.ocv {
+            inputs.push(("--ocv", o.as_path()));
+        }
+        let map_file = a
+            .map
+            .as_deref()
+            .filter(|m| plant_data::ColumnMap::builtin(m).is_none())
+            .map(std::path::PathBuf::from);
+        if let Some(m) = &map_file {
+            inputs.push(("--map", m.as_path()));
+        }
+        plant_data::check_outputs(&inputs, &[("--out", out.as_path())])
+            .map_err(|e| anyhow::anyhow!(e))?;
+    }
     let map = a.map.as_deref();
+    // Identification reads rows, not steps: an HPPC test's sparsely logged rests are no gap.
+    let opts = ReadOptions {
+        allow_implausible: a.allow_implausible,
+        gaps: GapPolicy::Keep,
+    };
     let mut hppc = Vec::new();
     for p in &a.hppc {
-        let log = read_log(p, map, &[])?;
+        let log = read_log(p, map, &[], &opts)?;
         hppc.push(cell_test(&log).with_context(|| p.display().to_string())?);
     }
     let ocv = match &a.ocv {
-        Some(p) => {
-            Some(cell_test(&read_log(p, map, &[])?).with_context(|| p.display().to_string())?)
-        }
+        Some(p) => Some(
+            cell_test(&read_log(p, map, &[], &opts)?).with_context(|| p.display().to_string())?,
+        ),
         None => None,
     };
-    let opts = IdentifyOptions {
-        order: if a.model == "rc2" {
-            RcOrder::Rc2
-        } else {
-            RcOrder::Rc1
-        },
+    let order = if a.model == "rc2" {
+        RcOrder::Rc2
+    } else {
+        RcOrder::Rc1
+    };
+    let iopts = IdentifyOptions {
+        order,
         ..Default::default()
     };
-    let id = identify(&hppc, ocv.as_ref(), &opts)?;
-    let text = serde_json::to_string_pretty(&id.params)?;
-    std::fs::write(&a.out, text + "\n").with_context(|| a.out.display().to_string())?;
-    if a.json {
-        println!("{}", serde_json::to_string_pretty(&id.report)?);
-    } else {
-        println!("identified {} ({}) -> {}", a.what, a.model, a.out.display());
-        println!("{}", serde_json::to_string_pretty(&id.report)?);
+    let id = identify(&hppc, ocv.as_ref(), &iopts)?;
+    if let Some(out) = &a.out {
+        let text = serde_json::to_string_pretty(&id.params)?;
+        plant_data::write_atomic(out, (text + "\n").as_bytes())
+            .with_context(|| out.display().to_string())?;
     }
-    Ok(())
+    for w in &id.report.warnings {
+        warn(w);
+    }
+    if a.json {
+        let mut v = serde_json::json!({
+            "what": a.what,
+            "model": a.model,
+            "report": serde_json::to_value(&id.report)?,
+            "params": id.params,
+        });
+        if let Some(out) = &a.out {
+            v["written"] = serde_json::Value::from(out.display().to_string());
+        }
+        return print_json(v, &id.report.warnings);
+    }
+    let mut s = format!("identified {} ({})\n", a.what, a.model);
+    s.push_str(&summary(&id.report, order));
+    match &a.out {
+        Some(out) => s.push_str(&format!("parameters written to {}\n", out.display())),
+        None => s.push_str("parameters not written (--out FILE writes them)\n"),
+    }
+    print(&s)
 }

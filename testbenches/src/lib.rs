@@ -13,6 +13,7 @@ pub mod cli;
 pub mod diagnose;
 pub mod identify;
 pub mod metrics;
+pub mod out;
 pub mod regimes;
 pub mod report;
 pub mod resolver;

@@ -28,6 +28,35 @@ const MEAS_COLOR: RGBColor = RGBColor(30, 30, 30);
 const SIM_COLOR: RGBColor = RGBColor(214, 39, 40);
 const RESIDUAL_COLOR: RGBColor = RGBColor(31, 119, 180);
 
+/// The `generator` member of `report.json`: how a later run knows a folder holds a report.
+pub const REPORT_GENERATOR: &str = "p2sim report";
+
+/// Whether `name` is a file a report writes (`index.html`, `report.json`, `*.svg`).
+pub fn is_report_file(name: &str) -> bool {
+    name == "index.html" || name == "report.json" || name.ends_with(".svg")
+}
+
+/// Whether `dir` holds an earlier p2sim report: its `report.json` was written by p2sim
+/// (`generator`, or the `title` and `plots` of reports written before it had one) and every
+/// other file is one a report writes.
+pub fn is_report_dir(dir: &Path) -> bool {
+    let Ok(text) = plant_data::files::read_json_text(&dir.join("report.json")) else {
+        return false;
+    };
+    let Ok(v) = serde_json::from_str::<Value>(&text) else {
+        return false;
+    };
+    let ours = v.get("generator").and_then(Value::as_str) == Some(REPORT_GENERATOR)
+        || (v.get("title").is_some() && v.get("plots").is_some());
+    let only_report_files = std::fs::read_dir(dir).is_ok_and(|entries| {
+        entries.flatten().all(|e| {
+            let name = e.file_name().to_string_lossy().into_owned();
+            is_report_file(&name) || name.starts_with(".p2sim-")
+        })
+    });
+    ours && only_report_files
+}
+
 /// The SVG files of one compared signal, relative to the report directory.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct SignalPlots {
@@ -59,10 +88,11 @@ pub fn write_report(
 
     let html = render_html(title, run, regimes, &plots);
     let index = dir.join("index.html");
-    std::fs::write(&index, html)?;
+    plant_data::write_atomic(&index, html.as_bytes())?;
 
     let mut json = run.to_json();
     if let Some(obj) = json.as_object_mut() {
+        obj.insert("generator".into(), Value::from(REPORT_GENERATOR));
         obj.insert("title".into(), Value::from(title));
         obj.insert(
             "regimes".into(),
@@ -89,7 +119,7 @@ pub fn write_report(
         }
     }
     let text = serde_json::to_string_pretty(&json).map_err(io::Error::other)?;
-    std::fs::write(dir.join("report.json"), text + "\n")?;
+    plant_data::write_atomic(&dir.join("report.json"), (text + "\n").as_bytes())?;
     Ok(index)
 }
 
@@ -114,17 +144,17 @@ pub fn write_plots(dir: &Path, run: &BenchRun) -> io::Result<Vec<SignalPlots>> {
             residual: format!("{stem}_residual.svg"),
             histogram: format!("{stem}_histogram.svg"),
         };
-        std::fs::write(
-            dir.join(&plots.overlay),
-            overlay_svg(signal, unit, &tr.time, sim, meas)?,
+        plant_data::write_atomic(
+            &dir.join(&plots.overlay),
+            overlay_svg(signal, unit, &tr.time, sim, meas)?.as_bytes(),
         )?;
-        std::fs::write(
-            dir.join(&plots.residual),
-            residual_svg(signal, unit, &tr.time, &residual)?,
+        plant_data::write_atomic(
+            &dir.join(&plots.residual),
+            residual_svg(signal, unit, &tr.time, &residual)?.as_bytes(),
         )?;
-        std::fs::write(
-            dir.join(&plots.histogram),
-            histogram_svg(signal, unit, &residual)?,
+        plant_data::write_atomic(
+            &dir.join(&plots.histogram),
+            histogram_svg(signal, unit, &residual)?.as_bytes(),
         )?;
         out.push(plots);
     }

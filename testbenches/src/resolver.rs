@@ -22,7 +22,7 @@ impl FileResolver for Resolver {
                     )
                 });
         }
-        std::fs::read_to_string(&name)
+        plant_data::files::read_json_text(std::path::Path::new(&name))
             .map(|t| (t, name.clone()))
             .map_err(|e| format!("{e}{}", resolved_note(reference, &name)))
     }

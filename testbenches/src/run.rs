@@ -1,12 +1,14 @@
 //! `p2sim run`: the closed-loop vehicle driven by a cycle, and its consumption figures.
 
+use std::collections::BTreeMap;
 use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::time::Instant;
 
+use plant_core::text::num;
 use plant_cycles::{speed_band, Cycle};
 use plant_vehicle_assembly::resolve::resolve_params;
-use plant_vehicle_assembly::{Assembly, AssemblyError, BuildOptions, Topology};
+use plant_vehicle_assembly::{step_count, Assembly, AssemblyError, BuildOptions, Topology};
 use serde::Serialize;
 use serde_json::Value;
 
@@ -28,6 +30,9 @@ pub enum Mode {
 }
 
 impl Mode {
+    /// The names `--mode` takes.
+    pub const NAMES: &'static [&'static str] = &["cd", "cs", "engine-only", "ev"];
+
     /// Parses `cd`, `cs`, `engine-only`, `ev`.
     pub fn parse(s: &str) -> Result<Mode, String> {
         match s {
@@ -36,7 +41,8 @@ impl Mode {
             "engine-only" | "engine_only" => Ok(Mode::EngineOnly),
             "ev" => Ok(Mode::Ev),
             _ => Err(format!(
-                "unknown mode \"{s}\"; modes: cd, cs, engine-only, ev"
+                "unknown mode \"{s}\"; modes: {}",
+                Mode::NAMES.join(", ")
             )),
         }
     }
@@ -68,7 +74,7 @@ pub fn load_vehicle(name_or_file: &str) -> Result<Topology, BenchError> {
                     crate::builtin::VEHICLES.join(", ")
                 )));
             }
-            let text = std::fs::read_to_string(path).map_err(|e| BenchError::Io {
+            let text = plant_data::files::read_json_text(path).map_err(|e| BenchError::Io {
                 path: name_or_file.into(),
                 message: e.to_string(),
             })?;
@@ -133,6 +139,8 @@ pub struct RunOptions {
     pub overrides: Vec<(String, Value)>,
     /// Show a progress bar (runs longer than a second, when stdout and stderr are terminals).
     pub progress: bool,
+    /// Largest number of steps ([`plant_vehicle_assembly::MAX_STEPS`] by default).
+    pub max_steps: u64,
 }
 
 impl Default for RunOptions {
@@ -145,33 +153,51 @@ impl Default for RunOptions {
             decimate: 10,
             overrides: Vec::new(),
             progress: false,
+            max_steps: plant_vehicle_assembly::MAX_STEPS,
         }
     }
 }
 
-/// The figures of a run (`--json` emits this object).
+/// Version of the JSON objects the command line prints (`schema_version`); it changes when a
+/// field changes meaning or goes away (`docs/JSON_OUTPUT.md`).
+pub const SCHEMA_VERSION: u32 = 2;
+
+/// The figures of a run (`--json` emits this object). A figure that cannot be computed is
+/// left out (`None`) and `omitted` says why.
 #[derive(Debug, Clone, Serialize)]
 pub struct RunSummary {
     /// Vehicle.
     pub vehicle: String,
     /// Cycle.
     pub cycle: String,
+    /// Time of the cycle's first point, s (the run starts there).
+    pub start_time_s: f64,
     /// Distance travelled, km.
     pub distance_km: f64,
+    /// Distance of the cycle's speed trace (all repeats), km.
+    pub cycle_distance_km: f64,
     /// Simulated time, s.
     pub duration_s: f64,
     /// Fuel used, g.
     pub fuel_g: f64,
     /// Fuel volume per distance, L/100 km.
-    pub fuel_l_per_100km: f64,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub fuel_l_per_100km: Option<f64>,
     /// Fuel energy (LHV) per distance, Wh/km.
-    pub fuel_energy_wh_per_km: f64,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub fuel_energy_wh_per_km: Option<f64>,
     /// Battery terminal energy out minus in, per distance, Wh/km.
-    pub electric_energy_wh_per_km: f64,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub electric_energy_wh_per_km: Option<f64>,
+    /// Battery terminal energy out minus in, kWh.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub electric_energy_kwh: Option<f64>,
     /// SOC at the start, %.
-    pub soc_start_pct: f64,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub soc_start_pct: Option<f64>,
     /// SOC at the end, %.
-    pub soc_end_pct: f64,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub soc_end_pct: Option<f64>,
     /// RMS of simulated minus cycle speed, km/h.
     pub speed_rmse_kmh: f64,
     /// Largest |speed error|, km/h.
@@ -184,6 +210,8 @@ pub struct RunSummary {
     /// 86.115-78: +-2 mph within +-1 s), km/h: a launch that is a few tenths of a second late
     /// or early is not counted as a speed error.
     pub speed_max_error_1s_window_kmh: f64,
+    /// Time the speed was more than 3.2 km/h (2 mph) outside the +-1 s band, s.
+    pub time_off_trace_s: f64,
     /// Share of the time at full accelerator pedal, %.
     pub full_pedal_time_pct: f64,
     /// Simulation steps over all repeats.
@@ -192,10 +220,26 @@ pub struct RunSummary {
     pub loop_failures: u64,
     /// Loop evaluations per solve (the cost of the pack-current loop).
     pub loop_evaluations_per_solve: f64,
-    /// Wall-clock time of the simulation, s.
+    /// The figures left out, with the reason (`fuel_l_per_100km`: `the vehicle travelled 0 km`).
+    pub omitted: BTreeMap<String, String>,
+    /// What the user should know about the run: loops that did not converge, a vehicle that
+    /// did not follow the trace or did not move (with what was found), a charge-sustaining
+    /// figure that includes depletion.
+    pub warnings: Vec<String>,
+    /// Wall-clock time of the simulation, s (not in `--json` unless `--timing`: the JSON of
+    /// two runs is identical).
+    #[serde(skip)]
     pub wall_time_s: f64,
 }
 
+/// Speed error, km/h, beyond which a point counts as off the trace (2 mph, 40 CFR 86.115-78).
+pub const TRACE_TOLERANCE_KMH: f64 = 3.2;
+
+/// Time off the trace, s, beyond which a run warns that the vehicle did not follow it.
+pub const OFF_TRACE_WARNING_S: f64 = 2.0;
+
+/// Optional probes of a run, by the LOG_SCHEMA names of the topology's `record` list and the
+/// ports of its controllers.
 struct Probe {
     speed: usize,
     distance: usize,
@@ -204,6 +248,10 @@ struct Probe {
     voltage: Option<usize>,
     current: Option<usize>,
     accel: Option<usize>,
+    engine_speed: Option<usize>,
+    discharge_limit: Option<usize>,
+    bms_state: Option<usize>,
+    mode: Option<usize>,
 }
 
 fn slot(asm: &Assembly, id: &Option<String>, port: &str) -> Option<usize> {
@@ -211,7 +259,44 @@ fn slot(asm: &Assembly, id: &Option<String>, port: &str) -> Option<usize> {
         .and_then(|id| asm.output_slot(&format!("{id}.{port}")).ok())
 }
 
-/// Runs `topo` over `cycle`.
+/// The slot of the output the topology records as log signal `signal`.
+fn recorded(asm: &Assembly, topo: &Topology, signal: &str) -> Option<usize> {
+    topo.record
+        .iter()
+        .find(|r| r.signal == signal)
+        .and_then(|r| asm.output_slot(&r.from).ok())
+}
+
+/// Running extremes of a probe.
+#[derive(Debug, Clone, Copy)]
+struct Extremes {
+    first: f64,
+    min: f64,
+    max: f64,
+    last: f64,
+}
+
+impl Extremes {
+    fn new() -> Self {
+        Extremes {
+            first: f64::NAN,
+            min: f64::INFINITY,
+            max: f64::NEG_INFINITY,
+            last: f64::NAN,
+        }
+    }
+    fn add(&mut self, v: f64) {
+        if self.first.is_nan() {
+            self.first = v;
+        }
+        self.min = self.min.min(v);
+        self.max = self.max.max(v);
+        self.last = v;
+    }
+}
+
+/// Runs `topo` over `cycle`. The run starts at the cycle's first time (a cycle cut from a
+/// longer trace keeps its time stamps).
 pub fn run_vehicle(
     topo: &Topology,
     cycle: &Cycle,
@@ -233,7 +318,8 @@ pub fn run_vehicle(
     if let Some(soc) = opts.soc_init {
         if !(0.0..=100.0).contains(&soc) {
             return Err(BenchError::Other(format!(
-                "--soc-init {soc}: must lie in 0..100 %"
+                "--soc-init {}: must lie in 0..100 %",
+                num(soc)
             )));
         }
         let id = ess_id
@@ -250,17 +336,26 @@ pub fn run_vehicle(
                 .component(id)
                 .ok_or_else(|| BenchError::Other("engine vanished".into()))?;
             let (p, _) = resolve_params(&Resolver, id, "", &spec.params)?;
-            let d = p
-                .pointer("/fuel/density_kg_per_m3")
-                .and_then(Value::as_f64)
-                .unwrap_or(f64::NAN);
+            let d = p.pointer("/fuel/density_kg_per_m3").and_then(Value::as_f64);
             let l = p
                 .pointer("/fuel/lower_heating_value_J_per_kg")
-                .and_then(Value::as_f64)
-                .unwrap_or(f64::NAN);
+                .and_then(Value::as_f64);
             (d, l)
         }
-        None => (f64::NAN, f64::NAN),
+        None => (None, None),
+    };
+    let hsc_id = component_of_kind(&topo, "soft_ecus.hsc");
+    let cs_target = match &hsc_id {
+        Some(id) => {
+            let spec = topo
+                .component(id)
+                .ok_or_else(|| BenchError::Other("hsc vanished".into()))?;
+            let (p, _) = resolve_params(&Resolver, id, "", &spec.params)?;
+            p.pointer("/hsc/cs/soc_target_pct")
+                .or_else(|| p.pointer("/cs/soc_target_pct"))
+                .and_then(Value::as_f64)
+        }
+        None => None,
     };
     // Repeats read the cycle periodically instead of copying it: memory stays flat.
     let repeats = opts.repeat.max(1);
@@ -273,6 +368,8 @@ pub fn run_vehicle(
     };
     let mut asm = Assembly::build(&topo, &Resolver, &source, &build)?;
     let dt = asm.dt();
+    let t0 = cycle.time.first().copied().unwrap_or(0.0);
+    asm.set_start_time(t0);
     let duration = if repeats > 1 {
         cycle.duration() + (repeats - 1) as f64 * period
     } else {
@@ -281,11 +378,36 @@ pub fn run_vehicle(
     if repeats > 1 {
         asm.set_input_period(period);
     }
-    let n_steps = (duration / dt + 1e-9).floor() as u64 + 1;
+    let n_steps = step_count(duration, dt, opts.max_steps, || {
+        let mut c = format!(
+            "the cycle {}: {} points over {} s",
+            cycle.name,
+            cycle.len(),
+            num(cycle.duration())
+        );
+        if repeats > 1 {
+            c.push_str(&format!(", driven {repeats} times (--repeat)"));
+        }
+        if let Some((gap, i)) = (1..cycle.len())
+            .map(|i| (cycle.time[i] - cycle.time[i - 1], i))
+            .max_by(|a, b| a.0.total_cmp(&b.0))
+        {
+            if gap > 0.1 * cycle.duration() {
+                c.push_str(&format!(
+                    ", {} s of it between points {} and {}",
+                    num(gap),
+                    i,
+                    i + 1
+                ));
+            }
+        }
+        c
+    })?;
 
     let chassis = component_of_kind(&topo, "drivetrain.chassis");
     let bus = component_of_kind(&topo, "ess.hv_bus");
     let driver = component_of_kind(&topo, "driver.pi");
+    let bms = component_of_kind(&topo, "soft_ecus.bms");
     let probe = Probe {
         speed: slot(&asm, &chassis, "vehicle_speed")
             .ok_or_else(|| BenchError::Other("the vehicle has no chassis".into()))?,
@@ -296,6 +418,10 @@ pub fn run_vehicle(
         voltage: slot(&asm, &ess_id, "voltage"),
         current: slot(&asm, &bus, "pack_current"),
         accel: slot(&asm, &driver, "accel_pedal"),
+        engine_speed: recorded(&asm, &topo, "engine_speed"),
+        discharge_limit: slot(&asm, &bms, "discharge_limit"),
+        bms_state: slot(&asm, &bms, "state"),
+        mode: slot(&asm, &hsc_id, "mode"),
     };
 
     let mut recorder = match &opts.out {
@@ -306,8 +432,17 @@ pub fn run_vehicle(
     let mut ref_speed = plant_data::Sampler::new(cycle.time.clone(), cycle.speed.clone());
     let (mut se2, mut se_max, mut se_max_follow, mut full_pedal) = (0.0f64, 0.0f64, 0.0f64, 0u64);
     let mut se_max_window = 0.0f64;
+    let mut off_trace = 0u64;
+    let tol = TRACE_TOLERANCE_KMH / 3.6;
     let mut e_batt = 0.0f64;
-    let mut soc_start = f64::NAN;
+    let (mut x_engine, mut x_limit, mut x_state, mut x_mode) = (
+        Extremes::new(),
+        Extremes::new(),
+        Extremes::new(),
+        Extremes::new(),
+    );
+    let mut soc_start = None;
+    let mut bad: Option<(f64, String, f64)> = None;
     let start = Instant::now();
     // On a terminal only: no bar when the output is piped or redirected (nor on a piped
     // stderr, where the bar is drawn).
@@ -317,14 +452,25 @@ pub fn run_vehicle(
     let mut shown = false;
     for k in 0..n_steps {
         asm.evaluate();
+        if k % crate::bench::FINITE_CHECK_STEPS == 0 && !asm.bus_is_finite() {
+            if let Some((port, v)) = asm.first_non_finite() {
+                bad = Some((asm.time(), port, v));
+                break;
+            }
+        }
         let t = asm.time();
         let v = asm.value(probe.speed);
-        let tr = if repeats > 1 { t.rem_euclid(period) } else { t };
-        let e = (v - ref_speed.linear(tr)) * 3.6;
+        let tr = if repeats > 1 {
+            t0 + (t - t0).rem_euclid(period)
+        } else {
+            t
+        };
+        let e = v - ref_speed.linear(tr);
+        let ea = e.abs();
         se2 += e * e;
-        se_max = se_max.max(e.abs());
-        if e.abs() > se_max_window {
-            // Only a point that could raise the maximum needs the band.
+        se_max = se_max.max(ea);
+        if ea > se_max_window || ea > tol {
+            // Only a point that could raise the maximum or be off the trace needs the band.
             let (lo, hi) = speed_band(&cycle.time, &cycle.speed, tr, 1.0);
             let d = if v < lo {
                 lo - v
@@ -333,19 +479,32 @@ pub fn run_vehicle(
             } else {
                 0.0
             };
-            se_max_window = se_max_window.max(d * 3.6);
+            se_max_window = se_max_window.max(d);
+            if d > tol {
+                off_trace += 1;
+            }
         }
         let pedal = probe.accel.map(|s| asm.value(s)).unwrap_or(0.0);
         if pedal >= 99.5 {
             full_pedal += 1;
         } else {
-            se_max_follow = se_max_follow.max(e.abs());
+            se_max_follow = se_max_follow.max(ea);
         }
         if let (Some(vs), Some(is)) = (probe.voltage, probe.current) {
             e_batt += asm.value(vs) * asm.value(is) * dt;
         }
         if k == 0 {
-            soc_start = probe.soc.map(|s| asm.value(s)).unwrap_or(f64::NAN);
+            soc_start = probe.soc.map(|s| asm.value(s));
+        }
+        for (x, p) in [
+            (&mut x_engine, probe.engine_speed),
+            (&mut x_limit, probe.discharge_limit),
+            (&mut x_state, probe.bms_state),
+            (&mut x_mode, probe.mode),
+        ] {
+            if let Some(s) = p {
+                x.add(asm.value(s));
+            }
         }
         if let Some(r) = recorder.as_mut() {
             r.observe(&asm);
@@ -360,6 +519,15 @@ pub fn run_vehicle(
         }
     }
     bar.finish_and_clear();
+    if let Some((t, port, v)) = bad {
+        return Err(BenchError::NonFinite {
+            data: cycle.name.clone(),
+            time: num(t),
+            row: log.line_number(log.time.partition_point(|&x| x <= t).saturating_sub(1)),
+            port,
+            value: num(v),
+        });
+    }
     if let Some(r) = recorder {
         r.finish()?;
     }
@@ -368,7 +536,138 @@ pub fn run_vehicle(
     asm.evaluate();
     let km = asm.value(probe.distance) / 1000.0;
     let fuel_g = probe.fuel.map(|s| asm.value(s) * 1000.0).unwrap_or(0.0);
-    let per_km = |x: f64| if km > 1e-9 { x / km } else { f64::NAN };
+    let cycle_km = cycle.distance_km() * repeats as f64
+        + if repeats > 1 {
+            // The step from the last point back to the first of the next repeat.
+            0.5 * (cycle.speed[0] + cycle.speed[cycle.len() - 1])
+                * (period - cycle.duration())
+                * (repeats - 1) as f64
+                / 1000.0
+        } else {
+            0.0
+        };
+    let mut omitted = BTreeMap::new();
+    let mut warnings = Vec::new();
+    let moved = km > 1e-6;
+    let per_km = |x: f64| if moved { Some(x / km) } else { None };
+    let no_distance = format!("the vehicle travelled {} km", num(km));
+    let soc_end = probe.soc.map(|s| asm.value(s));
+    let fuel_l = density.and_then(|d| per_km(fuel_g / d * 100.0));
+    let fuel_wh = lhv.and_then(|l| per_km(fuel_g / 1000.0 * l / 3600.0));
+    let elec_kwh = probe.current.and(probe.voltage).map(|_| e_batt / 3.6e6);
+    let elec_wh = elec_kwh.and_then(|e| per_km(e * 1000.0));
+    for (name, value, why_absent) in [
+        (
+            "fuel_l_per_100km",
+            fuel_l,
+            if engine_id.is_none() {
+                "the vehicle has no engine"
+            } else if density.is_none() {
+                "the engine parameters give no fuel density"
+            } else {
+                ""
+            },
+        ),
+        (
+            "fuel_energy_wh_per_km",
+            fuel_wh,
+            if engine_id.is_none() {
+                "the vehicle has no engine"
+            } else if lhv.is_none() {
+                "the engine parameters give no heating value"
+            } else {
+                ""
+            },
+        ),
+        (
+            "electric_energy_wh_per_km",
+            elec_wh,
+            if elec_kwh.is_none() {
+                "the vehicle has no battery"
+            } else {
+                ""
+            },
+        ),
+    ] {
+        if value.is_none() {
+            let why = if why_absent.is_empty() {
+                no_distance.clone()
+            } else {
+                why_absent.to_string()
+            };
+            omitted.insert(name.to_string(), why);
+        }
+    }
+    if soc_end.is_none() {
+        omitted.insert("soc_start_pct".into(), "the vehicle has no battery".into());
+        omitted.insert("soc_end_pct".into(), "the vehicle has no battery".into());
+    }
+    let loop_failures = asm.loop_stats().failures;
+    if loop_failures > 0 {
+        warnings.push(format!(
+            "{loop_failures} algebraic-loop solves did not converge (the best iterate was kept)"
+        ));
+    }
+    let off_trace_s = off_trace as f64 * dt;
+    if !moved && cycle_km > 0.01 {
+        let mut found = Vec::new();
+        if let (Some(a), Some(b)) = (soc_start, soc_end) {
+            found.push(format!("SOC {:.1} -> {:.1} %", a, b));
+        }
+        if x_engine.max.is_finite() {
+            found.push(format!(
+                "engine speed at most {:.0} rpm",
+                x_engine.max * 30.0 / std::f64::consts::PI
+            ));
+        }
+        if x_limit.first.is_finite() {
+            found.push(format!(
+                "BMS discharge limit {:.0} A at the start ({:.0}..{:.0} A over the run)",
+                x_limit.first, x_limit.min, x_limit.max
+            ));
+        }
+        if x_state.last.is_finite() {
+            found.push(format!(
+                "BMS state {} at the end ({})",
+                x_state.last,
+                bms_state_name(x_state.last)
+            ));
+        }
+        if x_mode.last.is_finite() {
+            found.push(format!("HSC mode {} at the end", x_mode.last));
+        }
+        found.push(format!(
+            "full accelerator pedal {:.0} % of the time",
+            100.0 * full_pedal as f64 / n_steps.max(1) as f64
+        ));
+        warnings.push(format!(
+            "the vehicle did not move ({} of the cycle's {:.2} km): {}",
+            if km == 0.0 {
+                "0 km".to_string()
+            } else {
+                format!("{} km", num(km))
+            },
+            cycle_km,
+            found.join("; ")
+        ));
+    } else if off_trace_s > OFF_TRACE_WARNING_S {
+        warnings.push(format!(
+            "the vehicle did not follow the trace: {:.1} s more than {} km/h outside the +-1 s band (largest {:.1} km/h; full accelerator pedal {:.1} % of the time)",
+            off_trace_s,
+            TRACE_TOLERANCE_KMH,
+            se_max_window * 3.6,
+            100.0 * full_pedal as f64 / n_steps.max(1) as f64
+        ));
+    }
+    if opts.mode == Mode::Cs {
+        if let (Some(a), Some(b), Some(target)) = (soc_start, soc_end, cs_target) {
+            if a - b > 1.0 && a > target + 2.0 {
+                warnings.push(format!(
+                    "--mode cs from {a:.1} % SOC, above the CS target of {target:.1} %: the pack depleted to {b:.1} %, so the fuel figure includes that depletion; start at the target (--soc-init {target}) for a charge-sustaining figure"
+                ));
+            }
+        }
+    }
     Ok(RunSummary {
         vehicle: topo.name.clone(),
         cycle: if repeats > 1 {
@@ -376,57 +675,86 @@ pub fn run_vehicle(
         } else {
             cycle.name.clone()
         },
+        start_time_s: t0,
         distance_km: km,
+        cycle_distance_km: cycle_km,
         duration_s: n_steps as f64 * dt,
         fuel_g,
-        fuel_l_per_100km: if density.is_finite() {
-            per_km(fuel_g / density * 100.0)
-        } else {
-            f64::NAN
-        },
-        fuel_energy_wh_per_km: if lhv.is_finite() {
-            per_km(fuel_g / 1000.0 * lhv / 3600.0)
-        } else {
-            f64::NAN
-        },
-        electric_energy_wh_per_km: per_km(e_batt / 3600.0),
-        soc_start_pct: soc_start,
-        soc_end_pct: probe.soc.map(|s| asm.value(s)).unwrap_or(f64::NAN),
-        speed_rmse_kmh: (se2 / n_steps.max(1) as f64).sqrt(),
-        speed_max_error_kmh: se_max,
-        speed_max_error_followable_kmh: se_max_follow,
-        speed_max_error_1s_window_kmh: se_max_window,
+        fuel_l_per_100km: fuel_l,
+        fuel_energy_wh_per_km: fuel_wh,
+        electric_energy_wh_per_km: elec_wh,
+        electric_energy_kwh: elec_kwh,
+        soc_start_pct: soc_start.filter(|_| soc_end.is_some()),
+        soc_end_pct: soc_end,
+        speed_rmse_kmh: (se2 / n_steps.max(1) as f64).sqrt() * 3.6,
+        speed_max_error_kmh: se_max * 3.6,
+        speed_max_error_followable_kmh: se_max_follow * 3.6,
+        speed_max_error_1s_window_kmh: se_max_window * 3.6,
+        time_off_trace_s: off_trace_s,
         full_pedal_time_pct: 100.0 * full_pedal as f64 / n_steps.max(1) as f64,
         steps: n_steps,
-        loop_failures: asm.loop_stats().failures,
+        loop_failures,
         loop_evaluations_per_solve: {
             let l = asm.loop_stats();
             l.evaluations as f64 / l.solves.max(1) as f64
         },
+        omitted,
+        warnings,
         wall_time_s: wall,
     })
 }
 
+/// The BMS state's name (soft_ecus.bms: 0 OFF, 1 PRECHARGE, 2 CLOSED, 3 FAULT).
+fn bms_state_name(v: f64) -> &'static str {
+    match plant_soft_ecus::bms::BmsState::from_index(v) {
+        Some(s) => s.name(),
+        None => "unknown",
+    }
+}
+
 impl RunSummary {
-    /// Human-readable lines.
+    /// Human-readable lines (a figure left out shows its reason; warnings are printed apart).
     pub fn table(&self) -> String {
+        let why = |name: &str| {
+            self.omitted
+                .get(name)
+                .map(String::as_str)
+                .unwrap_or("not computed")
+                .to_string()
+        };
+        let fuel = match (self.fuel_l_per_100km, self.fuel_energy_wh_per_km) {
+            (Some(l), Some(w)) => format!("({l:.2} L/100 km, {w:.1} Wh/km)"),
+            (Some(l), None) => format!("({l:.2} L/100 km)"),
+            _ => format!("(per distance: -, {})", why("fuel_l_per_100km")),
+        };
+        let elec = match self.electric_energy_wh_per_km {
+            Some(e) => format!("{e:>10.1} Wh/km"),
+            None => format!("         - ({})", why("electric_energy_wh_per_km")),
+        };
+        let soc = match (self.soc_start_pct, self.soc_end_pct) {
+            (Some(a), Some(b)) => format!("{a:>10.2} -> {b:.2} %"),
+            _ => "         - (no battery)".to_string(),
+        };
+        let start = if self.start_time_s != 0.0 {
+            format!("  start time          {:>10.1} s\n", self.start_time_s)
+        } else {
+            String::new()
+        };
         format!(
-            "{} on {}\n  distance            {:>10.3} km\n  duration            {:>10.1} s\n  fuel                {:>10.1} g  ({:.2} L/100 km, {:.1} Wh/km)\n  electric energy     {:>10.1} Wh/km\n  SOC                 {:>10.2} -> {:.2} %\n  speed error         {:>10.3} km/h RMS, max {:.2} km/h ({:.2} km/h where not at full pedal; full pedal {:.1} % of the time; {:.2} km/h outside the +-1 s band)\n  steps               {:>10}  ({:.0} steps/s)\n",
+            "{} on {}\n{start}  distance            {:>10.3} km (cycle {:.3} km)\n  duration            {:>10.1} s\n  fuel                {:>10.1} g  {fuel}\n  electric energy     {elec}\n  SOC                 {soc}\n  speed error         {:>10.3} km/h RMS, max {:.2} km/h ({:.2} km/h where not at full pedal; full pedal {:.1} % of the time; {:.2} km/h outside the +-1 s band, {:.1} s more than {} km/h outside it)\n  steps               {:>10}  ({:.0} steps/s)\n",
             self.vehicle,
             self.cycle,
             self.distance_km,
+            self.cycle_distance_km,
             self.duration_s,
             self.fuel_g,
-            self.fuel_l_per_100km,
-            self.fuel_energy_wh_per_km,
-            self.electric_energy_wh_per_km,
-            self.soc_start_pct,
-            self.soc_end_pct,
             self.speed_rmse_kmh,
             self.speed_max_error_kmh,
             self.speed_max_error_followable_kmh,
             self.full_pedal_time_pct,
             self.speed_max_error_1s_window_kmh,
+            self.time_off_trace_s,
+            TRACE_TOLERANCE_KMH,
             self.steps,
             self.steps as f64 / self.wall_time_s.max(1e-9),
         )

@@ -109,6 +109,7 @@ fn synthetic() -> (Log, BenchRun) {
         loop_failures: 0,
         signals,
         trace,
+        warnings: Vec::new(),
     };
     (log, run)
 }

@@ -457,7 +457,7 @@ fn stock_engine_variant_differs_only_in_the_engine() {
     let b = run_vehicle(&stock, &cycle, &opts).expect("wsu_p2_stock runs");
     println!(
         "UDDS fuel: wsu_p2 {:.2} g ({:.3} L/100 km), wsu_p2_stock {:.2} g ({:.3} L/100 km); RMSE {:.3} / {:.3} km/h",
-        a.fuel_g, a.fuel_l_per_100km, b.fuel_g, b.fuel_l_per_100km, a.speed_rmse_kmh, b.speed_rmse_kmh
+        a.fuel_g, a.fuel_l_per_100km.unwrap_or(f64::NAN), b.fuel_g, b.fuel_l_per_100km.unwrap_or(f64::NAN), a.speed_rmse_kmh, b.speed_rmse_kmh
     );
     assert!(a.fuel_g > 0.0 && b.fuel_g > 0.0);
     assert!(
@@ -495,26 +495,44 @@ fn a_vehicle_that_cannot_follow_reports_the_miss() {
     assert!(s.full_pedal_time_pct > 1.0);
     assert!(s.distance_km < cycle.distance_km());
 
-    // A steep climb: 80 km/h up a 60 % grade needs ~210 kW at the wheels (engine 130 kW +
+    // A steep climb: 100 km/h up a 45 % grade needs ~250 kW at the wheels (engine 130 kW +
     // motor 64 kW).
     let time: Vec<f64> = (0..=120).map(f64::from).collect();
     let speed: Vec<f64> = time
         .iter()
-        .map(|&t| (t / 30.0).min(1.0) * 80.0 / 3.6)
+        .map(|&t| (t / 30.0).min(1.0) * 100.0 / 3.6)
         .collect();
-    let grade = vec![60.0; time.len()];
+    let grade = vec![45.0; time.len()];
     let climb = Cycle::new("climb", time, speed, Some(grade)).expect("cycle");
     let s = run_vehicle(&topo, &climb, &RunOptions::default()).expect("a steep climb completes");
     println!(
-        "60 % grade at 80 km/h: RMSE {:.2} km/h, max {:.2} km/h, full pedal {:.1} %",
-        s.speed_rmse_kmh, s.speed_max_error_kmh, s.full_pedal_time_pct
+        "45 % grade at 100 km/h: RMSE {:.2} km/h, max {:.2} km/h, full pedal {:.1} %, {:.1} s off the trace",
+        s.speed_rmse_kmh, s.speed_max_error_kmh, s.full_pedal_time_pct, s.time_off_trace_s
     );
     assert_eq!(s.steps, 12_001);
     assert!(
         s.speed_rmse_kmh > 5.0,
-        "60 % grade followed with RMSE {:.2} km/h",
+        "45 % grade followed with RMSE {:.2} km/h",
         s.speed_rmse_kmh
     );
+    // The miss is said, not only measured.
+    assert!(s.time_off_trace_s > 2.0);
+    assert!(
+        s.warnings
+            .iter()
+            .any(|w| w.contains("did not follow the trace")),
+        "{:?}",
+        s.warnings
+    );
+    // A grade no road has is refused.
+    let e = Cycle::new(
+        "wall",
+        vec![0.0, 1.0],
+        vec![0.0, 1.0],
+        Some(vec![60.0, 60.0]),
+    )
+    .expect_err("60 % grade");
+    assert!(e.to_string().contains("plausible"), "{e}");
 }
 
 #[test]
@@ -533,7 +551,12 @@ fn repeated_runs_scale_the_steps() {
     .expect("repeat 10");
     println!(
         "HWFET x1: {} steps, {:.2} km; x10: {} steps, {:.2} km, SOC {:.1} -> {:.1} %",
-        one.steps, one.distance_km, ten.steps, ten.distance_km, ten.soc_start_pct, ten.soc_end_pct
+        one.steps,
+        one.distance_km,
+        ten.steps,
+        ten.distance_km,
+        ten.soc_start_pct.unwrap_or(f64::NAN),
+        ten.soc_end_pct.unwrap_or(f64::NAN)
     );
     // Back to back, each repeat starts one sample spacing (1 s) after the previous end.
     let dt = 0.01;

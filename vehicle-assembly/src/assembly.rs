@@ -623,6 +623,27 @@ impl Assembly {
         v
     }
 
+    /// Whether every value on the signal bus (outputs, external inputs, delayed copies) is
+    /// finite: a model driven outside its valid range shows as a NaN or an infinity here.
+    #[inline]
+    pub fn bus_is_finite(&self) -> bool {
+        self.bus.iter().fold(0.0f64, |a, &v| a + (v - v)) == 0.0
+    }
+
+    /// The first output whose value is not finite, as `("id.port", value)`.
+    pub fn first_non_finite(&self) -> Option<(String, f64)> {
+        for (c, ports) in self.out_ports.iter().enumerate() {
+            let start = self.wires[c].out_start;
+            for (o, p) in ports.iter().enumerate() {
+                let v = self.bus[start + o];
+                if !v.is_finite() {
+                    return Some((format!("{}.{}", self.ids[c], p.name), v));
+                }
+            }
+        }
+        None
+    }
+
     /// Kind of component `id`.
     pub fn kind_of(&self, id: &str) -> Option<&'static str> {
         self.ids.iter().position(|s| s == id).map(|c| self.kinds[c])

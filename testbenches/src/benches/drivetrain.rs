@@ -60,6 +60,7 @@ pub const DEF: BenchDef = BenchDef {
         Compared { signal: "distance", port: "chassis.distance", accumulated: true },
     ],
     prepare,
+    seeds: &[],
 };
 
 /// Refuses a log that does not start at rest (the chassis and the shaft start at rest).

@@ -32,6 +32,7 @@ pub const DEF: BenchDef = BenchDef {
         Compared { signal: "motor_torque", port: "em.torque", accumulated: false },
     ],
     prepare,
+    seeds: &[],
 };
 
 /// Nothing to prepare: the machine has no state but its winding temperature, which starts at
@@ -56,4 +57,5 @@ pub const EDRIVE: BenchDef = BenchDef {
         Compared { signal: "motor_torque", port: "em.torque", accumulated: false },
     ],
     prepare,
+    seeds: &[],
 };

@@ -37,6 +37,7 @@ pub const DEF: BenchDef = BenchDef {
         Compared { signal: "fuel_used", port: "engine.fuel_used", accumulated: true },
     ],
     prepare,
+    seeds: &[],
 };
 
 fn prepare(topo: &mut Topology, log: &Log) -> Result<(), BenchError> {

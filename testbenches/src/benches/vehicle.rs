@@ -58,8 +58,22 @@ use plant_data::Log;
 use plant_vehicle_assembly::{InputBinding, Interp, Topology};
 use serde_json::{json, Value};
 
-use crate::bench::{first, inline_params, BenchDef, BenchError, BenchRun, Compared};
+use crate::bench::{first, inline_params, BenchDef, BenchError, BenchRun, Compared, Seed};
 use crate::benches::drivetrain::require_start_at_rest;
+
+/// The initial states the vehicle benches take from the log.
+const VEHICLE_SEEDS: &[Seed] = &[
+    Seed {
+        component: "ess",
+        param: "initial_soc_pct",
+        signal: "battery_soc",
+    },
+    Seed {
+        component: "ess",
+        param: "initial_temp_degC",
+        signal: "battery_temp",
+    },
+];
 
 /// The closed-loop vehicle on the logged speed, driven by the HSC.
 pub const DEF: BenchDef = BenchDef {
@@ -79,6 +93,7 @@ pub const DEF: BenchDef = BenchDef {
         Compared { signal: "vehicle_speed", port: "chassis.vehicle_speed", accumulated: false },
     ],
     prepare,
+    seeds: VEHICLE_SEEDS,
 };
 
 /// The closed-loop vehicle with the MCU fed the logged motor torque command.
@@ -99,6 +114,7 @@ pub const MIXED: BenchDef = BenchDef {
         Compared { signal: "vehicle_speed", port: "chassis.vehicle_speed", accumulated: false },
     ],
     prepare: prepare_mixed,
+    seeds: VEHICLE_SEEDS,
 };
 
 /// The closed-loop vehicle without its driver: the logged pedals into the HSC, ECM and TCM.
@@ -119,6 +135,7 @@ pub const PEDALS: BenchDef = BenchDef {
         Compared { signal: "battery_voltage", port: "ess.voltage", accumulated: false },
     ],
     prepare: prepare_pedals,
+    seeds: VEHICLE_SEEDS,
 };
 
 /// The forced HSC mode (`forced_mode` parameter) for a logged `hsc_mode` id (`None`: CD, the
@@ -236,7 +253,7 @@ fn prepare_common(bench: &str, topo: &mut Topology, log: &Log) -> Result<(), Ben
     if soc.is_some() || temp.is_some() {
         if let Some(obj) = inline_params(topo, "ess")?.as_object_mut() {
             if let Some(s) = soc {
-                obj.insert("initial_soc_pct".into(), Value::from(s.clamp(0.0, 100.0)));
+                obj.insert("initial_soc_pct".into(), Value::from(s));
             }
             if let Some(t) = temp {
                 obj.insert("initial_temp_degC".into(), Value::from(t));
