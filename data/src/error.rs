@@ -1,6 +1,6 @@
 //! [`LogError`]: everything that can go wrong reading a log or a column map.
 
-use plant_core::text::num;
+use plant_core::text::{num, sig};
 use thiserror::Error;
 
 /// An error reading a log or a column map. Every variant names the file (or the map), and the
@@ -134,7 +134,7 @@ pub enum LogError {
         range: (f64, f64),
     },
     /// Time jumps by more than the allowed multiple of the log's median row interval.
-    #[error("{file}: rows {row_before}-{row}: time jumps {g} s, {r} times the log's median interval of {m} s (the limit is {limit} times; --hold-gaps holds the values across a gap, --split-at-gaps runs each part on its own)", g = num(*.gap_s), m = num(*.median_s), r = num((.gap_s / .median_s).round()))]
+    #[error("{file}: rows {row_before}-{row}: time jumps {g} s, {r} times the log's median interval of {m} s (the limit is {limit} times; --hold-gaps holds the values across a gap, --split-at-gaps runs each part on its own)", g = sig(*.gap_s, 6), m = sig(*.median_s, 4), r = num((.gap_s / .median_s).round()))]
     Gap {
         /// File (or stream) name.
         file: String,

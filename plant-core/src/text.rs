@@ -26,6 +26,16 @@ pub fn num(v: f64) -> String {
     }
 }
 
+/// A number rounded to `digits` significant digits, shown as [`num`] shows it (`1.4e50`,
+/// `12.35`).
+pub fn sig(v: f64, digits: usize) -> String {
+    if !v.is_finite() || v == 0.0 {
+        return num(v);
+    }
+    let d = digits.clamp(1, 17) - 1;
+    num(format!("{v:.d$e}").parse().unwrap_or(v))
+}
+
 /// `text` clipped to [`MAX_QUOTED`] characters (the first 77 and `...`).
 pub fn clip(text: &str) -> String {
     clip_to(text, MAX_QUOTED)
@@ -79,6 +89,8 @@ mod tests {
         assert_eq!(num(f64::NAN), "NaN");
         assert_eq!(num(f64::NEG_INFINITY), "-inf");
         assert!(num(123456789.0).len() < 12);
+        assert_eq!(sig(1.4000173864544736e50, 4), "1.4e50");
+        assert_eq!(sig(12.3456, 4), "12.35");
     }
 
     #[test]

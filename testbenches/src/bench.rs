@@ -240,11 +240,15 @@ pub fn duration_cause(log: &Log, a: usize, b: usize) -> String {
     );
     if let Some((gap, i)) = log.slice(a, b).largest_interval() {
         if gap > 0.1 * span {
+            // A row held across a gap (--hold-gaps) carries the line of the row before it.
+            let before = log.line_number(a + i - 1);
+            let after = (a + i..b)
+                .map(|j| log.line_number(j))
+                .find(|&l| l != before)
+                .unwrap_or(before);
             s.push_str(&format!(
-                ", of which {} s between rows {} and {}",
-                num(gap),
-                log.line_number(a + i - 1),
-                log.line_number(a + i)
+                ", of which {} s between rows {before} and {after}",
+                num(gap)
             ));
         }
     }
@@ -428,15 +432,27 @@ impl BenchRun {
             "{} bench on {} ({} steps, {:.1} s simulated)\n{:<20} {:<6} {:>12} {:>12} {:>12} {:>12} {:>12}\n",
             self.bench, self.data, self.steps, self.duration_s, "signal", "unit", "rmse", "mae", "max|err|", "bias", "final err"
         );
+        // Fixed decimals in the everyday range, scientific notation outside it (a run driven
+        // far outside its range stays one readable line).
+        let cell = |v: f64| {
+            if v == 0.0 || (1e-3..1e6).contains(&v.abs()) {
+                format!("{v:.5}")
+            } else {
+                format!("{v:.4e}")
+            }
+        };
         for r in &self.signals {
             let m = &r.metrics;
-            let fe = m
-                .final_error
-                .map(|v| format!("{v:.5}"))
-                .unwrap_or_else(|| "-".into());
+            let fe = m.final_error.map(cell).unwrap_or_else(|| "-".into());
             s.push_str(&format!(
-                "{:<20} {:<6} {:>12.5} {:>12.5} {:>12.5} {:>12.5} {:>12}\n",
-                r.signal, r.unit, m.rmse, m.mae, m.max_abs, m.bias, fe
+                "{:<20} {:<6} {:>12} {:>12} {:>12} {:>12} {:>12}\n",
+                r.signal,
+                r.unit,
+                cell(m.rmse),
+                cell(m.mae),
+                cell(m.max_abs),
+                cell(m.bias),
+                fe
             ));
         }
         s
@@ -593,6 +609,7 @@ pub fn simulate(
             counts[k],
             &mut trace.sim,
             &mut recorder,
+            &mut warnings,
         )?;
         loop_failures += failures;
         steps += counts[k];
@@ -643,7 +660,7 @@ pub fn simulate(
         if let Some(i) = trace.sim[j].iter().position(|&v| !sig.plausible(v)) {
             warnings.push(format!(
                 "the simulated {name} reaches {} {} at t = {} s, outside its plausible range {}..{} {}: the model is outside the conditions it was made for",
-                num(trace.sim[j][i]),
+                plant_core::text::sig(trace.sim[j][i], 4),
                 sig.unit,
                 num(trace.time[i]),
                 num(sig.range.0),
@@ -683,6 +700,7 @@ fn simulate_part(
     n_steps: u64,
     sim: &mut [Vec<f64>],
     recorder: &mut Option<Recorder>,
+    warnings: &mut Vec<String>,
 ) -> Result<u64, BenchError> {
     let source = LogSource::new(log);
     let build = BuildOptions {
@@ -716,6 +734,21 @@ fn simulate_part(
     if let (Some(path), None) = (&opts.out, recorder.as_ref()) {
         *recorder = Some(Recorder::create(&asm, path, opts.decimate)?);
     }
+    // Recorded LOG_SCHEMA signals the log does not compare: watched for values no log of
+    // that signal could hold (a cell temperature of 1e50 degC under an absurd current).
+    let watched: Vec<(usize, &'static plant_data::Signal, units::Conversion)> = asm
+        .record_columns()
+        .iter()
+        .filter_map(|c| {
+            let sig = plant_data::signal(&c.name)?;
+            if compared.iter().any(|k| k.signal == sig.name) {
+                return None;
+            }
+            let conv = units::conversion(c.quantity, sig.unit)?;
+            Some((c.slot, sig, conv))
+        })
+        .collect();
+    let mut left_range = vec![false; watched.len()];
     let mut row = 0usize;
     let nrows = log.len();
     let mut bad: Option<(f64, String, f64)> = None;
@@ -733,6 +766,22 @@ fn simulate_part(
                 sim[j].push(conv.from_bus(asm.value(*slot)));
             }
             row += 1;
+        }
+        for (j, (slot, sig, conv)) in watched.iter().enumerate() {
+            let v = conv.from_bus(asm.value(*slot));
+            if !left_range[j] && !sig.plausible(v) {
+                left_range[j] = true;
+                warnings.push(format!(
+                    "the simulated {} (not in the log) reaches {} {} at t = {} s, outside its plausible range {}..{} {}: the model is outside the conditions it was made for",
+                    sig.name,
+                    plant_core::text::sig(v, 4),
+                    sig.unit,
+                    num(t),
+                    num(sig.range.0),
+                    num(sig.range.1),
+                    sig.unit
+                ));
+            }
         }
         if let Some(r) = recorder.as_mut() {
             r.observe(&asm);

@@ -62,7 +62,7 @@ Examples:
 
 const CALIBRATE_EXAMPLES: &str = "\
 Examples:
-  p2sim calibrate edrive --data data/measured/vehicle_bmw_i3_tum_realdriving/TripA04.csv.gz --map bmw_i3_tum --param acc.hv_current_A=0..20 --out acc_calibrated.json";
+  p2sim calibrate edrive --data data/measured/vehicle_bmw_i3_tum_realdriving/TripA01.csv.gz --map bmw_i3_tum --param acc.hv_current_A=0..20 --out acc_calibrated.json";
 
 /// p2sim: plant models of hybrid vehicles, validated against measured data.
 #[derive(Debug, Parser)]
@@ -78,6 +78,7 @@ pub struct Cli {
 pub enum Command {
     /// Registered component kinds, benches, model extensions, vehicles, cycles, parameter sets
     /// and data maps.
+    #[command(after_help = "Examples:\n  p2sim list\n  p2sim list --json")]
     List(ListArgs),
     /// Run a bench feed-forward on a measured log and compare.
     #[command(after_help = BENCH_EXAMPLES)]

@@ -4,108 +4,14 @@
 //!
 //! Fixtures are written to a fresh directory under the system temp dir.
 
-use std::path::{Path, PathBuf};
-use std::process::Command;
-use std::sync::atomic::{AtomicUsize, Ordering};
+mod common;
 
+use std::path::Path;
+
+use common::*;
 use serde_json::Value;
 
 const WSU_P2: &str = include_str!("../topologies/wsu_p2.json");
-const ESS: &str = include_str!("../../data/reference/wsu_p2/ess.json");
-
-/// A fresh directory for one test's fixtures.
-fn temp_dir(test: &str) -> PathBuf {
-    static N: AtomicUsize = AtomicUsize::new(0);
-    let dir = std::env::temp_dir().join(format!(
-        "p2sim-cli-{}-{}-{}",
-        std::process::id(),
-        test,
-        N.fetch_add(1, Ordering::Relaxed)
-    ));
-    std::fs::create_dir_all(&dir).expect("temp dir");
-    dir
-}
-
-fn write(dir: &Path, name: &str, text: &str) -> String {
-    let path = dir.join(name);
-    std::fs::write(&path, text).expect("write fixture");
-    path.to_string_lossy().into_owned()
-}
-
-struct Output {
-    code: Option<i32>,
-    stdout: String,
-    stderr: String,
-}
-
-fn p2sim(args: &[&str]) -> Output {
-    let out = Command::new(env!("CARGO_BIN_EXE_p2sim"))
-        .args(args)
-        .output()
-        .expect("p2sim runs");
-    Output {
-        code: out.status.code(),
-        stdout: String::from_utf8_lossy(&out.stdout).into_owned(),
-        stderr: String::from_utf8_lossy(&out.stderr).into_owned(),
-    }
-}
-
-/// Runs `args`, expects exit code 2 and one stderr line containing every `needle`; returns the
-/// line.
-fn fails(args: &[&str], needles: &[&str]) -> String {
-    let out = p2sim(args);
-    let shown = format!(
-        "p2sim {}\nexit {:?}\nstdout: {}\nstderr: {}",
-        args.join(" "),
-        out.code,
-        out.stdout,
-        out.stderr
-    );
-    assert_eq!(out.code, Some(2), "{shown}");
-    assert!(!out.stderr.contains("panicked"), "{shown}");
-    let lines: Vec<&str> = out.stderr.lines().collect();
-    assert_eq!(lines.len(), 1, "expected one stderr line\n{shown}");
-    let line = lines[0];
-    assert!(line.starts_with("error: "), "{shown}");
-    for n in needles {
-        assert!(line.contains(n), "stderr lacks {n:?}\n{shown}");
-    }
-    line.to_string()
-}
-
-/// A pack-level log the `ess` bench can run: current pulses, voltage near the pack OCV.
-fn cell_log(rows: usize) -> String {
-    let mut s = String::from("time,battery_current,battery_voltage\n");
-    for i in 0..rows {
-        let t = i as f64 * 0.5;
-        let current = if (i / 20) % 2 == 0 { 10.0 } else { -5.0 };
-        s.push_str(&format!("{t},{current},{}\n", 3.9 - 0.002 * current));
-    }
-    s
-}
-
-/// `ess.json` at cell level (one cell in series), so a cell log compares directly.
-fn cell_params() -> String {
-    let mut v: Value = serde_json::from_str(ESS).expect("ess.json");
-    v["cells_series"] = Value::from(1);
-    v.to_string()
-}
-
-/// A short cycle: 0 -> 30 km/h -> 0 in 30 s.
-fn short_cycle() -> String {
-    let mut s = String::from("time,vehicle_speed\n");
-    for t in 0..=30 {
-        let v = if t <= 10 {
-            3.0 * t as f64
-        } else if t <= 20 {
-            30.0
-        } else {
-            3.0 * (30 - t) as f64
-        };
-        s.push_str(&format!("{t},{v}\n"));
-    }
-    s
-}
 
 /// The shipped wsu_p2 topology edited by `edit`, written as `name`.
 fn vehicle(dir: &Path, name: &str, edit: impl FnOnce(&mut Value)) -> String {

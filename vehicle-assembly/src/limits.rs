@@ -71,8 +71,10 @@ pub fn step_count(
         _ => Err(AssemblyError::TooManySteps {
             steps: if exact {
                 format!("{}", ratio.floor() as u64 + 1)
-            } else {
+            } else if ratio.is_finite() {
                 num(ratio.floor())
+            } else {
+                "more than 1e308".into()
             },
             dt: num(dt),
             limit: max_steps,
