@@ -16,11 +16,22 @@ fn main() {
     let rev = git(&["rev-parse", "--short=12", "HEAD"]).unwrap_or_else(|| "unknown".into());
     println!("cargo:rustc-env=P2SIM_GIT_REV={rev}");
     // Rebuild when HEAD moves: the HEAD file, the branch it names, and the packed refs.
+    // A watched file that does not exist makes cargo rerun this script on every build: watch
+    // only the ones there are.
     if let Some(dir) = git(&["rev-parse", "--absolute-git-dir"]) {
-        println!("cargo:rerun-if-changed={dir}/HEAD");
-        println!("cargo:rerun-if-changed={dir}/packed-refs");
+        // refs/heads as a folder: a commit on a packed branch writes a new file there.
+        let mut watched = vec![
+            format!("{dir}/HEAD"),
+            format!("{dir}/packed-refs"),
+            format!("{dir}/refs/heads"),
+        ];
         if let Some(head) = git(&["symbolic-ref", "-q", "HEAD"]) {
-            println!("cargo:rerun-if-changed={dir}/{head}");
+            watched.push(format!("{dir}/{head}"));
+        }
+        for f in watched {
+            if std::path::Path::new(&f).exists() {
+                println!("cargo:rerun-if-changed={f}");
+            }
         }
     }
     println!("cargo:rerun-if-changed=build.rs");

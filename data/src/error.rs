@@ -115,7 +115,7 @@ pub enum LogError {
         message: String,
     },
     /// A value outside the plausible range of its signal (after the column map's scaling).
-    #[error("{file}: row {row}, column {column}: {v} {unit} is outside the plausible range {lo}..{hi} {unit} of {signal} (docs/LOG_SCHEMA.md; --allow-implausible accepts it)", v = num(*.value), lo = num(.range.0), hi = num(.range.1))]
+    #[error("{file}: row {row}, column {column}: {v} {unit} is outside the plausible range {lo}..{hi} {unit} of {signal} (docs/LOG_SCHEMA.md; --allow-implausible accepts it)", v = sig(*.value, 6), lo = num(.range.0), hi = num(.range.1))]
     Implausible {
         /// File (or stream) name.
         file: String,
@@ -125,16 +125,16 @@ pub enum LogError {
         /// the signal it feeds).
         column: String,
         /// The LOG_SCHEMA signal.
-        signal: String,
+        signal: &'static str,
         /// The value in the signal's canonical unit.
         value: f64,
         /// The canonical unit.
-        unit: String,
+        unit: &'static str,
         /// The plausible range, canonical unit.
         range: (f64, f64),
     },
     /// Time jumps by more than the allowed multiple of the log's median row interval.
-    #[error("{file}: rows {row_before}-{row}: time jumps {g} s, {r} times the log's median interval of {m} s (the limit is {limit} times; --hold-gaps holds the values across a gap, --split-at-gaps runs each part on its own)", g = sig(*.gap_s, 6), m = sig(*.median_s, 4), r = num((.gap_s / .median_s).round()))]
+    #[error("{file}: rows {row_before}-{row}: time jumps {g} s, {r} times the log's median interval of {m} s (the limit is {limit} times; --hold-gaps holds the values across a gap; for a bench, --split-at-gaps runs each part on its own)", g = sig(*.gap_s, 6), m = sig(*.median_s, 4), r = num((.gap_s / .median_s).round()))]
     Gap {
         /// File (or stream) name.
         file: String,

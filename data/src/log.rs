@@ -260,7 +260,17 @@ impl Log {
                 for i in 0..self.time.len() {
                     if g.peek() == Some(&&i) {
                         g.next();
-                        keep.push((i - 1, self.time[i] - median));
+                        // Where a median interval is below the resolution of the later time
+                        // stamp (rounds onto it), the time just below it; none where the two
+                        // rows are adjacent floats.
+                        let (before, after) = (self.time[i - 1], self.time[i]);
+                        let mut held = after - median;
+                        if !(held > before && held < after) {
+                            held = next_below(after);
+                        }
+                        if held > before {
+                            keep.push((i - 1, held));
+                        }
                     }
                     keep.push((i, self.time[i]));
                 }
@@ -533,6 +543,15 @@ impl Log {
     }
 }
 
+/// The largest f64 below the finite `x`.
+fn next_below(x: f64) -> f64 {
+    if x == 0.0 {
+        return -f64::from_bits(1);
+    }
+    let b = x.to_bits();
+    f64::from_bits(if x > 0.0 { b - 1 } else { b + 1 })
+}
+
 /// Index j of the segment [t_j, t_j+1] holding `t` (clamped to 0..=n-2; 0 for n < 2).
 fn segment(time: &[f64], t: f64) -> usize {
     let n = time.len();
@@ -685,6 +704,35 @@ impl Sampler {
 // ---------------------------------------------------------------------------------------------
 // Reading
 
+/// Longest line a log may have, bytes: a stream with no line break (`/dev/zero`, a binary
+/// file) is refused after this much instead of being read into memory without end.
+pub const MAX_LINE_BYTES: usize = 1 << 20;
+
+/// A reader that fails once [`MAX_LINE_BYTES`] bytes pass without a line break.
+struct LineLimit<R> {
+    inner: R,
+    since_newline: usize,
+}
+
+impl<R: Read> Read for LineLimit<R> {
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        let n = self.inner.read(buf)?;
+        self.since_newline = match buf[..n].iter().rposition(|&b| b == b'\n') {
+            Some(i) => n - i - 1,
+            None => self.since_newline + n,
+        };
+        if self.since_newline > MAX_LINE_BYTES {
+            return Err(std::io::Error::new(
+                std::io::ErrorKind::InvalidData,
+                format!(
+                    "a line longer than {MAX_LINE_BYTES} bytes: not a CSV log (a binary file, or a stream without line breaks)"
+                ),
+            ));
+        }
+        Ok(n)
+    }
+}
+
 /// The cells of a file as numbers (NaN = not sampled), before units and maps.
 struct RawTable {
     headers: Vec<String>,
@@ -705,7 +753,10 @@ impl RawTable {
         let mut rdr = csv::ReaderBuilder::new()
             .has_headers(false)
             .flexible(true)
-            .from_reader(reader);
+            .from_reader(LineLimit {
+                inner: reader,
+                since_newline: 0,
+            });
         let io_err = |e: csv::Error, line: u64| -> LogError {
             match e.kind() {
                 csv::ErrorKind::Io(io) => LogError::Io {
@@ -842,14 +893,14 @@ fn check_time(file: &str, column: &str, time: &[f64], lines: &[u64]) -> Result<(
             return Err(LogError::MissingTime {
                 file: file.into(),
                 row: line(i),
-                column: column.into(),
+                column: text::clip(column),
             });
         }
         if !t.is_finite() {
             return Err(LogError::NonFinite {
                 file: file.into(),
                 row: line(i),
-                column: column.into(),
+                column: text::clip(column),
                 value: t.to_string(),
             });
         }
@@ -857,7 +908,7 @@ fn check_time(file: &str, column: &str, time: &[f64], lines: &[u64]) -> Result<(
             return Err(LogError::TimeNotIncreasing {
                 file: file.into(),
                 row: line(i),
-                column: column.into(),
+                column: text::clip(column),
                 previous: time[i - 1],
                 value: t,
             });
@@ -869,22 +920,15 @@ fn check_time(file: &str, column: &str, time: &[f64], lines: &[u64]) -> Result<(
 fn unknown_unit(file: &str, column: &str, unit: &str, quantity: Option<Quantity>) -> LogError {
     let expected = match quantity {
         Some(q) => {
-            let mut acc = units::units_of(q);
-            if matches!(
-                q,
-                Quantity::Percent | Quantity::Index | Quantity::Flag | Quantity::Dimensionless
-            ) {
-                acc.push("-");
-            }
-            acc.dedup();
+            let acc = units::units_of(q);
             format!(" for {} (accepted: {})", q.name(), acc.join(", "))
         }
         None => String::new(),
     };
     LogError::UnknownUnit {
         file: file.into(),
-        column: column.into(),
-        unit: unit.into(),
+        column: text::clip(column),
+        unit: text::clip(unit),
         expected,
     }
 }
@@ -895,7 +939,7 @@ fn unknown_unit(file: &str, column: &str, unit: &str, quantity: Option<Quantity>
 fn check_values(
     file: &str,
     column: &str,
-    sig: &Signal,
+    sig: &'static Signal,
     values: &[f64],
     lines: &[u64],
     opts: &ReadOptions,
@@ -923,9 +967,9 @@ fn check_values(
                 file: file.into(),
                 row: row(i),
                 column: plant_core::text::clip(column),
-                signal: sig.name.into(),
+                signal: sig.name,
                 value: v,
-                unit: sig.unit.into(),
+                unit: sig.unit,
                 range: sig.range,
             });
         }
@@ -1033,7 +1077,7 @@ fn build_plain(file: &str, raw: RawTable, opts: &ReadOptions) -> Result<Log, Log
             if columns.iter().any(|c| c.name == col.name) {
                 return Err(LogError::DuplicateColumn {
                     file: file.into(),
-                    column: col.name,
+                    column: text::clip(&col.name),
                 });
             }
             first_rows.push((col.name.clone(), first));
@@ -1068,11 +1112,12 @@ fn build_mapped(
     let mut time: Option<(String, Vec<f64>)> = None;
     let mut columns: Vec<Column> = Vec::new();
     let mut first_rows: Vec<(String, usize)> = Vec::new();
+    let mut nan_grade: Option<LogError> = None;
     let missing = |target: &str, source: &str| LogError::MissingSource {
         file: file.into(),
-        map: map.name.clone(),
-        target: target.into(),
-        source_column: source.into(),
+        map: text::clip(&map.name),
+        target: text::clip(target),
+        source_column: text::clip(source),
     };
     // Signals in table order, so that the result does not depend on the JSON key order.
     let mut targets: Vec<(&String, &crate::maps::MapEntry)> = map.columns.iter().collect();
@@ -1107,14 +1152,14 @@ fn build_mapped(
                 return Err(missing(target, speed_name));
             };
             used[si] = true;
+            // A unit the map gives was checked with the map; one from a header is the file's.
             let elev_conv =
                 units::conversion(Quantity::Length, unit.unwrap_or("m")).ok_or_else(|| {
-                    unknown_unit(
-                        &map.name,
-                        target,
-                        unit.unwrap_or("m"),
-                        Some(Quantity::Length),
-                    )
+                    let (f, c) = match entry.unit {
+                        Some(_) => (map.name.as_str(), target.as_str()),
+                        None => (file, header.as_str()),
+                    };
+                    unknown_unit(f, c, unit.unwrap_or("m"), Some(Quantity::Length))
                 })?;
             let sheader = &raw.headers[si];
             let sunit = entry
@@ -1123,7 +1168,11 @@ fn build_mapped(
                 .or(signals::split_header(sheader).1)
                 .unwrap_or("km/h");
             let speed_conv = units::conversion(Quantity::Velocity, sunit).ok_or_else(|| {
-                unknown_unit(&map.name, speed_name, sunit, Some(Quantity::Velocity))
+                let (f, c) = match entry.speed_unit {
+                    Some(_) => (map.name.as_str(), speed_name),
+                    None => (file, sheader.as_str()),
+                };
+                unknown_unit(f, c, sunit, Some(Quantity::Velocity))
             })?;
             let mut speed = raw.cols[si].clone();
             let (Some(first), Some(_)) = (fill(&mut values), fill(&mut speed)) else {
@@ -1170,6 +1219,17 @@ fn build_mapped(
             let mut grade = grade_from_elevation(&t, &speed, &elev, entry.window_m.unwrap_or(50.0));
             entry.clamp_values(&mut grade);
             check_values(file, &label, sig, &grade, &raw.lines, opts)?;
+            // Every input was sampled (filled): a NaN grade is an overflow (a distance or an
+            // elevation step past f64), not a cell left empty. Reported after the time checks,
+            // which explain a NaN that comes from a bad time.
+            if let (None, Some(i)) = (&nan_grade, grade.iter().position(|g| g.is_nan())) {
+                nan_grade = Some(LogError::NonFinite {
+                    file: file.into(),
+                    row: raw.lines.get(i).copied().unwrap_or(i as u64 + 2),
+                    column: plant_core::text::clip(&label),
+                    value: format!("NaN {} after the conversion to {}", sig.unit, sig.name),
+                });
+            }
             columns.push(Column {
                 name: sig.name.into(),
                 unit: sig.unit.into(),
@@ -1179,9 +1239,11 @@ fn build_mapped(
             continue;
         }
         let conv = match unit {
-            Some(u) => sig
-                .conversion_from(u)
-                .ok_or_else(|| unknown_unit(&map.name, target, u, Some(sig.quantity)))?,
+            Some(u) => sig.conversion_from(u).ok_or_else(|| match entry.unit {
+                Some(_) => unknown_unit(&map.name, target, u, Some(sig.quantity)),
+                // The unit of the source header: the file's error.
+                None => unknown_unit(file, header, u, Some(sig.quantity)),
+            })?,
             None => units::Conversion::IDENTITY,
         };
         values
@@ -1255,10 +1317,12 @@ fn build_mapped(
             })
             .collect();
         if keep.iter().any(|k| !k) {
-            // A first sample on a dropped row moves to the next kept row.
+            // A first sample on a dropped row moves to the next kept row (the last one when
+            // no kept row follows: a sample on a dropped last row of `keep_first`).
+            let kept = keep.iter().filter(|k| **k).count();
             for (_, f) in &mut first_rows {
                 let kept_before = keep[..*f].iter().filter(|k| **k).count();
-                *f = kept_before;
+                *f = kept_before.min(kept.saturating_sub(1));
             }
             let filt = |v: &mut Vec<f64>| {
                 let mut it = keep.iter();
@@ -1272,6 +1336,9 @@ fn build_mapped(
     }
     check_time(file, &theader, &time, &lines)?;
     check_time_range(file, &theader, &time, &lines, opts)?;
+    if let Some(e) = nan_grade {
+        return Err(e);
+    }
     Ok(Log {
         source: file.to_string(),
         time,

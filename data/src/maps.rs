@@ -27,6 +27,7 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
+use plant_core::text::clip;
 use plant_core::units;
 use plant_core::Quantity;
 use serde::{Deserialize, Serialize};
@@ -153,7 +154,7 @@ impl ColumnMap {
     pub fn from_json(origin: &str, text: &str) -> Result<ColumnMap, LogError> {
         let map: ColumnMap = serde_json::from_str(text).map_err(|e| LogError::InvalidMap {
             map: origin.to_string(),
-            message: e.to_string(),
+            message: plant_core::text::clip_marked(&e.to_string()),
         })?;
         map.validate()?;
         Ok(map)
@@ -161,14 +162,16 @@ impl ColumnMap {
 
     /// Checks that every target is a LOG_SCHEMA signal and every unit measures its quantity.
     pub fn validate(&self) -> Result<(), LogError> {
+        // Names and units are the map author's text: clipped, so that a message stays short.
+        let name = clip(&self.name);
         let bad = |message: String| LogError::InvalidMap {
-            map: self.name.clone(),
+            map: name.clone(),
             message,
         };
         for (target, e) in &self.columns {
             let sig = signals::signal(target).ok_or_else(|| LogError::UnknownSignal {
-                file: format!("column map {}", self.name),
-                name: target.clone(),
+                file: format!("column map {name}"),
+                name: clip(target),
             })?;
             if !e.scale.is_finite() || !e.offset.is_finite() {
                 return Err(bad(format!("{target}: scale and offset must be finite")));
@@ -183,9 +186,9 @@ impl ColumnMap {
                 }
             }
             let unit_err = |u: &str, q: Quantity| LogError::UnknownUnit {
-                file: format!("column map {}", self.name),
+                file: format!("column map {name}"),
                 column: target.clone(),
-                unit: u.to_string(),
+                unit: clip(u),
                 expected: format!(
                     " for {} (accepted: {})",
                     q.name(),
@@ -220,7 +223,8 @@ impl ColumnMap {
                     if let Some(w) = e.window_m {
                         if !(w.is_finite() && w > 0.0) {
                             return Err(bad(format!(
-                                "{target}: window_m must be positive, found {w}"
+                                "{target}: window_m must be positive, found {}",
+                                plant_core::text::num(w)
                             )));
                         }
                     }

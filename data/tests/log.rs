@@ -648,7 +648,7 @@ fn implausible_values_name_row_column_and_range() {
         let e = read(text).unwrap_err();
         assert!(
             matches!(&e, LogError::Implausible { row: r, column: c, signal: s, .. }
-                if *r == row && c == column && s == signal),
+                if *r == row && c == column && *s == signal),
             "{text:?}: {e}"
         );
         let msg = e.to_string();
@@ -776,5 +776,36 @@ fn first_sampled_rows() {
             .with_constant("battery_soc", 50.0)
             .first_sampled("battery_soc"),
         Some(0)
+    );
+}
+
+#[test]
+fn a_real_recording_joint_is_found() {
+    // TripB02 joins two recordings at row 1999: speed 35 -> 0 km/h, elevation +28 m in 0.1 s.
+    // The grade derived over 50 m of distance jumps past any road's; the reader says where.
+    let bmw = ColumnMap::builtin("bmw_i3_tum").unwrap();
+    let path = measured("vehicle_bmw_i3_tum_realdriving/TripB02.csv.gz");
+    let e = Log::read(&path, Some(&bmw)).unwrap_err();
+    assert!(
+        matches!(&e, LogError::Implausible { row, column, signal, .. }
+            if (1950..=2010).contains(row) && column == "Elevation [m] (as road_grade)" && *signal == "road_grade"),
+        "{e}"
+    );
+    let opts = ReadOptions {
+        allow_implausible: true,
+        ..Default::default()
+    };
+    let log = Log::read_with(&path, Some(&bmw), &opts).unwrap();
+    assert_eq!(log.len(), 16113);
+}
+
+#[test]
+fn a_stream_without_line_breaks_is_refused() {
+    // As /dev/zero would be: refused after the line limit, not read without end.
+    let zeros = std::io::Read::take(std::io::repeat(0u8), 8 << 20);
+    let e = Log::from_reader("zeros", zeros, None).unwrap_err();
+    assert!(
+        matches!(&e, LogError::Io { message, .. } if message.contains("line longer than")),
+        "{e}"
     );
 }

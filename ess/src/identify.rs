@@ -91,6 +91,8 @@ pub struct CellTest {
     /// The logger's amp-hour counter, if it has one, **in the log's own sign** (the sign is
     /// detected from the current); Ah.
     pub ah: Option<Vec<f64>>,
+    /// What error messages call the test (its file); empty: `HPPC log N` / `OCV test`.
+    pub name: String,
 }
 
 /// Number of RC branches of the model written as `"model"`.
@@ -366,6 +368,14 @@ pub enum IdentifyError {
     Table(String),
 }
 
+fn not_measured() -> f64 {
+    f64::NAN
+}
+
+fn is_not_measured(v: &f64) -> bool {
+    v.is_nan()
+}
+
 /// Result of one pulse.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PulseResult {
@@ -381,7 +391,9 @@ pub struct PulseResult {
     pub temp_c: f64,
     /// R0 from the leading edge, ohm.
     pub r0_start_ohm: f64,
-    /// R0 from the trailing edge, ohm.
+    /// R0 from the trailing edge, ohm; NaN (absent in JSON) when the pulse has no clean
+    /// trailing edge (the last pulse of a set runs into the next discharge).
+    #[serde(default = "not_measured", skip_serializing_if = "is_not_measured")]
     pub r0_end_ohm: f64,
     /// R0 used (mean of the edges), ohm.
     pub r0_ohm: f64,
@@ -732,10 +744,25 @@ pub fn identify(
     let preps: Vec<Prepared> = hppc
         .iter()
         .enumerate()
-        .map(|(k, l)| prepare(format!("HPPC log {k}"), l, opts))
+        .map(|(k, l)| {
+            let name = if l.name.is_empty() {
+                format!("HPPC log {}", k + 1)
+            } else {
+                format!("HPPC log {}", l.name)
+            };
+            prepare(name, l, opts)
+        })
         .collect::<Result<_, _>>()?;
     let ocv_prep = match ocv_test {
-        Some(l) => Some(prepare("OCV test".into(), l, opts)?),
+        Some(l) => Some(prepare(
+            if l.name.is_empty() {
+                "OCV test".into()
+            } else {
+                format!("OCV test {}", l.name)
+            },
+            l,
+            opts,
+        )?),
         None => None,
     };
 

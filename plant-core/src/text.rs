@@ -76,6 +76,25 @@ pub fn clip_quoted(message: &str) -> String {
     out
 }
 
+/// [`clip_quoted`], and every back-quoted (`` `...` ``) run clipped too: serde echoes an
+/// unknown field or variant, or a string of the wrong type, whole in either form.
+pub fn clip_marked(message: &str) -> String {
+    let message = clip_quoted(message);
+    let mut out = String::with_capacity(message.len());
+    for (i, part) in message.split('`').enumerate() {
+        if i > 0 {
+            out.push('`');
+        }
+        // Odd parts lie between a pair of back quotes.
+        if i % 2 == 1 {
+            out.push_str(&clip(part));
+        } else {
+            out.push_str(part);
+        }
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -106,6 +125,8 @@ mod tests {
         let unterminated = clip_quoted(&format!("x \"{long}"));
         assert!(unterminated.len() < 100);
         assert_eq!(clip_to("abcdef", 5), "ab...");
+        let m = clip_marked(&format!("unknown field `{long}`, expected `a`"));
+        assert!(m.len() < 150 && m.ends_with("expected `a`"), "{m}");
         assert_eq!(clip("é".repeat(100).as_str()).chars().count(), 80);
     }
 }

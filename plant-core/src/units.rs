@@ -151,18 +151,48 @@ pub fn conversion(quantity: Quantity, unit: &str) -> Option<Conversion> {
     }
 }
 
-/// Every unit spelling accepted for `quantity`, for error messages.
+/// Every unit spelling [`conversion`] accepts for `quantity`, for error messages (the pure
+/// numbers' `-` and `1`, a percentage's `-` and `1` as a fraction, included).
 pub fn units_of(quantity: Quantity) -> Vec<&'static str> {
-    UNITS
+    let mut v: Vec<&'static str> = UNITS
         .iter()
         .filter(|(_, q, ..)| *q == quantity)
         .map(|(n, ..)| *n)
-        .collect()
+        .collect();
+    if matches!(
+        quantity,
+        Quantity::Percent | Quantity::Index | Quantity::Flag | Quantity::Dimensionless
+    ) {
+        for u in ["-", "1"] {
+            if !v.contains(&u) {
+                v.push(u);
+            }
+        }
+    }
+    v
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn every_listed_unit_is_accepted() {
+        for q in [
+            Quantity::Percent,
+            Quantity::Index,
+            Quantity::Flag,
+            Quantity::Dimensionless,
+            Quantity::Velocity,
+            Quantity::Temperature,
+        ] {
+            let listed = units_of(q);
+            assert!(!listed.is_empty(), "{q:?}");
+            for u in listed {
+                assert!(conversion(q, u).is_some(), "{q:?} lists {u}");
+            }
+        }
+    }
 
     #[test]
     fn temperature_round_trip() {

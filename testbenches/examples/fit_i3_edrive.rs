@@ -42,10 +42,17 @@ const MAX_SPEED_RPM: f64 = 11_400.0;
 /// Nominal pack voltage (96 s x 3.75 V) converting the 12 V load into a current.
 const NOMINAL_VOLTAGE_V: f64 = 360.0;
 
+/// A trip through the shipped map. TripB02 joins two recordings at row 1999 (speed 35 to
+/// 0 km/h and elevation +28 m within 0.1 s), so its derived grade leaves the plausible range
+/// there: read with implausible values allowed, which the e-drive fit never uses.
 fn read_trip(name: &str) -> Log {
     let map = ColumnMap::builtin("bmw_i3_tum").expect("shipped map bmw_i3_tum");
     let path = PathBuf::from(DATA).join(format!("{name}.csv.gz"));
-    Log::read(&path, Some(&map)).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+    let opts = plant_data::ReadOptions {
+        allow_implausible: true,
+        ..Default::default()
+    };
+    Log::read_with(&path, Some(&map), &opts).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
 }
 
 /// Heating + air conditioning power, W, per row.

@@ -34,6 +34,7 @@ fn main() -> Result<()> {
         map.as_deref(),
         &[],
         &Default::default(),
+        &mut Vec::new(),
     )?;
     let opts = BenchOptions {
         params: params.clone(),

@@ -47,23 +47,8 @@ pub enum BenchError {
         message: String,
     },
     /// A value of the log that sets an initial state is out of the component's range.
-    #[error("{file}: row {row}, column {column}: {value} {unit} sets {target}, which {message}")]
-    Seed {
-        /// Log.
-        file: String,
-        /// 1-based line number of the value.
-        row: u64,
-        /// Log column.
-        column: String,
-        /// The value, canonical unit.
-        value: String,
-        /// Its unit.
-        unit: String,
-        /// The parameter it sets, `id.param`.
-        target: String,
-        /// What the component says.
-        message: String,
-    },
+    #[error(transparent)]
+    Seed(Box<SeedError>),
     /// The simulation left the range where its values are finite.
     #[error("{data}: the simulation became non-finite at t = {time} s (log row {row}): {port} = {value}; the model was driven outside its valid range (check the inputs near that row)")]
     NonFinite {
@@ -81,6 +66,26 @@ pub enum BenchError {
     /// Anything else with a clear message.
     #[error("{0}")]
     Other(String),
+}
+
+/// A log value the component refuses as an initial state, named by the log's row and column.
+#[derive(Debug, Error)]
+#[error("{file}: row {row}, column {column}: {value} {unit} sets {target}, which {message}")]
+pub struct SeedError {
+    /// Log.
+    pub file: String,
+    /// 1-based line number of the value.
+    pub row: u64,
+    /// Log column.
+    pub column: String,
+    /// The value, canonical unit.
+    pub value: String,
+    /// Its unit.
+    pub unit: String,
+    /// The parameter it sets, `id.param`.
+    pub target: String,
+    /// What the component says.
+    pub message: String,
 }
 
 /// A parameter a bench sets from the first value of a log column (an initial state).
@@ -512,7 +517,7 @@ fn seed_error(def: &BenchDef, log: &Log, e: BenchError) -> BenchError {
     let (Some(col), Some(row)) = (log.column(seed.signal), log.first_sampled(seed.signal)) else {
         return e;
     };
-    BenchError::Seed {
+    BenchError::Seed(Box::new(SeedError {
         file: log.source.clone(),
         row: log.line_number(row),
         column: seed.signal.into(),
@@ -520,7 +525,7 @@ fn seed_error(def: &BenchDef, log: &Log, e: BenchError) -> BenchError {
         unit: col.unit.clone(),
         target: format!("{id}.{path}"),
         message: message.clone(),
-    }
+    }))
 }
 
 /// How often (in steps) a run checks that every value on the bus is finite.

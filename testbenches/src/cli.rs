@@ -553,12 +553,15 @@ fn map_file(map: Option<&str>) -> Option<PathBuf> {
 }
 
 /// Reads a log with an optional map, the reader's checks and `--const` values (each a
-/// LOG_SCHEMA signal, in its canonical unit, inside its plausible range unless allowed).
+/// LOG_SCHEMA signal, in its canonical unit, inside its plausible range unless allowed). What
+/// the user should know (a constant replacing a logged column) is printed on stderr and
+/// pushed onto `warnings`.
 pub fn read_log(
     path: &Path,
     map: Option<&str>,
     consts: &[String],
     opts: &ReadOptions,
+    warnings: &mut Vec<String>,
 ) -> Result<Log> {
     let map = match map {
         Some(m) => Some(ColumnMap::load(m)?),
@@ -570,7 +573,10 @@ pub fn read_log(
             .split_once('=')
             .ok_or_else(|| anyhow!("--const {c}: expected NAME=VALUE"))?;
         let name = name.trim();
-        let Some(sig) = plant_data::signal(name).filter(|s| s.name != "time") else {
+        if name == "time" {
+            bail!("--const {c}: time is the log's own column, it cannot be a constant");
+        }
+        let Some(sig) = plant_data::signal(name) else {
             let known: Vec<&str> = plant_data::signals()
                 .iter()
                 .map(|s| s.name)
@@ -599,9 +605,9 @@ pub fn read_log(
             );
         }
         if log.has(name) {
-            warn(&format!(
-                "--const {c}: replaces the log's own column {name}"
-            ));
+            let w = format!("--const {c}: replaces the log's own column {name}");
+            warn(&w);
+            warnings.push(w);
         }
         log = log.with_constant(name, v);
     }
@@ -712,6 +718,9 @@ fn print_warnings(warnings: &[String]) {
 }
 
 fn bench_cmd(a: BenchArgs) -> Result<()> {
+    if a.decimate == 0 {
+        bail!("--decimate must be at least 1");
+    }
     let mut inputs = vec![("--data", a.data.data.clone())];
     if let Some(f) = map_file(a.data.map.as_deref()) {
         inputs.push(("--map", f));
@@ -723,23 +732,25 @@ fn bench_cmd(a: BenchArgs) -> Result<()> {
         guard(&inputs, &[("--out", o)])?;
     }
     let def = bench::bench(&a.bench)?;
+    let mut warnings = Vec::new();
     let log = read_log(
         &a.data.data,
         a.data.map.as_deref(),
         &a.data.consts,
         &a.data.read_options(),
+        &mut warnings,
     )?;
     let opts = BenchOptions {
         params: a.params.as_ref().map(|p| p.to_string_lossy().into_owned()),
         overrides: parse_sets(&a.sets)?,
         out: a.out.clone(),
-        decimate: a.decimate.max(1),
+        decimate: a.decimate,
         max_steps: a.limits.max_steps,
     };
     let run = bench::run_bench(def, &log, &opts).with_context(|| format!("{} bench", def.name))?;
     print_warnings(&run.warnings);
     if a.json {
-        print_json(run.to_json(), &[])
+        print_json(run.to_json(), &warnings)
     } else {
         let mut s = run.table();
         if let Some(o) = &a.out {
@@ -833,22 +844,24 @@ fn run_cmd(a: RunArgs) -> Result<()> {
     }
 }
 
-/// The bench, its prepared topology, the log and the `--set` overrides of a model command.
+/// The bench, its prepared topology, the log and the warnings of reading it.
 type ModelSetup = (
     &'static bench::BenchDef,
     plant_vehicle_assembly::Topology,
     Log,
-    Vec<(String, Value)>,
+    Vec<String>,
 );
 
 /// The bench, its prepared topology and the log of a model command.
 fn model_setup(m: &ModelArgs) -> Result<ModelSetup> {
     let def = bench::bench(&m.bench)?;
+    let mut warnings = Vec::new();
     let log = read_log(
         &m.data.data,
         m.data.map.as_deref(),
         &m.data.consts,
         &m.data.read_options(),
+        &mut warnings,
     )?;
     let refs: Vec<&str> = def.required.to_vec();
     log.require(&refs)?;
@@ -896,7 +909,7 @@ fn model_setup(m: &ModelArgs) -> Result<ModelSetup> {
         plant_vehicle_assembly::resolve::set_path(p, rest, value.clone())
             .map_err(|e| anyhow!("--set {path}: {e}"))?;
     }
-    Ok((def, topo, log, sets))
+    Ok((def, topo, log, warnings))
 }
 
 fn bench_options(m: &ModelArgs) -> BenchOptions {
@@ -911,7 +924,7 @@ fn validate_cmd(a: ValidateArgs) -> Result<()> {
     if let Some(dir) = &a.report {
         guard_report(dir, a.force, &inputs)?;
     }
-    let (def, topo, log, _) = model_setup(&a.model)?;
+    let (def, topo, log, read_warnings) = model_setup(&a.model)?;
     let run = bench::simulate(def, &topo, &log, &bench_options(&a.model))
         .with_context(|| format!("{} bench", def.name))?;
     print_warnings(&run.warnings);
@@ -925,7 +938,7 @@ fn validate_cmd(a: ValidateArgs) -> Result<()> {
         out["report"] = Value::from(page.display().to_string());
     }
     if a.json {
-        return print_json(out, &[]);
+        return print_json(out, &read_warnings);
     }
     let mut s = run.table();
     s.push_str("by regime (rmse of each signal):\n");
@@ -950,9 +963,10 @@ fn validate_cmd(a: ValidateArgs) -> Result<()> {
 }
 
 fn check_train_fraction(f: f64) -> Result<()> {
-    if !(f.is_finite() && f > 0.0 && f < 1.0) {
+    let (lo, hi) = crate::diagnose::TRAIN_FRACTION_RANGE;
+    if !(f.is_finite() && (lo..=hi).contains(&f)) {
         bail!(
-            "--train-fraction {}: must lie strictly between 0 and 1",
+            "--train-fraction {}: must lie in {lo}..{hi} (both parts need rows to fit and to score)",
             num(f)
         );
     }
@@ -971,14 +985,16 @@ fn diagnose_cmd(a: DiagnoseArgs) -> Result<()> {
             guard_report(dir, true, &[("--write-extended", p.clone())])?;
         }
     }
-    let (def, topo, log, _) = model_setup(&a.model)?;
+    let (def, topo, log, read_warnings) = model_setup(&a.model)?;
     let opts = crate::diagnose::DiagnoseOptions {
         train_fraction: a.train_fraction,
         only: a.extensions.clone(),
         second_cause: true,
         progress: !a.json,
+        max_steps: a.model.limits.max_steps,
     };
     let d = crate::diagnose::diagnose(def, topo.clone(), &log, &opts)?;
+    print_warnings(&d.warnings);
     if let Some(path) = &a.write_extended {
         let t = d.extended.as_ref().unwrap_or(&topo);
         plant_data::write_atomic(path, (serde_json::to_string_pretty(t)? + "\n").as_bytes())
@@ -1004,7 +1020,7 @@ fn diagnose_cmd(a: DiagnoseArgs) -> Result<()> {
         out["report"] = Value::from(page.display().to_string());
     }
     if a.json {
-        return print_json(out, &[]);
+        return print_json(out, &read_warnings);
     }
     let mut s = d.table();
     if let Some(p) = &a.write_extended {
@@ -1020,13 +1036,21 @@ fn calibrate_cmd(a: CalibrateArgs) -> Result<()> {
     check_train_fraction(a.train_fraction)?;
     let inputs = model_inputs(&a.model);
     guard(&inputs, &[("--out", &a.out)])?;
-    let (def, topo, log, _) = model_setup(&a.model)?;
+    let (def, topo, log, mut read_warnings) = model_setup(&a.model)?;
     let specs: Vec<crate::diagnose::CalibrateSpec> = a
         .fit
         .iter()
         .map(|p| crate::diagnose::CalibrateSpec::parse(p).map_err(|e| anyhow!(e)))
         .collect::<Result<_>>()?;
-    let c = crate::diagnose::calibrate(def, topo, &log, &specs, a.train_fraction)?;
+    let c = crate::diagnose::calibrate(
+        def,
+        topo,
+        &log,
+        &specs,
+        a.train_fraction,
+        a.model.limits.max_steps,
+    )?;
+    print_warnings(&c.warnings);
     let mut ids: Vec<&str> = specs.iter().map(|s| s.id.as_str()).collect();
     ids.sort_unstable();
     ids.dedup();
@@ -1046,7 +1070,8 @@ fn calibrate_cmd(a: CalibrateArgs) -> Result<()> {
     if a.json {
         let mut v = serde_json::to_value(&c.result)?;
         v["written"] = Value::from(a.out.display().to_string());
-        return print_json(v, &[]);
+        read_warnings.extend(c.warnings.iter().cloned());
+        return print_json(v, &read_warnings);
     }
     let mut s = String::new();
     for (k, v) in &c.result.params {

@@ -382,6 +382,9 @@ fn normalised(ms: &[Metrics], base: &[Metrics]) -> f64 {
     }
 }
 
+/// The share of a log's rows a fit may train on: both parts keep rows to fit and to score.
+pub const TRAIN_FRACTION_RANGE: (f64, f64) = (0.1, 0.9);
+
 impl<'a> Problem<'a> {
     /// Runs the baseline and prepares the split (`train_fraction` of the rows for fitting).
     pub fn new(
@@ -390,9 +393,28 @@ impl<'a> Problem<'a> {
         log: &'a Log,
         train_fraction: f64,
     ) -> Result<Problem<'a>, BenchError> {
-        if !(0.1..=0.9).contains(&train_fraction) {
+        Problem::with_limit(
+            def,
+            topo,
+            log,
+            train_fraction,
+            plant_vehicle_assembly::MAX_STEPS,
+        )
+    }
+
+    /// [`Problem::new`] with every simulation limited to `max_steps` steps.
+    pub fn with_limit(
+        def: &'a BenchDef,
+        topo: Topology,
+        log: &'a Log,
+        train_fraction: f64,
+        max_steps: u64,
+    ) -> Result<Problem<'a>, BenchError> {
+        let (lo, hi) = TRAIN_FRACTION_RANGE;
+        if !(lo..=hi).contains(&train_fraction) {
             return Err(BenchError::Other(format!(
-                "the training fraction must lie in 0.1..0.9, found {train_fraction}"
+                "--train-fraction {}: must lie in {lo}..{hi} (both parts need rows to fit and to score)",
+                plant_core::text::num(train_fraction)
             )));
         }
         let rows = log.len();
@@ -405,6 +427,7 @@ impl<'a> Problem<'a> {
         }
         let opts = BenchOptions {
             decimate: 1,
+            max_steps,
             ..Default::default()
         };
         let run = simulate(def, &topo, log, &opts)?;
@@ -830,7 +853,8 @@ pub fn regressors(bench: &str, log: &Log) -> Vec<(String, Vec<f64>)> {
     r
 }
 
-/// Least squares of `y` on the regressors (standardised); terms with t statistics.
+/// Least squares of `y` on the regressors (coefficients in the regressors' own units); terms
+/// with t statistics.
 pub fn regress(y: &[f64], x: &[(String, Vec<f64>)]) -> Vec<Term> {
     let n = y.len();
     let usable: Vec<&(String, Vec<f64>)> = x
@@ -918,6 +942,9 @@ pub struct Diagnosis {
     pub regression: Vec<Term>,
     /// Calibration evaluations spent.
     pub evaluations: usize,
+    /// The baseline run's warnings (loops that did not converge, simulated values outside
+    /// their range, a log run in parts).
+    pub warnings: Vec<String>,
     /// The extended topology (baseline with the accepted causes applied).
     #[serde(skip)]
     pub extended: Option<Topology>,
@@ -1004,6 +1031,8 @@ pub struct DiagnoseOptions {
     pub second_cause: bool,
     /// Progress bar on a terminal.
     pub progress: bool,
+    /// Largest number of steps of each simulation.
+    pub max_steps: u64,
 }
 
 impl Default for DiagnoseOptions {
@@ -1013,6 +1042,7 @@ impl Default for DiagnoseOptions {
             only: Vec::new(),
             second_cause: true,
             progress: false,
+            max_steps: plant_vehicle_assembly::MAX_STEPS,
         }
     }
 }
@@ -1029,7 +1059,7 @@ pub fn diagnose(
     // partly absorb (an OCV offset, a capacity tilt), i.e. a false cause.
     let mut topo = topo;
     (def.prepare)(&mut topo, &robust_start(log, START_WINDOW_S)?)?;
-    let problem = Problem::new(def, topo, log, opts.train_fraction)?;
+    let problem = Problem::with_limit(def, topo, log, opts.train_fraction, opts.max_steps)?;
     let mut cands = candidates(&problem.topo);
     if !opts.only.is_empty() {
         for id in &opts.only {
@@ -1187,6 +1217,7 @@ pub fn diagnose(
         split: [problem.split, log.len() - problem.split],
         regression,
         evaluations,
+        warnings: problem.base_run.warnings.clone(),
         extended,
     })
 }
@@ -1409,6 +1440,9 @@ impl CalibrateSpec {
 pub struct Calibration {
     /// The calibrated parameters and their held-out effect (as a diagnosis cause).
     pub result: Cause,
+    /// The baseline run's warnings.
+    #[serde(skip)]
+    pub warnings: Vec<String>,
     /// The calibrated topology.
     #[serde(skip)]
     pub topology: Topology,
@@ -1421,6 +1455,7 @@ pub fn calibrate(
     log: &Log,
     specs: &[CalibrateSpec],
     train_fraction: f64,
+    max_steps: u64,
 ) -> Result<Calibration, BenchError> {
     if specs.is_empty() {
         return Err(BenchError::Other(
@@ -1495,9 +1530,13 @@ pub fn calibrate(
         fixed: Vec::new(),
         target: Target::Paths(targets),
     };
-    let problem = Problem::new(def, t.clone(), log, train_fraction)?;
+    let problem = Problem::with_limit(def, t.clone(), log, train_fraction, max_steps)?;
     let f = fit(&problem, &problem.topo, &cand)?;
     let result = cause_of(&problem, &f, &problem.base, 1.0);
     let topology = apply(&t, &cand, &f.values)?;
-    Ok(Calibration { result, topology })
+    Ok(Calibration {
+        result,
+        warnings: problem.base_run.warnings.clone(),
+        topology,
+    })
 }

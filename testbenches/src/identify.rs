@@ -11,6 +11,7 @@ use crate::out::{print, print_json, warn};
 /// (degC, the ambient or 25 degC when not logged), and the `ah_Ah` charge counter when the log
 /// passes one through.
 pub fn cell_test(log: &Log) -> Result<CellTest> {
+    let name = log.source.clone();
     log.require(&["battery_current", "battery_voltage"])?;
     let n = log.len();
     let get = |name: &str| log.values(name).map(|v| v.to_vec());
@@ -28,6 +29,7 @@ pub fn cell_test(log: &Log) -> Result<CellTest> {
         temp_c,
         ambient_c,
         ah,
+        name,
     })
 }
 
@@ -123,12 +125,13 @@ pub fn identify_cmd(a: IdentifyArgs) -> Result<()> {
     };
     let mut hppc = Vec::new();
     for p in &a.hppc {
-        let log = read_log(p, map, &[], &opts)?;
+        let log = read_log(p, map, &[], &opts, &mut Vec::new())?;
         hppc.push(cell_test(&log).with_context(|| p.display().to_string())?);
     }
     let ocv = match &a.ocv {
         Some(p) => Some(
-            cell_test(&read_log(p, map, &[], &opts)?).with_context(|| p.display().to_string())?,
+            cell_test(&read_log(p, map, &[], &opts, &mut Vec::new())?)
+                .with_context(|| p.display().to_string())?,
         ),
         None => None,
     };

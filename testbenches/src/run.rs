@@ -452,10 +452,24 @@ pub fn run_vehicle(
     let mut shown = false;
     for k in 0..n_steps {
         asm.evaluate();
-        if k % crate::bench::FINITE_CHECK_STEPS == 0 && !asm.bus_is_finite() {
-            if let Some((port, v)) = asm.first_non_finite() {
-                bad = Some((asm.time(), port, v));
-                break;
+        if k % crate::bench::FINITE_CHECK_STEPS == 0 || k + 1 == n_steps {
+            if !asm.bus_is_finite() {
+                if let Some((port, v)) = asm.first_non_finite() {
+                    bad = Some((asm.time(), port, v));
+                    break;
+                }
+            }
+            // The controllers' extremes, for the message of a vehicle that did not move
+            // (sampled: they describe the run, they are not figures of it).
+            for (x, p) in [
+                (&mut x_engine, probe.engine_speed),
+                (&mut x_limit, probe.discharge_limit),
+                (&mut x_state, probe.bms_state),
+                (&mut x_mode, probe.mode),
+            ] {
+                if let Some(s) = p {
+                    x.add(asm.value(s));
+                }
             }
         }
         let t = asm.time();
@@ -495,16 +509,6 @@ pub fn run_vehicle(
         }
         if k == 0 {
             soc_start = probe.soc.map(|s| asm.value(s));
-        }
-        for (x, p) in [
-            (&mut x_engine, probe.engine_speed),
-            (&mut x_limit, probe.discharge_limit),
-            (&mut x_state, probe.bms_state),
-            (&mut x_mode, probe.mode),
-        ] {
-            if let Some(s) = p {
-                x.add(asm.value(s));
-            }
         }
         if let Some(r) = recorder.as_mut() {
             r.observe(&asm);
@@ -601,6 +605,12 @@ pub fn run_vehicle(
     if soc_end.is_none() {
         omitted.insert("soc_start_pct".into(), "the vehicle has no battery".into());
         omitted.insert("soc_end_pct".into(), "the vehicle has no battery".into());
+    }
+    if elec_kwh.is_none() {
+        omitted.insert(
+            "electric_energy_kwh".into(),
+            "the vehicle has no battery".into(),
+        );
     }
     let loop_failures = asm.loop_stats().failures;
     if loop_failures > 0 {

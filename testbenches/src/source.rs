@@ -33,12 +33,20 @@ impl SignalSource for LogSource<'_> {
         };
         let quantity = col.quantity.unwrap_or(expected);
         let conv = units::conversion(quantity, &col.unit).ok_or_else(|| {
-            format!(
-                "column {signal} of {} has unit \"{}\", which is not a unit of {}",
-                self.log.source,
-                col.unit,
-                quantity.name()
-            )
+            if col.unit.is_empty() {
+                format!(
+                    "column {signal} of {} has no unit: give it in the header ({signal}[{}]) or through a column map",
+                    self.log.source,
+                    expected.bus_unit()
+                )
+            } else {
+                format!(
+                    "column {signal} of {} has unit \"{}\", which is not a unit of {}",
+                    self.log.source,
+                    col.unit,
+                    quantity.name()
+                )
+            }
         })?;
         let values: Vec<f64> = col.values.iter().map(|&v| conv.to_bus(v)).collect();
         Ok(Series::new(self.time.clone(), Arc::from(values)).map(|s| (s, quantity)))

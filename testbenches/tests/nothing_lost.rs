@@ -903,7 +903,7 @@ fn the_command_line_behaves_as_documented() {
             "--train-fraction",
             "-0.5",
         ],
-        &["--train-fraction -0.5", "between 0 and 1"],
+        &["--train-fraction -0.5", "must lie in 0.1..0.9"],
     );
     // Include loops name both files.
     write(&d, "a.json", r#"{"$base": "b.json"}"#);

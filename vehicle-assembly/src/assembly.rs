@@ -627,7 +627,7 @@ impl Assembly {
     /// finite: a model driven outside its valid range shows as a NaN or an infinity here.
     #[inline]
     pub fn bus_is_finite(&self) -> bool {
-        self.bus.iter().fold(0.0f64, |a, &v| a + (v - v)) == 0.0
+        self.bus.iter().fold(0.0f64, |a, &v| a + v * 0.0) == 0.0
     }
 
     /// The first output whose value is not finite, as `("id.port", value)`.

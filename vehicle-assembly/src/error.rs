@@ -1,13 +1,28 @@
 //! Assembly errors: each names the topology path, the thing and the alternatives.
 
+use plant_core::text::{clip, clip_marked, clip_to};
 use plant_core::Quantity;
 use thiserror::Error;
+
+/// Longest file reference a message shows, characters (a long path stays whole).
+const MAX_PATH: usize = 400;
+/// Longest list of alternatives or free text (a parser's message) a message shows, characters.
+const MAX_TEXT: usize = 2000;
+
+/// Free text for a message (a parser's or the file system's): quoted and back-quoted runs
+/// clipped (serde echoes an unknown field or a wrong string whole), the whole bounded.
+fn text(message: &str) -> String {
+    clip_to(&clip_marked(message), MAX_TEXT)
+}
+
+// Names from the topology (ids, kinds, ports, signals) are the user's text: every message
+// shows them clipped ([`clip`]), so that it stays one short line whatever the file held.
 
 /// Why a topology cannot be assembled or run.
 #[derive(Debug, Clone, Error, PartialEq)]
 pub enum AssemblyError {
     /// The topology JSON is malformed.
-    #[error("topology {file}: {message}")]
+    #[error("topology {f}: {m}", f = clip_to(.file, MAX_PATH), m = text(.message))]
     Topology {
         /// File or name of the topology.
         file: String,
@@ -15,7 +30,7 @@ pub enum AssemblyError {
         message: String,
     },
     /// Two components share an id.
-    #[error("components[{index}]: duplicate component id \"{id}\"")]
+    #[error("components[{index}]: duplicate component id \"{i}\"", i = clip(.id))]
     DuplicateId {
         /// Index in `components`.
         index: usize,
@@ -23,7 +38,7 @@ pub enum AssemblyError {
         id: String,
     },
     /// A component names a kind nobody registered.
-    #[error("component \"{id}\": unknown kind \"{kind}\"; known kinds: {known}")]
+    #[error("component \"{i}\": unknown kind \"{k}\"; known kinds: {known}", i = clip(.id), k = clip(.kind))]
     UnknownKind {
         /// Component id.
         id: String,
@@ -33,7 +48,7 @@ pub enum AssemblyError {
         known: String,
     },
     /// A parameter file cannot be read or parsed.
-    #[error("component \"{id}\": parameter file {file}: {message}")]
+    #[error("component \"{i}\": parameter file {f}: {m}", i = clip(.id), f = clip_to(.file, MAX_PATH), m = text(.message))]
     ParamFile {
         /// Component id.
         id: String,
@@ -43,7 +58,7 @@ pub enum AssemblyError {
         message: String,
     },
     /// A parameter is missing, malformed or out of range.
-    #[error("component \"{id}\" ({kind}){file}: parameter {path}: {message}")]
+    #[error("component \"{i}\" ({kind}){f}: parameter {p}: {m}", i = clip(.id), f = clip_to(.file, MAX_PATH), p = clip_to(.path, MAX_PATH), m = text(.message))]
     Param {
         /// Component id.
         id: String,
@@ -57,7 +72,7 @@ pub enum AssemblyError {
         message: String,
     },
     /// A path names no component.
-    #[error("{context}: no component \"{id}\"; components: {known}")]
+    #[error("{context}: no component \"{i}\"; components: {k}", i = clip(.id), k = clip_to(.known, MAX_TEXT))]
     UnknownComponent {
         /// Where the path appears (`connections[3].from`).
         context: String,
@@ -67,7 +82,7 @@ pub enum AssemblyError {
         known: String,
     },
     /// A path names no port of its component.
-    #[error("{context}: {id} has no {direction} \"{port}\"; {direction}s: {known}")]
+    #[error("{context}: {i} has no {direction} \"{p}\"; {direction}s: {known}", i = clip(.id), p = clip(.port))]
     UnknownPort {
         /// Where the path appears.
         context: String,
@@ -81,7 +96,7 @@ pub enum AssemblyError {
         known: String,
     },
     /// A path is not `"<id>.<port>"`.
-    #[error("{context}: \"{path}\" is not of the form \"<component>.<port>\"")]
+    #[error("{context}: \"{p}\" is not of the form \"<component>.<port>\"", p = clip(.path))]
     BadPath {
         /// Where.
         context: String,
@@ -89,7 +104,7 @@ pub enum AssemblyError {
         path: String,
     },
     /// A connection joins different quantities.
-    #[error("{context}: cannot connect {from} ({from_q}) to {to} ({to_q})")]
+    #[error("{context}: cannot connect {f} ({from_q}) to {t} ({to_q})", f = clip(.from), t = clip(.to))]
     QuantityMismatch {
         /// Where.
         context: String,
@@ -103,7 +118,7 @@ pub enum AssemblyError {
         to_q: Quantity,
     },
     /// An input is driven by two sources.
-    #[error("{context}: input {input} is driven twice (already by {first})")]
+    #[error("{context}: input {i} is driven twice (already by {f})", i = clip(.input), f = clip_to(.first, MAX_PATH))]
     DrivenTwice {
         /// Where the second driver appears.
         context: String,
@@ -113,13 +128,13 @@ pub enum AssemblyError {
         first: String,
     },
     /// Inputs nobody drives.
-    #[error("inputs not driven by any connection or log signal: {inputs}")]
+    #[error("inputs not driven by any connection or log signal: {i}", i = clip_to(.inputs, MAX_TEXT))]
     Undriven {
         /// The inputs, comma-separated.
         inputs: String,
     },
     /// A bound log signal is missing and has no default.
-    #[error("{context}: the log has no signal \"{signal}\" for {input} (give it in the log, or as a constant)")]
+    #[error("{context}: the log has no signal \"{s}\" for {i} (give it in the log, or as a constant)", s = clip(.signal), i = clip(.input))]
     MissingSignal {
         /// Where.
         context: String,
@@ -129,7 +144,7 @@ pub enum AssemblyError {
         input: String,
     },
     /// A signal source failed (unit conversion, say).
-    #[error("{context}: {message}")]
+    #[error("{c}: {m}", c = clip_to(.context, MAX_PATH), m = text(.message))]
     Source {
         /// Where.
         context: String,
@@ -137,7 +152,7 @@ pub enum AssemblyError {
         message: String,
     },
     /// A `--set` override does not apply.
-    #[error("--set {path}: {message}")]
+    #[error("--set {p}: {m}", p = clip(.path), m = text(.message))]
     Override {
         /// The override path.
         path: String,

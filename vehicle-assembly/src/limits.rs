@@ -27,7 +27,8 @@ pub fn check_time_step(topology: &str, dt: f64) -> Result<(), AssemblyError> {
         Ok(())
     } else {
         Err(AssemblyError::Invalid(format!(
-            "topology {topology}: time_step_s must lie in {}..{} s, found {}",
+            "topology {}: time_step_s must lie in {}..{} s, found {}",
+            plant_core::text::clip(topology),
             num(lo),
             num(hi),
             num(dt)
