@@ -739,8 +739,9 @@ fn simulate_part(
     if let (Some(path), None) = (&opts.out, recorder.as_ref()) {
         *recorder = Some(Recorder::create(&asm, path, opts.decimate)?);
     }
-    // Recorded LOG_SCHEMA signals the log does not compare: watched for values no log of
-    // that signal could hold (a cell temperature of 1e50 degC under an absurd current).
+    // Recorded LOG_SCHEMA signals the log does not compare: watched (with the finite check,
+    // every FINITE_CHECK_STEPS steps) for values no log of that signal could hold (a cell
+    // temperature of 1e50 degC under an absurd current).
     let watched: Vec<(usize, &'static plant_data::Signal, units::Conversion)> = asm
         .record_columns()
         .iter()
@@ -759,20 +760,21 @@ fn simulate_part(
     let mut bad: Option<(f64, String, f64)> = None;
     for k in 0..n_steps {
         asm.evaluate();
-        if (k % FINITE_CHECK_STEPS == 0 || k + 1 == n_steps) && !asm.bus_is_finite() {
+        let t = asm.time();
+        let checked = k % FINITE_CHECK_STEPS == 0 || k + 1 == n_steps;
+        if checked && !asm.bus_is_finite() {
             if let Some((port, v)) = asm.first_non_finite() {
-                bad = Some((asm.time(), port, v));
+                bad = Some((t, port, v));
                 break;
             }
         }
-        let t = asm.time();
         while row < nrows && log.time[row] < t + dt - 1e-9 {
             for (j, (slot, conv)) in probes.iter().enumerate() {
                 sim[j].push(conv.from_bus(asm.value(*slot)));
             }
             row += 1;
         }
-        for (j, (slot, sig, conv)) in watched.iter().enumerate() {
+        for (j, (slot, sig, conv)) in watched.iter().enumerate().filter(|_| checked) {
             let v = conv.from_bus(asm.value(*slot));
             if !left_range[j] && !sig.plausible(v) {
                 left_range[j] = true;
