@@ -568,11 +568,14 @@ pub fn read_log(
         None => None,
     };
     let mut log = Log::read_with(path, map.as_ref(), opts)?;
-    for c in consts {
-        let (name, value) = c
+    for c_full in consts {
+        // The option as the messages show it (a name can be any length).
+        let c = &plant_core::text::clip(c_full);
+        let (name, value) = c_full
             .split_once('=')
             .ok_or_else(|| anyhow!("--const {c}: expected NAME=VALUE"))?;
         let name = name.trim();
+        let shown = plant_core::text::clip(name);
         if name == "time" {
             bail!("--const {c}: time is the log's own column, it cannot be a constant");
         }
@@ -583,14 +586,16 @@ pub fn read_log(
                 .filter(|n| *n != "time")
                 .collect();
             bail!(
-                "--const {c}: \"{name}\" is not a LOG_SCHEMA signal; signals: {}",
+                "--const {c}: \"{shown}\" is not a LOG_SCHEMA signal; signals: {}",
                 known.join(", ")
             );
         };
-        let v: f64 = value
-            .trim()
-            .parse()
-            .map_err(|_| anyhow!("--const {c}: \"{}\" is not a number", value.trim()))?;
+        let v: f64 = value.trim().parse().map_err(|_| {
+            anyhow!(
+                "--const {c}: \"{}\" is not a number",
+                plant_core::text::clip(value.trim())
+            )
+        })?;
         if !v.is_finite() {
             bail!("--const {c}: the value must be finite");
         }
@@ -711,6 +716,16 @@ fn model_inputs(m: &ModelArgs) -> Vec<(&'static str, PathBuf)> {
     v
 }
 
+/// `value` with `first` (the warnings of reading the log) ahead of the warnings it carries.
+fn with_warnings_first(mut value: Value, first: &[String]) -> Value {
+    let mut all: Vec<Value> = first.iter().map(|w| Value::from(w.as_str())).collect();
+    if let Some(Value::Array(w)) = value.get("warnings") {
+        all.extend(w.iter().cloned());
+    }
+    value["warnings"] = Value::from(all);
+    value
+}
+
 fn print_warnings(warnings: &[String]) {
     for w in warnings {
         warn(w);
@@ -750,7 +765,7 @@ fn bench_cmd(a: BenchArgs) -> Result<()> {
     let run = bench::run_bench(def, &log, &opts).with_context(|| format!("{} bench", def.name))?;
     print_warnings(&run.warnings);
     if a.json {
-        print_json(run.to_json(), &warnings)
+        print_json(with_warnings_first(run.to_json(), &warnings), &[])
     } else {
         let mut s = run.table();
         if let Some(o) = &a.out {
@@ -894,20 +909,22 @@ fn model_setup(m: &ModelArgs) -> Result<ModelSetup> {
     }
     (def.prepare)(&mut topo, &log)?;
     let sets = parse_sets(&m.sets)?;
-    for (path, value) in &sets {
-        let (id, rest) = path
+    for (full, value) in &sets {
+        let path = plant_core::text::clip(full);
+        let (id, rest) = full
             .split_once('.')
             .ok_or_else(|| anyhow!("--set {path}: expected ID.PARAM=VALUE"))?;
         if topo.component(id).is_none() {
             let ids: Vec<&str> = topo.components.iter().map(|c| c.id.as_str()).collect();
             bail!(
-                "--set {path}: no component \"{id}\"; components: {}",
+                "--set {path}: no component \"{}\"; components: {}",
+                plant_core::text::clip(id),
                 ids.join(", ")
             );
         }
         let p = bench::inline_params(&mut topo, id)?;
         plant_vehicle_assembly::resolve::set_path(p, rest, value.clone())
-            .map_err(|e| anyhow!("--set {path}: {e}"))?;
+            .map_err(|e| anyhow!("--set {path}: {}", plant_core::text::clip_marked(&e)))?;
     }
     Ok((def, topo, log, warnings))
 }
@@ -938,7 +955,7 @@ fn validate_cmd(a: ValidateArgs) -> Result<()> {
         out["report"] = Value::from(page.display().to_string());
     }
     if a.json {
-        return print_json(out, &read_warnings);
+        return print_json(with_warnings_first(out, &read_warnings), &[]);
     }
     let mut s = run.table();
     s.push_str("by regime (rmse of each signal):\n");
@@ -1020,7 +1037,7 @@ fn diagnose_cmd(a: DiagnoseArgs) -> Result<()> {
         out["report"] = Value::from(page.display().to_string());
     }
     if a.json {
-        return print_json(out, &read_warnings);
+        return print_json(with_warnings_first(out, &read_warnings), &[]);
     }
     let mut s = d.table();
     if let Some(p) = &a.write_extended {

@@ -126,13 +126,10 @@ pub fn identify_cmd(a: IdentifyArgs) -> Result<()> {
     let mut hppc = Vec::new();
     for p in &a.hppc {
         let log = read_log(p, map, &[], &opts, &mut Vec::new())?;
-        hppc.push(cell_test(&log).with_context(|| p.display().to_string())?);
+        hppc.push(cell_test(&log)?);
     }
     let ocv = match &a.ocv {
-        Some(p) => Some(
-            cell_test(&read_log(p, map, &[], &opts, &mut Vec::new())?)
-                .with_context(|| p.display().to_string())?,
-        ),
+        Some(p) => Some(cell_test(&read_log(p, map, &[], &opts, &mut Vec::new())?)?),
         None => None,
     };
     let order = if a.model == "rc2" {

@@ -35,7 +35,7 @@ impl SignalSource for LogSource<'_> {
         let conv = units::conversion(quantity, &col.unit).ok_or_else(|| {
             if col.unit.is_empty() {
                 format!(
-                    "column {signal} of {} has no unit: give it in the header ({signal}[{}]) or through a column map",
+                    "column {signal} of {} has no unit: give it in the header ({signal}[{}])",
                     self.log.source,
                     expected.bus_unit()
                 )
