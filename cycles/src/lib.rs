@@ -332,7 +332,8 @@ impl Cycle {
             }
         }
         let path = Path::new(name_or_path);
-        if path.is_file() {
+        // Any existing file that is not a folder (a FIFO, a process substitution too).
+        if path.exists() && !path.is_dir() {
             return Cycle::from_csv_with(path, map, opts);
         }
         Err(CycleError::Unknown {

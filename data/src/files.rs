@@ -101,6 +101,14 @@ pub fn check_outputs(inputs: &[(&str, &Path)], outputs: &[(&str, &Path)]) -> Res
                     opath.display()
                 ));
             }
+        } else if resolve_output(opath).is_none() {
+            // Found before the work, not after it.
+            let dir = opath.parent().unwrap_or(Path::new("."));
+            return Err(format!(
+                "{oname} {}: the folder {} does not exist",
+                opath.display(),
+                dir.display()
+            ));
         }
         for (iname, ipath) in inputs {
             if same_file(opath, ipath) {
@@ -128,68 +136,107 @@ pub fn check_outputs(inputs: &[(&str, &Path)], outputs: &[(&str, &Path)]) -> Res
 /// A file written in full or not at all: the bytes go to a temporary file in the target's
 /// folder, renamed over the target by [`AtomicFile::commit`]. Dropped without a commit, the
 /// temporary file is removed and the target is untouched. A symlink at the target path is
-/// followed: its target is replaced, the link stays.
+/// followed: its target is replaced, the link stays. A target that exists and is not a
+/// regular file (`/dev/null`, `/dev/stdout`, a FIFO, a terminal) is written in place: it
+/// cannot be replaced, only fed.
 #[derive(Debug)]
 pub struct AtomicFile {
-    tmp: tempfile::NamedTempFile,
-    target: PathBuf,
+    sink: Sink,
+}
+
+#[derive(Debug)]
+enum Sink {
+    Temporary {
+        tmp: tempfile::NamedTempFile,
+        target: PathBuf,
+    },
+    InPlace {
+        file: File,
+        target: PathBuf,
+    },
 }
 
 impl AtomicFile {
     /// Starts writing `path` (its folder must exist).
     pub fn create(path: &Path) -> io::Result<AtomicFile> {
+        if let Ok(m) = std::fs::metadata(path) {
+            if m.is_dir() {
+                return Err(io::Error::new(
+                    io::ErrorKind::InvalidInput,
+                    "is a folder, not a file",
+                ));
+            }
+            if !m.is_file() {
+                let file = std::fs::OpenOptions::new().write(true).open(path)?;
+                return Ok(AtomicFile {
+                    sink: Sink::InPlace {
+                        file,
+                        target: path.to_path_buf(),
+                    },
+                });
+            }
+        }
         let target = resolve_output(path).ok_or_else(|| {
             io::Error::new(
                 io::ErrorKind::NotFound,
                 "the folder to write into does not exist",
             )
         })?;
-        if target.is_dir() {
-            return Err(io::Error::new(
-                io::ErrorKind::InvalidInput,
-                "is a folder, not a file",
-            ));
-        }
         let dir = target.parent().unwrap_or(Path::new("."));
         let tmp = tempfile::Builder::new()
             .prefix(".p2sim-")
             .suffix(".tmp")
             .tempfile_in(dir)?;
-        Ok(AtomicFile { tmp, target })
+        Ok(AtomicFile {
+            sink: Sink::Temporary { tmp, target },
+        })
     }
 
-    /// The file the commit replaces.
+    /// The file the commit replaces (or, for a special file, the one written).
     pub fn target(&self) -> &Path {
-        &self.target
+        match &self.sink {
+            Sink::Temporary { target, .. } | Sink::InPlace { target, .. } => target,
+        }
     }
 
     /// Flushes the bytes to disk and renames the temporary file over the target. The new file
     /// keeps the permissions an ordinary new file gets (not the temporary file's 0600).
-    pub fn commit(mut self) -> io::Result<()> {
-        self.tmp.flush()?;
-        self.tmp.as_file().sync_all()?;
-        #[cfg(unix)]
-        {
-            use std::os::unix::fs::PermissionsExt;
-            let mode = std::fs::metadata(&self.target)
-                .map(|m| m.permissions().mode())
-                .unwrap_or(0o644);
-            let _ = std::fs::set_permissions(
-                self.tmp.path(),
-                std::fs::Permissions::from_mode(mode & 0o7777),
-            );
+    pub fn commit(self) -> io::Result<()> {
+        match self.sink {
+            Sink::InPlace { mut file, .. } => file.flush(),
+            Sink::Temporary { mut tmp, target } => {
+                tmp.flush()?;
+                tmp.as_file().sync_all()?;
+                #[cfg(unix)]
+                {
+                    use std::os::unix::fs::PermissionsExt;
+                    let mode = std::fs::metadata(&target)
+                        .map(|m| m.permissions().mode())
+                        .unwrap_or(0o644);
+                    let _ = std::fs::set_permissions(
+                        tmp.path(),
+                        std::fs::Permissions::from_mode(mode & 0o7777),
+                    );
+                }
+                tmp.persist(&target).map_err(|e| e.error)?;
+                Ok(())
+            }
         }
-        self.tmp.persist(&self.target).map_err(|e| e.error)?;
-        Ok(())
     }
 }
 
 impl Write for AtomicFile {
     fn write(&mut self, buf: &[u8]) -> io::Result<usize> {
-        self.tmp.write(buf)
+        match &mut self.sink {
+            Sink::Temporary { tmp, .. } => tmp.write(buf),
+            Sink::InPlace { file, .. } => file.write(buf),
+        }
     }
     fn flush(&mut self) -> io::Result<()> {
-        self.tmp.flush()
+        match &mut self.sink {
+            Sink::Temporary { tmp, .. } => tmp.flush(),
+            Sink::InPlace { file, .. } => file.flush(),
+        }
     }
 }
 
@@ -247,6 +294,8 @@ mod tests {
         check_outputs(&[("--data", &input)], &[("--out", &other)]).unwrap();
         assert!(check_outputs(&[], &[("--out", &other), ("--report", &other)]).is_err());
         assert!(check_outputs(&[], &[("--out", &d)]).is_err());
+        let e = check_outputs(&[], &[("--out", &d.join("nodir").join("x.csv"))]).unwrap_err();
+        assert!(e.contains("does not exist"), "{e}");
     }
 
     #[test]
@@ -277,6 +326,16 @@ mod tests {
             assert_eq!(std::fs::read_to_string(&p).unwrap(), "via link");
         }
         assert!(AtomicFile::create(&d.join("no/such/dir/f")).is_err());
+        // A special file is fed in place, never replaced.
+        #[cfg(unix)]
+        {
+            use std::os::unix::fs::FileTypeExt;
+            write_atomic(Path::new("/dev/null"), b"x").unwrap();
+            assert!(std::fs::metadata("/dev/null")
+                .unwrap()
+                .file_type()
+                .is_char_device());
+        }
     }
 
     #[test]

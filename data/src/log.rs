@@ -145,7 +145,7 @@ impl Log {
         })
     }
 
-    /// Reads a LOG_SCHEMA CSV file (`.csv`, or `.csv.gz` read transparently), optionally through
+    /// Reads a LOG_SCHEMA CSV file (plain, or gzip-compressed: read transparently), optionally through
     /// a column map, with the default checks ([`ReadOptions::default`]: values inside their
     /// plausible range, no gap longer than [`GAP_LIMIT`] median intervals). Errors name the
     /// file, row and column.
@@ -164,18 +164,18 @@ impl Log {
             file: name.clone(),
             message: e.to_string(),
         })?;
-        let is_gz = path
-            .extension()
-            .is_some_and(|e| e.eq_ignore_ascii_case("gz"));
+        // Gzip by its magic bytes, whatever the file is called.
+        let mut buf = BufReader::new(file);
+        let is_gz = std::io::BufRead::fill_buf(&mut buf)
+            .map(|b| b.starts_with(&[0x1f, 0x8b]))
+            .map_err(|e| LogError::Io {
+                file: name.clone(),
+                message: e.to_string(),
+            })?;
         if is_gz {
-            Log::from_reader_with(
-                &name,
-                flate2::read::MultiGzDecoder::new(BufReader::new(file)),
-                map,
-                opts,
-            )
+            Log::from_reader_with(&name, flate2::read::MultiGzDecoder::new(buf), map, opts)
         } else {
-            Log::from_reader_with(&name, BufReader::new(file), map, opts)
+            Log::from_reader_with(&name, buf, map, opts)
         }
     }
 
@@ -441,7 +441,12 @@ impl Log {
             first_rows: self
                 .first_rows
                 .iter()
-                .map(|(n, r)| (n.clone(), r.saturating_sub(a)))
+                .map(|(n, r)| {
+                    (
+                        n.clone(),
+                        r.saturating_sub(a).min((b - a).saturating_sub(1)),
+                    )
+                })
                 .collect(),
         }
     }

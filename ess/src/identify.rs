@@ -353,8 +353,10 @@ pub enum IdentifyError {
     OcvNoDischarge,
     /// The OCV test discharges less than the HPPC test: it stops before the empty cell (a
     /// truncated file), so its capacity and the low-SOC OCV would be wrong.
-    #[error("OCV test: it discharges {ocv_ah:.4} Ah, less than the {hppc_ah:.4} Ah the HPPC test discharges (a slow discharge goes deeper than pulses under load): it does not reach the empty cell; give the whole test, or the capacity (IdentifyOptions::capacity_ah)")]
+    #[error("{log}: it discharges {ocv_ah:.4} Ah, less than the {hppc_ah:.4} Ah the HPPC test discharges (a slow discharge goes deeper than pulses under load): it does not reach the empty cell; give the whole test, or the cell's capacity (`identify --capacity-ah`, IdentifyOptions::capacity_ah)")]
     OcvTruncated {
+        /// Which log (`OCV test <file>`).
+        log: String,
         /// Deepest discharged charge of the OCV test, Ah.
         ocv_ah: f64,
         /// Deepest discharged charge of the HPPC tests, Ah.
@@ -782,6 +784,7 @@ pub fn identify(
             .fold(0.0f64, f64::max);
         if qmax < 0.95 * q_hppc {
             return Err(IdentifyError::OcvTruncated {
+                log: op.name.clone(),
                 ocv_ah: qmax,
                 hppc_ah: q_hppc,
             });

@@ -189,9 +189,19 @@ pub fn bench(name: &str) -> Result<&'static BenchDef, BenchError> {
 
 /// Resolves a component's parameters to an inline object (so that initial values can be set).
 pub fn inline_params<'a>(topo: &'a mut Topology, id: &str) -> Result<&'a mut Value, BenchError> {
-    let spec = topo
-        .component_mut(id)
-        .ok_or_else(|| BenchError::Other(format!("no component {id}")))?;
+    let (name, ids) = (
+        topo.name.clone(),
+        topo.components
+            .iter()
+            .map(|c| c.id.as_str())
+            .collect::<Vec<_>>()
+            .join(", "),
+    );
+    let spec = topo.component_mut(id).ok_or_else(|| {
+        BenchError::Other(format!(
+            "topology {name} has no component \"{id}\"; components: {ids}"
+        ))
+    })?;
     let (params, _) = resolve_params(&Resolver, id, "", &spec.params)?;
     spec.params = params;
     Ok(&mut spec.params)
@@ -241,7 +251,7 @@ pub fn duration_cause(log: &Log, a: usize, b: usize) -> String {
         log.source,
         log.line_number(a),
         log.line_number(b - 1),
-        num(span)
+        plant_core::text::sig(span, 9)
     );
     if let Some((gap, i)) = log.slice(a, b).largest_interval() {
         if gap > 0.1 * span {
@@ -253,7 +263,7 @@ pub fn duration_cause(log: &Log, a: usize, b: usize) -> String {
                 .unwrap_or(before);
             s.push_str(&format!(
                 ", of which {} s between rows {before} and {after}",
-                num(gap)
+                plant_core::text::sig(gap, 9)
             ));
         }
     }
@@ -470,7 +480,7 @@ pub fn run_bench(def: &BenchDef, log: &Log, opts: &BenchOptions) -> Result<Bench
     log.require(&refs)?;
     let mut topo = def.topology(opts.params.as_deref())?;
     let named = |e| name_params_file(e, def.component, opts.params.as_deref());
-    (def.prepare)(&mut topo, log).map_err(|e| seed_error(def, log, named(e)))?;
+    (def.prepare)(&mut topo, log).map_err(|e| seed_error(def, log, None, named(e)))?;
     simulate(def, &topo, log, opts).map_err(named)
 }
 
@@ -500,7 +510,15 @@ fn name_params_file(e: BenchError, component: &str, params: Option<&str>) -> Ben
 
 /// A component's refusal of a parameter the bench set from the log ([`BenchDef::seeds`]),
 /// reported as the log's row and column of the value.
-fn seed_error(def: &BenchDef, log: &Log, e: BenchError) -> BenchError {
+///
+/// Only a value that is the log's: none when `--set` overrides the parameter, nor when the
+/// topology's value differs from the log's (it came from a parameter file or `--set`).
+fn seed_error(
+    def: &BenchDef,
+    log: &Log,
+    built: Option<(&Topology, &[(String, Value)])>,
+    e: BenchError,
+) -> BenchError {
     let BenchError::Assembly(AssemblyError::Param {
         id, path, message, ..
     }) = &e
@@ -517,15 +535,61 @@ fn seed_error(def: &BenchDef, log: &Log, e: BenchError) -> BenchError {
     let (Some(col), Some(row)) = (log.column(seed.signal), log.first_sampled(seed.signal)) else {
         return e;
     };
+    let Some(&value) = col.values.get(row) else {
+        return e;
+    };
+    if let Some((topo, overrides)) = built {
+        let target = format!("{id}.{path}");
+        let set_value = topo
+            .component(id)
+            .and_then(|c| c.params.get(seed.param))
+            .and_then(Value::as_f64);
+        if overrides.iter().any(|(p, _)| *p == target) || set_value != Some(col.values[0]) {
+            return e;
+        }
+    }
     BenchError::Seed(Box::new(SeedError {
         file: log.source.clone(),
         row: log.line_number(row),
         column: seed.signal.into(),
-        value: num(col.values[row]),
+        value: num(value),
         unit: col.unit.clone(),
         target: format!("{id}.{path}"),
         message: message.clone(),
     }))
+}
+
+/// The step count of each part of `log` ([`Log::segments`]) at the step `dt` of topology
+/// `name`, refused (naming the log's rows, its largest gap and the parts) when the whole job
+/// exceeds `max_steps`.
+pub fn step_counts(log: &Log, name: &str, dt: f64, max_steps: u64) -> Result<Vec<u64>, BenchError> {
+    plant_vehicle_assembly::limits::check_time_step(name, dt)?;
+    let segments = log.segments();
+    let cause = || {
+        let mut c = duration_cause(log, 0, log.len());
+        if segments.len() > 1 {
+            c.push_str(&format!(", run in {} parts", segments.len()));
+        }
+        c
+    };
+    let mut counts = Vec::with_capacity(segments.len());
+    let mut total = 0u64;
+    for seg in &segments {
+        let span = log.time[seg.end - 1] - log.time[seg.start];
+        let n = step_count(span, dt, u64::MAX, cause)?;
+        total = total.saturating_add(n);
+        counts.push(n);
+    }
+    if total > max_steps {
+        return Err(AssemblyError::TooManySteps {
+            steps: total.to_string(),
+            dt: num(dt),
+            limit: max_steps,
+            cause: cause(),
+        }
+        .into());
+    }
+    Ok(counts)
 }
 
 /// How often (in steps) a run checks that every value on the bus is finite.
@@ -557,22 +621,7 @@ pub fn simulate(
     let segments = log.segments();
     // Every part's step count first: a job past the limit is refused before it starts.
     let dt = topo.time_step_s;
-    plant_vehicle_assembly::limits::check_time_step(&topo.name, dt)?;
-    let mut counts = Vec::with_capacity(segments.len());
-    let mut total = 0u64;
-    for seg in &segments {
-        let span = log.time[seg.end - 1] - log.time[seg.start];
-        let left = opts.max_steps.saturating_sub(total);
-        let n = step_count(span, dt, left, || {
-            let mut c = duration_cause(log, seg.start, seg.end);
-            if segments.len() > 1 {
-                c.push_str(&format!(" (part of {} after the split)", segments.len()));
-            }
-            c
-        })?;
-        total += n;
-        counts.push(n);
-    }
+    let counts = step_counts(log, &topo.name, dt, opts.max_steps)?;
 
     let mut trace = Trace {
         time: log.time.clone(),
@@ -600,7 +649,7 @@ pub fn simulate(
             part = log.slice(seg.start, seg.end);
             let mut t = topo.clone();
             if k > 0 {
-                (def.prepare)(&mut t, &part).map_err(|e| seed_error(def, &part, e))?;
+                (def.prepare)(&mut t, &part).map_err(|e| seed_error(def, &part, None, e))?;
             }
             (&part, std::borrow::Cow::Owned(t))
         };
@@ -618,15 +667,17 @@ pub fn simulate(
         )?;
         loop_failures += failures;
         steps += counts[k];
-        if k > 0 {
-            // Accumulated counters restart at zero in the model: continue from the log.
-            for (j, c) in compared.iter().enumerate() {
-                if !c.accumulated {
-                    continue;
-                }
-                let i0 = first_sim[j];
-                if let (Some(&sim0), Some(&meas0)) = (trace.sim[j].get(i0), trace.meas[j].get(i0)) {
-                    let off = meas0 - sim0;
+        // An accumulated counter the model starts at zero (distance, fuel used; not the SOC,
+        // which the bench sets from the log) continues from the log's value at the part's
+        // first row: an odometer or a fuel counter that was not reset compares as increments.
+        for (j, c) in compared.iter().enumerate() {
+            if !c.accumulated || def.seeds.iter().any(|s| s.signal == c.signal) {
+                continue;
+            }
+            let i0 = first_sim[j];
+            if let (Some(&sim0), Some(&meas0)) = (trace.sim[j].get(i0), trace.meas[j].get(i0)) {
+                let off = meas0 - sim0;
+                if off != 0.0 {
                     trace.sim[j][i0..].iter_mut().for_each(|v| *v += off);
                 }
             }
@@ -713,7 +764,7 @@ fn simulate_part(
         overrides: opts.overrides.clone(),
     };
     let mut asm = Assembly::build(topo, &Resolver, &source, &build)
-        .map_err(|e| seed_error(def, log, e.into()))?;
+        .map_err(|e| seed_error(def, log, Some((topo, &opts.overrides)), e.into()))?;
     let t0 = log.time[0];
     asm.set_start_time(t0);
     let dt = asm.dt();

@@ -162,7 +162,7 @@ fn mode_help() -> String {
 #[derive(Debug, Args, Clone)]
 pub struct LimitArgs {
     /// Largest number of simulation steps the job may take (docs/LIMITS.md).
-    #[arg(long, value_name = "N", default_value_t = MAX_STEPS)]
+    #[arg(long, value_name = "N", default_value_t = MAX_STEPS, allow_negative_numbers = true)]
     pub max_steps: u64,
 }
 
@@ -285,13 +285,13 @@ pub struct RunArgs {
     #[arg(long, allow_negative_numbers = true)]
     pub soc_init: Option<f64>,
     /// Drive the cycle N times back to back.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 1, allow_negative_numbers = true)]
     pub repeat: usize,
     /// Write every signal of LOG_SCHEMA the vehicle has.
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// Record every N-th step into --out.
-    #[arg(long, default_value_t = 10)]
+    #[arg(long, default_value_t = 10, allow_negative_numbers = true)]
     pub decimate: usize,
     /// Override one parameter: ID.PARAM=VALUE.
     #[arg(
@@ -382,7 +382,7 @@ pub struct BenchArgs {
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// Record every N-th step into --out.
-    #[arg(long, default_value_t = 10)]
+    #[arg(long, default_value_t = 10, allow_negative_numbers = true)]
     pub decimate: usize,
     /// Step limit.
     #[command(flatten)]
@@ -409,6 +409,10 @@ pub struct IdentifyArgs {
     /// Equivalent-circuit order.
     #[arg(long, default_value = "rc1", value_parser = ["rc1", "rc2"])]
     pub model: String,
+    /// The cell's capacity, Ah, when no whole OCV test gives it (default: from the OCV test,
+    /// else from the HPPC discharge, an underestimate).
+    #[arg(long, value_name = "AH", allow_negative_numbers = true)]
+    pub capacity_ah: Option<f64>,
     /// Accept log values outside their signal's plausible range (docs/LOG_SCHEMA.md).
     #[arg(long)]
     pub allow_implausible: bool,
@@ -634,25 +638,6 @@ pub fn parse_sets(sets: &[String]) -> Result<Vec<(String, Value)>> {
         .collect()
 }
 
-/// The parameter files a topology names (file references in its components' `params`,
-/// relative to `base`), for the output guard.
-fn referenced_files(topo: &Topology, base: &Path) -> Vec<PathBuf> {
-    fn walk(v: &Value, base: &Path, out: &mut Vec<PathBuf>) {
-        match v {
-            Value::String(s) if s.ends_with(".json") && !s.starts_with("builtin:") => {
-                out.push(base.join(s));
-            }
-            Value::Object(m) => m.values().for_each(|x| walk(x, base, out)),
-            _ => {}
-        }
-    }
-    let mut out = Vec::new();
-    for c in &topo.components {
-        walk(&c.params, base, &mut out);
-    }
-    out
-}
-
 /// Refuses outputs that are inputs of the command (or each other).
 fn guard(inputs: &[(&str, PathBuf)], outputs: &[(&str, &Path)]) -> Result<()> {
     let inputs: Vec<(&str, &Path)> = inputs.iter().map(|(n, p)| (*n, p.as_path())).collect();
@@ -692,9 +677,40 @@ fn guard_report(dir: &Path, force: bool, inputs: &[(&str, PathBuf)]) -> Result<(
     Ok(())
 }
 
+/// The topology of a model command: `--topology FILE` (its references relative to its
+/// folder) or the bench's own, with `--params FILE` as the bench component's parameters in
+/// either case.
+fn model_topology(def: &bench::BenchDef, m: &ModelArgs) -> Result<Topology> {
+    let params = m.params.as_ref().map(|p| p.to_string_lossy().into_owned());
+    match &m.topology {
+        None => Ok(def.topology(params.as_deref())?),
+        Some(p) => {
+            let mut topo = crate::run::load_topology_file(p)?;
+            if let Some(file) = &m.params {
+                let abs = std::fs::canonicalize(file)
+                    .with_context(|| format!("--params {}", file.display()))?;
+                let ids: Vec<String> = topo.components.iter().map(|c| c.id.clone()).collect();
+                let spec = topo.component_mut(def.component).ok_or_else(|| {
+                    anyhow!(
+                        "--params {}: the topology {} has no component \"{}\" (the {} bench's) to take them; components: {}",
+                        file.display(),
+                        p.display(),
+                        def.component,
+                        def.name,
+                        ids.join(", ")
+                    )
+                })?;
+                spec.params = Value::String(abs.to_string_lossy().into_owned());
+            }
+            Ok(topo)
+        }
+    }
+}
+
 /// The inputs of a command that reads a log: `--data`, a map file, `--params`, `--topology`
-/// and the parameter files it names.
-fn model_inputs(m: &ModelArgs) -> Vec<(&'static str, PathBuf)> {
+/// and every parameter file the topology reads.
+fn model_inputs(m: &ModelArgs) -> Result<Vec<(&'static str, PathBuf)>> {
+    let def = bench::bench(&m.bench)?;
     let mut v = vec![("--data", m.data.data.clone())];
     if let Some(f) = map_file(m.data.map.as_deref()) {
         v.push(("--map", f));
@@ -704,16 +720,11 @@ fn model_inputs(m: &ModelArgs) -> Vec<(&'static str, PathBuf)> {
     }
     if let Some(t) = &m.topology {
         v.push(("--topology", t.clone()));
-        if let Ok(text) = plant_data::files::read_json_text(t) {
-            if let Ok(topo) = Topology::from_json(&text) {
-                let base = t.parent().unwrap_or(Path::new("."));
-                for f in referenced_files(&topo, base) {
-                    v.push(("a parameter file of --topology", f));
-                }
-            }
-        }
     }
-    v
+    for f in crate::resolver::parameter_files(&model_topology(def, m)?) {
+        v.push(("a parameter file it reads", f));
+    }
+    Ok(v)
 }
 
 /// `value` with `first` (the warnings of reading the log) ahead of the warnings it carries.
@@ -743,10 +754,14 @@ fn bench_cmd(a: BenchArgs) -> Result<()> {
     if let Some(p) = &a.params {
         inputs.push(("--params", p.clone()));
     }
+    let def = bench::bench(&a.bench)?;
     if let Some(o) = &a.out {
+        let params = a.params.as_ref().map(|p| p.to_string_lossy().into_owned());
+        for f in crate::resolver::parameter_files(&def.topology(params.as_deref())?) {
+            inputs.push(("a parameter file it reads", f));
+        }
         guard(&inputs, &[("--out", o)])?;
     }
-    let def = bench::bench(&a.bench)?;
     let mut warnings = Vec::new();
     let log = read_log(
         &a.data.data,
@@ -784,19 +799,15 @@ fn run_cmd(a: RunArgs) -> Result<()> {
         bail!("--decimate must be at least 1");
     }
     let mode = Mode::parse(&a.mode).map_err(|e| anyhow!("--mode: {e}"))?;
+    let topo = load_vehicle(&a.vehicle)?;
     let mut inputs = Vec::new();
     if Path::new(&a.vehicle).is_file() {
         inputs.push(("--vehicle", PathBuf::from(&a.vehicle)));
-        if let Ok(text) = plant_data::files::read_json_text(Path::new(&a.vehicle)) {
-            if let Ok(topo) = Topology::from_json(&text) {
-                let base = Path::new(&a.vehicle).parent().unwrap_or(Path::new("."));
-                for f in referenced_files(&topo, base) {
-                    inputs.push(("a parameter file of --vehicle", f));
-                }
-            }
-        }
     }
-    if Path::new(&a.cycle).is_file() {
+    for f in crate::resolver::parameter_files(&topo) {
+        inputs.push(("a parameter file of --vehicle", f));
+    }
+    if Path::new(&a.cycle).exists() {
         inputs.push(("--cycle", PathBuf::from(&a.cycle)));
     }
     if let Some(f) = map_file(a.map.as_deref()) {
@@ -805,7 +816,6 @@ fn run_cmd(a: RunArgs) -> Result<()> {
     if let Some(o) = &a.out {
         guard(&inputs, &[("--out", o)])?;
     }
-    let topo = load_vehicle(&a.vehicle)?;
     let map = match &a.map {
         Some(m) => Some(ColumnMap::load(m)?),
         None => None,
@@ -880,33 +890,9 @@ fn model_setup(m: &ModelArgs) -> Result<ModelSetup> {
     )?;
     let refs: Vec<&str> = def.required.to_vec();
     log.require(&refs)?;
-    let mut topo = match &m.topology {
-        Some(p) => {
-            let text =
-                plant_data::files::read_json_text(p).with_context(|| p.display().to_string())?;
-            plant_vehicle_assembly::Topology::from_json(&text)
-                .map_err(|e| anyhow!("topology {}: {e}", p.display()))?
-        }
-        None => def.topology(
-            m.params
-                .as_ref()
-                .map(|p| p.to_string_lossy().into_owned())
-                .as_deref(),
-        )?,
-    };
+    let mut topo = model_topology(def, m)?;
     // The step count of the whole job before anything runs.
-    let dt = topo.time_step_s;
-    plant_vehicle_assembly::limits::check_time_step(&topo.name, dt)?;
-    let mut total = 0u64;
-    for seg in log.segments() {
-        let span = log.time[seg.end - 1] - log.time[seg.start];
-        total += plant_vehicle_assembly::step_count(
-            span,
-            dt,
-            m.limits.max_steps.saturating_sub(total),
-            || bench::duration_cause(&log, seg.start, seg.end),
-        )?;
-    }
+    bench::step_counts(&log, &topo.name, topo.time_step_s, m.limits.max_steps)?;
     (def.prepare)(&mut topo, &log)?;
     let sets = parse_sets(&m.sets)?;
     for (full, value) in &sets {
@@ -937,7 +923,7 @@ fn bench_options(m: &ModelArgs) -> BenchOptions {
 }
 
 fn validate_cmd(a: ValidateArgs) -> Result<()> {
-    let inputs = model_inputs(&a.model);
+    let inputs = model_inputs(&a.model)?;
     if let Some(dir) = &a.report {
         guard_report(dir, a.force, &inputs)?;
     }
@@ -992,7 +978,7 @@ fn check_train_fraction(f: f64) -> Result<()> {
 
 fn diagnose_cmd(a: DiagnoseArgs) -> Result<()> {
     check_train_fraction(a.train_fraction)?;
-    let inputs = model_inputs(&a.model);
+    let inputs = model_inputs(&a.model)?;
     if let Some(p) = &a.write_extended {
         guard(&inputs, &[("--write-extended", p)])?;
     }
@@ -1051,7 +1037,7 @@ fn diagnose_cmd(a: DiagnoseArgs) -> Result<()> {
 
 fn calibrate_cmd(a: CalibrateArgs) -> Result<()> {
     check_train_fraction(a.train_fraction)?;
-    let inputs = model_inputs(&a.model);
+    let inputs = model_inputs(&a.model)?;
     guard(&inputs, &[("--out", &a.out)])?;
     let (def, topo, log, mut read_warnings) = model_setup(&a.model)?;
     let specs: Vec<crate::diagnose::CalibrateSpec> = a

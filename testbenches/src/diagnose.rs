@@ -1534,9 +1534,17 @@ pub fn calibrate(
     let f = fit(&problem, &problem.topo, &cand)?;
     let result = cause_of(&problem, &f, &problem.base, 1.0);
     let topology = apply(&t, &cand, &f.values)?;
+    let mut warnings = problem.base_run.warnings.clone();
+    if result.gain_percent < 0.0 {
+        warnings.push(format!(
+            "the calibrated parameters make the held-out error of {} {:.1} % worse than the parameters they start from: the fit on the training rows does not carry over (narrower bounds, another parameter, or more data)",
+            def.primary(),
+            -result.gain_percent
+        ));
+    }
     Ok(Calibration {
         result,
-        warnings: problem.base_run.warnings.clone(),
+        warnings,
         topology,
     })
 }

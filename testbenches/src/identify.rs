@@ -137,8 +137,17 @@ pub fn identify_cmd(a: IdentifyArgs) -> Result<()> {
     } else {
         RcOrder::Rc1
     };
+    if let Some(c) = a.capacity_ah {
+        if !(c.is_finite() && c > 0.0) {
+            bail!(
+                "--capacity-ah {}: must be a positive number of Ah",
+                plant_core::text::num(c)
+            );
+        }
+    }
     let iopts = IdentifyOptions {
         order,
+        capacity_ah: a.capacity_ah,
         ..Default::default()
     };
     let id = identify(&hppc, ocv.as_ref(), &iopts)?;

@@ -37,3 +37,32 @@ fn resolved_note(reference: &str, name: &str) -> String {
         format!(" (resolved to {name})")
     }
 }
+
+/// The files the parameters of `topo` read, every include followed (as the assembly reads
+/// them: references resolved from the working folder, shipped `builtin:` files left out): the
+/// inputs an output must not overwrite. A reference that does not resolve is left out (the
+/// build reports it).
+pub fn parameter_files(topo: &plant_vehicle_assembly::Topology) -> Vec<std::path::PathBuf> {
+    struct Recording(std::cell::RefCell<Vec<String>>);
+    impl FileResolver for Recording {
+        fn read(&self, base: &str, reference: &str) -> Result<(String, String), String> {
+            let r = Resolver.read(base, reference);
+            if let Ok((_, name)) = &r {
+                self.0.borrow_mut().push(name.clone());
+            }
+            r
+        }
+    }
+    let rec = Recording(Default::default());
+    for c in &topo.components {
+        let _ = plant_vehicle_assembly::resolve::resolve_params(&rec, &c.id, "", &c.params);
+    }
+    let mut names = rec.0.into_inner();
+    names.sort();
+    names.dedup();
+    names
+        .into_iter()
+        .filter(|n| !n.starts_with("builtin:"))
+        .map(std::path::PathBuf::from)
+        .collect()
+}

@@ -60,53 +60,64 @@ impl Mode {
 /// Loads a vehicle topology: a shipped name (`wsu_p2`) or a JSON file.
 pub fn load_vehicle(name_or_file: &str) -> Result<Topology, BenchError> {
     let builtin = format!("topologies/{name_or_file}.json");
-    let (text, origin, base) = match crate::builtin::file(&builtin) {
-        Some(t) => (
-            t.to_string(),
-            builtin.clone(),
-            "builtin:topologies".to_string(),
-        ),
-        None => {
-            let path = std::path::Path::new(name_or_file);
-            if !path.exists() {
-                return Err(BenchError::Other(format!(
-                    "unknown vehicle \"{name_or_file}\": not a shipped vehicle ({}) nor a file",
-                    crate::builtin::VEHICLES.join(", ")
-                )));
-            }
-            let text = plant_data::files::read_json_text(path).map_err(|e| BenchError::Io {
-                path: name_or_file.into(),
-                message: e.to_string(),
-            })?;
-            let dir = path
-                .parent()
-                .map(|d| d.to_string_lossy().into_owned())
-                .unwrap_or_default();
-            let dir = if dir.is_empty() { ".".to_string() } else { dir };
-            (text, name_or_file.to_string(), dir)
+    if let Some(text) = crate::builtin::file(&builtin) {
+        let mut topo = Topology::from_json(text).map_err(|message| AssemblyError::Topology {
+            file: builtin.clone(),
+            message,
+        })?;
+        for c in &mut topo.components {
+            absolutize(&mut c.params, "builtin:topologies", true);
         }
-    };
+        return Ok(topo);
+    }
+    let path = std::path::Path::new(name_or_file);
+    if !path.exists() {
+        return Err(BenchError::Other(format!(
+            "unknown vehicle \"{}\": not a shipped vehicle ({}) nor a file",
+            plant_core::text::clip(name_or_file),
+            crate::builtin::VEHICLES.join(", ")
+        )));
+    }
+    load_topology_file(path)
+}
+
+/// Reads a topology file. Its parameter references are made absolute from the file's folder
+/// (as the topology format says: relative to the topology), so the topology runs the same
+/// from any working folder; its step is checked, naming the file.
+pub fn load_topology_file(path: &std::path::Path) -> Result<Topology, BenchError> {
+    let origin = path.display().to_string();
+    let text = plant_data::files::read_json_text(path).map_err(|e| BenchError::Io {
+        path: origin.clone(),
+        message: e.to_string(),
+    })?;
     let mut topo = Topology::from_json(&text).map_err(|message| AssemblyError::Topology {
-        file: origin,
+        file: origin.clone(),
         message,
     })?;
-    // Make relative parameter references absolute, so the topology can be edited and run
-    // from anywhere.
+    plant_vehicle_assembly::limits::check_time_step(&origin, topo.time_step_s)?;
+    let dir = path
+        .parent()
+        .map(|d| d.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let dir = if dir.is_empty() { ".".to_string() } else { dir };
     for c in &mut topo.components {
-        absolutize(&mut c.params, &base);
+        absolutize(&mut c.params, &dir, true);
     }
     Ok(topo)
 }
 
-fn absolutize(v: &mut Value, base: &str) {
+/// Joins the file references of a component's `params` with `base`, by the resolver's rules
+/// (`plant_vehicle_assembly::topology`): a string `params` names a file, so does a `$base`,
+/// and so does any other member's string that ends in `.json`.
+fn absolutize(v: &mut Value, base: &str, top: bool) {
     match v {
-        Value::String(s) if s.ends_with(".json") => {
+        Value::String(s) if top || s.ends_with(".json") => {
             *s = plant_vehicle_assembly::resolve::join(base, s)
         }
         Value::Object(m) => {
             for (k, x) in m.iter_mut() {
-                if k == "$base" || matches!(x, Value::String(_)) {
-                    absolutize(x, base);
+                if matches!(x, Value::String(_)) {
+                    absolutize(x, base, k == "$base");
                 }
             }
         }

@@ -341,3 +341,26 @@ fn benches_refuse_a_log_that_does_not_start_at_rest() {
     assert_eq!(vehicle::forced_mode(3.0), Some("engine_only"));
     assert_eq!(vehicle::forced_mode(4.0), Some("ev"));
 }
+
+#[test]
+fn accumulated_counters_compare_as_increments() {
+    // An odometer and a fuel counter that were not reset at the log's start: the same
+    // comparison as on the counters from zero.
+    let log = reference_log();
+    let mut shifted = log.clone();
+    shifted.map_columns(|c| match c.name.as_str() {
+        "distance" => c.values.iter_mut().for_each(|v| *v += 12_345.0),
+        "fuel_used" => c.values.iter_mut().for_each(|v| *v += 5_000.0),
+        _ => {}
+    });
+    let a = run("vehicle_pedals", log);
+    let b = run("vehicle_pedals", &shifted);
+    for name in ["distance", "fuel_used"] {
+        let (x, y) = (signal(&a, name).metrics, signal(&b, name).metrics);
+        assert!(
+            (x.rmse - y.rmse).abs() < 1e-6 * (1.0 + x.rmse)
+                && (x.final_error.unwrap_or(0.0) - y.final_error.unwrap_or(0.0)).abs() < 1e-6,
+            "{name}: {x:?} against {y:?}"
+        );
+    }
+}

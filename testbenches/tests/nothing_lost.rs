@@ -1116,3 +1116,283 @@ fn every_readme_example_runs() {
     assert!(n >= 5, "{n} README examples");
     println!("{n} README examples ran");
 }
+
+// ------------------------------------------------------------------------------------------
+// The cases a review found (each was a destroyed file, a panic or a misleading message)
+
+#[test]
+fn every_file_the_parameters_read_is_an_input() {
+    let d = temp_dir("includes");
+    let log = write(&d, "cell.csv", &cell_log(41));
+    // --params includes another file: writing onto the included one is refused.
+    let base = write(&d, "p.json", &cell_params());
+    let inc = write(&d, "inc.json", r#"{"$base": "p.json"}"#);
+    fails(
+        &[
+            "bench", "ess", "--data", &log, "--params", &inc, "--out", &base,
+        ],
+        &["--out", "parameter file it reads", "destroy the input"],
+    );
+    assert!(read(&base).starts_with(b"{"));
+    // A vehicle whose accessory file includes another, and a reference without `.json`.
+    let acc = std::fs::read_to_string(repo().join("data/reference/wsu_p2/accessories.json"))
+        .expect("accessories");
+    let acc_base = write(&d, "acc_base.json", &acc);
+    write(&d, "acc.json", r#"{"$base": "acc_base.json"}"#);
+    let acc_plain = write(&d, "acc.params", &acc);
+    let short = write(&d, "short.csv", &short_cycle());
+    for (file, reference) in [(&acc_base, "acc.json"), (&acc_plain, "acc.params")] {
+        let mut v: Value = serde_json::from_str(WSU_P2).expect("wsu_p2");
+        for c in v["components"].as_array_mut().expect("components") {
+            if c["id"] == "acc" {
+                c["params"] = Value::from(reference);
+            }
+        }
+        let topo = write(&d, "veh.json", &v.to_string());
+        succeeds(&["run", "--vehicle", &topo, "--cycle", &short]);
+        fails(
+            &["run", "--vehicle", &topo, "--cycle", &short, "--out", file],
+            &["--out", "parameter file of --vehicle", "destroy the input"],
+        );
+        assert!(read(file).starts_with(b"{"));
+    }
+    // A --topology in a sub-folder reads its references from there, as `run --vehicle` does;
+    // the guard looks where the build reads.
+    std::fs::create_dir_all(d.join("tsub")).expect("dir");
+    let sub_params = write(&d.join("tsub"), "p.json", &cell_params());
+    let mut t: Value =
+        serde_json::from_str(include_str!("../topologies/ess_bench.json")).expect("ess bench");
+    t["components"][0]["params"] = Value::from("p.json");
+    let topo = write(&d.join("tsub"), "t.json", &t.to_string());
+    let cwd_p = d.join("p.json");
+    let before = read(&cwd_p.to_string_lossy());
+    succeeds(&["validate", "ess", "--data", &log, "--topology", &topo]);
+    fails(
+        &[
+            "calibrate",
+            "ess",
+            "--data",
+            &log,
+            "--topology",
+            &topo,
+            "--param",
+            "ess.cell_capacity_Ah",
+            "--out",
+            &sub_params,
+        ],
+        &["--out", "parameter file it reads", "destroy the input"],
+    );
+    assert_eq!(read(&cwd_p.to_string_lossy()), before);
+    // --params with --topology: the parameters go to the bench component of that topology.
+    let with_both = json_of(&succeeds(&[
+        "validate",
+        "ess",
+        "--data",
+        &log,
+        "--topology",
+        &topo,
+        "--params",
+        &base,
+        "--json",
+    ]));
+    let params_alone = json_of(&succeeds(&[
+        "validate", "ess", "--data", &log, "--params", &base, "--json",
+    ]));
+    assert_eq!(
+        with_both["signals"]["battery_voltage"]["rmse"],
+        params_alone["signals"]["battery_voltage"]["rmse"]
+    );
+}
+
+#[test]
+fn special_outputs_are_fed_not_replaced() {
+    let d = temp_dir("special");
+    let short = write(&d, "short.csv", &short_cycle());
+    succeeds(&["run", "--cycle", &short, "--out", "/dev/null"]);
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::FileTypeExt;
+        let m = std::fs::metadata("/dev/null").expect("/dev/null");
+        assert!(m.file_type().is_char_device());
+    }
+    // /dev/stdout: the log lands on stdout, before the summary.
+    let out = succeeds(&["run", "--cycle", &short, "--out", "/dev/stdout", "--json"]);
+    assert!(
+        out.stdout.starts_with("time[s],"),
+        "{}",
+        &out.stdout[..out.stdout.len().min(100)]
+    );
+    // A folder that does not exist is found before the work.
+    let log = write(&d, "cell.csv", &cell_log(240));
+    let params = write(&d, "cell.json", &cell_params());
+    let nodir = d
+        .join("nodir")
+        .join("x.json")
+        .to_string_lossy()
+        .into_owned();
+    fails(
+        &[
+            "calibrate",
+            "ess",
+            "--data",
+            &log,
+            "--params",
+            &params,
+            "--param",
+            "ess.cell_capacity_Ah",
+            "--out",
+            &nodir,
+        ],
+        &["--out", "does not exist"],
+    );
+    // A gzip file without `.gz` is read by its content.
+    let gz = d.join("trip.csv");
+    std::fs::copy(
+        repo().join("data/measured/vehicle_bmw_i3_tum_realdriving/TripA04.csv.gz"),
+        &gz,
+    )
+    .expect("copy");
+    succeeds(&[
+        "bench",
+        "edrive",
+        "--data",
+        &gz.to_string_lossy(),
+        "--map",
+        "bmw_i3_tum",
+    ]);
+}
+
+#[test]
+fn messages_blame_the_right_thing() {
+    let d = temp_dir("blame");
+    let params = write(&d, "cell.json", &cell_params());
+    // A --set value is not the log's: the log's SOC is 50 %.
+    let soc = write(
+        &d,
+        "soc.csv",
+        "time,battery_current,battery_voltage,battery_soc\n0,1,3.6,50\n1,1,3.6,50\n2,1,3.6,50\n",
+    );
+    let line = fails(
+        &[
+            "bench",
+            "ess",
+            "--data",
+            &soc,
+            "--params",
+            &params,
+            "--set",
+            "ess.initial_soc_pct=150",
+        ],
+        &["initial_soc_pct"],
+    );
+    assert!(!line.contains("row 2"), "{line}");
+    // A split log whose seeded column is first sampled in a later part: no panic.
+    let mut text = String::from("time,battery_current,battery_soc,battery_voltage\n");
+    for i in 0..10 {
+        text.push_str(&format!("{},1,,3.6\n", i));
+    }
+    for i in 0..10 {
+        text.push_str(&format!("{},1,150,3.6\n", 100_000 + i));
+    }
+    let split = write(&d, "split_seed.csv", &text);
+    fails(
+        &[
+            "bench",
+            "ess",
+            "--data",
+            &split,
+            "--params",
+            &params,
+            "--split-at-gaps",
+            "--allow-implausible",
+        ],
+        &["split_seed.csv"],
+    );
+    // The step limit names the whole job and the limit given.
+    let mut text = String::from("time,battery_current,battery_voltage\n");
+    for i in 0..100 {
+        let t = if i < 50 {
+            i as f64 * 0.1
+        } else {
+            1000.0 + i as f64 * 0.1
+        };
+        text.push_str(&format!("{t},1,3.6\n"));
+    }
+    let gap = write(&d, "gap.csv", &text);
+    fails(
+        &[
+            "bench",
+            "ess",
+            "--data",
+            &gap,
+            "--params",
+            &params,
+            "--split-at-gaps",
+            "--max-steps",
+            "500",
+        ],
+        &["982 steps", "limit of 500 steps", "run in 2 parts"],
+    );
+    // A part that does not start at rest names its row.
+    let mut text = String::from("time,vehicle_speed\n");
+    for i in 0..50 {
+        text.push_str(&format!("{},{}\n", i as f64 * 0.1, 0.0));
+    }
+    for i in 0..50 {
+        text.push_str(&format!("{},{}\n", 1000.0 + i as f64 * 0.1, 30.0));
+    }
+    let vsplit = write(&d, "vsplit.csv", &text);
+    fails(
+        &["bench", "vehicle", "--data", &vsplit, "--split-at-gaps"],
+        &[
+            "vsplit.csv",
+            "row 52",
+            "column vehicle_speed",
+            "starts at 30.00 km/h",
+        ],
+    );
+    // A topology without the bench's component names the topology and its components.
+    let emachine = repo().join("testbenches/topologies/emachine_bench.json");
+    let log = write(&d, "cell.csv", &cell_log(41));
+    fails(
+        &[
+            "validate",
+            "ess",
+            "--data",
+            &log,
+            "--topology",
+            &emachine.to_string_lossy(),
+        ],
+        &["no component \"ess\"", "components: "],
+    );
+    // A calibration that makes the held-out error worse says so.
+    let long = write(&d, "long.csv", &cell_log(400));
+    let out = d.join("cal.json").to_string_lossy().into_owned();
+    let v = json_of(&succeeds(&[
+        "calibrate",
+        "ess",
+        "--data",
+        &long,
+        "--params",
+        &params,
+        "--param",
+        "ess.r0=1e-300..1e300",
+        "--out",
+        &out,
+        "--json",
+    ]));
+    if v["gain_percent"].as_f64().expect("gain") < 0.0 {
+        let w = v["warnings"].to_string();
+        assert!(w.contains("worse"), "{v}");
+    }
+    // Negative counts are values, refused as such.
+    for opt in ["--repeat", "--max-steps", "--decimate"] {
+        let out = p2sim(&["run", opt, "-1"]);
+        assert_eq!(out.code, Some(2));
+        assert!(
+            out.stderr.contains("invalid value '-1'"),
+            "{opt}: {}",
+            out.stderr
+        );
+    }
+}

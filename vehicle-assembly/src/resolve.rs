@@ -82,11 +82,25 @@ pub fn resolve_params(
     base: &str,
     params: &Value,
 ) -> Result<(Value, String), AssemblyError> {
-    resolve_in(resolver, id, base, params, &mut Vec::new())
+    let mut walk = Walk {
+        chain: Vec::new(),
+        loads: 0,
+    };
+    resolve_in(resolver, id, base, params, &mut walk)
 }
 
 /// Deepest chain of included files.
 const MAX_INCLUDE_DEPTH: usize = 16;
+
+/// Most files one component's parameters may load, includes of includes counted each time
+/// (a file that includes the next one eight times, twelve levels deep, would load 8^12).
+const MAX_INCLUDE_LOADS: usize = 1000;
+
+/// The state of one resolution: the include chain (outermost first) and the files loaded.
+struct Walk {
+    chain: Vec<String>,
+    loads: usize,
+}
 
 /// Loads `reference` seen from `base` as a link of the include `chain` (the files being
 /// resolved, outermost first) and resolves what it holds.
@@ -95,8 +109,19 @@ fn include(
     id: &str,
     base: &str,
     reference: &str,
-    chain: &mut Vec<String>,
+    walk: &mut Walk,
 ) -> Result<(Value, String), AssemblyError> {
+    walk.loads += 1;
+    if walk.loads > MAX_INCLUDE_LOADS {
+        return Err(AssemblyError::ParamFile {
+            id: id.into(),
+            file: reference.into(),
+            message: format!(
+                "the parameters load more than {MAX_INCLUDE_LOADS} files (includes of includes)"
+            ),
+        });
+    }
+    let chain = &mut walk.chain;
     let (v, name) = load(resolver, id, base, reference)?;
     if let Some(i) = chain.iter().position(|f| *f == name) {
         let includer = chain.last().cloned().unwrap_or_default();
@@ -119,8 +144,8 @@ fn include(
         });
     }
     chain.push(name.clone());
-    let r = resolve_in(resolver, id, &dir_of(&name), &v, chain);
-    chain.pop();
+    let r = resolve_in(resolver, id, &dir_of(&name), &v, walk);
+    walk.chain.pop();
     Ok((r?.0, name))
 }
 
@@ -129,15 +154,15 @@ fn resolve_in(
     id: &str,
     base: &str,
     params: &Value,
-    chain: &mut Vec<String>,
+    walk: &mut Walk,
 ) -> Result<(Value, String), AssemblyError> {
     match params {
-        Value::String(reference) => include(resolver, id, base, reference, chain),
+        Value::String(reference) => include(resolver, id, base, reference, walk),
         Value::Object(map) => {
             let mut out = Value::Object(Default::default());
             let mut file = String::new();
             if let Some(Value::String(reference)) = map.get("$base") {
-                let (v, name) = include(resolver, id, base, reference, chain)?;
+                let (v, name) = include(resolver, id, base, reference, walk)?;
                 out = v;
                 file = name;
             }
@@ -148,7 +173,7 @@ fn resolve_in(
                 }
                 let v = match v {
                     Value::String(s) if s.ends_with(".json") => {
-                        include(resolver, id, base, s, chain)?.0
+                        include(resolver, id, base, s, walk)?.0
                     }
                     _ => v.clone(),
                 };
@@ -295,6 +320,17 @@ mod tests {
         m.insert("d/b.json".to_string(), r#"{"w": 4}"#.to_string());
         let (v, _) = resolve_params(&Mem(m), "c", "d", &Value::String("a.json".into())).unwrap();
         assert_eq!(v["q"]["w"], 4);
+        // A fan-out of includes is bounded: 8 references per file, 12 files deep.
+        let mut m = HashMap::new();
+        for level in 0..12 {
+            let refs: serde_json::Map<String, Value> = (0..8)
+                .map(|k| (format!("k{k}"), Value::from(format!("f{}.json", level + 1))))
+                .collect();
+            m.insert(format!("d/f{level}.json"), Value::Object(refs).to_string());
+        }
+        m.insert("d/f12.json".to_string(), "{}".to_string());
+        let e = resolve_params(&Mem(m), "c", "d", &Value::String("f0.json".into())).unwrap_err();
+        assert!(e.to_string().contains("more than 1000 files"), "{e}");
     }
 
     #[test]
