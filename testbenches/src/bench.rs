@@ -88,6 +88,21 @@ pub struct SeedError {
     pub message: String,
 }
 
+/// The pack's initial SOC and cell temperature, set from the log by the benches that have a
+/// pack (`ess`, the vehicle benches).
+pub const PACK_SEEDS: &[Seed] = &[
+    Seed {
+        component: "ess",
+        param: "initial_soc_pct",
+        signal: "battery_soc",
+    },
+    Seed {
+        component: "ess",
+        param: "initial_temp_degC",
+        signal: "battery_temp",
+    },
+];
+
 /// A parameter a bench sets from the first value of a log column (an initial state).
 #[derive(Debug, Clone, Copy)]
 pub struct Seed {

@@ -344,6 +344,20 @@ pub struct DataArgs {
 }
 
 impl DataArgs {
+    /// The log these options name, with its `--const` values and the reader's checks, and
+    /// the warnings of reading it (see [`read_log`]).
+    pub fn read(&self) -> Result<(Log, Vec<String>)> {
+        let mut warnings = Vec::new();
+        let log = read_log(
+            &self.data,
+            self.map.as_deref(),
+            &self.consts,
+            &self.read_options(),
+            &mut warnings,
+        )?;
+        Ok((log, warnings))
+    }
+
     /// The reader's checks these options ask for.
     pub fn read_options(&self) -> ReadOptions {
         ReadOptions {
@@ -762,14 +776,7 @@ fn bench_cmd(a: BenchArgs) -> Result<()> {
         }
         guard(&inputs, &[("--out", o)])?;
     }
-    let mut warnings = Vec::new();
-    let log = read_log(
-        &a.data.data,
-        a.data.map.as_deref(),
-        &a.data.consts,
-        &a.data.read_options(),
-        &mut warnings,
-    )?;
+    let (log, warnings) = a.data.read()?;
     let opts = BenchOptions {
         params: a.params.as_ref().map(|p| p.to_string_lossy().into_owned()),
         overrides: parse_sets(&a.sets)?,
@@ -880,14 +887,7 @@ type ModelSetup = (
 /// The bench, its prepared topology and the log of a model command.
 fn model_setup(m: &ModelArgs) -> Result<ModelSetup> {
     let def = bench::bench(&m.bench)?;
-    let mut warnings = Vec::new();
-    let log = read_log(
-        &m.data.data,
-        m.data.map.as_deref(),
-        &m.data.consts,
-        &m.data.read_options(),
-        &mut warnings,
-    )?;
+    let (log, warnings) = m.data.read()?;
     let refs: Vec<&str> = def.required.to_vec();
     log.require(&refs)?;
     let mut topo = model_topology(def, m)?;

@@ -5,7 +5,7 @@ use plant_data::Log;
 use plant_vehicle_assembly::{AssemblyError, Topology};
 use serde_json::Value;
 
-use crate::bench::{first, inline_params, BenchDef, BenchError, Compared, Seed};
+use crate::bench::{first, inline_params, BenchDef, BenchError, Compared, PACK_SEEDS};
 
 /// The bench.
 pub const DEF: BenchDef = BenchDef {
@@ -32,18 +32,7 @@ pub const DEF: BenchDef = BenchDef {
         },
     ],
     prepare,
-    seeds: &[
-        Seed {
-            component: "ess",
-            param: "initial_soc_pct",
-            signal: "battery_soc",
-        },
-        Seed {
-            component: "ess",
-            param: "initial_temp_degC",
-            signal: "battery_temp",
-        },
-    ],
+    seeds: PACK_SEEDS,
 };
 
 /// An error in the pack parameters, reported like the assembly's (the bench names the file).

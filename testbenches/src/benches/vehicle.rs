@@ -58,22 +58,8 @@ use plant_data::Log;
 use plant_vehicle_assembly::{InputBinding, Interp, Topology};
 use serde_json::{json, Value};
 
-use crate::bench::{first, inline_params, BenchDef, BenchError, BenchRun, Compared, Seed};
+use crate::bench::{first, inline_params, BenchDef, BenchError, BenchRun, Compared, PACK_SEEDS};
 use crate::benches::drivetrain::require_start_at_rest;
-
-/// The initial states the vehicle benches take from the log.
-const VEHICLE_SEEDS: &[Seed] = &[
-    Seed {
-        component: "ess",
-        param: "initial_soc_pct",
-        signal: "battery_soc",
-    },
-    Seed {
-        component: "ess",
-        param: "initial_temp_degC",
-        signal: "battery_temp",
-    },
-];
 
 /// The closed-loop vehicle on the logged speed, driven by the HSC.
 pub const DEF: BenchDef = BenchDef {
@@ -93,7 +79,7 @@ pub const DEF: BenchDef = BenchDef {
         Compared { signal: "vehicle_speed", port: "chassis.vehicle_speed", accumulated: false },
     ],
     prepare,
-    seeds: VEHICLE_SEEDS,
+    seeds: PACK_SEEDS,
 };
 
 /// The closed-loop vehicle with the MCU fed the logged motor torque command.
@@ -114,7 +100,7 @@ pub const MIXED: BenchDef = BenchDef {
         Compared { signal: "vehicle_speed", port: "chassis.vehicle_speed", accumulated: false },
     ],
     prepare: prepare_mixed,
-    seeds: VEHICLE_SEEDS,
+    seeds: PACK_SEEDS,
 };
 
 /// The closed-loop vehicle without its driver: the logged pedals into the HSC, ECM and TCM.
@@ -135,7 +121,7 @@ pub const PEDALS: BenchDef = BenchDef {
         Compared { signal: "battery_voltage", port: "ess.voltage", accumulated: false },
     ],
     prepare: prepare_pedals,
-    seeds: VEHICLE_SEEDS,
+    seeds: PACK_SEEDS,
 };
 
 /// The forced HSC mode (`forced_mode` parameter) for a logged `hsc_mode` id (`None`: CD, the

@@ -88,16 +88,9 @@ pub fn json_of(out: &Output) -> Value {
     v
 }
 
+/// Runs `p2sim args` in the working folder.
 pub fn p2sim(args: &[&str]) -> Output {
-    let out = Command::new(env!("CARGO_BIN_EXE_p2sim"))
-        .args(args)
-        .output()
-        .expect("p2sim runs");
-    Output {
-        code: out.status.code(),
-        stdout: String::from_utf8_lossy(&out.stdout).into_owned(),
-        stderr: String::from_utf8_lossy(&out.stderr).into_owned(),
-    }
+    p2sim_in(Path::new("."), args)
 }
 
 /// Runs `args`, expects exit code 2 and one stderr line containing every `needle`; returns the
