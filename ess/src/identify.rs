@@ -770,7 +770,10 @@ pub fn identify(
 
     // Capacity.
     let (capacity, capacity_source) = if let Some(c) = opts.capacity_ah {
-        (c, "IdentifyOptions::capacity_ah".to_string())
+        (
+            c,
+            "given (identify --capacity-ah, IdentifyOptions::capacity_ah)".to_string(),
+        )
     } else if let Some(op) = &ocv_prep {
         let qmax = op.q.iter().fold(f64::NEG_INFINITY, |a, b| a.max(*b));
         // Both tests start full (their start SOCs): the slow discharge reaches at least the
@@ -802,7 +805,8 @@ pub fn identify(
         );
         if v_ocv > v_hppc + 0.2 {
             warnings.push(format!(
-                "OCV test: its lowest voltage {v_ocv:.3} V lies {:.3} V above the HPPC test's lowest {v_hppc:.3} V: check that it reaches the discharge cut-off",
+                "{}: its lowest voltage {v_ocv:.3} V lies {:.3} V above the HPPC test's lowest {v_hppc:.3} V: check that it reaches the discharge cut-off",
+                op.name,
                 v_ocv - v_hppc
             ));
         }

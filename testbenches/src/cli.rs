@@ -321,7 +321,8 @@ pub struct RunArgs {
 /// Options shared by the commands that read a measured log.
 #[derive(Debug, Args, Clone)]
 pub struct DataArgs {
-    /// Measured log (LOG_SCHEMA CSV, or any CSV with --map; .csv.gz read transparently).
+    /// Measured log (LOG_SCHEMA CSV, or any CSV with --map; a gzip-compressed file is read
+    /// transparently).
     #[arg(long)]
     pub data: PathBuf,
     /// Column map: a shipped map's name or a JSON file.
@@ -1080,10 +1081,12 @@ fn calibrate_cmd(a: CalibrateArgs) -> Result<()> {
     for (k, v) in &c.result.params {
         s.push_str(&format!("{k} = {v:.6}\n"));
     }
+    let g = c.result.gain_percent;
     s.push_str(&format!(
-        "held-out RMSE of {}: {:.1} % lower\n",
+        "held-out RMSE of {}: {:.1} % {}\n",
         def.primary(),
-        c.result.gain_percent
+        g.abs(),
+        if g >= 0.0 { "lower" } else { "higher" }
     ));
     s.push_str(&format!("written to {}\n", a.out.display()));
     print(&s)
