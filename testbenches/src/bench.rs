@@ -7,7 +7,9 @@ use plant_core::units;
 use plant_data::writer::FileSink;
 use plant_data::{Log, LogError, LogWriter};
 use plant_vehicle_assembly::resolve::resolve_params;
-use plant_vehicle_assembly::{step_count, Assembly, AssemblyError, BuildOptions, Topology};
+use plant_vehicle_assembly::{
+    step_count, Assembly, AssemblyError, BuildOptions, RowSink, Topology,
+};
 use serde::Serialize;
 use serde_json::Value;
 use thiserror::Error;
@@ -285,103 +287,76 @@ pub fn duration_cause(log: &Log, a: usize, b: usize) -> String {
     s
 }
 
-/// Streams the recorded columns of an assembly (the topology's `record` list) to a
-/// LOG_SCHEMA CSV in canonical units, every n-th step, without keeping rows in memory.
-pub struct Recorder {
+/// A LOG_SCHEMA CSV file as the sink of the assembly's [`Recorder`].
+pub struct CsvSink {
     path: PathBuf,
     writer: LogWriter<FileSink>,
-    columns: Vec<(usize, units::Conversion)>,
-    row: Vec<f64>,
-    every: u64,
-    error: Option<String>,
 }
 
-impl Recorder {
-    /// A recorder writing `path`, one row every `decimate` steps (>= 1).
-    pub fn create(
-        asm: &Assembly,
-        path: &std::path::Path,
-        decimate: usize,
-    ) -> Result<Recorder, BenchError> {
-        // Each column in the canonical unit of its LOG_SCHEMA signal, else in the unit its
-        // record name brackets (`friction_brake_torque [Nm]`) when that measures its quantity,
-        // else in the bus unit.
-        let cols: Vec<(&str, &str, units::Conversion)> = asm
-            .record_columns()
-            .iter()
-            .map(|c| {
-                let (name, bracket) = plant_data::signals::split_header(&c.name);
-                let unit = match plant_data::signal(name) {
-                    Some(s) => s.unit,
-                    None => bracket
-                        .filter(|u| units::conversion(c.quantity, u).is_some())
-                        .unwrap_or(c.quantity.bus_unit()),
-                };
-                let conv =
-                    units::conversion(c.quantity, unit).unwrap_or(units::Conversion::IDENTITY);
-                (name, unit, conv)
-            })
-            .collect();
-        let names: Vec<(&str, &str)> = cols.iter().map(|(n, u, _)| (*n, *u)).collect();
-        let writer = LogWriter::create(path, &names).map_err(|e| BenchError::Io {
-            path: path.display().to_string(),
-            message: e.to_string(),
-        })?;
-        let columns: Vec<(usize, units::Conversion)> = asm
-            .record_columns()
-            .iter()
-            .zip(&cols)
-            .map(|(c, (_, _, conv))| (c.slot, *conv))
-            .collect();
-        let row = vec![0.0; columns.len()];
-        Ok(Recorder {
-            path: path.to_path_buf(),
-            writer,
-            columns,
-            row,
-            every: decimate.max(1) as u64,
-            error: None,
+impl RowSink for CsvSink {
+    fn write_row(&mut self, time: f64, values: &[f64]) -> std::io::Result<()> {
+        self.writer.write_row(time, values)
+    }
+}
+
+/// The recorded columns of an assembly (the topology's `record` list) streamed to a
+/// LOG_SCHEMA CSV in canonical units.
+pub type Recorder = plant_vehicle_assembly::Recorder<CsvSink>;
+
+/// A recorder of `asm`'s record columns writing `path`, one row every `decimate` steps.
+/// Each column is in the canonical unit of its LOG_SCHEMA signal, else in the unit its record
+/// name brackets (`friction_brake_torque [Nm]`) when that measures its quantity, else in the
+/// bus unit.
+pub fn recorder(
+    asm: &Assembly,
+    path: &std::path::Path,
+    decimate: usize,
+) -> Result<Recorder, BenchError> {
+    let cols: Vec<(&str, &str, units::Conversion)> = asm
+        .record_columns()
+        .iter()
+        .map(|c| {
+            let (name, bracket) = plant_data::signals::split_header(&c.name);
+            let unit = match plant_data::signal(name) {
+                Some(s) => s.unit,
+                None => bracket
+                    .filter(|u| units::conversion(c.quantity, u).is_some())
+                    .unwrap_or(c.quantity.bus_unit()),
+            };
+            let conv = units::conversion(c.quantity, unit).unwrap_or(units::Conversion::IDENTITY);
+            (name, unit, conv)
         })
-    }
+        .collect();
+    let names: Vec<(&str, &str)> = cols.iter().map(|(n, u, _)| (*n, *u)).collect();
+    let writer = LogWriter::create(path, &names).map_err(|e| BenchError::Io {
+        path: path.display().to_string(),
+        message: e.to_string(),
+    })?;
+    let columns: Vec<(usize, units::Conversion)> = asm
+        .record_columns()
+        .iter()
+        .zip(&cols)
+        .map(|(c, (_, _, conv))| (c.slot, *conv))
+        .collect();
+    let sink = CsvSink {
+        path: path.to_path_buf(),
+        writer,
+    };
+    Ok(Recorder::new(sink, columns, decimate as u64))
+}
 
-    /// Writes the row of the present step when it is due (call after `evaluate`).
-    pub fn observe(&mut self, asm: &Assembly) {
-        if asm.steps() % self.every != 0 || self.error.is_some() {
-            return;
-        }
-        for (k, (slot, conv)) in self.columns.iter().enumerate() {
-            self.row[k] = conv.from_bus(asm.value(*slot));
-        }
-        if let Err(e) = self.writer.write_row(asm.time(), &self.row) {
-            self.error = Some(e.to_string());
-        }
-    }
-
-    /// Writes the row of the present step whatever the decimation (the last step of a run).
-    pub fn observe_now(&mut self, asm: &Assembly) {
-        if self.error.is_some() {
-            return;
-        }
-        for (k, (slot, conv)) in self.columns.iter().enumerate() {
-            self.row[k] = conv.from_bus(asm.value(*slot));
-        }
-        if let Err(e) = self.writer.write_row(asm.time(), &self.row) {
-            self.error = Some(e.to_string());
-        }
-    }
-
-    /// Finishes the file and puts it in place (it replaces an earlier file only now, whole);
-    /// the first write error, if any, and then nothing is replaced.
-    pub fn finish(self) -> Result<(), BenchError> {
-        let path = self.path.display().to_string();
-        if let Some(message) = self.error {
-            return Err(BenchError::Io { path, message });
-        }
-        self.writer.close().map_err(|e| BenchError::Io {
-            path,
-            message: e.to_string(),
-        })
-    }
+/// Finishes a recorder's file and puts it in place (it replaces an earlier file only now,
+/// whole); the first write error, if any, and then nothing is replaced.
+pub fn finish_recording(recorder: Recorder, path: &std::path::Path) -> Result<(), BenchError> {
+    let io = |e: std::io::Error| BenchError::Io {
+        path: path.display().to_string(),
+        message: e.to_string(),
+    };
+    let sink = recorder.finish().map_err(io)?;
+    sink.writer.close().map_err(|e| BenchError::Io {
+        path: sink.path.display().to_string(),
+        message: e.to_string(),
+    })
 }
 
 /// Simulated and measured values of the compared signals at the log's rows.
@@ -607,9 +582,6 @@ pub fn step_counts(log: &Log, name: &str, dt: f64, max_steps: u64) -> Result<Vec
     Ok(counts)
 }
 
-/// How often (in steps) a run checks that every value on the bus is finite.
-pub const FINITE_CHECK_STEPS: u64 = 16;
-
 /// Runs a prepared bench topology on `log` and compares. A log split at its gaps
 /// ([`plant_data::GapPolicy::Split`]) runs part by part, each from its own first row (the
 /// topology prepared again on the part); accumulated signals (fuel, distance) continue from
@@ -698,8 +670,8 @@ pub fn simulate(
             }
         }
     }
-    if let Some(r) = recorder {
-        r.finish()?;
+    if let (Some(r), Some(path)) = (recorder, opts.out.as_deref()) {
+        finish_recording(r, path)?;
     }
     if segments.len() > 1 {
         let rows: Vec<String> = segments
@@ -803,7 +775,7 @@ fn simulate_part(
         probes.push((slot, conv));
     }
     if let (Some(path), None) = (&opts.out, recorder.as_ref()) {
-        *recorder = Some(Recorder::create(&asm, path, opts.decimate)?);
+        *recorder = Some(self::recorder(&asm, path, opts.decimate)?);
     }
     // Recorded LOG_SCHEMA signals the log does not compare: watched (with the finite check,
     // every FINITE_CHECK_STEPS steps) for values no log of that signal could hold (a cell
@@ -823,24 +795,15 @@ fn simulate_part(
     let mut left_range = vec![false; watched.len()];
     let mut row = 0usize;
     let nrows = log.len();
-    let mut bad: Option<(f64, String, f64)> = None;
-    for k in 0..n_steps {
-        asm.evaluate();
-        let t = asm.time();
-        let checked = k % FINITE_CHECK_STEPS == 0 || k + 1 == n_steps;
-        if checked && !asm.bus_is_finite() {
-            if let Some((port, v)) = asm.first_non_finite() {
-                bad = Some((t, port, v));
-                break;
-            }
-        }
+    let run = asm.run_observed(n_steps, recorder.as_mut(), |step| {
+        let (asm, t) = (step.asm, step.asm.time());
         while row < nrows && log.time[row] < t + dt - 1e-9 {
             for (j, (slot, conv)) in probes.iter().enumerate() {
                 sim[j].push(conv.from_bus(asm.value(*slot)));
             }
             row += 1;
         }
-        for (j, (slot, sig, conv)) in watched.iter().enumerate().filter(|_| checked) {
+        for (j, (slot, sig, conv)) in watched.iter().enumerate().filter(|_| step.checked) {
             let v = conv.from_bus(asm.value(*slot));
             if !left_range[j] && !sig.plausible(v) {
                 left_range[j] = true;
@@ -856,19 +819,18 @@ fn simulate_part(
                 ));
             }
         }
-        if let Some(r) = recorder.as_mut() {
-            r.observe(&asm);
-        }
-        asm.commit();
-    }
-    if let Some((t, port, v)) = bad {
-        let row = log.time.partition_point(|&x| x <= t).saturating_sub(1);
+    });
+    if let Err(bad) = run {
+        let row = log
+            .time
+            .partition_point(|&x| x <= bad.time)
+            .saturating_sub(1);
         return Err(BenchError::NonFinite {
             data: log.source.clone(),
-            time: num(t),
+            time: num(bad.time),
             row: log.line_number(row),
-            port,
-            value: num(v),
+            port: bad.port,
+            value: num(bad.value),
         });
     }
     // Rows at the very end (after the last step) take the last simulated value.

@@ -1,7 +1,9 @@
 //! # plant-testbenches
 //!
-//! Bench definitions, metrics, validation, diagnosis, calibration and the `p2sim`
-//! command-line tool.
+//! Benches, metrics and validation: a topology run on a measured log or a drive cycle and
+//! compared per signal and per operating regime; the library a binding or a downstream crate
+//! calls. Depends on the component crates, the assembly, cycles and data; never on clap or a
+//! terminal (progress goes through [`run::Progress`]).
 //!
 //! Every component crate is named here: `inventory` drops the registrations of a crate no
 //! binary names, and [`EXPECTED_KINDS`] is checked against the registry by a test.
@@ -9,17 +11,11 @@
 pub mod bench;
 pub mod benches;
 pub mod builtin;
-pub mod cli;
-pub mod diagnose;
-pub mod identify;
 pub mod metrics;
-pub mod out;
 pub mod regimes;
-pub mod report;
 pub mod resolver;
 pub mod run;
 pub mod source;
-pub mod synth;
 
 use plant_driver as _;
 use plant_drivetrain as _;

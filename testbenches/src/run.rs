@@ -1,8 +1,8 @@
 //! `p2sim run`: the closed-loop vehicle driven by a cycle, and its consumption figures.
 
 use std::collections::BTreeMap;
-use std::io::IsTerminal;
 use std::path::PathBuf;
+use std::sync::Arc;
 use std::time::Instant;
 
 use plant_core::text::num;
@@ -12,7 +12,7 @@ use plant_vehicle_assembly::{step_count, Assembly, AssemblyError, BuildOptions, 
 use serde::Serialize;
 use serde_json::Value;
 
-use crate::bench::{inline_params, BenchError, Recorder};
+use crate::bench::{inline_params, BenchError};
 use crate::resolver::Resolver;
 use crate::source::LogSource;
 
@@ -134,7 +134,7 @@ pub fn component_of_kind(topo: &Topology, kind: &str) -> Option<String> {
 }
 
 /// Options of `p2sim run`.
-#[derive(Debug, Clone)]
+#[derive(Clone)]
 pub struct RunOptions {
     /// Forced mode.
     pub mode: Mode,
@@ -148,8 +148,8 @@ pub struct RunOptions {
     pub decimate: usize,
     /// `--set` overrides.
     pub overrides: Vec<(String, Value)>,
-    /// Show a progress bar (runs longer than a second, when stdout and stderr are terminals).
-    pub progress: bool,
+    /// Told how far the run is (the command line draws a bar on a terminal).
+    pub progress: Option<Arc<dyn Progress>>,
     /// Largest number of steps ([`plant_vehicle_assembly::MAX_STEPS`] by default).
     pub max_steps: u64,
 }
@@ -163,11 +163,25 @@ impl Default for RunOptions {
             out: None,
             decimate: 10,
             overrides: Vec::new(),
-            progress: false,
+            progress: None,
             max_steps: plant_vehicle_assembly::MAX_STEPS,
         }
     }
 }
+
+/// How far a long job is: the library reports, the caller shows (the command line draws a
+/// bar on a terminal). Calls come from the job's threads.
+pub trait Progress: Send + Sync {
+    /// The job starts with `total` units of work (steps, simulations).
+    fn start(&self, total: u64);
+    /// `done` units are finished.
+    fn set(&self, done: u64);
+    /// The job is over (finished or stopped).
+    fn finish(&self);
+}
+
+/// How often (in steps) a run reports its progress.
+pub const PROGRESS_STEPS: u64 = 8192;
 
 /// Version of the JSON objects the command line prints (`schema_version`); it changes when a
 /// field changes meaning or goes away (`docs/JSON_OUTPUT.md`).
@@ -436,7 +450,7 @@ pub fn run_vehicle(
     };
 
     let mut recorder = match &opts.out {
-        Some(path) => Some(Recorder::create(&asm, path, opts.decimate)?),
+        Some(path) => Some(crate::bench::recorder(&asm, path, opts.decimate)?),
         None => None,
     };
 
@@ -453,23 +467,14 @@ pub fn run_vehicle(
         Extremes::new(),
     );
     let mut soc_start = None;
-    let mut bad: Option<(f64, String, f64)> = None;
     let start = Instant::now();
-    // On a terminal only: no bar when the output is piped or redirected (nor on a piped
-    // stderr, where the bar is drawn).
-    let show = opts.progress && std::io::stdout().is_terminal() && std::io::stderr().is_terminal();
-    let bar = indicatif::ProgressBar::hidden();
-    bar.set_length(n_steps);
-    let mut shown = false;
-    for k in 0..n_steps {
-        asm.evaluate();
-        if k % crate::bench::FINITE_CHECK_STEPS == 0 || k + 1 == n_steps {
-            if !asm.bus_is_finite() {
-                if let Some((port, v)) = asm.first_non_finite() {
-                    bad = Some((asm.time(), port, v));
-                    break;
-                }
-            }
+    let progress = opts.progress.as_deref();
+    if let Some(p) = progress {
+        p.start(n_steps);
+    }
+    let run = asm.run_observed(n_steps, recorder.as_mut(), |step| {
+        let (asm, k) = (step.asm, step.index);
+        if step.checked {
             // The controllers' extremes, for the message of a vehicle that did not move
             // (sampled: they describe the run, they are not figures of it).
             for (x, p) in [
@@ -521,30 +526,30 @@ pub fn run_vehicle(
         if k == 0 {
             soc_start = probe.soc.map(|s| asm.value(s));
         }
-        if let Some(r) = recorder.as_mut() {
-            r.observe(&asm);
-        }
-        asm.commit();
-        if show && k % 8192 == 0 {
-            if !shown && start.elapsed().as_secs_f64() > 1.0 {
-                bar.set_draw_target(indicatif::ProgressDrawTarget::stderr());
-                shown = true;
+        if k % PROGRESS_STEPS == 0 {
+            if let Some(p) = progress {
+                p.set(k);
             }
-            bar.set_position(k);
         }
+    });
+    if let Some(p) = progress {
+        p.finish();
     }
-    bar.finish_and_clear();
-    if let Some((t, port, v)) = bad {
+    if let Err(bad) = run {
         return Err(BenchError::NonFinite {
             data: cycle.name.clone(),
-            time: num(t),
-            row: log.line_number(log.time.partition_point(|&x| x <= t).saturating_sub(1)),
-            port,
-            value: num(v),
+            time: num(bad.time),
+            row: log.line_number(
+                log.time
+                    .partition_point(|&x| x <= bad.time)
+                    .saturating_sub(1),
+            ),
+            port: bad.port,
+            value: num(bad.value),
         });
     }
-    if let Some(r) = recorder {
-        r.finish()?;
+    if let (Some(r), Some(path)) = (recorder, opts.out.as_deref()) {
+        crate::bench::finish_recording(r, path)?;
     }
     let wall = start.elapsed().as_secs_f64();
     // Final states after the last step: evaluate once more to read them.

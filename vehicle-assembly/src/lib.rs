@@ -9,8 +9,9 @@
 //!   components, an evaluation order, and algebraic loops torn and solved each step (secant or
 //!   Newton, warm-started), or broken by an explicit `"delay": 1` connection;
 //! - external inputs bound to log columns or a cycle, sampled with cursors;
-//! - a step loop with no heap allocation, string lookup or map (indices resolved at build);
-//! - the recorded columns, read after each evaluation and streamed by the caller.
+//! - the one run loop ([`Assembly::run_observed`]): no heap allocation, string lookup or map
+//!   per step (indices resolved at build), a check for non-finite values, an observer hook
+//!   and a decimated, streamed [`Recorder`].
 //!
 //! Components are found through `plant_core`'s registry only: this crate depends on no
 //! component crate.
@@ -21,6 +22,7 @@ pub mod assembly;
 pub mod error;
 pub mod limits;
 pub mod resolve;
+pub mod run;
 mod schedule;
 pub mod series;
 pub mod topology;
@@ -29,5 +31,6 @@ pub use assembly::{Assembly, BuildOptions, LoopStats, NoSignals, RecordColumn, S
 pub use error::AssemblyError;
 pub use limits::{step_count, MAX_STEPS};
 pub use resolve::{parse_value, FileResolver};
+pub use run::{NoSink, NonFinite, Recorder, RowSink, Step, FINITE_CHECK_STEPS};
 pub use series::{Sampler, Series};
 pub use topology::{ComponentSpec, Connection, InputBinding, Interp, RecordSpec, Topology};

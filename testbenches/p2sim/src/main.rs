@@ -5,13 +5,27 @@ use std::io::Write;
 use std::process::ExitCode;
 
 use clap::Parser;
-use plant_testbenches::out::ClosedStdout;
+use out::ClosedStdout;
+
+mod cli;
+mod identify;
+mod out;
+mod progress;
+
+// Every component crate is named: `inventory` keeps the registrations of a crate only when
+// the binary names it (the registry test in tests/cli.rs checks the kinds).
+use plant_driver as _;
+use plant_drivetrain as _;
+use plant_emachine as _;
+use plant_engine as _;
+use plant_ess as _;
+use plant_soft_ecus as _;
 
 /// Longest error line printed, characters (a message quoting a whole file stays readable).
 const MAX_ERROR_CHARS: usize = 2000;
 
 fn main() -> ExitCode {
-    let cli = match plant_testbenches::cli::Cli::try_parse() {
+    let cli = match cli::Cli::try_parse() {
         Ok(c) => c,
         Err(e) => {
             // Help and version go to stdout (exit 0), usage errors to stderr (exit 2).
@@ -23,7 +37,7 @@ fn main() -> ExitCode {
             };
         }
     };
-    match plant_testbenches::cli::run(cli) {
+    match cli::run(cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) if e.downcast_ref::<ClosedStdout>().is_some() => ExitCode::SUCCESS,
         Err(e) => {

@@ -63,7 +63,7 @@ pub fn json_object(mut value: Value, warnings: &[String]) -> Value {
         }
         obj.insert(
             "schema_version".into(),
-            Value::from(crate::run::SCHEMA_VERSION),
+            Value::from(plant_testbenches::run::SCHEMA_VERSION),
         );
         obj.insert("warnings".into(), Value::from(all));
     }
@@ -124,7 +124,7 @@ mod tests {
         );
         let text = v.to_string();
         assert!(!text.contains("null"), "{text}");
-        assert_eq!(v["schema_version"], crate::run::SCHEMA_VERSION);
+        assert_eq!(v["schema_version"], plant_testbenches::run::SCHEMA_VERSION);
         let w: Vec<&str> = v["warnings"]
             .as_array()
             .into_iter()

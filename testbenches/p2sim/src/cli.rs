@@ -3,6 +3,7 @@
 //! into `warnings` of `--json`); errors are one line with exit code 2 (`main.rs`).
 
 use std::path::{Path, PathBuf};
+use std::time::Duration;
 
 use anyhow::{anyhow, bail, Context, Result};
 use clap::{Args, CommandFactory, Parser, Subcommand};
@@ -11,8 +12,8 @@ use plant_data::{ColumnMap, GapPolicy, Log, ReadOptions};
 use plant_vehicle_assembly::{Topology, MAX_STEPS};
 use serde_json::Value;
 
-use crate::bench::{self, BenchOptions};
 use crate::out::{print, print_json, warn};
+use plant_testbenches::bench::{self, BenchOptions};
 
 /// The version `--version` prints: the package version and the git revision it was built from.
 pub const VERSION: &str = concat!(
@@ -140,7 +141,7 @@ fn bench_help() -> String {
 fn vehicle_help() -> String {
     format!(
         "Vehicle: a shipped name ({}) or a topology JSON file",
-        crate::builtin::VEHICLES.join(", ")
+        plant_testbenches::builtin::VEHICLES.join(", ")
     )
 }
 
@@ -154,7 +155,7 @@ fn cycle_help() -> String {
 fn mode_help() -> String {
     format!(
         "Supervisory mode: {} (cd: charge depleting, the reference strategy)",
-        crate::run::Mode::NAMES.join(", ")
+        plant_testbenches::run::Mode::NAMES.join(", ")
     )
 }
 
@@ -529,7 +530,7 @@ fn list(a: ListArgs) -> Result<()> {
                 "kinds": obj(&kinds),
                 "benches": obj(&benches),
                 "extensions": ext,
-                "vehicles": crate::builtin::VEHICLES,
+                "vehicles": plant_testbenches::builtin::VEHICLES,
                 "cycles": cycles,
                 "parameter_sets": sets,
                 "maps": maps,
@@ -550,7 +551,7 @@ fn list(a: ListArgs) -> Result<()> {
         s.push_str(&format!("  {id:<30} {kind} ({p})\n"));
     }
     s.push_str("vehicles:\n");
-    for v in crate::builtin::VEHICLES {
+    for v in plant_testbenches::builtin::VEHICLES {
         s.push_str(&format!("  {v}\n"));
     }
     s.push_str(&format!("cycles:\n  {}\n", cycles.join(", ")));
@@ -666,7 +667,7 @@ fn guard_report(dir: &Path, force: bool, inputs: &[(&str, PathBuf)]) -> Result<(
         bail!("--report {}: is a file, not a folder", dir.display());
     }
     let nonempty = std::fs::read_dir(dir).is_ok_and(|mut e| e.next().is_some());
-    if nonempty && !force && !crate::report::is_report_dir(dir) {
+    if nonempty && !force && !plant_report::is_report_dir(dir) {
         bail!(
             "--report {}: the folder holds files that are not an earlier p2sim report; choose a new folder, or --force to write the report (index.html, report.json, *.svg) into it",
             dir.display()
@@ -680,7 +681,7 @@ fn guard_report(dir: &Path, force: bool, inputs: &[(&str, PathBuf)]) -> Result<(
         let in_dir = canon_dir.is_some() && resolved.parent() == canon_dir.as_deref();
         let report_name = resolved
             .file_name()
-            .is_some_and(|f| crate::report::is_report_file(&f.to_string_lossy()));
+            .is_some_and(|f| plant_report::is_report_file(&f.to_string_lossy()));
         if in_dir && report_name {
             bail!(
                 "--report {}: the report would overwrite the input {name} {}",
@@ -700,7 +701,7 @@ fn model_topology(def: &bench::BenchDef, m: &ModelArgs) -> Result<Topology> {
     match &m.topology {
         None => Ok(def.topology(params.as_deref())?),
         Some(p) => {
-            let mut topo = crate::run::load_topology_file(p)?;
+            let mut topo = plant_testbenches::run::load_topology_file(p)?;
             if let Some(file) = &m.params {
                 let abs = std::fs::canonicalize(file)
                     .with_context(|| format!("--params {}", file.display()))?;
@@ -736,7 +737,7 @@ fn model_inputs(m: &ModelArgs) -> Result<Vec<(&'static str, PathBuf)>> {
     if let Some(t) = &m.topology {
         v.push(("--topology", t.clone()));
     }
-    for f in crate::resolver::parameter_files(&model_topology(def, m)?) {
+    for f in plant_testbenches::resolver::parameter_files(&model_topology(def, m)?) {
         v.push(("a parameter file it reads", f));
     }
     Ok(v)
@@ -772,7 +773,7 @@ fn bench_cmd(a: BenchArgs) -> Result<()> {
     let def = bench::bench(&a.bench)?;
     if let Some(o) = &a.out {
         let params = a.params.as_ref().map(|p| p.to_string_lossy().into_owned());
-        for f in crate::resolver::parameter_files(&def.topology(params.as_deref())?) {
+        for f in plant_testbenches::resolver::parameter_files(&def.topology(params.as_deref())?) {
             inputs.push(("a parameter file it reads", f));
         }
         guard(&inputs, &[("--out", o)])?;
@@ -799,7 +800,7 @@ fn bench_cmd(a: BenchArgs) -> Result<()> {
 }
 
 fn run_cmd(a: RunArgs) -> Result<()> {
-    use crate::run::{load_vehicle, run_vehicle, Mode, RunOptions};
+    use plant_testbenches::run::{load_vehicle, run_vehicle, Mode, RunOptions};
     if a.repeat == 0 {
         bail!("--repeat must be at least 1");
     }
@@ -812,7 +813,7 @@ fn run_cmd(a: RunArgs) -> Result<()> {
     if Path::new(&a.vehicle).is_file() {
         inputs.push(("--vehicle", PathBuf::from(&a.vehicle)));
     }
-    for f in crate::resolver::parameter_files(&topo) {
+    for f in plant_testbenches::resolver::parameter_files(&topo) {
         inputs.push(("a parameter file of --vehicle", f));
     }
     if Path::new(&a.cycle).exists() {
@@ -854,7 +855,7 @@ fn run_cmd(a: RunArgs) -> Result<()> {
         out: a.out.clone(),
         decimate: a.decimate,
         overrides: parse_sets(&a.sets)?,
-        progress: !a.json,
+        progress: crate::progress::Bar::new(!a.json, true, "running", Duration::from_secs(1)),
         max_steps: a.limits.max_steps,
     };
     let s = run_vehicle(&topo, &cycle, &opts)?;
@@ -932,12 +933,12 @@ fn validate_cmd(a: ValidateArgs) -> Result<()> {
     let run = bench::simulate(def, &topo, &log, &bench_options(&a.model))
         .with_context(|| format!("{} bench", def.name))?;
     print_warnings(&run.warnings);
-    let regimes = crate::regimes::split(&log, &run.trace);
+    let regimes = plant_testbenches::regimes::split(&log, &run.trace);
     let mut out = run.to_json();
     out["regimes"] = serde_json::to_value(&regimes)?;
     if let Some(dir) = &a.report {
         let title = format!("{} bench on {}", def.name, log.source);
-        let page = crate::report::write_report(dir, &title, &run, &regimes, None)
+        let page = plant_report::write_report(dir, &title, &run, &regimes, None)
             .with_context(|| dir.display().to_string())?;
         out["report"] = Value::from(page.display().to_string());
     }
@@ -967,7 +968,7 @@ fn validate_cmd(a: ValidateArgs) -> Result<()> {
 }
 
 fn check_train_fraction(f: f64) -> Result<()> {
-    let (lo, hi) = crate::diagnose::TRAIN_FRACTION_RANGE;
+    let (lo, hi) = plant_diagnosis::TRAIN_FRACTION_RANGE;
     if !(f.is_finite() && (lo..=hi).contains(&f)) {
         bail!(
             "--train-fraction {}: must lie in {lo}..{hi} (both parts need rows to fit and to score)",
@@ -990,14 +991,14 @@ fn diagnose_cmd(a: DiagnoseArgs) -> Result<()> {
         }
     }
     let (def, topo, log, read_warnings) = model_setup(&a.model)?;
-    let opts = crate::diagnose::DiagnoseOptions {
+    let opts = plant_diagnosis::DiagnoseOptions {
         train_fraction: a.train_fraction,
         only: a.extensions.clone(),
         second_cause: true,
-        progress: !a.json,
+        progress: crate::progress::Bar::new(!a.json, false, "calibrating", Duration::ZERO),
         max_steps: a.model.limits.max_steps,
     };
-    let d = crate::diagnose::diagnose(def, topo.clone(), &log, &opts)?;
+    let d = plant_diagnosis::diagnose(def, topo.clone(), &log, &opts)?;
     print_warnings(&d.warnings);
     if let Some(path) = &a.write_extended {
         let t = d.extended.as_ref().unwrap_or(&topo);
@@ -1008,12 +1009,12 @@ fn diagnose_cmd(a: DiagnoseArgs) -> Result<()> {
     if let Some(dir) = &a.report {
         let t = d.extended.as_ref().unwrap_or(&topo);
         let run = bench::simulate(def, t, &log, &bench_options(&a.model))?;
-        let regimes = crate::regimes::split(&log, &run.trace);
+        let regimes = plant_testbenches::regimes::split(&log, &run.trace);
         let title = format!(
             "{} bench on {}: diagnosis ({})",
             def.name, log.source, d.verdict
         );
-        let page = crate::report::write_report(
+        let page = plant_report::write_report(
             dir,
             &title,
             &run,
@@ -1041,12 +1042,12 @@ fn calibrate_cmd(a: CalibrateArgs) -> Result<()> {
     let inputs = model_inputs(&a.model)?;
     guard(&inputs, &[("--out", &a.out)])?;
     let (def, topo, log, mut read_warnings) = model_setup(&a.model)?;
-    let specs: Vec<crate::diagnose::CalibrateSpec> = a
+    let specs: Vec<plant_diagnosis::CalibrateSpec> = a
         .fit
         .iter()
-        .map(|p| crate::diagnose::CalibrateSpec::parse(p).map_err(|e| anyhow!(e)))
+        .map(|p| plant_diagnosis::CalibrateSpec::parse(p).map_err(|e| anyhow!(e)))
         .collect::<Result<_>>()?;
-    let c = crate::diagnose::calibrate(
+    let c = plant_diagnosis::calibrate(
         def,
         topo,
         &log,

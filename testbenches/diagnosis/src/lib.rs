@@ -1,3 +1,8 @@
+//! # plant-diagnosis
+//!
+//! Diagnosis and calibration of a bench against a measured log. Depends on the bench library
+//! (`plant-testbenches`), the assembly and the data reader; never on clap or a terminal.
+//!
 //! Diagnosis: what does the simulation get wrong, and why?
 //!
 //! 1. The baseline bench run on the whole log; residuals per compared signal.
@@ -17,7 +22,8 @@
 //!    after, and the extended topology.
 
 use std::collections::BTreeMap;
-use std::io::IsTerminal;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::Arc;
 
 use argmin::core::{CostFunction, Executor, State};
 use argmin::solver::brent::BrentOpt;
@@ -25,13 +31,16 @@ use argmin::solver::neldermead::NelderMead;
 use plant_core::extension::INPUT_DELAY;
 use plant_core::{ExtParam, Extension};
 use plant_data::Log;
+use plant_testbenches::run::Progress;
 use plant_vehicle_assembly::Topology;
 use rayon::prelude::*;
 use serde::Serialize;
 use serde_json::{json, Value};
 
-use crate::bench::{inline_params, simulate, BenchDef, BenchError, BenchOptions, BenchRun};
-use crate::metrics::Metrics;
+use plant_testbenches::bench::{
+    inline_params, simulate, BenchDef, BenchError, BenchOptions, BenchRun,
+};
+use plant_testbenches::metrics::Metrics;
 
 /// Relative reduction of the held-out error (normalised, averaged over the compared
 /// signals) that makes a cause significant.
@@ -1021,7 +1030,7 @@ pub fn robust_start(log: &Log, window: f64) -> Result<Log, BenchError> {
 }
 
 /// Options of a diagnosis.
-#[derive(Debug, Clone)]
+#[derive(Clone)]
 pub struct DiagnoseOptions {
     /// Share of the rows used for fitting.
     pub train_fraction: f64,
@@ -1029,8 +1038,8 @@ pub struct DiagnoseOptions {
     pub only: Vec<String>,
     /// Look for a second cause with the first applied.
     pub second_cause: bool,
-    /// Progress bar on a terminal.
-    pub progress: bool,
+    /// Told how many of the calibrations are done (the command line draws a bar).
+    pub progress: Option<Arc<dyn Progress>>,
     /// Largest number of steps of each simulation.
     pub max_steps: u64,
 }
@@ -1041,7 +1050,7 @@ impl Default for DiagnoseOptions {
             train_fraction: 0.6,
             only: Vec::new(),
             second_cause: true,
-            progress: false,
+            progress: None,
             max_steps: plant_vehicle_assembly::MAX_STEPS,
         }
     }
@@ -1101,22 +1110,25 @@ pub fn diagnose(
         .enumerate()
         .flat_map(|(k, c)| c.variants().into_iter().map(move |v| (k, v)))
         .collect();
-    let bar = if opts.progress && std::io::stderr().is_terminal() {
-        let b = indicatif::ProgressBar::new(jobs.len() as u64);
-        b.set_message("calibrating");
-        b
-    } else {
-        indicatif::ProgressBar::hidden()
-    };
+    let progress = opts.progress.as_deref();
+    let done = AtomicU64::new(0);
+    if let Some(p) = progress {
+        p.start(jobs.len() as u64);
+    }
     let fitted: Vec<Result<(usize, Fitted), BenchError>> = jobs
         .par_iter()
         .map(|(k, c)| {
             let r = fit(&problem, &problem.topo, c).map(|f| (*k, f));
-            bar.inc(1);
+            let n = done.fetch_add(1, Ordering::Relaxed) + 1;
+            if let Some(p) = progress {
+                p.set(n);
+            }
             r
         })
         .collect();
-    bar.finish_and_clear();
+    if let Some(p) = progress {
+        p.finish();
+    }
     let fitted: Vec<(usize, Fitted)> = fitted.into_iter().collect::<Result<_, _>>()?;
     let mut evaluations: usize = fitted.iter().map(|(_, f)| f.evaluations).sum();
     let mut groups: Vec<Vec<Fitted>> = vec![Vec::new(); cands.len()];

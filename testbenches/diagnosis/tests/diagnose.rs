@@ -9,9 +9,10 @@
 use std::time::Instant;
 
 use plant_data::Log;
+use plant_diagnosis::{diagnose, DiagnoseOptions, Diagnosis};
+use plant_synth as synth;
+use plant_synth::{Excitation, Hidden, Rng};
 use plant_testbenches::bench::{self, BenchDef};
-use plant_testbenches::diagnose::{diagnose, DiagnoseOptions, Diagnosis};
-use plant_testbenches::synth::{self, Excitation, Hidden, Rng};
 
 fn prepared(def: &BenchDef, log: &Log) -> plant_vehicle_assembly::Topology {
     let mut topo = def.topology(None).expect("bench topology");

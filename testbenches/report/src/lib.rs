@@ -1,3 +1,8 @@
+//! # plant-report
+//!
+//! The HTML report of a validation run. Depends on the bench library (`plant-testbenches`) and
+//! plotters only.
+//!
 //! The HTML validation report of a bench run: one self-contained page (no JavaScript, no
 //! external resources) with a metrics table, an overlay / residual / histogram SVG plot and a
 //! per-regime table for every compared signal, and the JSON of the same numbers.
@@ -14,9 +19,9 @@ use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 use serde_json::Value;
 
-use crate::bench::BenchRun;
-use crate::metrics::Metrics;
-use crate::regimes::RegimeReport;
+use plant_testbenches::bench::BenchRun;
+use plant_testbenches::metrics::Metrics;
+use plant_testbenches::regimes::RegimeReport;
 
 /// Points per plotted series at most (min/max bucketing above).
 pub const MAX_POINTS: usize = 4000;
@@ -692,7 +697,7 @@ fn render_html(
         h.push_str("<p>The log has none of the columns that define operating regimes (or no regime holds enough rows).</p>\n");
     } else {
         h.push_str("<p>Rows split by operating regime, each defined from the measured log; regimes with fewer than ");
-        let _ = writeln!(h, "{} rows are left out. The bar shows the RMSE relative to the worst regime of the signal.</p>", crate::regimes::MIN_SAMPLES);
+        let _ = writeln!(h, "{} rows are left out. The bar shows the RMSE relative to the worst regime of the signal.</p>", plant_testbenches::regimes::MIN_SAMPLES);
         for sig in &run.trace.signals {
             let unit = run
                 .signals

@@ -12,7 +12,7 @@ use std::process::{Command, Stdio};
 use common::*;
 use serde_json::Value;
 
-const WSU_P2: &str = include_str!("../topologies/wsu_p2.json");
+const WSU_P2: &str = include_str!("../../topologies/wsu_p2.json");
 
 fn read(path: &str) -> Vec<u8> {
     std::fs::read(path).expect("fixture")
@@ -1161,7 +1161,7 @@ fn every_file_the_parameters_read_is_an_input() {
     std::fs::create_dir_all(d.join("tsub")).expect("dir");
     let sub_params = write(&d.join("tsub"), "p.json", &cell_params());
     let mut t: Value =
-        serde_json::from_str(include_str!("../topologies/ess_bench.json")).expect("ess bench");
+        serde_json::from_str(include_str!("../../topologies/ess_bench.json")).expect("ess bench");
     t["components"][0]["params"] = Value::from("p.json");
     let topo = write(&d.join("tsub"), "t.json", &t.to_string());
     let cwd_p = d.join("p.json");

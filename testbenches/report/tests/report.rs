@@ -3,10 +3,10 @@
 use std::path::PathBuf;
 
 use plant_data::{Column, Log};
+use plant_report::write_report;
 use plant_testbenches::bench::{BenchRun, SignalReport, Trace};
 use plant_testbenches::metrics::Metrics;
 use plant_testbenches::regimes::{split, RegimeReport};
-use plant_testbenches::report::write_report;
 
 const N: usize = 6000;
 const DT: f64 = 0.1;
@@ -281,7 +281,7 @@ fn report_files() {
             .nth(1)
             .and_then(|p| p.split('"').next())
             .unwrap_or("");
-        assert!(pts.split_whitespace().count() <= plant_testbenches::report::MAX_POINTS);
+        assert!(pts.split_whitespace().count() <= plant_report::MAX_POINTS);
     }
 
     let json: serde_json::Value =

@@ -1,12 +1,17 @@
+//! # plant-synth
+//!
+//! Test support, not shipped: a dev-dependency of the crates whose tests need generated logs.
+//! Depends on the bench and diagnosis libraries.
+//!
 //! Synthetic measured logs: the reference model with hidden extensions, measurement noise and
-//! quantisation, for testing [`crate::diagnose`] on data whose cause is known.
+//! quantisation, for testing `plant_diagnosis` on data whose cause is known.
 //!
 //! 1. An excitation: the bench's input signals at the logging rate ([`excitation`]: pulse and
 //!    drive-like pack current with rests for `ess`; torque-command steps and ramps over a speed
 //!    profile at a bus voltage near 360 V for `emachine`; pedal and speed profiles for `engine`,
 //!    optionally idle-heavy), or a drive cycle for the closed-loop vehicle ([`cycle_head`]).
 //! 2. The hidden extensions ([`Hidden`]) applied to the bench topology with
-//!    [`crate::diagnose::apply`] (every parameter not named stays neutral).
+//!    [`plant_diagnosis::apply`] (every parameter not named stays neutral).
 //! 3. The reference run (`bench::simulate` on the excitation, or `run::run_vehicle`), sampled
 //!    at the logging rate.
 //! 4. Measurement: every non-discrete column gets Gaussian noise of the size of a production
@@ -22,9 +27,9 @@ use plant_cycles::Cycle;
 use plant_data::{Column, Log};
 use plant_vehicle_assembly::Topology;
 
-use crate::bench::{simulate, BenchDef, BenchError, BenchOptions};
-use crate::diagnose::{apply, candidates, Candidate};
-use crate::run::{run_vehicle, RunOptions};
+use plant_diagnosis::{apply, candidates, Candidate};
+use plant_testbenches::bench::{simulate, BenchDef, BenchError, BenchOptions};
+use plant_testbenches::run::{run_vehicle, RunOptions};
 
 /// Logging rate of the synthetic logs, Hz.
 pub const LOG_RATE_HZ: f64 = 10.0;

@@ -11,7 +11,7 @@ use std::path::Path;
 use common::*;
 use serde_json::Value;
 
-const WSU_P2: &str = include_str!("../topologies/wsu_p2.json");
+const WSU_P2: &str = include_str!("../../topologies/wsu_p2.json");
 
 /// The shipped wsu_p2 topology edited by `edit`, written as `name`.
 fn vehicle(dir: &Path, name: &str, edit: impl FnOnce(&mut Value)) -> String {

@@ -9,12 +9,13 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use serde_json::Value;
 
 /// The reference pack parameters.
-pub const ESS: &str = include_str!("../../../data/reference/wsu_p2/ess.json");
+pub const ESS: &str = include_str!("../../../../data/reference/wsu_p2/ess.json");
 
 /// The repository root.
 pub fn repo() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
-        .parent()
+        .ancestors()
+        .nth(2)
         .expect("workspace root")
         .to_path_buf()
 }
@@ -88,9 +89,9 @@ pub fn json_of(out: &Output) -> Value {
     v
 }
 
-/// Runs `p2sim args` in the working folder.
+/// Runs `p2sim args` in `testbenches/`, the folder the relative paths of the tests start from.
 pub fn p2sim(args: &[&str]) -> Output {
-    p2sim_in(Path::new("."), args)
+    p2sim_in(&repo().join("testbenches"), args)
 }
 
 /// Runs `args`, expects exit code 2 and one stderr line containing every `needle`; returns the
