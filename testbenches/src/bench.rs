@@ -65,9 +65,58 @@ pub enum BenchError {
         /// Its value.
         value: String,
     },
-    /// Anything else with a clear message.
-    #[error("{0}")]
-    Other(String),
+    /// A vehicle name that is neither shipped nor a file.
+    #[error("unknown vehicle \"{name}\": not a shipped vehicle ({known}) nor a file")]
+    UnknownVehicle {
+        /// The name given (clipped).
+        name: String,
+        /// The shipped vehicles.
+        known: String,
+    },
+    /// A shipped topology a bench names is not in the binary (a build error).
+    #[error("shipped topology {0} is missing")]
+    MissingTopology(String),
+    /// The topology lacks the component the job needs.
+    #[error("{context}topology {topology} has no {what}{known}")]
+    MissingComponent {
+        /// What asked for it (`--mode: `), or empty.
+        context: String,
+        /// Topology name.
+        topology: String,
+        /// The component: `component "ess"`, `supervisory controller`, `battery`.
+        what: String,
+        /// `; components: ...` when the job asked for an id, else empty.
+        known: String,
+    },
+    /// An option value outside what the job accepts.
+    #[error("{option} {value}: {message}")]
+    BadOption {
+        /// The option (`--soc-init`).
+        option: String,
+        /// The value as given.
+        value: String,
+        /// The rule it breaks.
+        message: String,
+    },
+    /// The log does not suit the bench (a column or an operating point it needs).
+    #[error("{file}: {message}")]
+    UnsuitableLog {
+        /// Log.
+        file: String,
+        /// Why, with the row and column where there is one.
+        message: String,
+    },
+    /// The unit of a log column does not measure the quantity of the output it is compared
+    /// with.
+    #[error("{signal}: unit {unit} does not match output {port}")]
+    UnitMismatch {
+        /// The compared signal.
+        signal: String,
+        /// The column's unit.
+        unit: String,
+        /// The compared output, `"<id>.<port>"`.
+        port: String,
+    },
 }
 
 /// A log value the component refuses as an initial state, named by the log's row and column.
@@ -161,24 +210,26 @@ impl BenchDef {
     /// The bench topology, with `params` (a file path) replacing the parameters of
     /// [`BenchDef::component`] when given.
     pub fn topology(&self, params: Option<&str>) -> Result<Topology, BenchError> {
-        let text = crate::builtin::file(self.topology).ok_or_else(|| {
-            BenchError::Other(format!("shipped topology {} is missing", self.topology))
-        })?;
+        let text = crate::builtin::file(self.topology)
+            .ok_or_else(|| BenchError::MissingTopology(self.topology.into()))?;
         let mut topo = Topology::from_json(text).map_err(|message| AssemblyError::Topology {
             file: self.topology.into(),
             message,
         })?;
         if let Some(p) = params {
+            let topo_name = topo.name.clone();
             let abs = std::fs::canonicalize(p).map_err(|e| BenchError::Io {
                 path: p.into(),
                 message: e.to_string(),
             })?;
-            let spec = topo.component_mut(self.component).ok_or_else(|| {
-                BenchError::Other(format!(
-                    "bench topology has no component {}",
-                    self.component
-                ))
-            })?;
+            let spec =
+                topo.component_mut(self.component)
+                    .ok_or_else(|| BenchError::MissingComponent {
+                        context: String::new(),
+                        topology: topo_name.clone(),
+                        what: format!("component \"{}\"", self.component),
+                        known: String::new(),
+                    })?;
             spec.params = Value::String(abs.to_string_lossy().into_owned());
         }
         Ok(topo)
@@ -214,11 +265,14 @@ pub fn inline_params<'a>(topo: &'a mut Topology, id: &str) -> Result<&'a mut Val
             .collect::<Vec<_>>()
             .join(", "),
     );
-    let spec = topo.component_mut(id).ok_or_else(|| {
-        BenchError::Other(format!(
-            "topology {name} has no component \"{id}\"; components: {ids}"
-        ))
-    })?;
+    let spec = topo
+        .component_mut(id)
+        .ok_or_else(|| BenchError::MissingComponent {
+            context: String::new(),
+            topology: name,
+            what: format!("component \"{id}\""),
+            known: format!("; components: {ids}"),
+        })?;
     let (params, _) = resolve_params(&Resolver, id, "", &spec.params)?;
     spec.params = params;
     Ok(&mut spec.params)
@@ -615,9 +669,10 @@ pub fn simulate(
         ..Default::default()
     };
     for c in &compared {
-        let col = log
-            .column(c.signal)
-            .ok_or_else(|| BenchError::Other(format!("log lost column {}", c.signal)))?;
+        let col = log.column(c.signal).ok_or(LogError::MissingColumn {
+            file: log.source.clone(),
+            column: c.signal.into(),
+        })?;
         trace.signals.push(c.signal.to_string());
         trace.units.push(col.unit.clone());
         trace.meas.push(col.values.clone());
@@ -763,14 +818,14 @@ fn simulate_part(
         let q = asm
             .output_quantity(c.port)
             .unwrap_or(plant_core::Quantity::Dimensionless);
-        let col = log
-            .column(c.signal)
-            .ok_or_else(|| BenchError::Other(format!("log lost column {}", c.signal)))?;
-        let conv = units::conversion(q, &col.unit).ok_or_else(|| {
-            BenchError::Other(format!(
-                "{}: unit {} does not match output {}",
-                c.signal, col.unit, c.port
-            ))
+        let col = log.column(c.signal).ok_or(LogError::MissingColumn {
+            file: log.source.clone(),
+            column: c.signal.into(),
+        })?;
+        let conv = units::conversion(q, &col.unit).ok_or_else(|| BenchError::UnitMismatch {
+            signal: c.signal.into(),
+            unit: col.unit.clone(),
+            port: c.port.into(),
         })?;
         probes.push((slot, conv));
     }

@@ -72,11 +72,10 @@ pub fn load_vehicle(name_or_file: &str) -> Result<Topology, BenchError> {
     }
     let path = std::path::Path::new(name_or_file);
     if !path.exists() {
-        return Err(BenchError::Other(format!(
-            "unknown vehicle \"{}\": not a shipped vehicle ({}) nor a file",
-            plant_core::text::clip(name_or_file),
-            crate::builtin::VEHICLES.join(", ")
-        )));
+        return Err(BenchError::UnknownVehicle {
+            name: plant_core::text::clip(name_or_file),
+            known: crate::builtin::VEHICLES.join(", "),
+        });
     }
     load_topology_file(path)
 }
@@ -131,6 +130,16 @@ pub fn component_of_kind(topo: &Topology, kind: &str) -> Option<String> {
         .iter()
         .find(|c| c.kind == kind)
         .map(|c| c.id.clone())
+}
+
+/// The error of a vehicle without a component a job needs.
+fn missing(context: &str, topo: &Topology, what: &str) -> BenchError {
+    BenchError::MissingComponent {
+        context: context.into(),
+        topology: topo.name.clone(),
+        what: what.into(),
+        known: String::new(),
+    }
 }
 
 /// Options of `p2sim run`.
@@ -329,12 +338,8 @@ pub fn run_vehicle(
 ) -> Result<RunSummary, BenchError> {
     let mut topo = topo.clone();
     if let Some(forced) = opts.mode.forced() {
-        let hsc = component_of_kind(&topo, "soft_ecus.hsc").ok_or_else(|| {
-            BenchError::Other(format!(
-                "--mode: vehicle {} has no supervisory controller",
-                topo.name
-            ))
-        })?;
+        let hsc = component_of_kind(&topo, "soft_ecus.hsc")
+            .ok_or_else(|| missing("--mode: ", &topo, "supervisory controller"))?;
         if let Some(o) = inline_params(&mut topo, &hsc)?.as_object_mut() {
             o.insert("forced_mode".into(), Value::from(forced));
         }
@@ -342,14 +347,15 @@ pub fn run_vehicle(
     let ess_id = component_of_kind(&topo, "ess.thevenin");
     if let Some(soc) = opts.soc_init {
         if !(0.0..=100.0).contains(&soc) {
-            return Err(BenchError::Other(format!(
-                "--soc-init {}: must lie in 0..100 %",
-                num(soc)
-            )));
+            return Err(BenchError::BadOption {
+                option: "--soc-init".into(),
+                value: num(soc),
+                message: "must lie in 0..100 %".into(),
+            });
         }
         let id = ess_id
             .clone()
-            .ok_or_else(|| BenchError::Other("--soc-init: the vehicle has no battery".into()))?;
+            .ok_or_else(|| missing("--soc-init: ", &topo, "battery"))?;
         if let Some(o) = inline_params(&mut topo, &id)?.as_object_mut() {
             o.insert("initial_soc_pct".into(), Value::from(soc));
         }
@@ -359,7 +365,7 @@ pub fn run_vehicle(
         Some(id) => {
             let spec = topo
                 .component(id)
-                .ok_or_else(|| BenchError::Other("engine vanished".into()))?;
+                .ok_or_else(|| missing("", &topo, "engine"))?;
             let (p, _) = resolve_params(&Resolver, id, "", &spec.params)?;
             let d = p.pointer("/fuel/density_kg_per_m3").and_then(Value::as_f64);
             let l = p
@@ -374,7 +380,7 @@ pub fn run_vehicle(
         Some(id) => {
             let spec = topo
                 .component(id)
-                .ok_or_else(|| BenchError::Other("hsc vanished".into()))?;
+                .ok_or_else(|| missing("", &topo, "supervisory controller"))?;
             let (p, _) = resolve_params(&Resolver, id, "", &spec.params)?;
             p.pointer("/hsc/cs/soc_target_pct")
                 .or_else(|| p.pointer("/cs/soc_target_pct"))
@@ -435,9 +441,8 @@ pub fn run_vehicle(
     let bms = component_of_kind(&topo, "soft_ecus.bms");
     let probe = Probe {
         speed: slot(&asm, &chassis, "vehicle_speed")
-            .ok_or_else(|| BenchError::Other("the vehicle has no chassis".into()))?,
-        distance: slot(&asm, &chassis, "distance")
-            .ok_or_else(|| BenchError::Other("the vehicle has no chassis".into()))?,
+            .ok_or_else(|| missing("", &topo, "chassis"))?,
+        distance: slot(&asm, &chassis, "distance").ok_or_else(|| missing("", &topo, "chassis"))?,
         fuel: slot(&asm, &engine_id, "fuel_used"),
         soc: slot(&asm, &ess_id, "soc"),
         voltage: slot(&asm, &ess_id, "voltage"),

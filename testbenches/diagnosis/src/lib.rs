@@ -261,19 +261,80 @@ pub fn candidates(topo: &Topology) -> Vec<Candidate> {
     out
 }
 
+/// Why a diagnosis or a calibration cannot run.
+#[derive(Debug, thiserror::Error)]
+pub enum DiagnosisError {
+    /// The bench itself cannot run (log, topology, parameters, limits).
+    #[error(transparent)]
+    Bench(#[from] BenchError),
+    /// An extension's parameters cannot be set in the topology.
+    #[error("{target}: {message}")]
+    Params {
+        /// The component (or `id.path`) whose parameters are wrong.
+        target: String,
+        /// What is wrong.
+        message: String,
+    },
+    /// The optimiser failed.
+    #[error("calibrating {id}: {message}")]
+    Calibration {
+        /// Extension id.
+        id: String,
+        /// The optimiser's error.
+        message: String,
+    },
+    /// An asked-for extension is in the catalogue but not for this bench.
+    #[error("extension {id} does not apply to the {bench} bench; applicable: {applicable}")]
+    NotApplicable {
+        /// Extension id.
+        id: String,
+        /// Bench name.
+        bench: String,
+        /// The extensions that apply.
+        applicable: String,
+    },
+    /// An asked-for extension is not in the catalogue.
+    #[error("unknown extension {id}; extensions: {known}")]
+    UnknownExtension {
+        /// The id given.
+        id: String,
+        /// The catalogue's ids.
+        known: String,
+    },
+    /// A calibration without parameters.
+    #[error("calibrate: give at least one --param ID.PARAM")]
+    NoParameter,
+    /// A `--param ID.PARAM` that names nothing calibratable.
+    #[error("--param {param}: {message}")]
+    Param {
+        /// `id.path` as given.
+        param: String,
+        /// Why it cannot be calibrated.
+        message: String,
+    },
+}
+
 /// `topo` with `cand` applied at `values`.
-pub fn apply(topo: &Topology, cand: &Candidate, values: &[f64]) -> Result<Topology, BenchError> {
+pub fn apply(
+    topo: &Topology,
+    cand: &Candidate,
+    values: &[f64],
+) -> Result<Topology, DiagnosisError> {
     let mut t = topo.clone();
     match &cand.target {
         Target::Param { id } => {
             let params = inline_params(&mut t, id)?;
-            let obj = params.as_object_mut().ok_or_else(|| {
-                BenchError::Other(format!("parameters of {id} are not an object"))
-            })?;
-            let ext = obj.entry("ext").or_insert_with(|| json!({}));
-            let ext = ext
+            let obj = params
                 .as_object_mut()
-                .ok_or_else(|| BenchError::Other(format!("{id}.ext is not an object")))?;
+                .ok_or_else(|| DiagnosisError::Params {
+                    target: id.clone(),
+                    message: "the parameters are not an object".into(),
+                })?;
+            let ext = obj.entry("ext").or_insert_with(|| json!({}));
+            let ext = ext.as_object_mut().ok_or_else(|| DiagnosisError::Params {
+                target: format!("{id}.ext"),
+                message: "not an object".into(),
+            })?;
             for (p, v) in cand.params().iter().zip(values) {
                 ext.insert(p.key.to_string(), Value::from(*v));
             }
@@ -302,8 +363,12 @@ pub fn apply(topo: &Topology, cand: &Candidate, values: &[f64]) -> Result<Topolo
                     Value::from(*v)
                 };
                 let path = pt.path.join(".");
-                plant_vehicle_assembly::resolve::set_path(params, &path, new)
-                    .map_err(|m| BenchError::Other(format!("{}.{path}: {m}", pt.id)))?;
+                plant_vehicle_assembly::resolve::set_path(params, &path, new).map_err(|m| {
+                    DiagnosisError::Params {
+                        target: format!("{}.{path}", pt.id),
+                        message: m.to_string(),
+                    }
+                })?;
             }
         }
     }
@@ -401,7 +466,7 @@ impl<'a> Problem<'a> {
         topo: Topology,
         log: &'a Log,
         train_fraction: f64,
-    ) -> Result<Problem<'a>, BenchError> {
+    ) -> Result<Problem<'a>, DiagnosisError> {
         Problem::with_limit(
             def,
             topo,
@@ -418,21 +483,26 @@ impl<'a> Problem<'a> {
         log: &'a Log,
         train_fraction: f64,
         max_steps: u64,
-    ) -> Result<Problem<'a>, BenchError> {
+    ) -> Result<Problem<'a>, DiagnosisError> {
         let (lo, hi) = TRAIN_FRACTION_RANGE;
         if !(lo..=hi).contains(&train_fraction) {
-            return Err(BenchError::Other(format!(
-                "--train-fraction {}: must lie in {lo}..{hi} (both parts need rows to fit and to score)",
-                plant_core::text::num(train_fraction)
-            )));
+            return Err(BenchError::BadOption {
+                option: "--train-fraction".into(),
+                value: plant_core::text::num(train_fraction),
+                message: format!(
+                    "must lie in {lo}..{hi} (both parts need rows to fit and to score)"
+                ),
+            }
+            .into());
         }
         let rows = log.len();
         let split = ((rows as f64) * train_fraction).round() as usize;
         if split < MIN_ROWS || rows - split < MIN_ROWS {
-            return Err(BenchError::Other(format!(
-                "{}: the log has {rows} rows, too short to split into a training part and a held-out part of at least {MIN_ROWS} rows each",
-                log.source
-            )));
+            return Err(BenchError::UnsuitableLog {
+                file: log.source.clone(),
+                message: format!("the log has {rows} rows, too short to split into a training part and a held-out part of at least {MIN_ROWS} rows each"),
+            }
+            .into());
         }
         let opts = BenchOptions {
             decimate: 1,
@@ -454,7 +524,7 @@ impl<'a> Problem<'a> {
     }
 
     /// Simulates `topo` and scores it.
-    pub fn run(&self, topo: &Topology) -> Result<(Scored, BenchRun), BenchError> {
+    pub fn run(&self, topo: &Topology) -> Result<(Scored, BenchRun), DiagnosisError> {
         let run = simulate(self.def, topo, self.log, &self.opts)?;
         Ok((score(&run, self.split), run))
     }
@@ -554,7 +624,11 @@ fn start_value(p: &SearchParam) -> f64 {
 
 /// Calibrates `cand` on the training rows of `problem`, on top of `topo` (the baseline, or
 /// the baseline with causes already accepted).
-pub fn fit(problem: &Problem<'_>, topo: &Topology, cand: &Candidate) -> Result<Fitted, BenchError> {
+pub fn fit(
+    problem: &Problem<'_>,
+    topo: &Topology,
+    cand: &Candidate,
+) -> Result<Fitted, DiagnosisError> {
     fit_from(problem, topo, cand, None)
 }
 
@@ -565,7 +639,7 @@ pub fn fit_from(
     topo: &Topology,
     cand: &Candidate,
     start: Option<&[f64]>,
-) -> Result<Fitted, BenchError> {
+) -> Result<Fitted, DiagnosisError> {
     let ps = cand.params();
     let evaluations;
     let values: Vec<f64> = if ps.len() == 1 {
@@ -627,7 +701,10 @@ pub fn fit_from(
             )
             .configure(|s| s.param(x_best).max_iters(30))
             .run()
-            .map_err(|e| BenchError::Other(format!("calibrating {}: {e}", cand.id)))?;
+            .map_err(|e| DiagnosisError::Calibration {
+                id: cand.id.clone(),
+                message: e.to_string(),
+            })?;
             let st = res.state();
             evals += st.get_iter() as usize;
             if let Some(x) = st.get_best_param().copied() {
@@ -678,11 +755,17 @@ pub fn fit_from(
         }
         let solver = NelderMead::new(simplex)
             .with_sd_tolerance(1e-5)
-            .map_err(|e| BenchError::Other(format!("calibrating {}: {e}", cand.id)))?;
+            .map_err(|e| DiagnosisError::Calibration {
+                id: cand.id.clone(),
+                message: e.to_string(),
+            })?;
         let res = Executor::new(cost, solver)
             .configure(|s| s.max_iters(40 * ps.len() as u64))
             .run()
-            .map_err(|e| BenchError::Other(format!("calibrating {}: {e}", cand.id)))?;
+            .map_err(|e| DiagnosisError::Calibration {
+                id: cand.id.clone(),
+                message: e.to_string(),
+            })?;
         let st = res.state();
         evaluations = st.get_iter() as usize * 2 + ps.len() + 1;
         let u = st.get_best_param().cloned().unwrap_or(start);
@@ -1005,7 +1088,7 @@ pub const START_WINDOW_S: f64 = 1.0;
 
 /// `log` with the first value of every continuous column replaced by its mean over the first
 /// `window` seconds (the value a bench's preparation takes the initial states from).
-pub fn robust_start(log: &Log, window: f64) -> Result<Log, BenchError> {
+pub fn robust_start(log: &Log, window: f64) -> Result<Log, DiagnosisError> {
     let t0 = log.time.first().copied().unwrap_or(0.0);
     let n = log
         .time
@@ -1062,7 +1145,7 @@ pub fn diagnose(
     topo: Topology,
     log: &Log,
     opts: &DiagnoseOptions,
-) -> Result<Diagnosis, BenchError> {
+) -> Result<Diagnosis, DiagnosisError> {
     // Initial states from the first second of the log, not from one noisy sample: an initial
     // SOC or temperature off by one sample's noise is an offset that every candidate can
     // partly absorb (an OCV offset, a capacity tilt), i.e. a false cause.
@@ -1075,15 +1158,18 @@ pub fn diagnose(
             if !cands.iter().any(|c| &c.id == id) {
                 let known: Vec<&str> = plant_core::extensions().iter().map(|e| e.id).collect();
                 let applicable: Vec<&str> = cands.iter().map(|c| c.id.as_str()).collect();
-                return Err(BenchError::Other(if known.contains(&id.as_str()) {
-                    format!(
-                        "extension {id} does not apply to the {} bench; applicable: {}",
-                        def.name,
-                        applicable.join(", ")
-                    )
+                return Err(if known.contains(&id.as_str()) {
+                    DiagnosisError::NotApplicable {
+                        id: id.clone(),
+                        bench: def.name.into(),
+                        applicable: applicable.join(", "),
+                    }
                 } else {
-                    format!("unknown extension {id}; extensions: {}", known.join(", "))
-                }));
+                    DiagnosisError::UnknownExtension {
+                        id: id.clone(),
+                        known: known.join(", "),
+                    }
+                });
             }
         }
         cands.retain(|c| opts.only.contains(&c.id));
@@ -1115,7 +1201,7 @@ pub fn diagnose(
     if let Some(p) = progress {
         p.start(jobs.len() as u64);
     }
-    let fitted: Vec<Result<(usize, Fitted), BenchError>> = jobs
+    let fitted: Vec<Result<(usize, Fitted), DiagnosisError>> = jobs
         .par_iter()
         .map(|(k, c)| {
             let r = fit(&problem, &problem.topo, c).map(|f| (*k, f));
@@ -1278,9 +1364,9 @@ fn second_cause(
     problem: &Problem<'_>,
     best: &Fitted,
     rest: &[Fitted],
-) -> Result<(Option<(Fitted, Fitted)>, usize), BenchError> {
+) -> Result<(Option<(Fitted, Fitted)>, usize), DiagnosisError> {
     let topo1 = apply(&problem.topo, &best.cand, &best.values)?;
-    let pairs: Vec<Result<Fitted, BenchError>> = rest
+    let pairs: Vec<Result<Fitted, DiagnosisError>> = rest
         .iter()
         .filter(|f| f.cand.component() != best.cand.component() || f.cand.id != best.cand.id)
         .take(SECOND_CAUSE_CANDIDATES)
@@ -1468,11 +1554,9 @@ pub fn calibrate(
     specs: &[CalibrateSpec],
     train_fraction: f64,
     max_steps: u64,
-) -> Result<Calibration, BenchError> {
+) -> Result<Calibration, DiagnosisError> {
     if specs.is_empty() {
-        return Err(BenchError::Other(
-            "calibrate: give at least one --param ID.PARAM".into(),
-        ));
+        return Err(DiagnosisError::NoParameter);
     }
     let mut t = topo.clone();
     let mut targets = Vec::new();
@@ -1480,13 +1564,10 @@ pub fn calibrate(
     for s in specs {
         if t.component(&s.id).is_none() {
             let ids: Vec<&str> = t.components.iter().map(|c| c.id.as_str()).collect();
-            return Err(BenchError::Other(format!(
-                "--param {}.{}: no component \"{}\"; components: {}",
-                s.id,
-                s.path,
-                s.id,
-                ids.join(", ")
-            )));
+            return Err(DiagnosisError::Param {
+                param: format!("{}.{}", s.id, s.path),
+                message: format!("no component \"{}\"; components: {}", s.id, ids.join(", ")),
+            });
         }
         let p = inline_params(&mut t, &s.id)?;
         let mut cur = &*p;
@@ -1496,21 +1577,19 @@ pub fn calibrate(
                 Value::Array(a) => part.parse::<usize>().ok().and_then(|i| a.get(i)),
                 _ => None,
             }
-            .ok_or_else(|| {
-                BenchError::Other(format!(
-                    "--param {}.{}: no parameter \"{part}\" there",
-                    s.id, s.path
-                ))
+            .ok_or_else(|| DiagnosisError::Param {
+                param: format!("{}.{}", s.id, s.path),
+                message: format!("no parameter \"{part}\" there"),
             })?;
         }
         let (scale, neutral) = match cur {
             Value::Number(n) => (false, n.as_f64().unwrap_or(0.0)),
             Value::Object(_) | Value::Array(_) => (true, 1.0),
             _ => {
-                return Err(BenchError::Other(format!(
-                    "--param {}.{}: not a number or a table",
-                    s.id, s.path
-                )))
+                return Err(DiagnosisError::Param {
+                    param: format!("{}.{}", s.id, s.path),
+                    message: "not a number or a table".into(),
+                })
             }
         };
         let (lo, hi) = s.bounds.unwrap_or(if scale {

@@ -12,6 +12,8 @@ use plant_data::{ColumnMap, GapPolicy, Log, ReadOptions};
 use plant_vehicle_assembly::{Topology, MAX_STEPS};
 use serde_json::Value;
 
+use crate::identify::IdentifyArgs;
+pub use crate::logs::read_log;
 use crate::out::{print, print_json, warn};
 use plant_testbenches::bench::{self, BenchOptions};
 
@@ -408,38 +410,6 @@ pub struct BenchArgs {
     pub json: bool,
 }
 
-/// `p2sim identify`.
-#[derive(Debug, Args)]
-pub struct IdentifyArgs {
-    /// What to identify (`ess`).
-    pub what: String,
-    /// HPPC log(s); several files give several temperatures.
-    #[arg(long, required = true)]
-    pub hppc: Vec<PathBuf>,
-    /// Low-rate OCV test (C/20 discharge and charge).
-    #[arg(long)]
-    pub ocv: Option<PathBuf>,
-    /// Column map for the logs.
-    #[arg(long)]
-    pub map: Option<String>,
-    /// Equivalent-circuit order.
-    #[arg(long, default_value = "rc1", value_parser = ["rc1", "rc2"])]
-    pub model: String,
-    /// The cell's capacity, Ah, when no whole OCV test gives it (default: from the OCV test,
-    /// else from the HPPC discharge, an underestimate).
-    #[arg(long, value_name = "AH", allow_negative_numbers = true)]
-    pub capacity_ah: Option<f64>,
-    /// Accept log values outside their signal's plausible range (docs/LOG_SCHEMA.md).
-    #[arg(long)]
-    pub allow_implausible: bool,
-    /// Output parameter file (cell level, 1s1p); without it only the summary is printed.
-    #[arg(long)]
-    pub out: Option<PathBuf>,
-    /// Print the identification report and the parameters as one JSON object.
-    #[arg(long)]
-    pub json: bool,
-}
-
 /// Runs a parsed command line.
 pub fn run(cli: Cli) -> Result<()> {
     match cli.command {
@@ -570,73 +540,6 @@ fn list(a: ListArgs) -> Result<()> {
 fn map_file(map: Option<&str>) -> Option<PathBuf> {
     map.filter(|m| ColumnMap::builtin(m).is_none())
         .map(PathBuf::from)
-}
-
-/// Reads a log with an optional map, the reader's checks and `--const` values (each a
-/// LOG_SCHEMA signal, in its canonical unit, inside its plausible range unless allowed). What
-/// the user should know (a constant replacing a logged column) is printed on stderr and
-/// pushed onto `warnings`.
-pub fn read_log(
-    path: &Path,
-    map: Option<&str>,
-    consts: &[String],
-    opts: &ReadOptions,
-    warnings: &mut Vec<String>,
-) -> Result<Log> {
-    let map = match map {
-        Some(m) => Some(ColumnMap::load(m)?),
-        None => None,
-    };
-    let mut log = Log::read_with(path, map.as_ref(), opts)?;
-    for c_full in consts {
-        // The option as the messages show it (a name can be any length).
-        let c = &plant_core::text::clip(c_full);
-        let (name, value) = c_full
-            .split_once('=')
-            .ok_or_else(|| anyhow!("--const {c}: expected NAME=VALUE"))?;
-        let name = name.trim();
-        let shown = plant_core::text::clip(name);
-        if name == "time" {
-            bail!("--const {c}: time is the log's own column, it cannot be a constant");
-        }
-        let Some(sig) = plant_data::signal(name) else {
-            let known: Vec<&str> = plant_data::signals()
-                .iter()
-                .map(|s| s.name)
-                .filter(|n| *n != "time")
-                .collect();
-            bail!(
-                "--const {c}: \"{shown}\" is not a LOG_SCHEMA signal; signals: {}",
-                known.join(", ")
-            );
-        };
-        let v: f64 = value.trim().parse().map_err(|_| {
-            anyhow!(
-                "--const {c}: \"{}\" is not a number",
-                plant_core::text::clip(value.trim())
-            )
-        })?;
-        if !v.is_finite() {
-            bail!("--const {c}: the value must be finite");
-        }
-        if !opts.allow_implausible && !sig.plausible(v) {
-            bail!(
-                "--const {c}: {} {} is outside the plausible range {}..{} {} of {name} (docs/LOG_SCHEMA.md; --allow-implausible accepts it)",
-                num(v),
-                sig.unit,
-                num(sig.range.0),
-                num(sig.range.1),
-                sig.unit
-            );
-        }
-        if log.has(name) {
-            let w = format!("--const {c}: replaces the log's own column {name}");
-            warn(&w);
-            warnings.push(w);
-        }
-        log = log.with_constant(name, v);
-    }
-    Ok(log)
 }
 
 /// Parses `--set ID.PARAM=VALUE` options.

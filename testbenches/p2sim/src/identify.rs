@@ -1,11 +1,46 @@
 //! `p2sim identify ess`: cell parameters from HPPC (and OCV) logs.
 
+use std::path::PathBuf;
+
 use anyhow::{bail, Context, Result};
+use clap::Args;
 use plant_data::{GapPolicy, Log, ReadOptions};
 use plant_ess::identify::{identify, CellTest, IdentifyOptions, IdentifyReport, RcOrder};
 
-use crate::cli::{read_log, IdentifyArgs};
+use crate::logs::read_log;
 use crate::out::{print, print_json, warn};
+
+/// `p2sim identify`.
+#[derive(Debug, Args)]
+pub struct IdentifyArgs {
+    /// What to identify (`ess`).
+    pub what: String,
+    /// HPPC log(s); several files give several temperatures.
+    #[arg(long, required = true)]
+    pub hppc: Vec<PathBuf>,
+    /// Low-rate OCV test (C/20 discharge and charge).
+    #[arg(long)]
+    pub ocv: Option<PathBuf>,
+    /// Column map for the logs.
+    #[arg(long)]
+    pub map: Option<String>,
+    /// Equivalent-circuit order.
+    #[arg(long, default_value = "rc1", value_parser = ["rc1", "rc2"])]
+    pub model: String,
+    /// The cell's capacity, Ah, when no whole OCV test gives it (default: from the OCV test,
+    /// else from the HPPC discharge, an underestimate).
+    #[arg(long, value_name = "AH", allow_negative_numbers = true)]
+    pub capacity_ah: Option<f64>,
+    /// Accept log values outside their signal's plausible range (docs/LOG_SCHEMA.md).
+    #[arg(long)]
+    pub allow_implausible: bool,
+    /// Output parameter file (cell level, 1s1p); without it only the summary is printed.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Print the identification report and the parameters as one JSON object.
+    #[arg(long)]
+    pub json: bool,
+}
 
 /// A log as an identification test: current (+ discharge, A), voltage (V), cell temperature
 /// (degC, the ambient or 25 degC when not logged), and the `ah_Ah` charge counter when the log

@@ -9,6 +9,7 @@ use out::ClosedStdout;
 
 mod cli;
 mod identify;
+mod logs;
 mod out;
 mod progress;
 

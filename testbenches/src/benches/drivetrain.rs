@@ -66,11 +66,13 @@ pub const DEF: BenchDef = BenchDef {
 /// Refuses a log that does not start at rest (the chassis and the shaft start at rest).
 pub fn require_start_at_rest(bench: &str, log: &Log) -> Result<(), BenchError> {
     match first(log, "vehicle_speed") {
-        Some(v) if v > REST_SPEED_KMH => Err(BenchError::Other(format!(
-            "{}: row {}, column vehicle_speed: the log (or the part of it) starts at {v:.2} km/h, but the {bench} bench starts at rest (drivetrain.chassis has no initial speed); cut the log at a standstill",
-            log.source,
-            log.line_number(log.first_sampled("vehicle_speed").unwrap_or(0))
-        ))),
+        Some(v) if v > REST_SPEED_KMH => Err(BenchError::UnsuitableLog {
+            file: log.source.clone(),
+            message: format!(
+                "row {}, column vehicle_speed: the log (or the part of it) starts at {v:.2} km/h, but the {bench} bench starts at rest (drivetrain.chassis has no initial speed); cut the log at a standstill",
+                log.line_number(log.first_sampled("vehicle_speed").unwrap_or(0))
+            ),
+        }),
         _ => Ok(()),
     }
 }

@@ -55,10 +55,10 @@ fn prepare(topo: &mut Topology, log: &Log) -> Result<(), BenchError> {
             }
         }
     } else if !log.has("accel_pedal") {
-        return Err(BenchError::Other(format!(
-            "{}: the engine bench needs throttle or accel_pedal",
-            log.source
-        )));
+        return Err(BenchError::UnsuitableLog {
+            file: log.source.clone(),
+            message: "the engine bench needs throttle or accel_pedal".into(),
+        });
     }
     Ok(())
 }

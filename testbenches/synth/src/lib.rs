@@ -27,9 +27,46 @@ use plant_cycles::Cycle;
 use plant_data::{Column, Log};
 use plant_vehicle_assembly::Topology;
 
+use plant_diagnosis::DiagnosisError;
 use plant_diagnosis::{apply, candidates, Candidate};
 use plant_testbenches::bench::{simulate, BenchDef, BenchError, BenchOptions};
 use plant_testbenches::run::{run_vehicle, RunOptions};
+
+/// Why a synthetic log cannot be made.
+#[derive(Debug, thiserror::Error)]
+pub enum SynthError {
+    /// The bench run behind the log.
+    #[error(transparent)]
+    Bench(#[from] BenchError),
+    /// Applying the hidden extensions.
+    #[error(transparent)]
+    Diagnosis(#[from] DiagnosisError),
+    /// Building the log.
+    #[error(transparent)]
+    Log(#[from] plant_data::LogError),
+    /// Building the cycle.
+    #[error(transparent)]
+    Cycle(#[from] plant_cycles::CycleError),
+    /// A hidden extension that the topology has no place for.
+    #[error("hidden extension {id} does not apply to topology {topology}")]
+    NotApplicable {
+        /// Extension id.
+        id: String,
+        /// Topology name.
+        topology: String,
+    },
+    /// A hidden value for a parameter the extension does not have.
+    #[error("extension {id} has no parameter {key}")]
+    NoSuchParameter {
+        /// Extension id.
+        id: String,
+        /// The parameter named.
+        key: String,
+    },
+    /// An argument of a generator out of its domain (a test's mistake).
+    #[error("{0}")]
+    Invalid(String),
+}
 
 /// Logging rate of the synthetic logs, Hz.
 pub const LOG_RATE_HZ: f64 = 10.0;
@@ -160,7 +197,7 @@ impl Hidden {
     }
 
     /// The candidate of `topo` it applies to.
-    pub fn candidate(&self, topo: &Topology) -> Result<Candidate, BenchError> {
+    pub fn candidate(&self, topo: &Topology) -> Result<Candidate, SynthError> {
         candidates(topo)
             .into_iter()
             .find(|c| {
@@ -169,23 +206,21 @@ impl Hidden {
                         c.component() == *a || c.component() == format!("input {a}")
                     })
             })
-            .ok_or_else(|| {
-                BenchError::Other(format!(
-                    "hidden extension {} does not apply to topology {}",
-                    self.id, topo.name
-                ))
+            .ok_or_else(|| SynthError::NotApplicable {
+                id: self.id.clone(),
+                topology: topo.name.clone(),
             })
     }
 
     /// `topo` with the extension applied.
-    pub fn apply(&self, topo: &Topology) -> Result<Topology, BenchError> {
+    pub fn apply(&self, topo: &Topology) -> Result<Topology, SynthError> {
         let c = self.candidate(topo)?;
         for (k, _) in &self.values {
             if !c.params.iter().any(|p| &p.key == k) {
-                return Err(BenchError::Other(format!(
-                    "extension {} has no parameter {k}",
-                    self.id
-                )));
+                return Err(SynthError::NoSuchParameter {
+                    id: self.id.clone(),
+                    key: k.clone(),
+                });
             }
         }
         let v: Vec<f64> = c
@@ -199,12 +234,12 @@ impl Hidden {
                     .unwrap_or(p.neutral)
             })
             .collect();
-        apply(topo, &c, &v)
+        Ok(apply(topo, &c, &v)?)
     }
 }
 
 /// `topo` with every hidden extension applied.
-pub fn hide(topo: &Topology, hidden: &[Hidden]) -> Result<Topology, BenchError> {
+pub fn hide(topo: &Topology, hidden: &[Hidden]) -> Result<Topology, SynthError> {
     let mut t = topo.clone();
     for h in hidden {
         t = h.apply(&t)?;
@@ -282,19 +317,19 @@ fn smooth_profile(rng: &mut Rng, n: usize, dt: f64, lo: f64, hi: f64, max_rate: 
 /// excitation written by a 10 Hz controller and logged at a faster CAN rate (100 Hz: the
 /// 10 ms messages of the thesis's logs), where a transport delay shorter than the original
 /// interval becomes observable.
-pub fn resample_hold(log: &Log, rate_hz: f64) -> Result<Log, BenchError> {
+pub fn resample_hold(log: &Log, rate_hz: f64) -> Result<Log, SynthError> {
     let (Some(&t0), Some(&t1)) = (log.time.first(), log.time.last()) else {
-        return Err(BenchError::Other("resample_hold: empty log".into()));
+        return Err(SynthError::Invalid("resample_hold: empty log".into()));
     };
     if !(rate_hz.is_finite() && rate_hz > 0.0) {
-        return Err(BenchError::Other(format!(
+        return Err(SynthError::Invalid(format!(
             "resample_hold: rate must be positive, found {rate_hz} Hz"
         )));
     }
     let dt = 1.0 / rate_hz;
     let n = ((t1 - t0) / dt + 1e-9).floor() as usize + 1;
     let time: Vec<f64> = (0..n).map(|i| t0 + i as f64 * dt).collect();
-    let mut out = Log::new(log.source.clone(), time.clone()).map_err(BenchError::Log)?;
+    let mut out = Log::new(log.source.clone(), time.clone()).map_err(SynthError::Log)?;
     for c in log.columns() {
         let mut sampler = plant_data::Sampler::new(log.time.clone(), c.values.clone());
         // A row time is matched to a source row within 1e-9 s (0.1 * 3 is not 0.3).
@@ -303,22 +338,22 @@ pub fn resample_hold(log: &Log, rate_hz: f64) -> Result<Log, BenchError> {
             values,
             ..c.clone()
         })
-        .map_err(BenchError::Log)?;
+        .map_err(SynthError::Log)?;
     }
     Ok(out)
 }
 
 /// The excitation log (true inputs, no noise) of `kind`, `duration_s` long at [`LOG_RATE_HZ`].
-pub fn excitation(kind: Excitation, duration_s: f64, seed: u64) -> Result<Log, BenchError> {
+pub fn excitation(kind: Excitation, duration_s: f64, seed: u64) -> Result<Log, SynthError> {
     let mut rng = Rng::new(seed.wrapping_mul(0x2545_F491_4F6C_DD1D).wrapping_add(17));
     let dt = 1.0 / LOG_RATE_HZ;
     let n = (duration_s * LOG_RATE_HZ).round() as usize + 1;
     let time: Vec<f64> = (0..n).map(|i| i as f64 * dt).collect();
-    let mut log = Log::new("synthetic", time).map_err(BenchError::Log)?;
-    let add = |log: &mut Log, name: &str, mut v: Vec<f64>| -> Result<(), BenchError> {
+    let mut log = Log::new("synthetic", time).map_err(SynthError::Log)?;
+    let add = |log: &mut Log, name: &str, mut v: Vec<f64>| -> Result<(), SynthError> {
         v.resize(n, v.last().copied().unwrap_or(0.0));
         v.truncate(n);
-        log.add_column(column(name, v)).map_err(BenchError::Log)
+        log.add_column(column(name, v)).map_err(SynthError::Log)
     };
     match kind {
         Excitation::Ess => {
@@ -453,8 +488,8 @@ pub fn excitation(kind: Excitation, duration_s: f64, seed: u64) -> Result<Log, B
 }
 
 /// The measured version of `log`: noise and quantisation on every column with a [`sensor`].
-pub fn measure(log: &Log, rng: &mut Rng) -> Result<Log, BenchError> {
-    let mut out = Log::new(log.source.clone(), log.time.clone()).map_err(BenchError::Log)?;
+pub fn measure(log: &Log, rng: &mut Rng) -> Result<Log, SynthError> {
+    let mut out = Log::new(log.source.clone(), log.time.clone()).map_err(SynthError::Log)?;
     for c in log.columns() {
         let s = if c.is_discrete() {
             None
@@ -469,7 +504,7 @@ pub fn measure(log: &Log, rng: &mut Rng) -> Result<Log, BenchError> {
             values,
             ..c.clone()
         })
-        .map_err(BenchError::Log)?;
+        .map_err(SynthError::Log)?;
     }
     Ok(out)
 }
@@ -482,7 +517,7 @@ pub fn bench_log(
     excitation: &Log,
     hidden: &[Hidden],
     seed: u64,
-) -> Result<Log, BenchError> {
+) -> Result<Log, SynthError> {
     let mut topo = def.topology(None)?;
     (def.prepare)(&mut topo, excitation)?;
     let topo = hide(&topo, hidden)?;
@@ -499,24 +534,24 @@ pub fn bench_log(
         format!("synthetic {} (seed {seed})", def.name),
         excitation.time.clone(),
     )
-    .map_err(BenchError::Log)?;
+    .map_err(SynthError::Log)?;
     for c in excitation.columns() {
         if !run.trace.signals.contains(&c.name) {
-            truth.add_column(c.clone()).map_err(BenchError::Log)?;
+            truth.add_column(c.clone()).map_err(SynthError::Log)?;
         }
     }
     for (k, name) in run.trace.signals.iter().enumerate() {
         truth
             .add_column(column(name, run.trace.sim[k].clone()))
-            .map_err(BenchError::Log)?;
+            .map_err(SynthError::Log)?;
     }
     measure(&truth, &mut Rng::new(seed))
 }
 
 /// The first `seconds` of a shipped cycle (`udds`, `us06`, `hwfet`).
-pub fn cycle_head(name: &str, seconds: f64) -> Result<Cycle, BenchError> {
+pub fn cycle_head(name: &str, seconds: f64) -> Result<Cycle, SynthError> {
     let c = Cycle::builtin(name)
-        .ok_or_else(|| BenchError::Other(format!("no shipped cycle {name}")))?;
+        .ok_or_else(|| SynthError::Invalid(format!("no shipped cycle {name}")))?;
     let n = c.time.iter().take_while(|&&t| t <= seconds + 1e-9).count();
     Cycle::new(
         format!("{name}{seconds:.0}"),
@@ -524,7 +559,7 @@ pub fn cycle_head(name: &str, seconds: f64) -> Result<Cycle, BenchError> {
         c.speed[..n].to_vec(),
         c.grade.as_ref().map(|g| g[..n].to_vec()),
     )
-    .map_err(|e| BenchError::Other(e.to_string()))
+    .map_err(SynthError::Cycle)
 }
 
 /// A synthetic measured log of the closed-loop vehicle `topo` with `hidden` applied on
@@ -534,7 +569,7 @@ pub fn vehicle_log(
     cycle: &Cycle,
     hidden: &[Hidden],
     seed: u64,
-) -> Result<Log, BenchError> {
+) -> Result<Log, SynthError> {
     let topo = hide(topo, hidden)?;
     let decimate = ((1.0 / LOG_RATE_HZ) / topo.time_step_s).round().max(1.0) as usize;
     let path: PathBuf = std::env::temp_dir().join(format!(
@@ -552,7 +587,9 @@ pub fn vehicle_log(
         ..Default::default()
     };
     let r = run_vehicle(&topo, cycle, &opts);
-    let log = r.and_then(|_| Log::read(&path, None).map_err(BenchError::Log));
+    let log = r
+        .map_err(SynthError::Bench)
+        .and_then(|_| Log::read(&path, None).map_err(SynthError::Log));
     let _ = std::fs::remove_file(&path);
     let mut log = log?;
     log.source = format!("synthetic {} on {} (seed {seed})", topo.name, cycle.name);
