@@ -593,3 +593,44 @@ fn the_schedule_leaves_no_stale_output() {
         assert!(worst.0 < 1e-8, "{vehicle}: {worst:?}");
     }
 }
+
+/// The schedule as data: every component evaluated, the pack-bus-inverter loop torn, and the
+/// one-line summary made of the same blocks.
+#[test]
+fn the_schedule_is_data() {
+    use plant_vehicle_assembly::{NoSignals, ScheduleBlock};
+    let mut topo = load_vehicle("wsu_p2").expect("wsu_p2");
+    for b in &mut topo.inputs {
+        b.default.get_or_insert(0.0);
+    }
+    let asm = Assembly::build(&topo, &Resolver, &NoSignals, &BuildOptions::default())
+        .expect("assembly builds");
+    let blocks = asm.schedule();
+    let evaluated = |id: &str| {
+        blocks.iter().any(|b| match b {
+            ScheduleBlock::Compute { id: c } | ScheduleBlock::StateCompute { id: c } => c == id,
+            ScheduleBlock::Loop { sequence, .. } => sequence.iter().any(|c| c == id),
+        })
+    };
+    for c in &topo.components {
+        assert!(evaluated(&c.id), "{} not in the schedule: {blocks:?}", c.id);
+    }
+    let loops: Vec<&Vec<String>> = blocks
+        .iter()
+        .filter_map(|b| match b {
+            ScheduleBlock::Loop { tears, sequence } => {
+                assert!(*tears >= 1);
+                Some(sequence)
+            }
+            _ => None,
+        })
+        .collect();
+    assert!(
+        loops.iter().any(|s| s.iter().any(|c| c == "ess")),
+        "the pack is in an algebraic loop: {blocks:?}"
+    );
+    let summary = asm.schedule_summary();
+    assert_eq!(summary.split(", ").count(), blocks.len(), "{summary}");
+    let json = serde_json::to_value(&blocks).expect("serialises");
+    assert!(json[0]["block"].as_str().is_some(), "{json}");
+}

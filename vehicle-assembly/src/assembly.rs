@@ -571,9 +571,15 @@ impl Assembly {
     pub fn record_columns(&self) -> &[RecordColumn] {
         &self.record
     }
-    /// Number of compute calls and loops per step (for diagnostics of the schedule).
+    /// The evaluations of one step in order: components, state-only evaluations and torn
+    /// algebraic loops.
+    pub fn schedule(&self) -> Vec<crate::schedule::ScheduleBlock> {
+        crate::schedule::blocks(&self.schedule, &self.ids)
+    }
+
+    /// [`schedule`](Self::schedule) as one line (`bms, hsc, loop[1 tear(s): ess -> bus]`).
     pub fn schedule_summary(&self) -> String {
-        crate::schedule::summary(&self.schedule, &self.ids)
+        crate::schedule::summary(&self.schedule())
     }
 
     /// The bus slot of output `"id.port"`.

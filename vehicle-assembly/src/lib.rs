@@ -23,7 +23,7 @@ pub mod error;
 pub mod limits;
 pub mod resolve;
 pub mod run;
-mod schedule;
+pub mod schedule;
 pub mod series;
 pub mod topology;
 
@@ -31,6 +31,7 @@ pub use assembly::{Assembly, BuildOptions, LoopStats, NoSignals, RecordColumn, S
 pub use error::AssemblyError;
 pub use limits::{step_count, MAX_STEPS};
 pub use resolve::{parse_value, FileResolver};
+pub use schedule::ScheduleBlock;
 pub use run::{NoSink, NonFinite, Recorder, RowSink, Step, FINITE_CHECK_STEPS};
 pub use series::{Sampler, Series};
 pub use topology::{ComponentSpec, Connection, InputBinding, Interp, RecordSpec, Topology};

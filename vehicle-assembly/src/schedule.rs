@@ -612,22 +612,56 @@ fn tarjan(succ: &[Vec<usize>]) -> Vec<Vec<usize>> {
     out
 }
 
+/// One evaluation of a step's schedule, as data (what [`crate::Assembly::schedule`]
+/// returns).
+#[derive(Debug, Clone, PartialEq, Eq, serde::Serialize)]
+#[serde(tag = "block", rename_all = "snake_case")]
+pub enum ScheduleBlock {
+    /// A full evaluation of the component (`outputs`).
+    Compute {
+        /// Component id.
+        id: String,
+    },
+    /// An evaluation of the component's state-only outputs (`state_outputs`).
+    StateCompute {
+        /// Component id.
+        id: String,
+    },
+    /// An algebraic loop solved each step.
+    Loop {
+        /// Number of torn output ports (the iteration variables).
+        tears: usize,
+        /// The evaluations of one iteration, in order (component ids).
+        sequence: Vec<String>,
+    },
+}
+
+/// The schedule as data.
+pub(crate) fn blocks(blocks: &[Block], ids: &[String]) -> Vec<ScheduleBlock> {
+    blocks
+        .iter()
+        .map(|b| match b {
+            Block::Compute(c) => ScheduleBlock::Compute { id: ids[*c].clone() },
+            Block::StateCompute(c) => ScheduleBlock::StateCompute { id: ids[*c].clone() },
+            Block::Loop(l) => ScheduleBlock::Loop {
+                tears: l.slots.len(),
+                sequence: l.seq.iter().map(|e| ids[e.comp].clone()).collect(),
+            },
+        })
+        .collect()
+}
+
 /// One line per block, for `p2sim` diagnostics.
-pub(crate) fn summary(blocks: &[Block], ids: &[String]) -> String {
-    let mut parts = Vec::new();
-    for b in blocks {
-        match b {
-            Block::Compute(c) => parts.push(ids[*c].clone()),
-            Block::StateCompute(c) => parts.push(format!("{}(state)", ids[*c])),
-            Block::Loop(l) => {
-                let members: Vec<&str> = l.seq.iter().map(|e| ids[e.comp].as_str()).collect();
-                parts.push(format!(
-                    "loop[{} tear(s): {}]",
-                    l.slots.len(),
-                    members.join(" -> ")
-                ));
+pub(crate) fn summary(blocks: &[ScheduleBlock]) -> String {
+    let parts: Vec<String> = blocks
+        .iter()
+        .map(|b| match b {
+            ScheduleBlock::Compute { id } => id.clone(),
+            ScheduleBlock::StateCompute { id } => format!("{id}(state)"),
+            ScheduleBlock::Loop { tears, sequence } => {
+                format!("loop[{tears} tear(s): {}]", sequence.join(" -> "))
             }
-        }
-    }
+        })
+        .collect();
     parts.join(", ")
 }
