@@ -9,7 +9,7 @@
 # the cause from the catalogue and recover its size.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-cargo build --release -q -p plant-testbenches
+cargo build --release -q -p p2sim
 P=./target/release/p2sim
 out=${1:-$(mktemp -d)}
 mkdir -p "$out"

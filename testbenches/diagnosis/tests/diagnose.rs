@@ -1,4 +1,4 @@
-//! `diagnose` on synthetic logs with a hidden effect (testbenches/src/synth.rs): for every
+//! `diagnose` on synthetic logs with a hidden effect (testbenches/synth/src/lib.rs): for every
 //! catalogue id on a bench where it is observable, the reference model runs with the
 //! extension at a random strength from a range a user would care about, the log gets
 //! realistic noise and quantisation at 10 Hz, and the diagnosis must rank the hidden id first,
