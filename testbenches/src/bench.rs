@@ -32,7 +32,7 @@ pub enum BenchError {
     NothingToCompare {
         /// Bench name.
         bench: String,
-        /// Log.
+        /// The log's file name.
         data: String,
         /// The compared signals.
         signals: String,
@@ -43,7 +43,7 @@ pub enum BenchError {
     /// Writing the simulated log failed.
     #[error("{path}: {message}")]
     Io {
-        /// File.
+        /// The file being written.
         path: String,
         /// What failed.
         message: String,
@@ -54,7 +54,7 @@ pub enum BenchError {
     /// The simulation left the range where its values are finite.
     #[error("{data}: the simulation became non-finite at t = {time} s (log row {row}): {port} = {value}; the model was driven outside its valid range (check the inputs near that row)")]
     NonFinite {
-        /// Log.
+        /// The log (or cycle) the run was fed by.
         data: String,
         /// Time, s.
         time: String,
@@ -101,7 +101,7 @@ pub enum BenchError {
     /// The log does not suit the bench (a column or an operating point it needs).
     #[error("{file}: {message}")]
     UnsuitableLog {
-        /// Log.
+        /// The log's file name.
         file: String,
         /// Why, with the row and column where there is one.
         message: String,
@@ -123,7 +123,7 @@ pub enum BenchError {
 #[derive(Debug, Error)]
 #[error("{file}: row {row}, column {column}: {value} {unit} sets {target}, which {message}")]
 pub struct SeedError {
-    /// Log.
+    /// The log's file name.
     pub file: String,
     /// 1-based line number of the value.
     pub row: u64,
@@ -437,7 +437,7 @@ pub struct SignalReport {
     pub signal: String,
     /// Canonical unit.
     pub unit: String,
-    /// Metrics.
+    /// The errors of the simulated against the measured signal.
     #[serde(flatten)]
     pub metrics: Metrics,
 }
@@ -447,7 +447,7 @@ pub struct SignalReport {
 pub struct BenchRun {
     /// Bench name.
     pub bench: String,
-    /// Log.
+    /// The log's file name.
     pub data: String,
     /// Steps simulated.
     pub steps: u64,

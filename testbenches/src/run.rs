@@ -200,9 +200,9 @@ pub const SCHEMA_VERSION: u32 = 2;
 /// left out (`None`) and `omitted` says why.
 #[derive(Debug, Clone, Serialize)]
 pub struct RunSummary {
-    /// Vehicle.
+    /// The vehicle topology's name (`wsu_p2`).
     pub vehicle: String,
-    /// Cycle.
+    /// The drive cycle's name, or the log file a cycle was taken from.
     pub cycle: String,
     /// Time of the cycle's first point, s (the run starts there).
     pub start_time_s: f64,

@@ -97,7 +97,7 @@ pub enum Target {
 pub struct SearchParam {
     /// Reported key.
     pub key: String,
-    /// Unit.
+    /// The parameter's unit as the report prints it.
     pub unit: String,
     /// Lower bound.
     pub lo: f64,
@@ -386,11 +386,11 @@ pub struct Scored {
 
 /// The split and the baseline that normalises errors.
 pub struct Problem<'a> {
-    /// Bench.
+    /// The bench being diagnosed.
     pub def: &'a BenchDef,
     /// Prepared topology (baseline).
     pub topo: Topology,
-    /// Log.
+    /// The measured log.
     pub log: &'a Log,
     /// First held-out row.
     pub split: usize,
@@ -1018,9 +1018,9 @@ pub struct Cause {
 /// The diagnosis.
 #[derive(Debug, Clone, Serialize)]
 pub struct Diagnosis {
-    /// Bench.
+    /// The bench's name.
     pub bench: String,
-    /// Log.
+    /// The log's file name.
     pub data: String,
     /// `"explained"`, `"partly explained"` or `"no significant discrepancy"`.
     pub verdict: String,

@@ -76,7 +76,7 @@ pub struct Cli {
     pub command: Command,
 }
 
-/// Sub-commands.
+/// The commands of `p2sim`.
 #[derive(Debug, Subcommand)]
 pub enum Command {
     /// Registered component kinds, benches, model extensions, vehicles, cycles, parameter sets
@@ -272,10 +272,10 @@ pub struct CalibrateArgs {
 /// `p2sim run`.
 #[derive(Debug, Args)]
 pub struct RunArgs {
-    /// Vehicle.
+    /// The vehicle: a shipped name or a topology file.
     #[arg(long, default_value = "wsu_p2", help = vehicle_help())]
     pub vehicle: String,
-    /// Cycle.
+    /// The drive cycle: a shipped name or a file.
     #[arg(long, default_value = "udds", help = cycle_help())]
     pub cycle: String,
     /// Column map for a cycle read from a logger's file: a shipped map's name or a JSON file.

@@ -65,7 +65,7 @@ pub fn is_report_dir(dir: &Path) -> bool {
 /// The SVG files of one compared signal, relative to the report directory.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct SignalPlots {
-    /// Signal.
+    /// The LOG_SCHEMA name of the plotted signal.
     pub signal: String,
     /// Simulated and measured over time.
     pub overlay: String,
