@@ -52,7 +52,7 @@ pub const PRIMARY_TOLERANCE_PCT: f64 = 2.0;
 /// A cause whose combined gain is below twice [`SIGNIFICANT_GAIN`] must also lower the primary
 /// signal's held-out RMSE by at least this, %: on a closed-loop bench the other signals carry
 /// discrete events (an engine start a step apart) whose spikes a wrong cause can shift around
-/// on a noise-only log (about 8-13 % combined gain with none on the primary). A cause of a
+/// on a noise-only log (a combined gain without any on the primary). A cause of a
 /// signal independent of the primary (the cell temperature of the battery bench) still counts
 /// when its combined gain is large.
 pub const PRIMARY_MIN_GAIN_PCT: f64 = 5.0;
