@@ -314,6 +314,14 @@ pub enum DiagnosisError {
     },
 }
 
+/// An optimiser's failure on `cand`.
+fn calibration_error(cand: &Candidate, e: argmin::core::Error) -> DiagnosisError {
+    DiagnosisError::Calibration {
+        id: cand.id.clone(),
+        message: e.to_string(),
+    }
+}
+
 /// `topo` with `cand` applied at `values`.
 pub fn apply(
     topo: &Topology,
@@ -701,10 +709,7 @@ pub fn fit_from(
             )
             .configure(|s| s.param(x_best).max_iters(30))
             .run()
-            .map_err(|e| DiagnosisError::Calibration {
-                id: cand.id.clone(),
-                message: e.to_string(),
-            })?;
+            .map_err(|e| calibration_error(cand, e))?;
             let st = res.state();
             evals += st.get_iter() as usize;
             if let Some(x) = st.get_best_param().copied() {
@@ -755,17 +760,11 @@ pub fn fit_from(
         }
         let solver = NelderMead::new(simplex)
             .with_sd_tolerance(1e-5)
-            .map_err(|e| DiagnosisError::Calibration {
-                id: cand.id.clone(),
-                message: e.to_string(),
-            })?;
+            .map_err(|e| calibration_error(cand, e))?;
         let res = Executor::new(cost, solver)
             .configure(|s| s.max_iters(40 * ps.len() as u64))
             .run()
-            .map_err(|e| DiagnosisError::Calibration {
-                id: cand.id.clone(),
-                message: e.to_string(),
-            })?;
+            .map_err(|e| calibration_error(cand, e))?;
         let st = res.state();
         evaluations = st.get_iter() as usize * 2 + ps.len() + 1;
         let u = st.get_best_param().cloned().unwrap_or(start);
