@@ -1,11 +1,14 @@
-//! The HV bus junction (`ess.hv_bus`) and the accessory load (`ess.accessory`, A1).
+//! The HV bus junction (`ess.hv_bus`) and the accessory load (`ess.accessory`, A1); their
+//! components wrap them in [`component`].
 //!
 //! Sign convention: currents in A, positive = drawn from the pack (discharge); voltages in V.
 
-use plant_core::{Component, InputPort, Inputs, OutputPort, Outputs, ParamError, StepCtx};
-use serde::Deserialize;
+use plant_core::ParamError;
+use serde::{Deserialize, Serialize};
 
 use crate::params::AccessoryParams;
+
+pub mod component;
 
 /// BMS state index of `PRECHARGE` (SPEC Q2).
 pub const BMS_PRECHARGE: f64 = 1.0;
@@ -30,7 +33,23 @@ pub enum BusState {
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct HvBus;
 
+/// The currents the bus routes to the pack, A (+ drawn from the pack).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct BusLoads {
+    /// Precharge current drawn while the main contactors are open, A.
+    pub precharge_current_a: f64,
+    /// Inverter DC current, A.
+    pub mcu_a: f64,
+    /// Accessory (DC-DC) current, A.
+    pub accessory_a: f64,
+    /// Extra bus load current, A.
+    pub extra_a: f64,
+}
+
 impl HvBus {
+    /// The registered component kind of the junction.
+    pub const KIND: &'static str = "ess.hv_bus";
+
     /// The bus state from the BMS state index and the main-contactor flag.
     #[inline]
     pub fn state(bms_state: f64, contactors_closed: bool) -> BusState {
@@ -46,16 +65,10 @@ impl HvBus {
     /// Pack current, A (+ discharge): the sum of the loads when closed, the precharge
     /// current in precharge, 0 when open.
     #[inline]
-    pub fn pack_current(
-        state: BusState,
-        precharge_current_a: f64,
-        mcu_a: f64,
-        accessory_a: f64,
-        extra_a: f64,
-    ) -> f64 {
+    pub fn pack_current(state: BusState, loads: &BusLoads) -> f64 {
         match state {
-            BusState::Closed => mcu_a + accessory_a + extra_a,
-            BusState::Precharge => precharge_current_a,
+            BusState::Closed => loads.mcu_a + loads.accessory_a + loads.extra_a,
+            BusState::Precharge => loads.precharge_current_a,
             BusState::Open => 0.0,
         }
     }
@@ -82,109 +95,14 @@ impl HvBus {
     }
 }
 
-mod bus_ports {
-    plant_core::ports! {
-        inputs {
-            /// BMS state index (0 OFF, 1 PRECHARGE, 2 CLOSED, 3 FAULT).
-            bms_state: Index = 1.0;
-            /// Main contactors closed (includes the BMS opening delay), 0/1.
-            contactors_closed: Flag = 0.0;
-            /// Precharge current drawn from the pack, A (+ discharge).
-            precharge_current: Current = 0.0;
-            /// DC-link voltage during precharge, V.
-            precharge_voltage: Voltage = 0.0;
-            /// Pack terminal voltage, V.
-            pack_voltage: Voltage = 0.0;
-            /// Inverter DC current, A (+ drawn from the bus); leave unconnected when the
-            /// inverter is connected by its DC power instead.
-            mcu_current: Current = 0.0, optional;
-            /// Inverter DC power, W (+ drawn from the bus): drawn as `P / V_bus` (U2). Lets the
-            /// e-machine stay outside the pack-current loop, whose only members are then the
-            /// pack, this junction and the accessories.
-            mcu_power: Power = 0.0, optional;
-            /// Accessory (DC-DC) current, A (+ drawn from the bus).
-            accessory_current: Current = 0.0;
-            /// Extra bus load current, A (+ drawn from the bus).
-            extra_current: Current = 0.0, optional;
-        }
-        outputs {
-            /// Pack current, A (+ discharge).
-            pack_current: Current = 0.0 => [bms_state, contactors_closed, precharge_current, precharge_voltage, pack_voltage, mcu_current, mcu_power, accessory_current, extra_current];
-            /// Bus voltage, V.
-            bus_voltage: Voltage = 0.0 => [contactors_closed, bms_state, pack_voltage, precharge_voltage];
-            /// Inverter DC current, A (+ drawn from the bus): `mcu_current + mcu_power / V_bus`
-            /// (the power term only above 1 V).
-            mcu_dc_current: Current = 0.0 => [contactors_closed, bms_state, pack_voltage, precharge_voltage, mcu_current, mcu_power];
-        }
-    }
-}
-
-impl Component for HvBus {
-    fn kind(&self) -> &'static str {
-        "ess.hv_bus"
-    }
-    fn input_ports(&self) -> Vec<InputPort> {
-        bus_ports::input_ports()
-    }
-    fn output_ports(&self) -> Vec<OutputPort> {
-        bus_ports::output_ports()
-    }
-    fn outputs(&self, _ctx: &StepCtx, u: Inputs<'_>, y: Outputs<'_>) {
-        use bus_ports::{input as i, output as o};
-        let u = u.fixed::<{ i::COUNT }>();
-        let mut y = y.fixed::<{ o::COUNT }>();
-        let s = HvBus::state(u.get(i::bms_state), u.flag(i::contactors_closed));
-        let v_bus = HvBus::bus_voltage(s, u.get(i::precharge_voltage), u.get(i::pack_voltage));
-        let mcu = match s {
-            BusState::Closed => {
-                u.get(i::mcu_current) + HvBus::power_current(u.get(i::mcu_power), v_bus)
-            }
-            _ => 0.0,
-        };
-        let current = HvBus::pack_current(
-            s,
-            u.get(i::precharge_current),
-            mcu,
-            u.get(i::accessory_current),
-            u.get(i::extra_current),
-        );
-        y.set(o::pack_current, current);
-        y.set(o::bus_voltage, v_bus);
-        y.set(o::mcu_dc_current, mcu);
-    }
-    fn update(&mut self, _ctx: &StepCtx, _u: Inputs<'_>) {}
-    fn stateless(&self) -> bool {
-        true
-    }
-    fn clone_box(&self) -> Box<dyn Component> {
-        Box::new(*self)
-    }
-}
-
 /// Parameters of `ess.hv_bus`: none (an optional `description` is accepted).
-#[derive(Debug, Clone, Default, PartialEq, Deserialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct HvBusParams {
     /// Human text (not used).
-    #[serde(default)]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub description: Option<String>,
 }
-
-fn build_hv_bus(
-    _ctx: &plant_core::BuildCtx<'_>,
-    params: &serde_json::Value,
-) -> Result<Box<dyn Component>, ParamError> {
-    if !params.is_null() {
-        let _: HvBusParams = plant_core::params::from_value(params)?;
-    }
-    Ok(Box::new(HvBus))
-}
-
-plant_core::register_component!(
-    "ess.hv_bus",
-    "HV bus junction: pack current and bus voltage from the contactor state (B8, Q1)",
-    build_hv_bus
-);
 
 /// The HV accessory load (A1): `hv_current_A` while enabled, plus `ext.extra_power_W / V_bus`
 /// while enabled and `V_bus > 1 V`. Stateless.
@@ -198,6 +116,9 @@ pub struct Accessory {
 pub const ACCESSORY_MIN_BUS_V: f64 = 1.0;
 
 impl Accessory {
+    /// The registered component kind of the accessory load.
+    pub const KIND: &'static str = "ess.accessory";
+
     /// An accessory load from validated parameters.
     pub fn new(p: &AccessoryParams) -> Result<Self, ParamError> {
         p.validate()?;
@@ -237,67 +158,3 @@ impl Accessory {
         self.extra_power_w
     }
 }
-
-mod acc_ports {
-    plant_core::ports! {
-        inputs {
-            /// Load enabled (main contactors closed), 0/1.
-            enabled: Flag = 0.0;
-            /// Bus voltage, V (for the extra power load).
-            bus_voltage: Voltage = 0.0, optional;
-        }
-        outputs {
-            /// Current drawn from the HV bus, A (+ drawn).
-            current: Current = 0.0 => [enabled, bus_voltage];
-        }
-    }
-}
-
-impl Component for Accessory {
-    fn kind(&self) -> &'static str {
-        "ess.accessory"
-    }
-    fn input_ports(&self) -> Vec<InputPort> {
-        acc_ports::input_ports()
-    }
-    fn output_ports(&self) -> Vec<OutputPort> {
-        let mut ports = acc_ports::output_ports();
-        if self.extra_power_w == 0.0 {
-            // A constant current does not depend on the bus voltage: declaring no such
-            // feedthrough keeps the accessory out of the pack-bus algebraic loop.
-            ports[acc_ports::output::current.index()]
-                .feedthrough
-                .retain(|&i| i != acc_ports::input::bus_voltage.index());
-        }
-        ports
-    }
-    fn outputs(&self, _ctx: &StepCtx, u: Inputs<'_>, y: Outputs<'_>) {
-        let u = u.fixed::<{ acc_ports::input::COUNT }>();
-        let mut y = y.fixed::<{ acc_ports::output::COUNT }>();
-        let c = self.current(
-            u.flag(acc_ports::input::enabled),
-            u.get(acc_ports::input::bus_voltage),
-        );
-        y.set(acc_ports::output::current, c);
-    }
-    fn update(&mut self, _ctx: &StepCtx, _u: Inputs<'_>) {}
-    fn stateless(&self) -> bool {
-        true
-    }
-    fn clone_box(&self) -> Box<dyn Component> {
-        Box::new(self.clone())
-    }
-}
-
-fn build_accessory(
-    _ctx: &plant_core::BuildCtx<'_>,
-    params: &serde_json::Value,
-) -> Result<Box<dyn Component>, ParamError> {
-    Ok(Box::new(Accessory::from_json(params)?))
-}
-
-plant_core::register_component!(
-    "ess.accessory",
-    "HV accessory load (A1): nominal DC-DC current plus an optional extra bus power",
-    build_accessory
-);

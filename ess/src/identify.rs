@@ -41,14 +41,13 @@
 //!    exponential discretisation of (B2)/(B6), the OCV moving with the charge of the pulse
 //!    (slope of the OCV curve), the OCV at the pulse start and R1, tau1 (and R2, tau2) free;
 //!    residual weights per [`FitWeighting`] (default: time share). The 2-RC keeps R0 at the
-//!    edge value (its fast branch, tau ~0.3 s, takes the sub-second part). The 1-RC also
-//!    fits R0 ([`Rc1Method::FitR0`], default): with R0 at the 0.1 s edge its single branch
-//!    went to tau ~2 s and left out the 10-100 s polarisation (about half of the total at
-//!    25 degC); with R0 free the branch carries the slow part (tau 20-60 s) and R0 the fast
-//!    one. Judged on the fit data by replaying the whole HPPC log through the tables (RMSE
-//!    1-10 s / 10-100 s after the current edges, 25 degC: 25 / 16 mV with the edge R0,
-//!    23 / 7 mV with R0 fitted; log-time weights, the moment reduction of the 2-RC and
-//!    the edge R0 were all worse on those bands). Both fits are always made.
+//!    edge value (its fast branch, tau below a second, takes the sub-second part). The 1-RC
+//!    also fits R0 ([`Rc1Method::FitR0`], default): with R0 at the 0.1 s edge its single
+//!    branch settles on a time constant of a few seconds and leaves out the 10-100 s
+//!    polarisation; with R0 free the branch carries the slow part and R0 the fast one, which
+//!    replays a whole HPPC log through the tables with the smallest error 1-100 s after the
+//!    current edges (the other [`Rc1Method`]s and [`FitWeighting::LogTime`] do worse there;
+//!    `examples/identify_eval.rs` measures it). Both fits are always made.
 //! 6. **Files.** The `rc1` file (`order = Rc1`) carries the 1-RC's own R0 and no
 //!    `dual_polarization` (whose tables belong with the edge R0). The `rc2` file carries the
 //!    edge R0, the 2-RC tables and, as its required `r1`/`c1`, the moment-matched reduction of
@@ -70,7 +69,8 @@ mod ocv;
 
 use plant_core::{Table1D, Table2D};
 use serde::{Deserialize, Serialize};
-use serde_json::json;
+
+use crate::params::{DualPolarizationParams, EssExt, EssParams, ModelKind, ThermalParams};
 
 use fit::{fit_rc, Window};
 use ocv::{branch_average, interp, interp_extend, make_increasing, sort_merge};
@@ -95,26 +95,9 @@ pub struct CellTest {
     pub name: String,
 }
 
-/// Number of RC branches of the model written as `"model"`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum RcOrder {
-    /// Thevenin 1-RC (SPEC B2-B3), model key `"rc1"`.
-    #[default]
-    Rc1,
-    /// Dual polarisation 2-RC (SPEC B6), model key `"rc2"`.
-    Rc2,
-}
-
-impl RcOrder {
-    /// The model key written to the parameter file.
-    pub fn key(self) -> &'static str {
-        match self {
-            RcOrder::Rc1 => "rc1",
-            RcOrder::Rc2 => "rc2",
-        }
-    }
-}
+/// The model identification writes as `"model"`: the pack's [`ModelKind`] under the name the
+/// identification API has used (the same type, so the option and the file agree).
+pub use crate::params::ModelKind as RcOrder;
 
 /// How the OCV curve is built.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -123,10 +106,10 @@ pub enum OcvMethod {
     /// The C/20 branch average (shape, dense in SOC) shifted, SOC by SOC, to the relaxed HPPC
     /// rest voltages (level): `OCV(s) = avg(s) + d(s)`, `d` interpolated linearly between the
     /// per-SOC-point means of `rest - avg` and held beyond them. The model has no hysteresis
-    /// state, so it must use the branch the HPPC pulses and their rests live on: on the
-    /// Panasonic 18650PF the relaxed rests after discharge lie 40-130 mV below the C/20 branch
-    /// average (within +-15 mV of the C/20 discharge branch above 25 % SOC), a hysteresis an
-    /// R/RC model cannot represent. The rests used are those of the HPPC log closest to
+    /// state, so it must use the branch the HPPC pulses and their rests live on: on a cell
+    /// with OCV hysteresis (the Panasonic 18650PF) the relaxed rests after discharge lie tens
+    /// of mV below the C/20 branch average, close to the C/20 discharge branch, a hysteresis
+    /// an R/RC model cannot represent. The rests used are those of the HPPC log closest to
     /// 25 degC. Falls back to [`OcvMethod::BranchAverage`] without rest points and to
     /// [`OcvMethod::HppcRest`] without an OCV test.
     #[default]
@@ -204,7 +187,7 @@ impl Default for ThermalDefaults {
 pub struct IdentifyOptions {
     /// Model written as `"model"`: selects the R0 and the tables written (see the module
     /// documentation, step 6).
-    pub order: RcOrder,
+    pub order: ModelKind,
     /// Cell capacity, Ah; overrides the measured one when given.
     pub capacity_ah: Option<f64>,
     /// SOC at the first sample of every HPPC log, % (default 100: after a full charge).
@@ -249,7 +232,7 @@ pub struct IdentifyOptions {
 impl Default for IdentifyOptions {
     fn default() -> Self {
         IdentifyOptions {
-            order: RcOrder::Rc1,
+            order: ModelKind::Rc1,
             capacity_ah: None,
             hppc_start_soc_pct: 100.0,
             ocv_start_soc_pct: 100.0,
@@ -286,11 +269,11 @@ pub enum IdentifyError {
     /// Columns of a log differ in length.
     #[error("{log}: column {column} has {len} samples, time has {expected}")]
     Length {
-        /// Which log.
+        /// The log as messages name it (`HPPC log <file>`, `OCV test`).
         log: String,
-        /// Column name.
+        /// The column's field name in [`CellTest`].
         column: &'static str,
-        /// Its length.
+        /// Samples in that column.
         len: usize,
         /// Length of `time_s`.
         expected: usize,
@@ -298,27 +281,27 @@ pub enum IdentifyError {
     /// Too few samples.
     #[error("{log}: only {len} samples")]
     TooShort {
-        /// Which log.
+        /// The log as messages name it (`HPPC log <file>`, `OCV test`).
         log: String,
-        /// Samples.
+        /// Samples in the log.
         len: usize,
     },
     /// NaN or infinite value.
     #[error("{log}: column {column} is not finite at sample {index}")]
     NonFinite {
-        /// Which log.
+        /// The log as messages name it (`HPPC log <file>`, `OCV test`).
         log: String,
-        /// Column name.
+        /// The column's field name in [`CellTest`].
         column: &'static str,
-        /// Sample index.
+        /// 0-based index of the offending sample.
         index: usize,
     },
     /// Time goes backwards.
     #[error("{log}: time is not increasing at sample {index} ({previous} s -> {value} s)")]
     NonIncreasingTime {
-        /// Which log.
+        /// The log as messages name it (`HPPC log <file>`, `OCV test`).
         log: String,
-        /// Sample index.
+        /// 0-based index of the offending sample.
         index: usize,
         /// Previous time, s.
         previous: f64,
@@ -328,11 +311,11 @@ pub enum IdentifyError {
     /// Not enough usable pulses.
     #[error("{log}: {found} usable pulses (pulse with a rest before it, sharp edges and >= {min_relaxation_s} s of relaxation after it), at least {needed} needed; check the current sign (+ = discharge) and the pulse threshold")]
     NotEnoughPulses {
-        /// Which log.
+        /// The log as messages name it (`HPPC log <file>`, `OCV test`).
         log: String,
         /// Usable pulses found.
         found: usize,
-        /// Needed.
+        /// Fitted pulses needed ([`IdentifyOptions::min_pulses`]).
         needed: usize,
         /// Relaxation needed, s.
         min_relaxation_s: f64,
@@ -340,9 +323,9 @@ pub enum IdentifyError {
     /// No rest in the log.
     #[error("{log}: no rest (|current| below {threshold_a} A) before any pulse")]
     NoRest {
-        /// Which log.
+        /// The log as messages name it (`HPPC log <file>`, `OCV test`).
         log: String,
-        /// Threshold, A.
+        /// |current| above which a sample belongs to a pulse, A.
         threshold_a: f64,
     },
     /// The capacity cannot be determined or is not positive.
@@ -459,7 +442,7 @@ pub struct TemperatureReport {
     pub start_soc_from_ocv_pct: f64,
     /// Per-SOC points, increasing SOC.
     pub points: Vec<SocPoint>,
-    /// Every pulse.
+    /// Every pulse with an R0, in time order.
     pub pulses: Vec<PulseResult>,
 }
 
@@ -480,15 +463,18 @@ pub struct IdentifyReport {
     pub ha_source: String,
     /// One entry per HPPC log.
     pub temperatures: Vec<TemperatureReport>,
-    /// Things to check.
+    /// Findings to check before using the parameters, one line each.
     pub warnings: Vec<String>,
 }
 
 /// Output of [`identify`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct Identified {
-    /// The cell-level parameter set in the `ess.json` format (plus `"model"`).
+    /// The cell-level parameter set in the `ess.json` format (plus `"model"`): [`Self::ess`]
+    /// serialised, keys sorted (what `p2sim identify --out` writes).
     pub params: serde_json::Value,
+    /// The same parameter set as the pack's parameter struct, ready for [`crate::Pack::new`].
+    pub ess: EssParams,
     /// The per-temperature and per-SOC results.
     pub report: IdentifyReport,
 }
@@ -969,7 +955,8 @@ pub fn identify(
     // Thermal.
     let (ha, ha_source) = fit_ha(&preps, &socs, grid, &ocv_v, opts, &mut warnings);
 
-    let params = build_params(&temps, grid, &ocv_v, capacity, ha, opts, &ocv_used)?;
+    let ess = build_params(&temps, grid, &ocv_v, capacity, ha, opts, &ocv_used)?;
+    let params = serde_json::to_value(&ess).map_err(|e| IdentifyError::Table(e.to_string()))?;
     let report = IdentifyReport {
         capacity_ah: capacity,
         capacity_source,
@@ -980,7 +967,11 @@ pub fn identify(
         temperatures: temps,
         warnings,
     };
-    Ok(Identified { params, report })
+    Ok(Identified {
+        params,
+        ess,
+        report,
+    })
 }
 
 fn mean(v: &[f64]) -> f64 {
@@ -1194,8 +1185,8 @@ fn analyse_pulse(
     let slope =
         (interp(grid, ocv_v, soc_mid + ds) - interp(grid, ocv_v, soc_mid - ds)) / (2.0 * ds);
     let k_ocv = slope * 100.0 / capacity;
-    // Both fits cover the pulse and its relaxation (a relaxation-only 1-RC fit was tried: it
-    // gives longer tau1 but a worse fit of the pulse and no better validation).
+    // Both fits cover the pulse and its relaxation: a relaxation-only 1-RC fit gives a longer
+    // tau1 but a worse fit of the pulse and no better replay.
     let free_r0 = opts.rc1_method == Rc1Method::FitR0;
     if let Some(f) = fit_rc(&win, r0, k_ocv, 1, i_mean, t_pulse, free_r0) {
         res.rc1 = Some((f.r[0], f.tau[0], 1e3 * f.rmse_v));
@@ -1380,8 +1371,8 @@ fn table2(
     soc: &[f64],
     temps: &[f64],
     rows: Vec<Vec<f64>>,
-) -> Result<serde_json::Value, IdentifyError> {
-    let t = Table2D::with_names(
+) -> Result<Table2D, IdentifyError> {
+    Table2D::with_names(
         ["soc", "cell_temp"],
         ["%", "degC"],
         name_unit,
@@ -1389,8 +1380,7 @@ fn table2(
         temps.to_vec(),
         rows,
     )
-    .map_err(|e| IdentifyError::Table(e.to_string()))?;
-    serde_json::to_value(&t).map_err(|e| IdentifyError::Table(e.to_string()))
+    .map_err(|e| IdentifyError::Table(e.to_string()))
 }
 
 fn build_params(
@@ -1401,7 +1391,7 @@ fn build_params(
     ha: f64,
     opts: &IdentifyOptions,
     ocv_used: &str,
-) -> Result<serde_json::Value, IdentifyError> {
+) -> Result<EssParams, IdentifyError> {
     // Temperature axis: logs sorted by temperature, those within 1 degC merged.
     let mut order: Vec<usize> = (0..temps.len()).collect();
     order.sort_by(|&a, &b| temps[a].temp_c.total_cmp(&temps[b].temp_c));
@@ -1447,12 +1437,12 @@ fn build_params(
     // companion the moment-matched reduction of the 2-RC (same DC resistance R1 + R2 and
     // first moment R1 tau1 + R2 tau2), consistent with that R0.
     let (r0, r1, c1) = match opts.order {
-        RcOrder::Rc1 => (
+        ModelKind::Rc1 => (
             table(&|p| p.rc1_r0_ohm),
             table(&|p| p.r1_ohm),
             table(&|p| p.tau1_s / p.r1_ohm),
         ),
-        RcOrder::Rc2 => {
+        ModelKind::Rc2 => {
             let rdc = |p: &SocPoint| p.dp_r1_ohm + p.dp_r2_ohm;
             let elmore =
                 |p: &SocPoint| (p.dp_r1_ohm * p.dp_tau1_s + p.dp_r2_ohm * p.dp_tau2_s) / rdc(p);
@@ -1464,7 +1454,7 @@ fn build_params(
         }
     };
     // The 2-RC tables belong with the edge R0: written unless the rc1 file carries another R0.
-    let write_dual = opts.order == RcOrder::Rc2 || opts.rc1_method == Rc1Method::EdgeR0;
+    let write_dual = opts.order == ModelKind::Rc2 || opts.rc1_method == Rc1Method::EdgeR0;
     let dr1 = table(&|p| p.dp_r1_ohm);
     let dc1 = table(&|p| p.dp_tau1_s / p.dp_r1_ohm);
     let dr2 = table(&|p| p.dp_r2_ohm);
@@ -1477,7 +1467,6 @@ fn build_params(
         ocv_v.iter().map(|v| round_sig(*v, 7)).collect(),
     )
     .map_err(|e| IdentifyError::Table(e.to_string()))?;
-    let ocv_json = serde_json::to_value(&ocv_t).map_err(|e| IdentifyError::Table(e.to_string()))?;
     // Nominal voltage: mean OCV over SOC (trapezoid).
     let mut e = 0.0;
     for k in 1..ocv_grid.len() {
@@ -1493,42 +1482,48 @@ fn build_params(
         )
     });
     let th = &opts.thermal;
-    let mut out = json!({
-        "description": description,
-        "model": opts.order.key(),
-        "cells_series": 1,
-        "cells_parallel": 1,
-        "cell_capacity_Ah": round_sig(capacity, 6),
-        "coulombic_efficiency": 1.0,
-        "ocv": ocv_json,
-        "r0": table2("ohm", soc, &t_axis, r0)?,
-        "r1": table2("ohm", soc, &t_axis, r1)?,
-        "c1": table2("F", soc, &t_axis, c1)?,
-        "dual_polarization": {
-            "description": "2-RC model identified from the same HPPC pulses: fast branch r1/c1, slow branch r2/c2; r0 as above",
-            "r1": table2("ohm", soc, &t_axis, dr1)?,
-            "c1": table2("F", soc, &t_axis, dc1)?,
-            "r2": table2("ohm", soc, &t_axis, dr2)?,
-            "c2": table2("F", soc, &t_axis, dc2)?,
+    let (r0, r1, c1) = (
+        table2("ohm", soc, &t_axis, r0)?,
+        table2("ohm", soc, &t_axis, r1)?,
+        table2("F", soc, &t_axis, c1)?,
+    );
+    // Every table is built (and may fail) whether or not the file carries it.
+    let dual = DualPolarizationParams {
+        description: Some(
+            "2-RC model identified from the same HPPC pulses: fast branch r1/c1, slow branch r2/c2; r0 as above"
+                .into(),
+        ),
+        r1: table2("ohm", soc, &t_axis, dr1)?,
+        c1: table2("F", soc, &t_axis, dc1)?,
+        r2: table2("ohm", soc, &t_axis, dr2)?,
+        c2: table2("F", soc, &t_axis, dc2)?,
+    };
+    Ok(EssParams {
+        description: Some(description),
+        cells_series: 1,
+        cells_parallel: 1,
+        cell_capacity_ah: round_sig(capacity, 6),
+        coulombic_efficiency: 1.0,
+        ocv: ocv_t,
+        r0,
+        r1,
+        c1,
+        dual_polarization: write_dual.then_some(dual),
+        thermal: ThermalParams {
+            mass_kg: th.mass_kg,
+            specific_heat_j_per_kg_k: th.specific_heat_j_per_kg_k,
+            heat_transfer_to_ambient_w_per_k: round_sig(ha, 4),
         },
-        "thermal": {
-            "mass_kg": th.mass_kg,
-            "specific_heat_J_per_kg_K": th.specific_heat_j_per_kg_k,
-            "heat_transfer_to_ambient_W_per_K": round_sig(ha, 4),
-        },
-        "soc_min_pct": 10.0,
-        "soc_max_pct": 95.0,
-        "initial_soc_pct": 90.0,
-        "initial_temp_equals_ambient": true,
-        "insulation_resistance_ohm": 5.0e6,
-        "nominal_cell_voltage_V": round_sig(nominal, 4),
-    });
-    if !write_dual {
-        if let Some(o) = out.as_object_mut() {
-            o.remove("dual_polarization");
-        }
-    }
-    Ok(out)
+        soc_min_pct: 10.0,
+        soc_max_pct: 95.0,
+        initial_soc_pct: 90.0,
+        initial_temp_equals_ambient: true,
+        insulation_resistance_ohm: 5.0e6,
+        nominal_cell_voltage_v: round_sig(nominal, 4),
+        model: opts.order,
+        initial_temp_degc: None,
+        ext: EssExt::default(),
+    })
 }
 
 fn round_sig(x: f64, sig: i32) -> f64 {

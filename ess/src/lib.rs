@@ -2,7 +2,9 @@
 //!
 //! Battery (energy storage system) models: the Thevenin 1-RC cell and its 2-RC (dual
 //! polarisation) variant scaled to a pack, coulomb counting, the lumped thermal model, the HV
-//! bus junction and accessory loads, and parameter identification from HPPC/OCV tests.
+//! bus junction and accessory loads, and parameter identification from HPPC/OCV tests
+//! (module `identify`, behind the cargo feature `identify`, which brings the least-squares
+//! dependencies).
 //!
 //! Sign convention everywhere: current positive = discharge (drawn from the pack).
 //!
@@ -10,18 +12,23 @@
 //! - [`Pack`]: `Ns x Np` cells + lumped thermal model (B4-B5, B7), the `ess.thevenin` component;
 //! - [`HvBus`]: the `ess.hv_bus` junction (B8 routing, Q1 precharge);
 //! - [`Accessory`]: the `ess.accessory` load (A1);
-//! - [`EssParams`], [`AccessoryParams`]: the parameter files.
+//! - [`EssParams`], [`AccessoryParams`]: the parameter files (serde both ways).
+//!
+//! Each model is a plain type with a direct API; its `component` module (`pack::component`,
+//! `bus::component`) holds the ports and the thin [`plant_core::Component`] wrapper, and the
+//! model's `KIND` constant names the registered kind.
 //!
 //! SOC is not limited by the plant (the BMS and HSC do that), but coulomb counting is kept
 //! physical: the integrated SOC is clamped to [0, 100] %.
 
 pub mod bus;
 pub mod cell;
+#[cfg(feature = "identify")]
 pub mod identify;
 pub mod pack;
 pub mod params;
 
-pub use bus::{Accessory, BusState, HvBus};
+pub use bus::{Accessory, BusLoads, BusState, HvBus, HvBusParams};
 pub use cell::{rc_exact_step, Cell, CellCoeffs, CellTables, RcBranch, StepEnergy};
 pub use pack::{EnergyLedger, Pack, PowerSolution};
 pub use params::{
@@ -33,37 +40,37 @@ pub use params::{
 // `plant_core::extension`); the equations are in the components' `ext` parameters.
 plant_core::register_extension!(plant_core::Extension {
     id: "ess.resistance",
-    kind: "ess.thevenin",
+    kind: Pack::KIND,
     cause: "The cells' ohmic (series) resistance differs from the model's: the instantaneous voltage drop under load is larger or smaller (ageing, temperature, contacts).",
     params: &[plant_core::ExtParam { key: "r0_scale", unit: "-", lo: 0.3, hi: 3.0, neutral: 1.0 }],
 });
 plant_core::register_extension!(plant_core::Extension {
     id: "ess.capacity",
-    kind: "ess.thevenin",
+    kind: Pack::KIND,
     cause: "The usable cell capacity differs from the model's (ageing, another cell): the SOC moves faster or slower per ampere-hour.",
     params: &[plant_core::ExtParam { key: "capacity_scale", unit: "-", lo: 0.5, hi: 1.5, neutral: 1.0 }],
 });
 plant_core::register_extension!(plant_core::Extension {
     id: "ess.polarization",
-    kind: "ess.thevenin",
+    kind: Pack::KIND,
     cause: "The polarisation (diffusion) branch differs: its resistance and time constant shape the slow voltage sag under load and the recovery at rest.",
     params: &[plant_core::ExtParam { key: "r1_scale", unit: "-", lo: 0.2, hi: 5.0, neutral: 1.0 }, plant_core::ExtParam { key: "tau_scale", unit: "-", lo: 0.2, hi: 5.0, neutral: 1.0 }],
 });
 plant_core::register_extension!(plant_core::Extension {
     id: "ess.ocv_offset",
-    kind: "ess.thevenin",
+    kind: Pack::KIND,
     cause: "The open-circuit voltage curve is offset, by an amount that varies with SOC (another chemistry, hysteresis, a calibration error).",
     params: &[plant_core::ExtParam { key: "ocv_offset_low_V", unit: "V", lo: -0.2, hi: 0.2, neutral: 0.0 }, plant_core::ExtParam { key: "ocv_offset_high_V", unit: "V", lo: -0.2, hi: 0.2, neutral: 0.0 }],
 });
 plant_core::register_extension!(plant_core::Extension {
     id: "ess.thermal",
-    kind: "ess.thevenin",
+    kind: Pack::KIND,
     cause: "The pack's heat capacity or its heat transfer to ambient differs: it warms and cools at another rate.",
     params: &[plant_core::ExtParam { key: "heat_capacity_scale", unit: "-", lo: 0.2, hi: 5.0, neutral: 1.0 }, plant_core::ExtParam { key: "heat_transfer_scale", unit: "-", lo: 0.2, hi: 5.0, neutral: 1.0 }],
 });
 plant_core::register_extension!(plant_core::Extension {
     id: "accessory.load",
-    kind: "ess.accessory",
+    kind: Accessory::KIND,
     cause: "An extra load draws constant power from the HV bus (heating, air conditioning, an auxiliary the controller does not know).",
     params: &[plant_core::ExtParam { key: "extra_power_W", unit: "W", lo: -1000.0, hi: 6000.0, neutral: 0.0 }],
 });

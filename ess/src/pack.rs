@@ -1,5 +1,5 @@
-//! The pack: `Ns` x `Np` identical [`Cell`]s, the lumped thermal model (B5) and the
-//! `ess.thevenin` component.
+//! The pack: `Ns` x `Np` identical [`Cell`]s and the lumped thermal model (B5); the
+//! `ess.thevenin` component wraps it in [`component`].
 //!
 //! Sign convention: pack current `I` in A, positive = discharge; cell current `i = I / Np`;
 //! pack voltage `V = Ns v_cell`. Temperatures in K at the API (degC in the parameter file).
@@ -8,7 +8,9 @@
 //! advances: RC branches exactly for the held current, SOC exactly (B1, clamped to [0, 100] %),
 //! cell temperature by forward Euler of `m cp dT/dt = Q - hA (T - T_amb)` with B5's Q at `t_k`.
 
-use plant_core::{Component, InputPort, Inputs, OutputPort, Outputs, ParamError, StepCtx};
+use plant_core::ParamError;
+
+pub mod component;
 
 use crate::cell::{Cell, CellCoeffs, CellTables, RcBranch, StepEnergy, ZERO_DEGC_K};
 use crate::params::{EssParams, ModelKind};
@@ -57,13 +59,26 @@ impl EnergyLedger {
 /// A battery pack of `Ns x Np` Thevenin cells with a lumped thermal model; also the
 /// `ess.thevenin` component.
 ///
+/// Embedded without the assembly, from the reference parameters: the voltage drops at once by
+/// `I R0` under a discharge current, then a little more as the polarisation builds up, and
+/// the SOC falls by the charge drawn.
+///
 /// ```
 /// # use plant_ess::Pack;
 /// let json = include_str!("../../data/reference/wsu_p2/ess.json");
 /// let mut pack = Pack::from_json_str(json).unwrap();
-/// let v = pack.terminal_voltage(30.5); // V at 30.5 A discharge, state of t_k
-/// pack.step(1.0, 30.5, 298.15);        // dt s, current A, ambient K
-/// assert!(pack.soc_pct() < 90.0 && v > 300.0);
+/// let (i, dt, ambient_k) = (100.0, 1.0, 298.15); // A (discharge), s, K
+/// let v_rest = pack.terminal_voltage(0.0);
+/// let ohmic = i * pack.pack_r0();
+/// assert!((v_rest - pack.terminal_voltage(i) - ohmic).abs() < 1e-9);
+///
+/// let soc0 = pack.soc_pct();
+/// pack.step(dt, i, ambient_k);
+/// let drop = v_rest - pack.terminal_voltage(i);
+/// assert!(drop > ohmic && drop < 1.2 * ohmic, "drop {drop} V, I R0 {ohmic} V");
+/// let ah = pack.params().cell_capacity_ah * pack.cells_parallel();
+/// let dsoc = 100.0 * i * dt / (3600.0 * ah);
+/// assert!((soc0 - pack.soc_pct() - dsoc).abs() < 1e-9);
 /// ```
 ///
 /// Initial state (B7): SOC `initial_soc_pct`, branch voltages 0, cell temperature
@@ -88,6 +103,9 @@ fn table_err(path: &str) -> impl Fn(plant_core::TableError) -> ParamError + '_ {
 }
 
 impl Pack {
+    /// The registered component kind of the pack.
+    pub const KIND: &'static str = "ess.thevenin";
+
     /// A pack from validated parameters (validation is repeated here).
     pub fn new(params: EssParams) -> Result<Self, ParamError> {
         params.validate()?;
@@ -373,92 +391,3 @@ pub struct PowerSolution {
     /// The demanded power exceeded the pack's maximum: `current_a` is the vertex current.
     pub limited: bool,
 }
-
-mod ports {
-    plant_core::ports! {
-        inputs {
-            /// Pack current, A, positive discharging.
-            current: Current = 0.0;
-            /// Ambient temperature, K.
-            ambient_temp: Temperature = 298.15, optional;
-        }
-        outputs {
-            /// Pack terminal voltage Ns (OCV - i R0 - V1 - V2), V.
-            voltage: Voltage = 0.0 => [current];
-            /// State of charge, % (0..100).
-            soc: Percent = 0.0 => [];
-            /// Cell (pack) temperature, K.
-            cell_temp: Temperature = 298.15 => [];
-            /// Zero-current pack voltage Ns (OCV - V1 - V2), V.
-            ocv_voltage: Voltage = 0.0 => [];
-            /// Pack open-circuit voltage Ns OCV(SOC), V.
-            ocv: Voltage = 0.0 => [];
-            /// Pack heat Q of B5/B6, W (positive heating the pack).
-            heat: Power = 0.0 => [current];
-            /// HV isolation resistance, ohm.
-            insulation_resistance: Resistance = 5.0e6 => [];
-        }
-    }
-}
-
-impl Component for Pack {
-    fn kind(&self) -> &'static str {
-        "ess.thevenin"
-    }
-    fn input_ports(&self) -> Vec<InputPort> {
-        ports::input_ports()
-    }
-    fn output_ports(&self) -> Vec<OutputPort> {
-        ports::output_ports()
-    }
-    fn outputs(&self, _ctx: &StepCtx, u: Inputs<'_>, y: Outputs<'_>) {
-        let u = u.fixed::<{ ports::input::COUNT }>();
-        let mut y = y.fixed::<{ ports::output::COUNT }>();
-        let i = u.get(ports::input::current);
-        y.set(ports::output::voltage, self.terminal_voltage(i));
-        y.set(ports::output::soc, self.soc_pct());
-        y.set(ports::output::cell_temp, self.cell_temp_k());
-        y.set(ports::output::ocv_voltage, self.ocv_voltage());
-        y.set(ports::output::ocv, self.ocv());
-        y.set(ports::output::heat, self.heat(i));
-        y.set(
-            ports::output::insulation_resistance,
-            self.params.insulation_resistance_ohm,
-        );
-    }
-    fn state_outputs(&self, _ctx: &StepCtx, _u: Inputs<'_>, y: Outputs<'_>) {
-        let mut y = y.fixed::<{ ports::output::COUNT }>();
-        y.set(ports::output::soc, self.soc_pct());
-        y.set(ports::output::cell_temp, self.cell_temp_k());
-        y.set(ports::output::ocv_voltage, self.ocv_voltage());
-        y.set(ports::output::ocv, self.ocv());
-        y.set(
-            ports::output::insulation_resistance,
-            self.params.insulation_resistance_ohm,
-        );
-    }
-    fn update(&mut self, ctx: &StepCtx, u: Inputs<'_>) {
-        let u = u.fixed::<{ ports::input::COUNT }>();
-        self.step(
-            ctx.dt,
-            u.get(ports::input::current),
-            u.get(ports::input::ambient_temp),
-        );
-    }
-    fn clone_box(&self) -> Box<dyn Component> {
-        Box::new(self.clone())
-    }
-}
-
-fn build_thevenin(
-    _ctx: &plant_core::BuildCtx<'_>,
-    params: &serde_json::Value,
-) -> Result<Box<dyn Component>, ParamError> {
-    Ok(Box::new(Pack::from_json(params)?))
-}
-
-plant_core::register_component!(
-    "ess.thevenin",
-    "Thevenin 1-RC / 2-RC cell model scaled to a pack, coulomb counting, lumped thermal model",
-    build_thevenin
-);

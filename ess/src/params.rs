@@ -8,11 +8,12 @@ use plant_core::params::{
     check_efficiency, check_finite, check_non_negative, check_positive, check_range,
 };
 use plant_core::{ParamError, Table1D, Table2D};
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 
 /// Which equivalent circuit the pack uses (SPEC 3.9: chosen by the run's configuration, not by
-/// the presence of `dual_polarization`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+/// the presence of `dual_polarization`), and which one identification writes. JSON `"rc1"` /
+/// `"rc2"`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 pub enum ModelKind {
     /// Thevenin 1-RC, equations B2-B3 (the reference). JSON `"rc1"`.
     #[default]
@@ -31,15 +32,23 @@ impl ModelKind {
             ModelKind::Rc2 => 2,
         }
     }
+
+    /// The JSON name of the model (`"rc1"`, `"rc2"`): the `model` key of `ess.json`.
+    pub fn key(self) -> &'static str {
+        match self {
+            ModelKind::Rc1 => "rc1",
+            ModelKind::Rc2 => "rc2",
+        }
+    }
 }
 
 /// `ess.json` `dual_polarization`: the two-branch tables of the 2-RC model (B6), each over
 /// (SOC %, cell temperature degC).
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct DualPolarizationParams {
     /// Human text (not used).
-    #[serde(default)]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub description: Option<String>,
     /// Fast-branch resistance R1, ohm (per cell).
     pub r1: Table2D,
@@ -52,7 +61,7 @@ pub struct DualPolarizationParams {
 }
 
 /// `ess.json` `thermal`: lumped thermal model of B5.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ThermalParams {
     /// Lumped thermal mass m, kg (> 0).
@@ -77,7 +86,7 @@ pub struct ThermalParams {
 ///   and `high` at 100 %;
 /// - `heat_capacity_scale`: m cp -> `heat_capacity_scale * m cp` (B5);
 /// - `heat_transfer_scale`: hA -> `heat_transfer_scale * hA` (B5).
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct EssExt {
     /// Factor on R0, - (> 0).
@@ -116,6 +125,11 @@ impl Default for EssExt {
 }
 
 impl EssExt {
+    /// True when every field has its neutral value (the model without extensions).
+    pub fn is_neutral(&self) -> bool {
+        *self == EssExt::default()
+    }
+
     /// Checks every field (`ext.<field>` paths).
     pub fn validate(&self) -> Result<(), ParamError> {
         check_positive("ext.r0_scale", self.r0_scale)?;
@@ -134,11 +148,11 @@ impl EssExt {
 ///
 /// Deserialize with [`plant_core::params::from_value`] (names the failing path), then
 /// [`EssParams::validate`] (done by [`crate::Pack::new`]).
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct EssParams {
     /// Human text (not used).
-    #[serde(default)]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub description: Option<String>,
     /// Ns, cells in series (>= 1), B4-B5.
     pub cells_series: u32,
@@ -158,7 +172,7 @@ pub struct EssParams {
     /// 1-RC polarisation capacitance C1 over (SOC %, degC), F (> 0).
     pub c1: Table2D,
     /// 2-RC tables (B6); required only with `model: "rc2"`.
-    #[serde(default)]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub dual_polarization: Option<DualPolarizationParams>,
     /// Lumped thermal model (B5).
     pub thermal: ThermalParams,
@@ -181,10 +195,14 @@ pub struct EssParams {
     #[serde(default)]
     pub model: ModelKind,
     /// Initial cell temperature, degC; overrides the ambient rule of B7 (benches).
-    #[serde(default, rename = "initial_temp_degC")]
+    #[serde(
+        default,
+        rename = "initial_temp_degC",
+        skip_serializing_if = "Option::is_none"
+    )]
     pub initial_temp_degc: Option<f64>,
-    /// Model extensions (all neutral by default).
-    #[serde(default)]
+    /// Model extensions (all neutral by default; not written when neutral).
+    #[serde(default, skip_serializing_if = "EssExt::is_neutral")]
     pub ext: EssExt,
 }
 
@@ -295,31 +313,38 @@ impl EssParams {
 }
 
 /// `accessories.json` (SPEC 3.11, A1) plus the `ext` object of `ess.accessory`.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct AccessoryParams {
     /// Human text (not used).
-    #[serde(default)]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub description: Option<String>,
     /// Nominal HV-side current drawn while enabled, A (>= 0, positive = drawn from the bus).
     #[serde(rename = "hv_current_A")]
     pub hv_current_a: f64,
     /// DC-DC efficiency, in (0, 1]; accepted and checked but not used (load given on the HV side).
-    #[serde(default)]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub dcdc_efficiency: Option<f64>,
-    /// Extensions.
-    #[serde(default)]
+    /// Model extensions of `ess.accessory` (neutral by default; not written when neutral).
+    #[serde(default, skip_serializing_if = "AccessoryExt::is_neutral")]
     pub ext: AccessoryExt,
 }
 
 /// Extensions of `ess.accessory`.
-#[derive(Debug, Clone, PartialEq, Default, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct AccessoryExt {
     /// Extra electrical load on the HV bus, W (`accessory.load`): adds `extra_power_W / V_bus`
     /// to the current while enabled and `V_bus > 1 V`. Default 0.
     #[serde(rename = "extra_power_W")]
     pub extra_power_w: f64,
+}
+
+impl AccessoryExt {
+    /// True when every field has its neutral value (no extra load).
+    pub fn is_neutral(&self) -> bool {
+        *self == AccessoryExt::default()
+    }
 }
 
 impl AccessoryParams {

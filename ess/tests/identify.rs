@@ -414,8 +414,8 @@ fn panasonic_25c_plausible_and_valid_format() {
 fn panasonic_25c_rc1_fits_pulse_and_relaxation() {
     // The 1-RC (R0, R1, tau1 fitted on each 10 s pulse and its 600 s relaxation) must follow
     // the slow polarisation as well as the pulse: the per-pulse RMSE stays a few mV above
-    // 20 % SOC (with R0 fixed at the 0.1 s edge it was 8-12 mV), R0 exceeds the edge value
-    // (it takes the sub-second charge-transfer part) and tau1 lies in the 10-100 s range.
+    // 20 % SOC, R0 exceeds the edge value (it takes the sub-second charge-transfer part) and
+    // tau1 lies in the 10-100 s range.
     let hppc = read("pan18650pf_25C_hppc.csv.gz");
     let c20 = read("pan18650pf_25C_c20_ocv.csv");
     let id = identify(&[hppc], Some(&c20), &IdentifyOptions::default()).unwrap();
