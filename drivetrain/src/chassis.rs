@@ -30,11 +30,13 @@
 //! C7 and the standstill rule; the `chassis.mass` extension).
 
 use plant_core::params::{check_finite, check_non_negative, check_positive};
-use plant_core::{Component, InputPort, Inputs, OutputPort, Outputs, ParamError, StepCtx};
-use serde::Deserialize;
+use plant_core::ParamError;
+use serde::{Deserialize, Serialize};
+
+pub mod component;
 
 /// Model extensions of the chassis (all neutral by default).
-#[derive(Debug, Clone, Default, PartialEq, Deserialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ChassisExt {
     /// Extra constant road load A for v > 0, N.
@@ -51,12 +53,19 @@ pub struct ChassisExt {
     pub extra_mass_kg: f64,
 }
 
+impl ChassisExt {
+    /// True when every field has its neutral value (the model without extensions).
+    pub fn is_neutral(&self) -> bool {
+        *self == ChassisExt::default()
+    }
+}
+
 /// `chassis.json` (SPEC 3.2), keys as in the file.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ChassisParams {
     /// Human text (not used).
-    #[serde(default)]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub description: Option<String>,
     /// Test mass m (C4, C5, C7), kg.
     pub mass_kg: f64,
@@ -80,8 +89,8 @@ pub struct ChassisParams {
     /// Friction brake torque at 100 % pedal, total (C6), Nm.
     #[serde(rename = "brake_torque_max_Nm")]
     pub brake_torque_max_nm: f64,
-    /// Model extensions (neutral by default).
-    #[serde(default)]
+    /// Model extensions (neutral by default; not written when neutral).
+    #[serde(default, skip_serializing_if = "ChassisExt::is_neutral")]
     pub ext: ChassisExt,
 }
 
@@ -131,49 +140,30 @@ impl ChassisParams {
     }
 }
 
-mod ports {
-    plant_core::ports! {
-        inputs {
-            /// Axle torque T_axle (D4), Nm, positive driving.
-            axle_torque: Torque = 0.0;
-            /// Friction brake torque, wheel total (H9), Nm, >= 0.
-            brake_torque: Torque = 0.0, optional;
-            /// Brake pedal, %: adds brake_torque_max * pedal / 100 (benches without an HSC).
-            brake_pedal: Percent = 0.0, optional;
-            /// Driveline inertia reflected at the axle, kg m2.
-            drive_inertia: Inertia = 0.0, optional;
-            /// Road grade, %, positive uphill.
-            road_grade: Percent = 0.0, optional;
-            /// Ambient temperature, K.
-            ambient_temp: Temperature = 298.15, optional;
-            /// Ambient pressure, Pa.
-            ambient_pressure: Pressure = 101325.0, optional;
-            /// Extra force opposing forward motion, N (negative pushes).
-            extra_force: Force = 0.0, optional;
-        }
-        outputs {
-            /// Vehicle speed v (state), m/s, >= 0.
-            vehicle_speed: Velocity = 0.0 => [];
-            /// Wheel speed v / r (C8), rad/s.
-            wheel_speed: AngularVelocity = 0.0 => [];
-            /// Distance travelled (state), m.
-            distance: Length = 0.0 => [];
-            /// dv/dt of this step (C7 with the standstill rule), m/s2.
-            acceleration: Acceleration = 0.0 => [axle_torque, brake_torque, brake_pedal, drive_inertia, road_grade, ambient_temp, ambient_pressure, extra_force];
-            /// F_aero v, W (>= 0).
-            aero_power: Power = 0.0 => [axle_torque, brake_torque, brake_pedal, drive_inertia, road_grade, ambient_temp, ambient_pressure, extra_force];
-            /// (F_rr + road-load extension + extra_force) v, W (> 0 taking energy).
-            rolling_power: Power = 0.0 => [axle_torque, brake_torque, brake_pedal, drive_inertia, road_grade, ambient_temp, ambient_pressure, extra_force];
-            /// F_grade v, W (> 0 uphill).
-            grade_power: Power = 0.0 => [axle_torque, brake_torque, brake_pedal, drive_inertia, road_grade, ambient_temp, ambient_pressure, extra_force];
-            /// T_brake v / r, W (>= 0).
-            brake_power: Power = 0.0 => [axle_torque, brake_torque, brake_pedal, drive_inertia, road_grade, ambient_temp, ambient_pressure, extra_force];
-        }
-    }
-}
-pub use ports::{input, output};
+pub use component::{input, output};
 
 /// The road and the vehicle body: forces, brakes and the speed/distance states.
+///
+/// Embedded without the assembly, from the reference parameters: with no axle torque and no
+/// brake on a flat road the vehicle decelerates by road load over equivalent mass, and it
+/// coasts down.
+///
+/// ```
+/// use plant_drivetrain::{Chassis, ChassisInputs, ChassisParams};
+/// let text = include_str!("../../data/reference/wsu_p2/chassis.json");
+/// let p = ChassisParams::from_json(&serde_json::from_str(text).unwrap()).unwrap();
+/// let mut ch = Chassis::new(&p).unwrap();
+/// ch.set_speed(25.0); // m/s
+/// let u = ChassisInputs::default(); // no torque, no brake, flat road, 25 degC, 101.325 kPa
+/// let rho = ch.air_density(u.ambient_temp_k, u.ambient_pressure_pa);
+/// let a = ch.forces(25.0, &u).acceleration;
+/// assert!((a + ch.road_load(25.0, rho) / ch.m_eq(0.0)).abs() < 1e-9);
+/// for _ in 0..1000 {
+///     ch.step(0.01, &u); // 10 s
+/// }
+/// assert!(ch.speed() < 25.0 + 10.0 * a / 2.0 && ch.speed() > 25.0 + 10.0 * a * 1.5);
+/// assert!(ch.distance() > 200.0 && ch.distance() < 250.0);
+/// ```
 #[derive(Debug, Clone, PartialEq)]
 pub struct Chassis {
     mass: f64,
@@ -246,6 +236,9 @@ pub struct ChassisForces {
 }
 
 impl Chassis {
+    /// The registered component kind of the chassis.
+    pub const KIND: &'static str = "drivetrain.chassis";
+
     /// A chassis at rest from validated parameters.
     pub fn new(p: &ChassisParams) -> Result<Self, ParamError> {
         p.validate()?;
@@ -364,69 +357,4 @@ impl Chassis {
         self.v = (self.v + f.acceleration * dt).max(0.0);
         f
     }
-
-    fn inputs(u: &plant_core::FixedInputs<'_, { input::COUNT }>) -> ChassisInputs {
-        ChassisInputs {
-            axle_torque: u.get(input::axle_torque),
-            brake_torque: u.get(input::brake_torque),
-            brake_pedal: u.get(input::brake_pedal),
-            drive_inertia: u.get(input::drive_inertia),
-            road_grade_pct: u.get(input::road_grade),
-            ambient_temp_k: u.get(input::ambient_temp),
-            ambient_pressure_pa: u.get(input::ambient_pressure),
-            extra_force: u.get(input::extra_force),
-        }
-    }
 }
-
-impl Component for Chassis {
-    fn kind(&self) -> &'static str {
-        "drivetrain.chassis"
-    }
-    fn input_ports(&self) -> Vec<InputPort> {
-        ports::input_ports()
-    }
-    fn output_ports(&self) -> Vec<OutputPort> {
-        ports::output_ports()
-    }
-    fn outputs(&self, _ctx: &StepCtx, u: Inputs<'_>, y: Outputs<'_>) {
-        let u = u.fixed::<{ input::COUNT }>();
-        let mut y = y.fixed::<{ output::COUNT }>();
-        let f = self.forces(self.v, &Self::inputs(&u));
-        let v = self.v;
-        y.set(output::vehicle_speed, v);
-        y.set(output::wheel_speed, v / self.radius);
-        y.set(output::distance, self.distance);
-        y.set(output::acceleration, f.acceleration);
-        y.set(output::aero_power, f.aero * v);
-        y.set(output::rolling_power, f.rolling * v);
-        y.set(output::grade_power, f.grade * v);
-        y.set(output::brake_power, f.brake_torque * v / self.radius);
-    }
-    fn state_outputs(&self, _ctx: &StepCtx, _u: Inputs<'_>, y: Outputs<'_>) {
-        let mut y = y.fixed::<{ output::COUNT }>();
-        y.set(output::vehicle_speed, self.v);
-        y.set(output::wheel_speed, self.v / self.radius);
-        y.set(output::distance, self.distance);
-    }
-    fn update(&mut self, ctx: &StepCtx, u: Inputs<'_>) {
-        let u = u.fixed::<{ input::COUNT }>();
-        self.step(ctx.dt, &Self::inputs(&u));
-    }
-    fn clone_box(&self) -> Box<dyn Component> {
-        Box::new(self.clone())
-    }
-}
-
-fn build(
-    _ctx: &plant_core::BuildCtx<'_>,
-    params: &serde_json::Value,
-) -> Result<Box<dyn Component>, ParamError> {
-    let p = ChassisParams::from_json(params)?;
-    Ok(Box::new(Chassis::new(&p)?))
-}
-plant_core::register_component!(
-    "drivetrain.chassis",
-    "Road load, friction brakes and longitudinal dynamics with the standstill rule (C1-C8)",
-    build
-);

@@ -2,12 +2,12 @@
 
 use plant_core::params::{check_efficiency, check_finite, check_non_negative, check_positive};
 use plant_core::ParamError;
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 
 use crate::transmission::NUM_GEARS;
 
 /// Split of the shaft inertia (information; the generator asserts the sum).
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ShaftInertiaBreakdown {
     /// Engine crank and flywheel share, kg m2.
@@ -18,7 +18,7 @@ pub struct ShaftInertiaBreakdown {
 
 /// The `driveline.spin_loss` extension: added to the spin-loss coefficients of (D2).
 /// Neutral (0, 0) by default. Only `drivetrain.transmission` uses it.
-#[derive(Debug, Clone, Default, PartialEq, Deserialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct DrivelineExt {
     /// Added to the constant spin loss `a`, Nm.
@@ -29,12 +29,19 @@ pub struct DrivelineExt {
     pub spin_loss_b_nm_s_per_rad: f64,
 }
 
+impl DrivelineExt {
+    /// True when every field has its neutral value (the model without extensions).
+    pub fn is_neutral(&self) -> bool {
+        *self == DrivelineExt::default()
+    }
+}
+
 /// `driveline.json` (SPEC 3.3), keys as in the file.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct DrivelineParams {
     /// Human text (not used).
-    #[serde(default)]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub description: Option<String>,
     /// `i_g` for gears 1..8 (D1, D3, C7), -.
     pub gear_ratios: Vec<f64>,
@@ -57,10 +64,10 @@ pub struct DrivelineParams {
     /// Engine + rotor + pump shaft `J_shaft` (T5, C7), kg m2.
     pub shaft_inertia_kg_m2: f64,
     /// Split of `J_shaft` (information).
-    #[serde(default)]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub shaft_inertia_breakdown_kg_m2: Option<ShaftInertiaBreakdown>,
-    /// Model extensions (neutral by default).
-    #[serde(default)]
+    /// Model extensions (neutral by default; not written when neutral).
+    #[serde(default, skip_serializing_if = "DrivelineExt::is_neutral")]
     pub ext: DrivelineExt,
 }
 

@@ -14,6 +14,11 @@
 //! | `drivetrain.final_drive` | [`FinalDrive`]: final drive and differential (D4) | `driveline.json` |
 //! | `drivetrain.chassis` | [`Chassis`]: road load, brakes, longitudinal dynamics (C1-C8) | `chassis.json` |
 //!
+//! Each model is a plain type with a direct API (`Chassis::step`, `TorqueConverter::step`,
+//! `Transmission::evaluate`, `FinalDrive::axle_torque`); its `component` module holds the
+//! ports and the thin [`plant_core::Component`] wrapper, and the model's `KIND` constant names
+//! the registered kind.
+//!
 //! Sign conventions: torques are positive when they drive the vehicle forward (shaft to
 //! wheels); speeds are never negative (forward driving only); a `loss_power` or a road-load
 //! power is positive when it takes energy from the vehicle.
@@ -28,7 +33,8 @@ pub use chassis::{Chassis, ChassisExt, ChassisForces, ChassisInputs, ChassisPara
 pub use driveline::{DrivelineExt, DrivelineParams};
 pub use final_drive::FinalDrive;
 pub use torque_converter::{
-    ConverterTorques, LockupParams, TorqueConverter, TorqueConverterParams,
+    ConverterInputs, ConverterStep, ConverterTorques, LockupParams, TorqueConverter,
+    TorqueConverterParams,
 };
 pub use transmission::{Transmission, TransmissionOutput, NUM_GEARS};
 
@@ -39,19 +45,19 @@ pub(crate) const RPM_TO_RAD_S: f64 = std::f64::consts::PI / 30.0;
 // `plant_core::extension`); the equations are in the components' `ext` parameters.
 plant_core::register_extension!(plant_core::Extension {
     id: "driveline.spin_loss",
-    kind: "drivetrain.transmission",
+    kind: Transmission::KIND,
     cause: "The transmission loses more torque than modelled, growing with speed (a + b w: a modified or different gearbox, cold oil).",
     params: &[plant_core::ExtParam { key: "spin_loss_a_Nm", unit: "Nm", lo: -5.0, hi: 60.0, neutral: 0.0 }, plant_core::ExtParam { key: "spin_loss_b_Nm_s_per_rad", unit: "Nm s/rad", lo: -0.05, hi: 0.5, neutral: 0.0 }],
 });
 plant_core::register_extension!(plant_core::Extension {
     id: "chassis.road_load",
-    kind: "drivetrain.chassis",
+    kind: Chassis::KIND,
     cause: "An extra road-load force A + B v + C v^2 acts on the vehicle (tyres, dragging brakes, aerodynamics, a roof box).",
     params: &[plant_core::ExtParam { key: "road_load_a_N", unit: "N", lo: -300.0, hi: 800.0, neutral: 0.0 }, plant_core::ExtParam { key: "road_load_b_N_s_per_m", unit: "N s/m", lo: -20.0, hi: 40.0, neutral: 0.0 }, plant_core::ExtParam { key: "road_load_c_N_s2_per_m2", unit: "N s2/m2", lo: -0.5, hi: 1.0, neutral: 0.0 }],
 });
 plant_core::register_extension!(plant_core::Extension {
     id: "chassis.mass",
-    kind: "drivetrain.chassis",
+    kind: Chassis::KIND,
     cause:
         "The vehicle is heavier or lighter than modelled (payload, passengers, a different build).",
     params: &[plant_core::ExtParam {

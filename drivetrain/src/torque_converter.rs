@@ -25,14 +25,16 @@
 //! `locked` says, and the shaft follows (T5) with its own torques only.
 
 use plant_core::params::{check_non_negative, check_range};
-use plant_core::{Component, InputPort, Inputs, OutputPort, Outputs, ParamError, StepCtx, Table1D};
-use serde::Deserialize;
+use plant_core::{ParamError, Table1D};
+use serde::{Deserialize, Serialize};
 
 use crate::driveline::DrivelineParams;
 use crate::RPM_TO_RAD_S;
 
+pub mod component;
+
 /// `lockup` object of `torque_converter.json` (T6, T7).
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct LockupParams {
     /// Lowest gear in which the clutch may lock (T7), -.
@@ -88,11 +90,11 @@ impl LockupParams {
 }
 
 /// `torque_converter.json` (SPEC 3.4).
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct TorqueConverterParams {
     /// Human text (not used).
-    #[serde(default)]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub description: Option<String>,
     /// TR(SR) (T2), speed ratio -> -.
     pub torque_ratio: Table1D,
@@ -131,37 +133,7 @@ struct BuildParams {
     driveline: serde_json::Value,
 }
 
-mod ports {
-    plant_core::ports! {
-        inputs {
-            /// Engine torque T_eng on the shaft (E7/E9), Nm, positive driving (0 at rest).
-            engine_torque: Torque = 0.0;
-            /// Motor torque T_mot on the shaft (M1), Nm, positive motoring.
-            motor_torque: Torque = 0.0;
-            /// Static friction limit T_f(0) >= 0 holding the shaft at rest (E9), Nm.
-            engine_friction: Torque = 0.0;
-            /// Turbine (transmission input) speed w_t, rad/s.
-            turbine_speed: AngularVelocity = 0.0;
-            /// Ratio i_g engaged in this step (from the transmission; 0 = neutral), -.
-            gear_ratio: Dimensionless = 1.0;
-            /// Lock-up clutch locked (TCM, T7), flag (ignored in neutral).
-            locked: Flag = 0.0;
-        }
-        outputs {
-            /// Shaft (pump = engine = motor) speed w_p, rad/s (= w_t when locked).
-            shaft_speed: AngularVelocity = 0.0 => [turbine_speed, locked, gear_ratio];
-            /// Torque into the transmission T_t (T2/T3 open, T_eng + T_mot locked), Nm.
-            turbine_torque: Torque = 0.0 => [engine_torque, motor_torque, engine_friction, turbine_speed, gear_ratio, locked];
-            /// J_shaft when locked (at the turbine), 0 when open or in neutral, kg m2.
-            reflected_inertia: Inertia = 0.0 => [locked, gear_ratio];
-            /// Torque taken from the shaft T_p (T2/T3 open; T_eng + T_mot locked), Nm.
-            pump_torque: Torque = 0.0 => [engine_torque, motor_torque, turbine_speed, gear_ratio, locked];
-            /// Converter loss T_p w_p - T_t w_t when open, 0 locked, W (>= 0).
-            loss_power: Power = 0.0 => [engine_torque, motor_torque, turbine_speed, gear_ratio, locked];
-        }
-    }
-}
-pub use ports::{input, output};
+pub use component::{input, output};
 
 /// The K-factor converter, the lock-up clutch and the shaft speed state.
 #[derive(Debug, Clone, PartialEq)]
@@ -187,7 +159,36 @@ pub struct ConverterTorques {
     pub turbine: f64,
 }
 
+/// Inputs of one converter step (the component's input ports).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct ConverterInputs {
+    /// Shaft drive torque `T_eng + T_mot`, Nm.
+    pub drive_torque: f64,
+    /// Static friction limit T_f(0) >= 0 holding the shaft at rest (E9), Nm.
+    pub static_friction: f64,
+    /// Turbine speed w_t, rad/s.
+    pub turbine_speed: f64,
+    /// Ratio i_g engaged in this step (<= 0: neutral), -.
+    pub ratio: f64,
+    /// Lock-up clutch commanded locked (T7).
+    pub locked: bool,
+}
+
+/// What one converter step delivers (the values of `t_k`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ConverterStep {
+    /// Shaft speed w_p, rad/s.
+    pub shaft_speed: f64,
+    /// Turbine torque T_t into the transmission, Nm.
+    pub turbine_torque: f64,
+    /// Pump torque T_p taken from the shaft, Nm.
+    pub pump_torque: f64,
+}
+
 impl TorqueConverter {
+    /// The registered component kind of the converter.
+    pub const KIND: &'static str = "drivetrain.torque_converter";
+
     /// A converter from its file and the shaft inertia of `driveline.json`; starts at rest,
     /// open (SPEC 2).
     pub fn new(
@@ -312,107 +313,38 @@ impl TorqueConverter {
         }
     }
 
-    /// One step (plain API): returns this step's `(shaft_speed, turbine_torque, pump_torque)`
-    /// and advances the state by `dt` s. `drive` = T_eng + T_mot, Nm.
-    pub fn step(
-        &mut self,
-        dt: f64,
-        drive: f64,
-        static_friction: f64,
-        turbine_speed: f64,
-        ratio: f64,
-        locked: bool,
-    ) -> (f64, f64, f64) {
-        let w_p = self.shaft_speed(locked, turbine_speed, ratio);
-        let t = self.open_torques(w_p, turbine_speed, ratio);
-        let (t_t, t_p) = if locked && ratio > 0.0 {
-            (drive, drive)
+    /// One step (plain API): returns this step's shaft speed and torques, and advances the
+    /// state by `dt` s.
+    pub fn step(&mut self, dt: f64, u: &ConverterInputs) -> ConverterStep {
+        let w_p = self.shaft_speed(u.locked, u.turbine_speed, u.ratio);
+        let t = self.open_torques(w_p, u.turbine_speed, u.ratio);
+        let (t_t, t_p) = if u.locked && u.ratio > 0.0 {
+            (u.drive_torque, u.drive_torque)
         } else {
             (t.turbine, t.pump)
         };
-        self.advance(dt, drive, static_friction, turbine_speed, ratio, locked);
-        (w_p, t_t, t_p)
+        self.advance(dt, u);
+        ConverterStep {
+            shaft_speed: w_p,
+            turbine_torque: t_t,
+            pump_torque: t_p,
+        }
     }
 
-    fn advance(
-        &mut self,
-        dt: f64,
-        drive: f64,
-        static_friction: f64,
-        turbine_speed: f64,
-        ratio: f64,
-        locked: bool,
-    ) {
+    /// Advances the shaft state and the clutch memory by `dt` s with the inputs of the step:
+    /// `w_p = w_t` while locked (T6), else forward Euler of (T5) with static friction at rest.
+    pub fn advance(&mut self, dt: f64, u: &ConverterInputs) {
+        let (turbine_speed, ratio, locked) = (u.turbine_speed, u.ratio, u.locked);
         let w_p = self.shaft_speed(locked, turbine_speed, ratio);
         let neutral = ratio <= 0.0;
         if locked && !neutral {
             self.w_p = w_p;
         } else {
             let t_p = self.open_torques(w_p, turbine_speed, ratio).pump;
-            let net = Self::net_shaft_torque(w_p, drive, t_p, static_friction);
+            let net = Self::net_shaft_torque(w_p, u.drive_torque, t_p, u.static_friction);
             self.w_p = (w_p + dt * net / self.shaft_inertia).max(0.0);
         }
         self.was_locked = locked && !neutral;
         self.ratio_prev = ratio;
     }
 }
-
-impl Component for TorqueConverter {
-    fn kind(&self) -> &'static str {
-        "drivetrain.torque_converter"
-    }
-    fn input_ports(&self) -> Vec<InputPort> {
-        ports::input_ports()
-    }
-    fn output_ports(&self) -> Vec<OutputPort> {
-        ports::output_ports()
-    }
-    fn outputs(&self, _ctx: &StepCtx, u: Inputs<'_>, y: Outputs<'_>) {
-        let u = u.fixed::<{ input::COUNT }>();
-        let mut y = y.fixed::<{ output::COUNT }>();
-        let ratio = u.get(input::gear_ratio);
-        let locked = u.flag(input::locked) && ratio > 0.0;
-        let w_t = u.get(input::turbine_speed);
-        let w_p = self.shaft_speed(locked, w_t, ratio);
-        let drive = u.get(input::engine_torque) + u.get(input::motor_torque);
-        y.set(output::shaft_speed, w_p);
-        if locked {
-            y.set(output::turbine_torque, drive);
-            y.set(output::pump_torque, drive);
-            y.set(output::reflected_inertia, self.shaft_inertia);
-            y.set(output::loss_power, 0.0);
-        } else {
-            let t = self.open_torques(w_p, w_t, ratio);
-            y.set(output::turbine_torque, t.turbine);
-            y.set(output::pump_torque, t.pump);
-            y.set(output::reflected_inertia, 0.0);
-            y.set(output::loss_power, t.pump * w_p - t.turbine * w_t);
-        }
-    }
-    fn update(&mut self, ctx: &StepCtx, u: Inputs<'_>) {
-        let u = u.fixed::<{ input::COUNT }>();
-        self.advance(
-            ctx.dt,
-            u.get(input::engine_torque) + u.get(input::motor_torque),
-            u.get(input::engine_friction),
-            u.get(input::turbine_speed),
-            u.get(input::gear_ratio),
-            u.flag(input::locked),
-        );
-    }
-    fn clone_box(&self) -> Box<dyn Component> {
-        Box::new(self.clone())
-    }
-}
-
-fn build(
-    _ctx: &plant_core::BuildCtx<'_>,
-    params: &serde_json::Value,
-) -> Result<Box<dyn Component>, ParamError> {
-    Ok(Box::new(TorqueConverter::from_json(params)?))
-}
-plant_core::register_component!(
-    "drivetrain.torque_converter",
-    "K-factor torque converter with lock-up clutch and the engine/motor shaft state (T1-T6)",
-    build
-);

@@ -3,8 +3,8 @@
 
 use plant_core::{BuildCtx, Component, Inputs, Outputs, StepCtx};
 use plant_drivetrain::{
-    Chassis, ChassisInputs, ChassisParams, DrivelineParams, FinalDrive, TorqueConverter,
-    TorqueConverterParams, Transmission,
+    Chassis, ChassisInputs, ChassisParams, ConverterInputs, DrivelineParams, FinalDrive,
+    TorqueConverter, TorqueConverterParams, Transmission,
 };
 use proptest::prelude::*;
 use serde_json::Value;
@@ -316,29 +316,89 @@ fn converter_static_friction_lockup_and_release() {
     let t_f0 = heywood_friction(0.0);
     assert!((t_f0 - 18.40).abs() < 0.01, "{t_f0}");
     for _ in 0..10 {
-        let (w, _, _) = tc.step(DT, 15.0, t_f0, 0.0, 4.62, false);
+        let w = tc
+            .step(
+                DT,
+                &ConverterInputs {
+                    drive_torque: 15.0,
+                    static_friction: t_f0,
+                    turbine_speed: 0.0,
+                    ratio: 4.62,
+                    locked: false,
+                },
+            )
+            .shaft_speed;
         assert_eq!(w, 0.0);
     }
     assert_eq!(tc.shaft_speed_state(), 0.0);
     // Above it the excess accelerates the shaft.
-    tc.step(DT, 30.0, t_f0, 0.0, 4.62, false);
+    tc.step(
+        DT,
+        &ConverterInputs {
+            drive_torque: 30.0,
+            static_friction: t_f0,
+            turbine_speed: 0.0,
+            ratio: 4.62,
+            locked: false,
+        },
+    );
     assert!((tc.shaft_speed_state() - (30.0 - t_f0) / 0.25 * DT).abs() < 1e-12);
     // Open, turning: T5 without friction term.
     let w0 = tc.shaft_speed_state();
     let t_p = tc.torques(w0, 0.0).pump;
-    tc.step(DT, 30.0, t_f0, 0.0, 4.62, false);
+    tc.step(
+        DT,
+        &ConverterInputs {
+            drive_torque: 30.0,
+            static_friction: t_f0,
+            turbine_speed: 0.0,
+            ratio: 4.62,
+            locked: false,
+        },
+    );
     assert!((tc.shaft_speed_state() - (w0 + (30.0 - t_p) / 0.25 * DT)).abs() < 1e-12);
     // Engagement: w_p := w_t at once.
-    let (w, t_t, _) = tc.step(DT, 50.0, t_f0, 150.0, 1.66, true);
-    assert_eq!((w, t_t), (150.0, 50.0));
+    let st = tc.step(
+        DT,
+        &ConverterInputs {
+            drive_torque: 50.0,
+            static_friction: t_f0,
+            turbine_speed: 150.0,
+            ratio: 1.66,
+            locked: true,
+        },
+    );
+    assert_eq!((st.shaft_speed, st.turbine_torque), (150.0, 50.0));
     // Release with a ratio step 4th -> 5th: the turbine now turns 150 * 1.26 / 1.66 at the same
     // vehicle speed; w_p keeps the 4th-gear value.
     let w_t5 = 150.0 * 1.26 / 1.66;
-    let (w, _, _) = tc.step(DT, 0.0, t_f0, w_t5, 1.26, false);
+    let w = tc
+        .step(
+            DT,
+            &ConverterInputs {
+                drive_torque: 0.0,
+                static_friction: t_f0,
+                turbine_speed: w_t5,
+                ratio: 1.26,
+                locked: false,
+            },
+        )
+        .shaft_speed;
     assert!((w - 150.0).abs() < 1e-12, "{w}");
     // Open again: a ratio step leaves w_p unchanged.
     let w_before = tc.shaft_speed_state();
-    let (w, _, _) = tc.step(DT, 0.0, t_f0, w_t5 * 1.0 / 1.26, 1.0, false);
+    let w = tc
+        .step(
+            DT,
+            &ConverterInputs {
+                drive_torque: 0.0,
+                static_friction: t_f0,
+                turbine_speed: w_t5 * 1.0 / 1.26,
+                ratio: 1.0,
+                locked: false,
+            },
+        )
+        .shaft_speed;
     assert_eq!(w, w_before);
 }
 
