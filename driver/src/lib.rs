@@ -19,13 +19,33 @@
 //! it.
 //!
 //! The plain API is [`Driver::pedals`] (pure) and [`Driver::step`] (pedals, then the
-//! integrator update); the component wraps the same type.
+//! integrator update); [`component`] holds the ports and the thin [`plant_core::Component`]
+//! wrappers, and each model's `KIND` constant names its registered kind.
+//!
+//! Embedded without the assembly, from the reference parameters: the driver presses the
+//! accelerator when the vehicle is slower than the reference, brakes when it is faster, and
+//! holds the brake at standstill.
+//!
+//! ```
+//! use plant_driver::{Driver, DriverParams};
+//! let text = include_str!("../../data/reference/wsu_p2/driver.json");
+//! let p: DriverParams = serde_json::from_str(text).unwrap();
+//! let mut d = Driver::new(p).unwrap();
+//! let (accel, brake) = d.step(0.01, 20.0, 0.0, 18.0); // dt s, v_ref m/s, a_ref m/s2, v m/s
+//! assert!(accel > 0.0 && brake == 0.0);
+//! let (accel, brake) = d.pedals(20.0, 0.0, 23.0);
+//! assert!(accel == 0.0 && brake > 0.0);
+//! let (accel, brake) = d.pedals(0.0, 0.0, 0.0);
+//! assert_eq!((accel, brake), (0.0, d.params().stop_brake_pedal_pct));
+//! ```
 
 use plant_core::params::{check_finite, check_non_negative, check_positive, check_range};
-use plant_core::{
-    BuildCtx, Component, InputPort, Inputs, OutputPort, Outputs, ParamError, StepCtx,
-};
+use plant_core::ParamError;
 use serde::{Deserialize, Serialize};
+
+pub mod component;
+
+pub use component::{input, output};
 
 /// Parameters of the PI driver: the reference `driver.json` (SPEC 3.12).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -80,6 +100,9 @@ pub struct Driver {
 }
 
 impl Driver {
+    /// The registered component kind of the PI driver.
+    pub const KIND: &'static str = "driver.pi";
+
     /// A driver with validated parameters and the integrator at 0.
     pub fn new(p: DriverParams) -> Result<Self, ParamError> {
         p.validate()?;
@@ -191,75 +214,6 @@ impl Driver {
     }
 }
 
-mod ports {
-    plant_core::ports! {
-        inputs {
-            /// Cycle reference speed v_ref, m/s (linearly interpolated at t_k, R1).
-            speed_ref: Velocity = 0.0;
-            /// Cycle reference acceleration a_ref, m/s2 (slope of the segment starting at or before t_k, R1).
-            accel_ref: Acceleration = 0.0;
-            /// Vehicle speed v at t_k, m/s.
-            vehicle_speed: Velocity = 0.0;
-        }
-        outputs {
-            /// Accelerator pedal, % (0..100, R3).
-            accel_pedal: Percent = 0.0 => [speed_ref, accel_ref, vehicle_speed];
-            /// Brake pedal, % (0..100, R3).
-            brake_pedal: Percent = 0.0 => [speed_ref, accel_ref, vehicle_speed];
-        }
-    }
-}
-pub use ports::{input, output};
-
-impl Component for Driver {
-    fn kind(&self) -> &'static str {
-        "driver.pi"
-    }
-    fn input_ports(&self) -> Vec<InputPort> {
-        ports::input_ports()
-    }
-    fn output_ports(&self) -> Vec<OutputPort> {
-        ports::output_ports()
-    }
-    fn outputs(&self, _ctx: &StepCtx, u: Inputs<'_>, y: Outputs<'_>) {
-        let u = u.fixed::<{ input::COUNT }>();
-        let mut y = y.fixed::<{ output::COUNT }>();
-        let (a, b) = self.pedals(
-            u.get(input::speed_ref),
-            u.get(input::accel_ref),
-            u.get(input::vehicle_speed),
-        );
-        y.set(output::accel_pedal, a);
-        y.set(output::brake_pedal, b);
-    }
-    fn update(&mut self, ctx: &StepCtx, u: Inputs<'_>) {
-        let u = u.fixed::<{ input::COUNT }>();
-        Driver::update(
-            self,
-            ctx.dt,
-            u.get(input::speed_ref),
-            u.get(input::accel_ref),
-            u.get(input::vehicle_speed),
-        );
-    }
-    fn clone_box(&self) -> Box<dyn Component> {
-        Box::new(self.clone())
-    }
-}
-
-fn build(
-    _ctx: &BuildCtx<'_>,
-    params: &serde_json::Value,
-) -> Result<Box<dyn Component>, ParamError> {
-    let p: DriverParams = plant_core::params::from_value(params)?;
-    Ok(Box::new(Driver::new(p)?))
-}
-plant_core::register_component!(
-    "driver.pi",
-    "PI speed-tracking driver with cycle acceleration feed-forward (R1-R3)",
-    build
-);
-
 /// The PI driver of [`Driver`] tracking a measured speed on top of the measured pedals,
 /// registered as `driver.pedal_feedforward`: the bench driver for a log that has both the
 /// speed and the pedals its driver pressed.
@@ -285,7 +239,23 @@ pub struct PedalFeedforwardDriver {
     pi: Driver,
 }
 
+/// Inputs of one [`PedalFeedforwardDriver`] evaluation (the component's input ports).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct PedalInputs {
+    /// Measured speed v_ref, m/s.
+    pub speed_ref: f64,
+    /// Vehicle speed v at t_k, m/s.
+    pub vehicle_speed: f64,
+    /// Measured accelerator pedal, %.
+    pub accel_ff: f64,
+    /// Measured brake pedal, %.
+    pub brake_ff: f64,
+}
+
 impl PedalFeedforwardDriver {
+    /// The registered component kind of the pedal feed-forward driver.
+    pub const KIND: &'static str = "driver.pedal_feedforward";
+
     /// A driver with validated parameters (`kff_pct_per_m_per_s2` is not used) and I = 0.
     pub fn new(p: DriverParams) -> Result<Self, ParamError> {
         Ok(PedalFeedforwardDriver {
@@ -309,96 +279,32 @@ impl PedalFeedforwardDriver {
         }
     }
 
-    /// Pedals `(accel_pct, brake_pct)` for the measured speed `v_ref` (m/s), the vehicle
-    /// speed `v` (m/s) and the measured pedals (%). Pure.
+    /// Pedals `(accel_pct, brake_pct)` for the measured speed, the vehicle speed and the
+    /// measured pedals of `u`. Pure.
     #[inline]
-    pub fn pedals(&self, v_ref: f64, v: f64, accel_ff: f64, brake_ff: f64) -> (f64, f64) {
+    pub fn pedals(&self, u: &PedalInputs) -> (f64, f64) {
+        let (v_ref, v) = (u.speed_ref, u.vehicle_speed);
         if self.pi.at_standstill(v_ref, v) {
-            return (accel_ff.clamp(0.0, 100.0), brake_ff.clamp(0.0, 100.0));
+            return (u.accel_ff.clamp(0.0, 100.0), u.brake_ff.clamp(0.0, 100.0));
         }
-        let ff = self.feedforward(accel_ff, brake_ff);
+        let ff = self.feedforward(u.accel_ff, u.brake_ff);
         self.pi.split(self.pi.control_ff(ff, v_ref, v))
     }
 
-    /// Advances the integrator over `dt` seconds (conditional integration as R2, reset at
-    /// standstill).
+    /// Advances the integrator over `dt` seconds with the inputs `u` of the step
+    /// (conditional integration as R2, reset at standstill).
     #[inline]
-    pub fn update(&mut self, dt: f64, v_ref: f64, v: f64, accel_ff: f64, brake_ff: f64) {
-        let ff = self.feedforward(accel_ff, brake_ff);
-        self.pi.update_ff(dt, ff, v_ref, v);
+    pub fn update(&mut self, dt: f64, u: &PedalInputs) {
+        let ff = self.feedforward(u.accel_ff, u.brake_ff);
+        self.pi.update_ff(dt, ff, u.speed_ref, u.vehicle_speed);
     }
-}
 
-mod ff_ports {
-    plant_core::ports! {
-        inputs {
-            /// Measured speed v_ref, m/s (the log's `vehicle_speed`, linear).
-            speed_ref: Velocity = 0.0;
-            /// Vehicle speed v at t_k, m/s.
-            vehicle_speed: Velocity = 0.0;
-            /// Measured accelerator pedal, % (the log's `accel_pedal`, linear).
-            accel_ff: Percent = 0.0;
-            /// Measured brake pedal, % (the log's `brake_pedal`, linear).
-            brake_ff: Percent = 0.0;
-        }
-        outputs {
-            /// Accelerator pedal, % (0..100).
-            accel_pedal: Percent = 0.0 => [speed_ref, vehicle_speed, accel_ff, brake_ff];
-            /// Brake pedal, % (0..100).
-            brake_pedal: Percent = 0.0 => [speed_ref, vehicle_speed, accel_ff, brake_ff];
-        }
+    /// One step: the pedals of [`pedals`](PedalFeedforwardDriver::pedals) from the
+    /// integrator before the step, then the integrator update over `dt` seconds.
+    #[inline]
+    pub fn step(&mut self, dt: f64, u: &PedalInputs) -> (f64, f64) {
+        let out = self.pedals(u);
+        self.update(dt, u);
+        out
     }
 }
-
-impl Component for PedalFeedforwardDriver {
-    fn kind(&self) -> &'static str {
-        "driver.pedal_feedforward"
-    }
-    fn input_ports(&self) -> Vec<InputPort> {
-        ff_ports::input_ports()
-    }
-    fn output_ports(&self) -> Vec<OutputPort> {
-        ff_ports::output_ports()
-    }
-    fn outputs(&self, _ctx: &StepCtx, u: Inputs<'_>, y: Outputs<'_>) {
-        use ff_ports::{input, output};
-        let u = u.fixed::<{ input::COUNT }>();
-        let mut y = y.fixed::<{ output::COUNT }>();
-        let (a, b) = self.pedals(
-            u.get(input::speed_ref),
-            u.get(input::vehicle_speed),
-            u.get(input::accel_ff),
-            u.get(input::brake_ff),
-        );
-        y.set(output::accel_pedal, a);
-        y.set(output::brake_pedal, b);
-    }
-    fn update(&mut self, ctx: &StepCtx, u: Inputs<'_>) {
-        use ff_ports::input;
-        let u = u.fixed::<{ input::COUNT }>();
-        PedalFeedforwardDriver::update(
-            self,
-            ctx.dt,
-            u.get(input::speed_ref),
-            u.get(input::vehicle_speed),
-            u.get(input::accel_ff),
-            u.get(input::brake_ff),
-        );
-    }
-    fn clone_box(&self) -> Box<dyn Component> {
-        Box::new(self.clone())
-    }
-}
-
-fn build_ff(
-    _ctx: &BuildCtx<'_>,
-    params: &serde_json::Value,
-) -> Result<Box<dyn Component>, ParamError> {
-    let p: DriverParams = plant_core::params::from_value(params)?;
-    Ok(Box::new(PedalFeedforwardDriver::new(p)?))
-}
-plant_core::register_component!(
-    "driver.pedal_feedforward",
-    "PI driver following a measured speed on top of the measured pedals (bench driver for logs with pedals)",
-    build_ff
-);

@@ -2,7 +2,7 @@
 //! parameter checks and the component contract.
 
 use plant_core::{find_kind, BuildCtx, Inputs, Outputs, StepCtx};
-use plant_driver::{input, output, Driver, DriverParams};
+use plant_driver::{input, output, Driver, DriverParams, PedalInputs};
 
 const DRIVER_JSON: &str = include_str!("../../data/reference/wsu_p2/driver.json");
 const UDDS_CSV: &str = include_str!("data/udds.csv");
@@ -243,10 +243,10 @@ proptest::proptest! {
         // A driver presses one pedal at a time (or neither).
         let (a, b) = match pressed { 0 => (accel, 0.0), 1 => (0.0, brake), _ => (0.0, 0.0) };
         for _ in 0..50 {
-            let out = d.pedals(v, v, a, b);
+            let out = d.pedals(&PedalInputs { speed_ref: v, vehicle_speed: v, accel_ff: a, brake_ff: b });
             // u_ff inverts R3, so the replay is exact up to the brake gain's rounding.
             proptest::prop_assert!((out.0 - a).abs() < 1e-9 && (out.1 - b).abs() < 1e-9, "{out:?} vs {a} {b}");
-            d.update(0.01, v, v, a, b);
+            d.update(0.01, &PedalInputs { speed_ref: v, vehicle_speed: v, accel_ff: a, brake_ff: b });
         }
         proptest::prop_assert_eq!(d.integrator(), 0.0);
     }
@@ -256,20 +256,59 @@ proptest::proptest! {
 fn pedal_feedforward_corrects_toward_the_measured_speed() {
     let mut d = reference_ff();
     // Slower than the log: more accelerator than logged, growing with the integrator.
-    let (a0, _) = d.pedals(10.0, 9.5, 20.0, 0.0);
+    let (a0, _) = d.pedals(&PedalInputs {
+        speed_ref: 10.0,
+        vehicle_speed: 9.5,
+        accel_ff: 20.0,
+        brake_ff: 0.0,
+    });
     assert!((a0 - (20.0 + 40.0 * 0.5)).abs() < 1e-12, "{a0}");
-    d.update(0.1, 10.0, 9.5, 20.0, 0.0);
+    d.update(
+        0.1,
+        &PedalInputs {
+            speed_ref: 10.0,
+            vehicle_speed: 9.5,
+            accel_ff: 20.0,
+            brake_ff: 0.0,
+        },
+    );
     assert!((d.integrator() - 8.0 * 0.5 * 0.1).abs() < 1e-12);
-    let (a1, _) = d.pedals(10.0, 9.5, 20.0, 0.0);
+    let (a1, _) = d.pedals(&PedalInputs {
+        speed_ref: 10.0,
+        vehicle_speed: 9.5,
+        accel_ff: 20.0,
+        brake_ff: 0.0,
+    });
     assert!(a1 > a0);
     // Faster than the log while coasting: the correction brakes (brake gain 0.5).
     let mut d = reference_ff();
-    let (a, b) = d.pedals(10.0, 10.5, 0.0, 0.0);
+    let (a, b) = d.pedals(&PedalInputs {
+        speed_ref: 10.0,
+        vehicle_speed: 10.5,
+        accel_ff: 0.0,
+        brake_ff: 0.0,
+    });
     assert!(a == 0.0 && (b - 0.5 * 40.0 * 0.5).abs() < 1e-12, "{a} {b}");
     // At standstill (both speeds below 0.5 km/h) the logged pedals pass unchanged, I = 0.
-    d.update(1.0, 0.1, 0.05, 12.0, 0.0);
+    d.update(
+        1.0,
+        &PedalInputs {
+            speed_ref: 0.1,
+            vehicle_speed: 0.05,
+            accel_ff: 12.0,
+            brake_ff: 0.0,
+        },
+    );
     assert_eq!(d.integrator(), 0.0);
-    assert_eq!(d.pedals(0.1, 0.05, 12.0, 30.0), (12.0, 30.0));
+    assert_eq!(
+        d.pedals(&PedalInputs {
+            speed_ref: 0.1,
+            vehicle_speed: 0.05,
+            accel_ff: 12.0,
+            brake_ff: 30.0
+        }),
+        (12.0, 30.0)
+    );
 }
 
 #[test]
