@@ -90,43 +90,99 @@ pub fn same_file(a: &Path, b: &Path) -> bool {
     false
 }
 
+/// Why [`check_outputs`] refuses an output. Each variant names the output by its option (as
+/// the command line calls it, e.g. `--out`) and its path; the message is one line.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum OutputError {
+    /// The output path is a folder.
+    #[error("{option} {}: is a folder, not a file", .path.display())]
+    IsFolder {
+        /// Option that names the output.
+        option: String,
+        /// The output path.
+        path: PathBuf,
+    },
+    /// The folder the output would be written into does not exist.
+    #[error("{option} {}: the folder {} does not exist", .path.display(), .folder.display())]
+    NoFolder {
+        /// Option that names the output.
+        option: String,
+        /// The output path.
+        path: PathBuf,
+        /// Its (missing) folder.
+        folder: PathBuf,
+    },
+    /// The output is one of the command's inputs.
+    #[error(
+        "{option} {} is the input {input_option} {}: writing it would destroy the input; choose another output file",
+        .path.display(),
+        .input.display()
+    )]
+    IsInput {
+        /// Option that names the output.
+        option: String,
+        /// The output path.
+        path: PathBuf,
+        /// Option that names the input.
+        input_option: String,
+        /// The input path.
+        input: PathBuf,
+    },
+    /// Two outputs are the same file.
+    #[error("{option} {} and {other_option} {} are the same file", .path.display(), .other.display())]
+    SameOutput {
+        /// Option that names the output.
+        option: String,
+        /// The output path.
+        path: PathBuf,
+        /// Option that names the earlier output.
+        other_option: String,
+        /// The earlier output's path.
+        other: PathBuf,
+    },
+}
+
 /// Refuses an output that is one of the inputs, or another output: each pair is (what the
 /// command line calls it, e.g. `--out`, and the path). The message names both.
-pub fn check_outputs(inputs: &[(&str, &Path)], outputs: &[(&str, &Path)]) -> Result<(), String> {
+pub fn check_outputs(
+    inputs: &[(&str, &Path)],
+    outputs: &[(&str, &Path)],
+) -> Result<(), OutputError> {
     for (k, (oname, opath)) in outputs.iter().enumerate() {
         if let Ok(m) = std::fs::metadata(opath) {
             if m.is_dir() {
-                return Err(format!(
-                    "{oname} {}: is a folder, not a file",
-                    opath.display()
-                ));
+                return Err(OutputError::IsFolder {
+                    option: (*oname).to_string(),
+                    path: opath.to_path_buf(),
+                });
             }
         } else if resolve_output(opath).is_none() {
             // Found before the work, not after it.
             let dir = opath.parent().unwrap_or(Path::new("."));
-            return Err(format!(
-                "{oname} {}: the folder {} does not exist",
-                opath.display(),
-                dir.display()
-            ));
+            return Err(OutputError::NoFolder {
+                option: (*oname).to_string(),
+                path: opath.to_path_buf(),
+                folder: dir.to_path_buf(),
+            });
         }
         for (iname, ipath) in inputs {
             if same_file(opath, ipath) {
-                return Err(format!(
-                    "{oname} {} is the input {iname} {}: writing it would destroy the input; \
-                     choose another output file",
-                    opath.display(),
-                    ipath.display()
-                ));
+                return Err(OutputError::IsInput {
+                    option: (*oname).to_string(),
+                    path: opath.to_path_buf(),
+                    input_option: (*iname).to_string(),
+                    input: ipath.to_path_buf(),
+                });
             }
         }
         for (pname, ppath) in &outputs[..k] {
             if same_file(opath, ppath) {
-                return Err(format!(
-                    "{oname} {} and {pname} {} are the same file",
-                    opath.display(),
-                    ppath.display()
-                ));
+                return Err(OutputError::SameOutput {
+                    option: (*oname).to_string(),
+                    path: opath.to_path_buf(),
+                    other_option: (*pname).to_string(),
+                    other: ppath.to_path_buf(),
+                });
             }
         }
     }
@@ -264,7 +320,9 @@ mod tests {
         let d = dir("guard");
         let input = d.join("in.csv");
         std::fs::write(&input, "time\n0\n").unwrap();
-        let e = check_outputs(&[("--data", &input)], &[("--out", &input)]).unwrap_err();
+        let e = check_outputs(&[("--data", &input)], &[("--out", &input)])
+            .unwrap_err()
+            .to_string();
         assert!(
             e.contains("--out") && e.contains("--data") && e.contains("in.csv"),
             "{e}"
@@ -294,7 +352,9 @@ mod tests {
         check_outputs(&[("--data", &input)], &[("--out", &other)]).unwrap();
         assert!(check_outputs(&[], &[("--out", &other), ("--report", &other)]).is_err());
         assert!(check_outputs(&[], &[("--out", &d)]).is_err());
-        let e = check_outputs(&[], &[("--out", &d.join("nodir").join("x.csv"))]).unwrap_err();
+        let e = check_outputs(&[], &[("--out", &d.join("nodir").join("x.csv"))])
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("does not exist"), "{e}");
     }
 

@@ -30,7 +30,7 @@ pub mod signals;
 pub mod writer;
 
 pub use error::LogError;
-pub use files::{check_outputs, write_atomic, AtomicFile};
+pub use files::{check_outputs, write_atomic, AtomicFile, OutputError};
 pub use log::{grade_from_elevation, Column, GapPolicy, Log, ReadOptions, Sampler, GAP_LIMIT};
 pub use maps::{ColumnMap, Derive, MapEntry, RepeatedTime};
 pub use reference::{parameter_sets, reference_file, reference_files};
