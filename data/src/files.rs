@@ -316,6 +316,42 @@ mod tests {
     }
 
     #[test]
+    fn output_errors_render_the_command_line_message() {
+        let p = |s: &str| PathBuf::from(s);
+        let cases = [
+            (
+                OutputError::IsFolder { option: "--out".into(), path: p("d") },
+                "--out d: is a folder, not a file",
+            ),
+            (
+                OutputError::NoFolder { option: "--out".into(), path: p("n/x.csv"), folder: p("n") },
+                "--out n/x.csv: the folder n does not exist",
+            ),
+            (
+                OutputError::IsInput {
+                    option: "--out".into(),
+                    path: p("a.csv"),
+                    input_option: "--data".into(),
+                    input: p("a.csv"),
+                },
+                "--out a.csv is the input --data a.csv: writing it would destroy the input; choose another output file",
+            ),
+            (
+                OutputError::SameOutput {
+                    option: "--report".into(),
+                    path: p("r.json"),
+                    other_option: "--out".into(),
+                    other: p("r.json"),
+                },
+                "--report r.json and --out r.json are the same file",
+            ),
+        ];
+        for (e, text) in cases {
+            assert_eq!(e.to_string(), text);
+        }
+    }
+
+    #[test]
     fn outputs_onto_inputs_are_refused() {
         let d = dir("guard");
         let input = d.join("in.csv");

@@ -74,7 +74,7 @@ plant_core::inventory::submit! {
     plant_core::ComponentKind {
         kind: Driver::KIND,
         summary: "PI speed-tracking driver with cycle acceleration feed-forward (R1-R3)",
-        build: build,
+        build,
     }
 }
 

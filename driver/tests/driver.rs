@@ -2,7 +2,7 @@
 //! parameter checks and the component contract.
 
 use plant_core::{find_kind, BuildCtx, Inputs, Outputs, StepCtx};
-use plant_driver::{input, output, Driver, DriverParams, PedalInputs};
+use plant_driver::{input, output, Driver, DriverParams, PedalFeedforwardDriver, PedalInputs};
 
 const DRIVER_JSON: &str = include_str!("../../data/reference/wsu_p2/driver.json");
 const UDDS_CSV: &str = include_str!("data/udds.csv");
@@ -181,7 +181,7 @@ fn rejects_bad_parameters() {
 
 #[test]
 fn component_contract() {
-    let kind = find_kind("driver.pi").expect("driver.pi is registered");
+    let kind = find_kind(Driver::KIND).expect("driver.pi is registered");
     let params: serde_json::Value = serde_json::from_str(DRIVER_JSON).expect("parses");
     let mut c = (kind.build)(
         &BuildCtx {
@@ -191,7 +191,7 @@ fn component_contract() {
         &params,
     )
     .expect("builds");
-    assert_eq!(c.kind(), "driver.pi");
+    assert_eq!(c.kind(), Driver::KIND);
     let ins: Vec<_> = c.input_ports().iter().map(|p| p.name.to_string()).collect();
     assert_eq!(ins, ["speed_ref", "accel_ref", "vehicle_speed"]);
     let outs = c.output_ports();
@@ -313,5 +313,12 @@ fn pedal_feedforward_corrects_toward_the_measured_speed() {
 
 #[test]
 fn pedal_feedforward_is_registered() {
-    assert!(find_kind("driver.pedal_feedforward").is_some());
+    assert!(find_kind(PedalFeedforwardDriver::KIND).is_some());
+}
+
+#[test]
+fn kinds_keep_their_topology_names() {
+    // Topology files name these kinds: the constants are part of the file format.
+    assert_eq!(Driver::KIND, "driver.pi");
+    assert_eq!(PedalFeedforwardDriver::KIND, "driver.pedal_feedforward");
 }

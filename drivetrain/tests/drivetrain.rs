@@ -560,7 +560,7 @@ fn extensions_change_the_equations() {
     d["ext"] = serde_json::json!({"spin_loss_a_Nm": 1.0, "spin_loss_b_Nm_s_per_rad": 0.02});
     let tr = Transmission::new(&DrivelineParams::from_json(&d).expect("ext")).expect("trans");
     assert!((tr.spin_loss(100.0) - (3.0 + 0.03 * 100.0)).abs() < 1e-12);
-    let fd_build = plant_core::find_kind("drivetrain.final_drive")
+    let fd_build = plant_core::find_kind(FinalDrive::KIND)
         .expect("fd kind")
         .build;
     let e = fd_build(&BuildCtx { id: "fd", dt: DT }, &d)
@@ -580,29 +580,24 @@ fn build_err(kind: &str, params: &Value) -> plant_core::ParamError {
 fn bad_parameters_name_the_field() {
     let mut c = chassis_json();
     c["mass_kg"] = serde_json::json!(-3.0);
-    assert_eq!(build_err("drivetrain.chassis", &c).path, "mass_kg");
+    assert_eq!(build_err(Chassis::KIND, &c).path, "mass_kg");
     let mut c = chassis_json();
     c["spare_tyre"] = serde_json::json!(1.0);
-    assert!(build_err("drivetrain.chassis", &c)
-        .message
-        .contains("spare_tyre"));
+    assert!(build_err(Chassis::KIND, &c).message.contains("spare_tyre"));
 
     let mut d = driveline_json();
     d["gear_efficiency"][2] = serde_json::json!(1.02);
-    assert_eq!(
-        build_err("drivetrain.transmission", &d).path,
-        "gear_efficiency[2]"
-    );
+    assert_eq!(build_err(Transmission::KIND, &d).path, "gear_efficiency[2]");
     let mut d = driveline_json();
     d["gear_ratios"] = serde_json::json!([4.62, 3.04, 2.07, 1.66, 1.26, 1.0, 0.85]);
-    let e = build_err("drivetrain.transmission", &d);
+    let e = build_err(Transmission::KIND, &d);
     assert_eq!(e.path, "gear_ratios");
     assert!(e.message.contains("found 7"), "{e}");
-    assert_eq!(build_err("drivetrain.final_drive", &d).path, "gear_ratios");
+    assert_eq!(build_err(FinalDrive::KIND, &d).path, "gear_ratios");
 
     let mut t = tc_params();
     t["torque_converter"]["capacity_factor"]["axes"][0]["values"][3] = serde_json::json!(0.15);
-    let e = build_err("drivetrain.torque_converter", &t);
+    let e = build_err(TorqueConverter::KIND, &t);
     assert!(
         e.path.starts_with("torque_converter.capacity_factor"),
         "{e}"
@@ -611,13 +606,13 @@ fn bad_parameters_name_the_field() {
     let mut t = tc_params();
     t["driveline"]["shaft_inertia_kg_m2"] = serde_json::json!(0.0);
     assert_eq!(
-        build_err("drivetrain.torque_converter", &t).path,
+        build_err(TorqueConverter::KIND, &t).path,
         "driveline.shaft_inertia_kg_m2"
     );
     let mut t = tc_params();
     t["torque_converter"]["lockup"]["locked_slip_rpm"] = serde_json::json!(50.0);
     assert_eq!(
-        build_err("drivetrain.torque_converter", &t).path,
+        build_err(TorqueConverter::KIND, &t).path,
         "torque_converter.lockup.locked_slip_rpm"
     );
 }
@@ -637,7 +632,7 @@ fn registered_ports_follow_the_architecture() {
             .collect();
         (i, o)
     };
-    let (i, o) = names("drivetrain.torque_converter", &tc_params());
+    let (i, o) = names(TorqueConverter::KIND, &tc_params());
     assert_eq!(
         i,
         [
@@ -659,7 +654,7 @@ fn registered_ports_follow_the_architecture() {
             "loss_power"
         ]
     );
-    let (i, o) = names("drivetrain.transmission", &driveline_json());
+    let (i, o) = names(Transmission::KIND, &driveline_json());
     assert_eq!(i, ["input_torque", "gear", "output_speed", "input_inertia"]);
     assert_eq!(
         o,
@@ -671,7 +666,7 @@ fn registered_ports_follow_the_architecture() {
             "loss_power"
         ]
     );
-    let (i, o) = names("drivetrain.final_drive", &driveline_json());
+    let (i, o) = names(FinalDrive::KIND, &driveline_json());
     assert_eq!(i, ["input_torque", "wheel_speed", "input_inertia"]);
     assert_eq!(
         o,
@@ -682,7 +677,7 @@ fn registered_ports_follow_the_architecture() {
             "loss_power"
         ]
     );
-    let (i, o) = names("drivetrain.chassis", &chassis_json());
+    let (i, o) = names(Chassis::KIND, &chassis_json());
     assert_eq!(
         i,
         [
@@ -710,9 +705,10 @@ fn registered_ports_follow_the_architecture() {
         ]
     );
     // State-only outputs of the chassis declare no feedthrough.
-    let c = (plant_core::find_kind("drivetrain.chassis")
-        .expect("kind")
-        .build)(&BuildCtx { id: "x", dt: DT }, &chassis_json())
+    let c = (plant_core::find_kind(Chassis::KIND).expect("kind").build)(
+        &BuildCtx { id: "x", dt: DT },
+        &chassis_json(),
+    )
     .expect("build");
     let op = c.output_ports();
     assert!(
@@ -746,4 +742,13 @@ proptest! {
 fn converter_params_struct_parses_the_file() {
     let p: TorqueConverterParams = plant_core::params::from_value(&tc_json()).expect("tc");
     assert_eq!(p.lockup.min_gear, 3.0);
+}
+
+#[test]
+fn kinds_keep_their_topology_names() {
+    // Topology files name these kinds: the constants are part of the file format.
+    assert_eq!(TorqueConverter::KIND, "drivetrain.torque_converter");
+    assert_eq!(Transmission::KIND, "drivetrain.transmission");
+    assert_eq!(FinalDrive::KIND, "drivetrain.final_drive");
+    assert_eq!(Chassis::KIND, "drivetrain.chassis");
 }

@@ -523,7 +523,7 @@ fn ctx() -> BuildCtx<'static> {
 
 #[test]
 fn thevenin_component_contract() {
-    let kind = find_kind("ess.thevenin").expect("registered");
+    let kind = find_kind(Pack::KIND).expect("registered");
     let mut v = reference();
     v["model"] = json!("rc2");
     let mut c = (kind.build)(&ctx(), &v).unwrap();
@@ -581,7 +581,7 @@ fn thevenin_component_contract() {
 
 #[test]
 fn hv_bus_routes_by_contactor_state() {
-    let kind = find_kind("ess.hv_bus").expect("registered");
+    let kind = find_kind(HvBus::KIND).expect("registered");
     let c = (kind.build)(&ctx(), &json!({})).unwrap();
     assert!((kind.build)(&ctx(), &json!({"foo": 1})).is_err());
     let names: Vec<_> = c.input_ports().iter().map(|p| p.name.to_string()).collect();
@@ -642,7 +642,7 @@ fn hv_bus_routes_by_contactor_state() {
 
 #[test]
 fn accessory_current() {
-    let kind = find_kind("ess.accessory").expect("registered");
+    let kind = find_kind(Accessory::KIND).expect("registered");
     let mut v: Value = serde_json::from_str(ACC).unwrap();
     let c = (kind.build)(&ctx(), &v).unwrap();
     // A constant current depends on the enable flag only, not on the bus voltage.
@@ -708,4 +708,12 @@ fn b8_current_for_power() {
         pmax(s.current_a) >= pmax(s.current_a * 0.99)
             && pmax(s.current_a) >= pmax(s.current_a * 1.01)
     );
+}
+
+#[test]
+fn kinds_keep_their_topology_names() {
+    // Topology files name these kinds: the constants are part of the file format.
+    assert_eq!(Pack::KIND, "ess.thevenin");
+    assert_eq!(HvBus::KIND, "ess.hv_bus");
+    assert_eq!(Accessory::KIND, "ess.accessory");
 }

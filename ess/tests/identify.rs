@@ -558,7 +558,7 @@ fn truncated_ocv_test_is_refused() {
     let hppc = synth(&tr);
     // The HPPC discharges to about 20 % SOC: an OCV test cut at 75 % discharges far less.
     let e = identify(
-        &[hppc.clone()],
+        std::slice::from_ref(&hppc),
         Some(&slow_discharge(&tr, 75.0)),
         &IdentifyOptions::default(),
     )

@@ -113,6 +113,6 @@ plant_core::inventory::submit! {
     plant_core::ComponentKind {
         kind: Chassis::KIND,
         summary: "Road load, friction brakes and longitudinal dynamics with the standstill rule (C1-C8)",
-        build: build,
+        build,
     }
 }

@@ -76,6 +76,6 @@ plant_core::inventory::submit! {
     plant_core::ComponentKind {
         kind: FinalDrive::KIND,
         summary: "Final drive and differential with efficiency (D4)",
-        build: build,
+        build,
     }
 }

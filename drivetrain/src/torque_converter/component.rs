@@ -96,6 +96,6 @@ plant_core::inventory::submit! {
     plant_core::ComponentKind {
         kind: TorqueConverter::KIND,
         summary: "K-factor torque converter with lock-up clutch and the engine/motor shaft state (T1-T6)",
-        build: build,
+        build,
     }
 }

@@ -78,6 +78,6 @@ plant_core::inventory::submit! {
     plant_core::ComponentKind {
         kind: Transmission::KIND,
         summary: "8-speed transmission: ratio, spin loss and mesh efficiency (D1-D3)",
-        build: build,
+        build,
     }
 }
