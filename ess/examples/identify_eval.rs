@@ -7,7 +7,8 @@
 use std::io::Read;
 
 use plant_core::{Table1D, Table2D};
-use plant_ess::identify::{identify, CellTest, IdentifyOptions, RcOrder};
+use plant_ess::identify::{identify, CellTest, IdentifyOptions};
+use plant_ess::ModelKind;
 
 const DIR: &str = concat!(
     env!("CARGO_MANIFEST_DIR"),
@@ -61,11 +62,11 @@ struct Model {
     cap: f64,
 }
 
-fn model(p: &serde_json::Value, order: RcOrder) -> Model {
+fn model(p: &serde_json::Value, order: ModelKind) -> Model {
     let t2 = |v: &serde_json::Value| serde_json::from_value::<Table2D>(v.clone()).unwrap();
     let (r, c) = match order {
-        RcOrder::Rc1 => (vec![t2(&p["r1"])], vec![t2(&p["c1"])]),
-        RcOrder::Rc2 => {
+        ModelKind::Rc1 => (vec![t2(&p["r1"])], vec![t2(&p["c1"])]),
+        ModelKind::Rc2 => {
             let d = &p["dual_polarization"];
             (
                 vec![t2(&d["r1"]), t2(&d["r2"])],
@@ -247,14 +248,14 @@ fn main() {
             .map(|t| read(&format!("pan18650pf_{t}_hppc.csv.gz")))
             .collect();
         let id = identify(&hppc_logs, Some(&c20), &opts).unwrap();
-        let params_of = |order: RcOrder| {
+        let params_of = |order: ModelKind| {
             let o = IdentifyOptions {
                 order,
                 ..opts.clone()
             };
             identify(&hppc_logs, Some(&c20), &o).unwrap().params
         };
-        let prm = [params_of(RcOrder::Rc1), params_of(RcOrder::Rc2)];
+        let prm = [params_of(ModelKind::Rc1), params_of(ModelKind::Rc2)];
         let rep = &id.report;
         println!(
             "== {temp}: capacity {:.4} Ah ({}), OCV {}, hA {:.4} W/K ({})",
@@ -278,7 +279,7 @@ fn main() {
                 );
             }
         }
-        for order in [RcOrder::Rc1, RcOrder::Rc2] {
+        for order in [ModelKind::Rc1, ModelKind::Rc2] {
             let m = model(&prm[order as usize], order);
             for (k, h) in hppc_logs.iter().enumerate() {
                 let (b, all) = replay(&m, h);
@@ -290,7 +291,7 @@ fn main() {
         }
         for c in cycles {
             let log = read(c);
-            for order in [RcOrder::Rc1, RcOrder::Rc2] {
+            for order in [ModelKind::Rc1, ModelKind::Rc2] {
                 let m = model(&prm[order as usize], order);
                 let (rmse, emax, n) = simulate(&m, &log);
                 println!(

@@ -95,10 +95,6 @@ pub struct CellTest {
     pub name: String,
 }
 
-/// The model identification writes as `"model"`: the pack's [`ModelKind`] under the name the
-/// identification API has used (the same type, so the option and the file agree).
-pub use crate::params::ModelKind as RcOrder;
-
 /// How the OCV curve is built.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]

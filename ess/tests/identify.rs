@@ -6,7 +6,8 @@
 use std::io::Read;
 
 use plant_core::{Table1D, Table2D};
-use plant_ess::identify::{identify, CellTest, IdentifyError, IdentifyOptions, RcOrder};
+use plant_ess::identify::{identify, CellTest, IdentifyError, IdentifyOptions};
+use plant_ess::ModelKind;
 
 // ------------------------------------------------------------------------------------------
 // Synthetic HPPC generator
@@ -193,7 +194,7 @@ fn synthetic_rc2_recovered() {
     let log = synth(&tr);
     let opts = IdentifyOptions {
         capacity_ah: Some(tr.cap),
-        order: RcOrder::Rc2,
+        order: ModelKind::Rc2,
         ..Default::default()
     };
     let id = identify(&[log], None, &opts).unwrap();
@@ -372,7 +373,7 @@ fn panasonic_25c_plausible_and_valid_format() {
     assert!(prm.get("dual_polarization").is_none());
     let hppc = read("pan18650pf_25C_hppc.csv.gz");
     let opts2 = IdentifyOptions {
-        order: RcOrder::Rc2,
+        order: ModelKind::Rc2,
         ..Default::default()
     };
     let prm2 = identify(&[hppc], Some(&c20), &opts2).unwrap().params;

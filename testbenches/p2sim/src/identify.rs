@@ -5,7 +5,8 @@ use std::path::PathBuf;
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use plant_data::{GapPolicy, Log, ReadOptions};
-use plant_ess::identify::{identify, CellTest, IdentifyOptions, IdentifyReport, RcOrder};
+use plant_ess::identify::{identify, CellTest, IdentifyOptions, IdentifyReport};
+use plant_ess::ModelKind;
 
 use crate::logs::read_log;
 use crate::out::{print, print_json, warn};
@@ -70,7 +71,7 @@ pub fn cell_test(log: &Log) -> Result<CellTest> {
 
 /// The human summary of an identification: capacity, OCV, and per temperature the pulses,
 /// the fitted parameters' range over SOC and the fit RMSE.
-pub fn summary(report: &IdentifyReport, order: RcOrder) -> String {
+pub fn summary(report: &IdentifyReport, order: ModelKind) -> String {
     let range = |v: &mut dyn Iterator<Item = f64>| {
         let (lo, hi) = v
             .filter(|x| x.is_finite())
@@ -110,13 +111,13 @@ pub fn summary(report: &IdentifyReport, order: RcOrder) -> String {
             range(&mut t.points.iter().map(|p| p.r0_ohm))
         ));
         match order {
-            RcOrder::Rc1 => s.push_str(&format!(
+            ModelKind::Rc1 => s.push_str(&format!(
                 ", R1 {} ohm, tau1 {} s; fit RMSE per pulse set {} mV\n",
                 range(&mut t.points.iter().map(|p| p.r1_ohm)),
                 range(&mut t.points.iter().map(|p| p.tau1_s)),
                 range(&mut t.points.iter().map(|p| p.rmse_rc1_mv)),
             )),
-            RcOrder::Rc2 => s.push_str(&format!(
+            ModelKind::Rc2 => s.push_str(&format!(
                 ", R1 {} ohm, tau1 {} s, R2 {} ohm, tau2 {} s; fit RMSE per pulse set {} mV\n",
                 range(&mut t.points.iter().map(|p| p.dp_r1_ohm)),
                 range(&mut t.points.iter().map(|p| p.dp_tau1_s)),
@@ -168,9 +169,9 @@ pub fn identify_cmd(a: IdentifyArgs) -> Result<()> {
         None => None,
     };
     let order = if a.model == "rc2" {
-        RcOrder::Rc2
+        ModelKind::Rc2
     } else {
-        RcOrder::Rc1
+        ModelKind::Rc1
     };
     if let Some(c) = a.capacity_ah {
         if !(c.is_finite() && c > 0.0) {
