@@ -2,13 +2,16 @@
 //!
 //! The foundation every p2sim component stands on:
 //!
-//! - [`Quantity`] and [`units`]: what a signal is and how its units convert to SI;
+//! - [`Quantity`] and [`units`]: what a signal is, how its units convert to SI, and the unit
+//!   constants (`RPM_PER_RAD_S`, `ZERO_CELSIUS_K`);
 //! - [`In`] / [`Out`] typed port handles, [`InputPort`] / [`OutputPort`] declarations
 //!   (with start value and direct feedthrough) and the [`ports!`] macro that keeps the two in step;
 //! - the [`Component`] trait: pure [`Component::outputs`], once-per-step [`Component::update`];
 //! - the [`ComponentKind`] registry (`inventory`), with `"<crate>.<model>"` kind names;
 //! - [`Table1D`] / [`Table2D`] lookup tables (linear / bilinear, clamped, strictly increasing axes
 //!   checked at load) in the reference parameter format;
+//! - [`codes`]: the bus codes (BMS states and faults, HSC modes) as enums, each with its one
+//!   encoding;
 //! - structured errors ([`ParamError`], [`TableError`]) and parameter validation helpers.
 //!
 //! Every value on the signal bus is an `f64` in SI units (K, Pa, rad/s, m/s, kg/s, W, ...), with
@@ -17,6 +20,7 @@
 
 #![cfg_attr(test, allow(clippy::unwrap_used))]
 
+pub mod codes;
 pub mod component;
 pub mod error;
 pub mod extension;

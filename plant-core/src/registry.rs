@@ -45,9 +45,11 @@ pub fn find_kind(name: &str) -> Option<&'static ComponentKind> {
 }
 
 /// Registers a component kind: `register_component!("ess.thevenin", "summary", build_fn);`
+/// The kind may be a constant (`register_component!(Pack::KIND, "summary", build_fn)`), the
+/// one the component's `kind()` returns.
 #[macro_export]
 macro_rules! register_component {
-    ($kind:literal, $summary:literal, $build:path) => {
+    ($kind:expr, $summary:literal, $build:path) => {
         $crate::inventory::submit! {
             $crate::ComponentKind { kind: $kind, summary: $summary, build: $build }
         }

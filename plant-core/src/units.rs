@@ -40,6 +40,12 @@ impl Conversion {
     }
 }
 
+/// rpm per rad/s: `N [rpm] = w [rad/s] * RPM_PER_RAD_S` (30 / pi).
+pub const RPM_PER_RAD_S: f64 = 30.0 / std::f64::consts::PI;
+/// Kelvin at 0 degC: `T [K] = T [degC] + ZERO_CELSIUS_K`.
+pub const ZERO_CELSIUS_K: f64 = 273.15;
+
+/// rad/s per rpm, the factor of the `rpm` unit.
 const RPM: f64 = std::f64::consts::PI / 30.0;
 
 /// Units the reader accepts, with their quantity and conversion to the bus unit. Spelling
@@ -92,13 +98,13 @@ pub const UNITS: &[(&str, Quantity, f64, f64)] = &[
     ("Ah", Quantity::Charge, 3600.0, 0.0),
     ("mAh", Quantity::Charge, 3.6, 0.0),
     ("K", Quantity::Temperature, 1.0, 0.0),
-    ("degC", Quantity::Temperature, 1.0, 273.15),
-    ("°C", Quantity::Temperature, 1.0, 273.15),
+    ("degC", Quantity::Temperature, 1.0, ZERO_CELSIUS_K),
+    ("°C", Quantity::Temperature, 1.0, ZERO_CELSIUS_K),
     (
         "degF",
         Quantity::Temperature,
         5.0 / 9.0,
-        273.15 - 32.0 * 5.0 / 9.0,
+        ZERO_CELSIUS_K - 32.0 * 5.0 / 9.0,
     ),
     ("Pa", Quantity::Pressure, 1.0, 0.0),
     ("kPa", Quantity::Pressure, 1000.0, 0.0),
