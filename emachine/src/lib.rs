@@ -16,36 +16,55 @@
 //! DC bus. Every port value is SI (rad/s, Nm, W, A, V, K); parameters stay in the units of their
 //! files (rpm, degC) and are converted here.
 //!
-//! The model is also a plain Rust type, [`EMachine`]; [`advisor`] turns ADVISOR CSV maps into
-//! parameters of this component.
+//! - [`curves`]: the (M1) torque curves and their derating as a pure function of a parameter
+//!   view, shared with the MCU and the HSC;
+//! - [`power`]: (M3-M4, U1-U2) efficiency, terminal and DC power, DC current, shared with the
+//!   HSC;
+//! - [`EMachine`]: the plain Rust model; [`EMachineComponent`]: the registered component;
+//! - [`advisor`]: ADVISOR CSV maps turned into parameters of this component.
+//!
+//! The model runs without the assembly, from the reference parameters:
+//!
+//! ```
+//! use plant_emachine::{EMachine, RPM_PER_RAD_S};
+//!
+//! let file = |s: &str| -> serde_json::Value { serde_json::from_str(s).unwrap() };
+//! let params = serde_json::json!({
+//!     "machine": file(include_str!("../../data/reference/wsu_p2/emachine.json")),
+//!     "inverter": file(include_str!("../../data/reference/wsu_p2/mcu.json")),
+//! });
+//! let mut em = EMachine::from_json(&params).unwrap();
+//! let speed = 2000.0 / RPM_PER_RAD_S;
+//! // A command above the peak curve is saturated at 200 Nm; the bus supplies more than the
+//! // shaft power, and the loss heats the winding.
+//! let op = em.step(0.01, 500.0, speed, 360.0);
+//! assert_eq!(op.torque, 200.0);
+//! assert!(op.dc_power > op.mech_power && op.mech_power > 0.0);
+//! assert!(em.winding_temp() > em.coolant_temp());
+//! ```
 
 // Parameter fields carry the unit-suffixed keys of the reference files (`coolant_temp_degC`).
 #![allow(non_snake_case)]
 
 use plant_core::params::{
-    check_efficiency, check_finite, check_non_negative, check_positive, check_torque_curve,
-    from_value_named,
+    check_efficiency, check_finite, check_non_negative, check_positive, from_value_named,
 };
-use plant_core::{
-    BuildCtx, Component, InputPort, Inputs, OutputPort, Outputs, ParamError, StepCtx, Table1D,
-    Table2D,
-};
+use plant_core::{ParamError, Table1D, Table2D};
 use serde::{Deserialize, Serialize};
 
 pub mod advisor;
+pub mod component;
+pub mod curves;
+pub mod power;
 
-/// rpm per rad/s (`N = w * 30 / pi`).
-pub const RPM_PER_RAD_S: f64 = 30.0 / std::f64::consts::PI;
-/// Kelvin at 0 degC.
-pub const ZERO_CELSIUS_K: f64 = 273.15;
+pub use component::{build, ports, EMachineComponent};
+pub use curves::{CurveParams, DerateParams, TorqueCurves, TorqueLimits, MIN_CURVE_VOLTAGE_V};
+pub use plant_core::units::{RPM_PER_RAD_S, ZERO_CELSIUS_K};
+pub use power::MIN_BUS_VOLTAGE_FOR_CURRENT_V;
+
 /// The only value of `mcu.torque_command_saturation` the specification defines (SPEC 3.8).
 pub const TORQUE_COMMAND_SATURATION: &str =
     "emachine.peak_torque_motoring / emachine.peak_torque_generating";
-/// Below this bus voltage, V, the DC current is reported as 0 (U2 would divide by ~0).
-pub const MIN_BUS_VOLTAGE_FOR_CURRENT_V: f64 = 1.0;
-/// Smallest voltage, V, used in the field-weakening ratio `V_ref / V_dc` (guards the division
-/// for `V_dc <= 0`; there the curves are read at their last speed point).
-pub const MIN_CURVE_VOLTAGE_V: f64 = 1.0;
 
 // ---------------------------------------------------------------------------------------------
 // Parameters
@@ -187,6 +206,24 @@ pub struct EMachineParams {
     pub ext: EMachineExt,
 }
 
+impl MachineParams {
+    /// The (M1) view of the file (a copy of the curves and derating temperatures).
+    pub fn curves(&self) -> CurveParams {
+        CurveParams {
+            max_speed_rpm: self.max_speed_rpm,
+            peak_torque_motoring: self.peak_torque_motoring.clone(),
+            peak_torque_generating: self.peak_torque_generating.clone(),
+            continuous_torque_motoring: self.continuous_torque_motoring.clone(),
+            continuous_torque_generating: self.continuous_torque_generating.clone(),
+            curve_reference_dc_voltage_V: self.curve_reference_dc_voltage_V,
+            thermal: DerateParams {
+                derate_start_degC: self.thermal.derate_start_degC,
+                derate_end_degC: self.thermal.derate_end_degC,
+            },
+        }
+    }
+}
+
 impl EMachineParams {
     /// Deserializes the parameter object; the error names the JSON path of the failing field
     /// (for a missing field, the path ends with the field's name).
@@ -197,55 +234,12 @@ impl EMachineParams {
 
 /// Checks the e-machine file (ranges, signs, units, axes); paths relative to the file.
 pub fn validate_machine(m: &MachineParams) -> Result<(), ParamError> {
-    check_positive("max_speed_rpm", m.max_speed_rpm)?;
     check_non_negative("rotor_inertia_kg_m2", m.rotor_inertia_kg_m2)?;
     check_positive("peak_torque_Nm", m.peak_torque_Nm)?;
     check_positive("peak_power_W", m.peak_power_W)?;
     check_positive("base_speed_rpm", m.base_speed_rpm)?;
-    check_torque_curve("peak_torque_motoring", &m.peak_torque_motoring, true)?;
-    check_torque_curve("peak_torque_generating", &m.peak_torque_generating, false)?;
-    check_torque_curve(
-        "continuous_torque_motoring",
-        &m.continuous_torque_motoring,
-        true,
-    )?;
-    check_torque_curve(
-        "continuous_torque_generating",
-        &m.continuous_torque_generating,
-        false,
-    )?;
-    let e = &m.efficiency;
-    if e.axis_units() != ["rpm", "Nm"] {
-        return Err(ParamError::new(
-            "efficiency.axes",
-            format!(
-                "units must be [\"rpm\", \"Nm\"] (speed, torque), found {:?}",
-                e.axis_units()
-            ),
-        ));
-    }
-    if e.unit() != "-" {
-        return Err(ParamError::new(
-            "efficiency.unit",
-            format!("must be \"-\", found \"{}\"", e.unit()),
-        ));
-    }
-    let ny = e.y().len();
-    for (k, &v) in e.values().iter().enumerate() {
-        if !(0.0..=1.0).contains(&v) {
-            return Err(ParamError::new(
-                format!("efficiency.values[{}][{}]", k / ny, k % ny),
-                format!(
-                    "an efficiency must lie in [0, 1] (0 only as a map's fill value), found {v}"
-                ),
-            ));
-        }
-    }
-    check_efficiency("efficiency_floor", m.efficiency_floor)?;
-    check_positive(
-        "curve_reference_dc_voltage_V",
-        m.curve_reference_dc_voltage_V,
-    )?;
+    curves::validate_curves(&m.curves())?;
+    power::validate_efficiency_map(&m.efficiency, m.efficiency_floor)?;
     let t = &m.thermal;
     check_positive("thermal.heat_capacity_J_per_K", t.heat_capacity_J_per_K)?;
     check_positive(
@@ -253,17 +247,6 @@ pub fn validate_machine(m: &MachineParams) -> Result<(), ParamError> {
         t.thermal_resistance_K_per_W,
     )?;
     check_finite("thermal.coolant_temp_degC", t.coolant_temp_degC)?;
-    check_finite("thermal.derate_start_degC", t.derate_start_degC)?;
-    check_finite("thermal.derate_end_degC", t.derate_end_degC)?;
-    if t.derate_end_degC <= t.derate_start_degC {
-        return Err(ParamError::new(
-            "thermal.derate_end_degC",
-            format!(
-                "must exceed derate_start_degC ({}), found {}",
-                t.derate_start_degC, t.derate_end_degC
-            ),
-        ));
-    }
     if let Some(l) = &m.loss_model {
         check_finite("loss_model.k_copper_W_per_Nm2", l.k_copper_W_per_Nm2)?;
         check_finite(
@@ -309,15 +292,6 @@ pub fn validate_inverter(i: &InverterParams) -> Result<(), ParamError> {
 // Model
 // ---------------------------------------------------------------------------------------------
 
-/// Torque limits of (M1) at one operating point, Nm (`min <= 0 <= max`).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct TorqueLimits {
-    /// Upper (motoring) limit, Nm, >= 0.
-    pub max: f64,
-    /// Lower (generating) limit, Nm, <= 0.
-    pub min: f64,
-}
-
 /// Everything (M1-M4, U1) gives for one torque command.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct OperatingPoint {
@@ -344,16 +318,9 @@ pub struct OperatingPoint {
 /// Units: speed rad/s, torque Nm, power W, voltage V, temperature K.
 #[derive(Debug, Clone)]
 pub struct EMachine {
-    peak_m: Table1D,
-    peak_g: Table1D,
-    cont_m: Table1D,
-    cont_g: Table1D,
+    curves: TorqueCurves,
     eff: Table2D,
     floor: f64,
-    max_speed_rpm: f64,
-    v_ref: f64,
-    derate_start_k: f64,
-    derate_span_k: f64,
     eta_inv: f64,
     loss_scale: f64,
     heat_capacity: f64,
@@ -373,16 +340,9 @@ impl EMachine {
         let m = p.machine;
         let coolant_k = m.thermal.coolant_temp_degC + ZERO_CELSIUS_K;
         Ok(EMachine {
-            peak_m: m.peak_torque_motoring,
-            peak_g: m.peak_torque_generating,
-            cont_m: m.continuous_torque_motoring,
-            cont_g: m.continuous_torque_generating,
+            curves: TorqueCurves::new(m.curves()).map_err(|e| e.within("machine"))?,
             eff: m.efficiency,
             floor: m.efficiency_floor,
-            max_speed_rpm: m.max_speed_rpm,
-            v_ref: m.curve_reference_dc_voltage_V,
-            derate_start_k: m.thermal.derate_start_degC + ZERO_CELSIUS_K,
-            derate_span_k: m.thermal.derate_end_degC - m.thermal.derate_start_degC,
             eta_inv: p.inverter.inverter_efficiency,
             loss_scale: p.ext.loss_scale,
             heat_capacity: m.thermal.heat_capacity_J_per_K,
@@ -399,61 +359,29 @@ impl EMachine {
     }
 
     /// (M1) torque limits at shaft speed `speed` (rad/s), DC voltage `v_dc` (V, the voltage
-    /// for the curves) and winding temperature `winding_temp` (K).
-    ///
-    /// The curves are read at `N_v = |N| max(1, V_ref / V_dc)` (with `V_dc` floored at
-    /// [`MIN_CURVE_VOLTAGE_V`]), blended from peak to continuous by the derating fraction
-    /// `x = clamp((T_w - start) / (end - start), 0, 1)`; the motoring limit is 0 above
-    /// `max_speed_rpm`.
+    /// for the curves) and winding temperature `winding_temp` (K): [`TorqueCurves::limits`].
     #[inline]
     pub fn limits(&self, speed: f64, v_dc: f64, winding_temp: f64) -> TorqueLimits {
-        let n = speed.abs() * RPM_PER_RAD_S;
-        let v = if v_dc > MIN_CURVE_VOLTAGE_V {
-            v_dc
-        } else {
-            MIN_CURVE_VOLTAGE_V
-        };
-        let nv = n * (self.v_ref / v).max(1.0);
-        let x = self.derate_fraction(winding_temp);
-        // x = 0 (cold, the normal case) and x = 1 read one curve each
-        let blend = |peak: &Table1D, cont: &Table1D| {
-            if x <= 0.0 {
-                peak.eval(nv)
-            } else if x >= 1.0 {
-                cont.eval(nv)
-            } else {
-                (1.0 - x) * peak.eval(nv) + x * cont.eval(nv)
-            }
-        };
-        let max = if n > self.max_speed_rpm {
-            0.0
-        } else {
-            blend(&self.peak_m, &self.cont_m)
-        };
-        let min = blend(&self.peak_g, &self.cont_g);
-        TorqueLimits { max, min }
+        self.curves.limits(speed, v_dc, winding_temp)
     }
 
     /// Derating fraction x in [0, 1] at winding temperature `winding_temp` (K): 0 = peak
     /// curves, 1 = continuous curves (0 for a NaN temperature).
     #[inline]
     pub fn derate_fraction(&self, winding_temp: f64) -> f64 {
-        let x = (winding_temp - self.derate_start_k) / self.derate_span_k;
-        if x > 0.0 {
-            x.min(1.0)
-        } else {
-            0.0
-        }
+        self.curves.derate_fraction(winding_temp)
+    }
+
+    /// The (M1) curves.
+    pub fn curves(&self) -> &TorqueCurves {
+        &self.curves
     }
 
     /// (M3) efficiency used at shaft speed `speed` (rad/s) and torque `torque` (Nm):
-    /// `max(map(|N|, T sign(w)), floor)` (the map's torque axis is signed for forward rotation,
-    /// negative = generating; reverse rotation mirrors it).
+    /// [`power::efficiency`].
     #[inline]
     pub fn efficiency(&self, torque: f64, speed: f64) -> f64 {
-        let n = speed * RPM_PER_RAD_S;
-        let t = if n < 0.0 { -torque } else { torque };
-        self.eff.eval(n.abs(), t).max(self.floor)
+        power::efficiency(&self.eff, self.floor, torque, speed)
     }
 
     /// (M2-M4, with `ext.loss_scale`) electrical power at the machine terminals, W, positive
@@ -461,13 +389,10 @@ impl EMachine {
     #[inline]
     pub fn electrical_power(&self, torque: f64, speed: f64) -> f64 {
         let p_mech = torque * speed;
-        let p_map = if p_mech > 0.0 {
-            p_mech / self.efficiency(torque, speed)
-        } else if p_mech < 0.0 {
-            p_mech * self.efficiency(torque, speed)
-        } else {
+        if !(p_mech > 0.0 || p_mech < 0.0) {
             return 0.0;
-        };
+        }
+        let p_map = power::map_electrical_power(&self.eff, self.floor, torque, speed);
         p_mech + self.loss_scale * (p_map - p_mech)
     }
 
@@ -475,24 +400,14 @@ impl EMachine {
     /// `elec_power` (W).
     #[inline]
     pub fn dc_power_from_elec(&self, elec_power: f64) -> f64 {
-        if elec_power > 0.0 {
-            elec_power / self.eta_inv
-        } else if elec_power < 0.0 {
-            elec_power * self.eta_inv
-        } else {
-            0.0
-        }
+        power::dc_power_from_elec(elec_power, self.eta_inv)
     }
 
     /// (U2) DC current, A, positive drawn from the bus: `P_dc / V_bus`, 0 when
     /// `V_bus < 1 V` (or NaN).
     #[inline]
     pub fn dc_current(dc_power: f64, bus_voltage: f64) -> f64 {
-        if bus_voltage >= MIN_BUS_VOLTAGE_FOR_CURRENT_V {
-            dc_power / bus_voltage
-        } else {
-            0.0
-        }
+        power::dc_current(dc_power, bus_voltage)
     }
 
     /// (M1-M4, U1) operating point for torque command `torque_cmd` (Nm) at speed `speed`
@@ -554,7 +469,7 @@ impl EMachine {
         op
     }
 
-    /// Winding temperature, K.
+    /// Winding temperature, K (state).
     pub fn winding_temp(&self) -> f64 {
         self.winding_k
     }
@@ -595,139 +510,3 @@ impl EMachine {
     }
 }
 
-// ---------------------------------------------------------------------------------------------
-// Component
-// ---------------------------------------------------------------------------------------------
-
-/// Port declarations of `emachine.map`.
-pub mod ports {
-    plant_core::ports! {
-        inputs {
-            /// Torque command, Nm, positive motoring.
-            torque_cmd: Torque = 0.0;
-            /// Shaft speed, rad/s.
-            speed: AngularVelocity = 0.0;
-            /// Bus voltage of this step, V, for the DC current (U2). Optional: a vehicle that
-            /// feeds `dc_power` to the bus junction leaves it unconnected (dc_current then 0).
-            dc_voltage: Voltage = 0.0, optional;
-            /// DC voltage for the torque curves (M1), V (previous step's bus voltage in the vehicle).
-            dc_voltage_limit: Voltage = 0.0;
-        }
-        outputs {
-            /// Delivered torque, Nm, positive motoring (M1).
-            torque: Torque = 0.0 => [torque_cmd, speed, dc_voltage_limit];
-            /// DC power, W, positive drawn from the bus (U1).
-            dc_power: Power = 0.0 => [torque_cmd, speed, dc_voltage_limit];
-            /// DC current, A, positive drawn from the bus (U2); 0 below 1 V.
-            dc_current: Current = 0.0 => [torque_cmd, speed, dc_voltage, dc_voltage_limit];
-            /// Winding temperature, K (M5 state).
-            motor_temp: Temperature = 338.15 => [];
-            /// Machine loss P_elec - P_mech, W, >= 0 (heat of M5).
-            machine_loss: Power = 0.0 => [torque_cmd, speed, dc_voltage_limit];
-            /// Inverter loss P_dc - P_elec, W, >= 0.
-            inverter_loss: Power = 0.0 => [torque_cmd, speed, dc_voltage_limit];
-            /// Upper torque limit, Nm (M1).
-            torque_max: Torque = 0.0 => [speed, dc_voltage_limit];
-            /// Lower torque limit, Nm (M1), <= 0.
-            torque_min: Torque = 0.0 => [speed, dc_voltage_limit];
-        }
-    }
-}
-use ports::{input, output};
-
-impl Component for EMachine {
-    fn kind(&self) -> &'static str {
-        "emachine.map"
-    }
-    fn input_ports(&self) -> Vec<InputPort> {
-        ports::input_ports()
-    }
-    fn output_ports(&self) -> Vec<OutputPort> {
-        let mut v = ports::output_ports();
-        v[output::motor_temp.index()].start = self.coolant_k;
-        v
-    }
-    fn outputs(&self, _ctx: &StepCtx, u: Inputs<'_>, y: Outputs<'_>) {
-        let u = u.fixed::<{ input::COUNT }>();
-        let mut y = y.fixed::<{ output::COUNT }>();
-        let op = self.operate(
-            u.get(input::torque_cmd),
-            u.get(input::speed),
-            u.get(input::dc_voltage_limit),
-        );
-        y.set(output::torque, op.torque);
-        y.set(output::dc_power, op.dc_power);
-        y.set(
-            output::dc_current,
-            EMachine::dc_current(op.dc_power, u.get(input::dc_voltage)),
-        );
-        y.set(output::motor_temp, self.winding_k);
-        y.set(output::machine_loss, op.machine_loss);
-        y.set(output::inverter_loss, op.inverter_loss);
-        y.set(output::torque_max, op.torque_max);
-        y.set(output::torque_min, op.torque_min);
-    }
-    fn state_outputs(&self, _ctx: &StepCtx, _u: Inputs<'_>, y: Outputs<'_>) {
-        let mut y = y.fixed::<{ output::COUNT }>();
-        y.set(output::motor_temp, self.winding_k);
-    }
-    fn update(&mut self, ctx: &StepCtx, u: Inputs<'_>) {
-        let u = u.fixed::<{ input::COUNT }>();
-        self.step(
-            ctx.dt,
-            u.get(input::torque_cmd),
-            u.get(input::speed),
-            u.get(input::dc_voltage_limit),
-        );
-    }
-    fn update_with_outputs(&mut self, ctx: &StepCtx, _u: Inputs<'_>, y: &[f64]) {
-        let y = plant_core::fixed_outputs::<{ output::COUNT }>(y);
-        // The machine loss of this step's operating point is an output already.
-        self.advance_thermal(ctx.dt, y[output::machine_loss.index()]);
-    }
-    fn clone_box(&self) -> Box<dyn Component> {
-        Box::new(self.clone())
-    }
-}
-
-/// Build function of `emachine.map`: `{"machine": emachine.json, "inverter": mcu.json,
-/// "ext": {"loss_scale": s}}`.
-pub fn build(
-    _ctx: &BuildCtx<'_>,
-    params: &serde_json::Value,
-) -> Result<Box<dyn Component>, ParamError> {
-    Ok(Box::new(EMachine::from_json(params)?))
-}
-
-plant_core::register_component!(
-    "emachine.map",
-    "Map-based e-machine and inverter: torque curves with field weakening and derating, efficiency map, DC current, winding thermal model",
-    build
-);
-
-#[cfg(test)]
-#[allow(clippy::unwrap_used)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn registered() {
-        let k = plant_core::find_kind("emachine.map").expect("registered");
-        let p = serde_json::json!({
-            "machine": serde_json::from_str::<serde_json::Value>(include_str!("../../data/reference/wsu_p2/emachine.json")).unwrap(),
-            "inverter": serde_json::from_str::<serde_json::Value>(include_str!("../../data/reference/wsu_p2/mcu.json")).unwrap(),
-        });
-        let c = (k.build)(&BuildCtx { id: "em", dt: 0.01 }, &p).unwrap();
-        assert_eq!(c.kind(), "emachine.map");
-        assert_eq!(c.output_ports()[output::motor_temp.index()].start, 338.15);
-    }
-}
-
-// The model-extension catalogue entries this crate's components carry (see
-// `plant_core::extension`); the equations are in the components' `ext` parameters.
-plant_core::register_extension!(plant_core::Extension {
-    id: "emachine.loss_scale",
-    kind: "emachine.map",
-    cause: "The machine's losses are larger or smaller than its efficiency map says (another map, temperature, wear).",
-    params: &[plant_core::ExtParam { key: "loss_scale", unit: "-", lo: 0.0, hi: 4.0, neutral: 1.0 }],
-});

@@ -218,15 +218,8 @@ pub fn engine_params_from_maps(
         fmep_c2_bar_per_krpm2: 0.05,
     };
     let vd = info.displacement_m3;
-    let tf = |n: f64| {
-        let k = n.max(0.0) / 1000.0;
-        (friction.fmep_c0_bar
-            + friction.fmep_c1_bar_per_krpm * k
-            + friction.fmep_c2_bar_per_krpm2 * k * k)
-            * 1e5
-            * vd
-            / (4.0 * PI)
-    };
+    let friction_model = crate::friction::Friction::new(&friction, vd);
+    let tf = |n: f64| friction_model.torque(n);
     let ws = wot.x().to_vec();
     let friction_torque = Table1D::with_names(
         "speed",

@@ -4,7 +4,7 @@ use plant_core::{
     BuildCtx, Component, InputPort, Inputs, OutputPort, Outputs, ParamError, StepCtx,
 };
 
-use crate::model::{Engine, EngineOutputs};
+use crate::model::{Engine, EngineInputs, EngineOutputs};
 
 /// Port declarations of `engine.mean_value`.
 pub mod ports {
@@ -58,9 +58,25 @@ pub struct MeanValueEngine {
     pub engine: Engine,
 }
 
+impl MeanValueEngine {
+    /// The registered kind.
+    pub const KIND: &'static str = "engine.mean_value";
+}
+
+/// The step's inputs from the bus.
+fn read_inputs(u: &plant_core::FixedInputs<'_, { input::COUNT }>) -> EngineInputs {
+    EngineInputs {
+        throttle_pct: u.get(input::throttle),
+        fuel_on: u.flag(input::fuel_on),
+        speed_rad_s: u.get(input::speed),
+        ambient_temp_k: u.get(input::ambient_temp),
+        ambient_pressure_pa: u.get(input::ambient_pressure),
+    }
+}
+
 impl Component for MeanValueEngine {
     fn kind(&self) -> &'static str {
-        "engine.mean_value"
+        Self::KIND
     }
     fn input_ports(&self) -> Vec<InputPort> {
         ports::input_ports()
@@ -89,14 +105,7 @@ impl Component for MeanValueEngine {
     }
     fn update(&mut self, ctx: &StepCtx, u: Inputs<'_>) {
         let u = u.fixed::<{ input::COUNT }>();
-        self.engine.update(
-            ctx.dt,
-            u.get(input::throttle),
-            u.flag(input::fuel_on),
-            u.get(input::speed),
-            u.get(input::ambient_temp),
-            u.get(input::ambient_pressure),
-        );
+        self.engine.update(ctx.dt, &read_inputs(&u));
     }
     fn update_with_outputs(&mut self, ctx: &StepCtx, u: Inputs<'_>, y: &[f64]) {
         let u = u.fixed::<{ input::COUNT }>();
@@ -116,15 +125,7 @@ impl Component for MeanValueEngine {
             hc_rate: y[output::hc_rate.index()],
             nox_rate: y[output::nox_rate.index()],
         };
-        self.engine.update_with(
-            &o,
-            ctx.dt,
-            u.get(input::throttle),
-            u.flag(input::fuel_on),
-            u.get(input::speed),
-            u.get(input::ambient_temp),
-            u.get(input::ambient_pressure),
-        );
+        self.engine.update_with(&o, ctx.dt, &read_inputs(&u));
     }
     fn clone_box(&self) -> Box<dyn Component> {
         Box::new(self.clone())
@@ -141,7 +142,7 @@ fn build(
 }
 
 plant_core::register_component!(
-    "engine.mean_value",
+    MeanValueEngine::KIND,
     "Mean-value engine: backward-Euler manifold, speed-density air, torque/fuel/emission maps (SPEC 3.6)",
     build
 );

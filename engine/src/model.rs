@@ -2,12 +2,12 @@
 
 use std::f64::consts::PI;
 
+use plant_core::units::RPM_PER_RAD_S;
 use plant_core::{ParamError, Table1D, Table2D};
 
+use crate::friction::Friction;
 use crate::params::EngineParams;
 
-/// rad/s -> rpm.
-const RPM_PER_RAD_S: f64 = 30.0 / PI;
 /// Carbon balance factor CO2/C, - (44.01 / 12.011).
 const CO2_PER_C: f64 = 44.01 / 12.011;
 /// Relative tolerance of the manifold solver (on the Newton step or the bracket width).
@@ -46,6 +46,35 @@ pub struct EngineOutputs {
     pub hc_rate: f64,
     /// Engine-out NOx, kg/s.
     pub nox_rate: f64,
+}
+
+/// The inputs of one engine step (SI, throttle in %).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EngineInputs {
+    /// Throttle command, % (0..100).
+    pub throttle_pct: f64,
+    /// Fuelling decision of the ECM.
+    pub fuel_on: bool,
+    /// Engine (shaft) speed, rad/s.
+    pub speed_rad_s: f64,
+    /// Ambient temperature, K.
+    pub ambient_temp_k: f64,
+    /// Ambient pressure, Pa.
+    pub ambient_pressure_pa: f64,
+}
+
+impl Default for EngineInputs {
+    /// Closed throttle, no fuel, at rest, in the reference ambient ([`START_TEMPERATURE_K`],
+    /// [`START_PRESSURE_PA`]).
+    fn default() -> Self {
+        EngineInputs {
+            throttle_pct: 0.0,
+            fuel_on: false,
+            speed_rad_s: 0.0,
+            ambient_temp_k: START_TEMPERATURE_K,
+            ambient_pressure_pa: START_PRESSURE_PA,
+        }
+    }
 }
 
 /// Cumulative engine-out emissions since the start, kg.
@@ -159,11 +188,7 @@ pub struct Engine {
     e1: f64,
     e2: f64,
     inv_k: f64,
-    /// T_f = FMEP[bar] * tf_factor.
-    tf_factor: f64,
-    c0: f64,
-    c1: f64,
-    c2: f64,
+    friction: Friction,
     afr: f64,
     lhv: f64,
     w_c: f64,
@@ -242,10 +267,7 @@ impl Engine {
             e1: 2.0 / k,
             e2: (k + 1.0) / k,
             inv_k: 1.0 / k,
-            tf_factor: 1e5 * params.displacement_m3 / (4.0 * PI),
-            c0: params.friction.fmep_c0_bar,
-            c1: params.friction.fmep_c1_bar_per_krpm,
-            c2: params.friction.fmep_c2_bar_per_krpm2,
+            friction: Friction::new(&params.friction, params.displacement_m3),
             afr: params.fuel.stoichiometric_afr,
             lhv: params.fuel.lower_heating_value_J_per_kg,
             w_c: params.fuel.carbon_mass_fraction,
@@ -340,12 +362,16 @@ impl Engine {
 
     // ----- equations ----------------------------------------------------------------------
 
-    /// Friction torque T_f(N) >= 0 of the Heywood formula (E8), Nm, at `speed_rad_s` (negative
-    /// speeds are taken as 0).
+    /// Friction torque T_f(N) >= 0 of the Heywood formula (E8, [`crate::friction`]), Nm, at
+    /// `speed_rad_s` (negative speeds are taken as 0).
     #[inline]
     pub fn friction_torque(&self, speed_rad_s: f64) -> f64 {
-        let n = (speed_rad_s.max(0.0) * RPM_PER_RAD_S) / 1000.0;
-        ((self.c0 + self.c1 * n + self.c2 * n * n) * self.tf_factor).max(0.0)
+        self.friction.torque(speed_rad_s * RPM_PER_RAD_S)
+    }
+
+    /// The engine's (E8) friction, for controllers that share it.
+    pub fn friction(&self) -> &Friction {
+        &self.friction
     }
 
     /// Steady WOT torque map (c), Nm, at `speed_rad_s`.
@@ -516,29 +542,18 @@ impl Engine {
     /// One backward-Euler step of (E5): `p_new = p_old + dt (R T_i / V_man) (m_t(p_new) -
     /// m_i(p_new))` with throttle, speed and upstream state held at their step values; the
     /// fast solver (typically 2-5 residual evaluations, relative tolerance 1e-10).
-    pub fn manifold_step(
-        &self,
-        dt: f64,
-        p_old: f64,
-        speed_rad_s: f64,
-        throttle_pct: f64,
-        ambient_k: f64,
-        ambient_pa: f64,
-    ) -> f64 {
-        self.manifold_step_counted(dt, p_old, speed_rad_s, throttle_pct, ambient_k, ambient_pa)
-            .0
+    /// The fuelling decision of `u` is not read.
+    pub fn manifold_step(&self, dt: f64, p_old: f64, u: &EngineInputs) -> f64 {
+        self.manifold_step_counted(dt, p_old, u).0
     }
 
-    fn manifold_step_counted(
-        &self,
-        dt: f64,
-        p_old: f64,
-        speed_rad_s: f64,
-        throttle_pct: f64,
-        ambient_k: f64,
-        ambient_pa: f64,
-    ) -> (f64, u32, f64) {
-        let c = self.conditions(speed_rad_s, throttle_pct, ambient_k, ambient_pa);
+    fn manifold_step_counted(&self, dt: f64, p_old: f64, u: &EngineInputs) -> (f64, u32, f64) {
+        let c = self.conditions(
+            u.speed_rad_s,
+            u.throttle_pct,
+            u.ambient_temp_k,
+            u.ambient_pressure_pa,
+        );
         let a = self.v_man / (dt * self.r * c.t_up);
         let (p, evals) = self.solve(&c, a, p_old, p_old);
         (p, evals, c.t_up)
@@ -546,17 +561,14 @@ impl Engine {
 
     /// The SPEC's reference solution of the same backward-Euler step: 50 halvings of
     /// [1 Pa, 1.5 max(p_up, p_old)] on `p - p_old - dt (R T_i / V_man)(m_t(p) - m_i(p))`
-    /// (slow; for tests).
-    pub fn manifold_step_bisection(
-        &self,
-        dt: f64,
-        p_old: f64,
-        speed_rad_s: f64,
-        throttle_pct: f64,
-        ambient_k: f64,
-        ambient_pa: f64,
-    ) -> f64 {
-        let c = self.conditions(speed_rad_s, throttle_pct, ambient_k, ambient_pa);
+    /// (slow; for tests). The fuelling decision of `u` is not read.
+    pub fn manifold_step_bisection(&self, dt: f64, p_old: f64, u: &EngineInputs) -> f64 {
+        let c = self.conditions(
+            u.speed_rad_s,
+            u.throttle_pct,
+            u.ambient_temp_k,
+            u.ambient_pressure_pa,
+        );
         let g = dt * self.r * c.t_up / self.v_man;
         let (mut lo, mut hi) = (1.0_f64, 1.5 * c.p_up.max(p_old));
         for _ in 0..50 {
@@ -694,27 +706,12 @@ impl Engine {
         o
     }
 
-    /// Advances the state over `dt` s with the inputs of the step: fuel used and emissions
-    /// (explicit Euler with the rates of [`outputs`](Engine::outputs)), the manifold pressure
-    /// (backward Euler, E5), the intake temperature and the E14 fuelling state. In the first
-    /// update the manifold starts at `ambient_pa` (unless set explicitly).
-    pub fn update(
-        &mut self,
-        dt: f64,
-        throttle_pct: f64,
-        fuel_on: bool,
-        speed_rad_s: f64,
-        ambient_k: f64,
-        ambient_pa: f64,
-    ) {
-        self.step(
-            dt,
-            throttle_pct,
-            fuel_on,
-            speed_rad_s,
-            ambient_k,
-            ambient_pa,
-        );
+    /// Advances the state over `dt` s with the inputs `u` of the step: fuel used and
+    /// emissions (explicit Euler with the rates of [`outputs`](Engine::outputs)), the manifold
+    /// pressure (backward Euler, E5), the intake temperature and the E14 fuelling state. In the
+    /// first update the manifold starts at the ambient pressure (unless set explicitly).
+    pub fn update(&mut self, dt: f64, u: &EngineInputs) {
+        self.step(dt, u);
     }
 
     /// Starts the manifold at the ambient pressure before the first update.
@@ -727,69 +724,37 @@ impl Engine {
 
     /// [`update`](Engine::update) with the step's outputs `o` already computed (by
     /// [`outputs`](Engine::outputs) with the same fuelling and speed).
-    pub fn update_with(
-        &mut self,
-        o: &EngineOutputs,
-        dt: f64,
-        throttle_pct: f64,
-        fuel_on: bool,
-        speed_rad_s: f64,
-        ambient_k: f64,
-        ambient_pa: f64,
-    ) {
-        self.initialize(ambient_pa);
+    pub fn update_with(&mut self, o: &EngineOutputs, dt: f64, u: &EngineInputs) {
+        self.initialize(u.ambient_pressure_pa);
         self.fuel_used += o.fuel_rate * dt;
         self.totals.co2 += o.co2_rate * dt;
         self.totals.co += o.co_rate * dt;
         self.totals.hc += o.hc_rate * dt;
         self.totals.nox += o.nox_rate * dt;
         if self.map_only {
-            let target = (throttle_pct / 100.0).clamp(0.0, 1.0);
+            let target = (u.throttle_pct / 100.0).clamp(0.0, 1.0);
             let f = if self.tau_map > 0.0 {
                 1.0 - (-dt / self.tau_map).exp()
             } else {
                 1.0
             };
             self.load_state += f * (target - self.load_state);
-            self.p_amb_state = ambient_pa;
-            self.t_intake = ambient_k;
+            self.p_amb_state = u.ambient_pressure_pa;
+            self.t_intake = u.ambient_temp_k;
         } else {
-            let (p, evals, t_up) = self.manifold_step_counted(
-                dt,
-                self.p_map,
-                speed_rad_s,
-                throttle_pct,
-                ambient_k,
-                ambient_pa,
-            );
+            let (p, evals, t_up) = self.manifold_step_counted(dt, self.p_map, u);
             self.p_map = p;
             self.last_evals = evals;
             self.t_intake = t_up;
         }
-        self.fuelled_prev = fuel_on;
+        self.fuelled_prev = u.fuel_on;
     }
 
     /// One step: the outputs at the state of t_k (returned), then the update to t_k + dt.
-    pub fn step(
-        &mut self,
-        dt: f64,
-        throttle_pct: f64,
-        fuel_on: bool,
-        speed_rad_s: f64,
-        ambient_k: f64,
-        ambient_pa: f64,
-    ) -> EngineOutputs {
-        self.initialize(ambient_pa);
-        let o = self.outputs(fuel_on, speed_rad_s);
-        self.update_with(
-            &o,
-            dt,
-            throttle_pct,
-            fuel_on,
-            speed_rad_s,
-            ambient_k,
-            ambient_pa,
-        );
+    pub fn step(&mut self, dt: f64, u: &EngineInputs) -> EngineOutputs {
+        self.initialize(u.ambient_pressure_pa);
+        let o = self.outputs(u.fuel_on, u.speed_rad_s);
+        self.update_with(&o, dt, u);
         o
     }
 
@@ -846,7 +811,7 @@ mod tests {
             (3000.0, 40.0, 72_345.0),
             (5000.0, 100.0, 99_123.0),
         ] {
-            let c = e.conditions(rpm * PI / 30.0, thr, 298.15, 101_325.0);
+            let c = e.conditions(rpm / RPM_PER_RAD_S, thr, 298.15, 101_325.0);
             let row = Row::new(&e.ve, c.n);
             let a = 1e-6;
             let h = 1e-3;
@@ -867,7 +832,7 @@ mod tests {
     #[test]
     fn friction_formula_e8() {
         let e = lea();
-        let tf = e.friction_torque(3000.0 * PI / 30.0);
+        let tf = e.friction_torque(3000.0 / RPM_PER_RAD_S);
         let fmep = 0.97 + 0.15 * 3.0 + 0.05 * 9.0;
         assert!((tf - fmep * 1e5 * 0.002384 / (4.0 * PI)).abs() < 1e-12);
         assert!((tf - e.params().friction_torque.eval(3000.0)).abs() < 0.01);

@@ -309,15 +309,7 @@ impl EngineParams {
         check_positive("stroke_m", self.stroke_m)?;
         check_positive("compression_ratio", self.compression_ratio)?;
         check_non_negative("crank_inertia_kg_m2", self.crank_inertia_kg_m2)?;
-        check_non_negative("friction.fmep_c0_bar", self.friction.fmep_c0_bar)?;
-        check_finite(
-            "friction.fmep_c1_bar_per_krpm",
-            self.friction.fmep_c1_bar_per_krpm,
-        )?;
-        check_finite(
-            "friction.fmep_c2_bar_per_krpm2",
-            self.friction.fmep_c2_bar_per_krpm2,
-        )?;
+        crate::friction::validate(&self.friction)?;
         check_table_range(
             "fuel_rate",
             self.fuel_rate.values(),

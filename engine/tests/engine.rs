@@ -1,9 +1,27 @@
 //! Integration tests of `engine.mean_value` against the reference files (SPEC 3.6).
 
-use std::f64::consts::PI;
+use plant_core::units::RPM_PER_RAD_S;
 
 use plant_engine::{Engine, EngineParams};
 use proptest::prelude::*;
+
+/// The engine inputs of one step.
+fn inputs(
+    throttle_pct: f64,
+    fuel_on: bool,
+    speed_rad_s: f64,
+    ambient_temp_k: f64,
+    ambient_pressure_pa: f64,
+) -> plant_engine::EngineInputs {
+    plant_engine::EngineInputs {
+        throttle_pct,
+        fuel_on,
+        speed_rad_s,
+        ambient_temp_k,
+        ambient_pressure_pa,
+    }
+}
+
 
 const LEA: &str = include_str!("../../data/reference/wsu_p2/engine_lea.json");
 const STOCK: &str = include_str!("../../data/reference/wsu_p2/engine_stock.json");
@@ -11,7 +29,7 @@ const T_AMB: f64 = 298.15;
 const P_AMB: f64 = 101_325.0;
 
 fn rad(rpm: f64) -> f64 {
-    rpm * PI / 30.0
+    rpm / RPM_PER_RAD_S
 }
 
 fn json(s: &str) -> serde_json::Value {
@@ -32,7 +50,7 @@ fn run_steady(
     let dt = 0.01;
     let n = (seconds / dt) as usize;
     for _ in 0..n {
-        e.step(dt, throttle, true, rad(rpm), T_AMB, P_AMB);
+        e.step(dt, &inputs(throttle, true, rad(rpm), T_AMB, P_AMB));
     }
     e.outputs(true, rad(rpm))
 }
@@ -110,8 +128,8 @@ fn backward_euler_step_equals_spec_bisection() {
         for &rpm in &[600.0, 750.0, 1500.0, 3000.0, 5000.0, 7000.0] {
             for &thr in &[0.0, 2.0, 8.0, 20.0, 45.0, 70.0, 100.0] {
                 for &p_old in &[15_000.0, 40_000.0, 80_000.0, 101_325.0, 180_000.0] {
-                    let fast = e.manifold_step(0.01, p_old, rad(rpm), thr, T_AMB, P_AMB);
-                    let slow = e.manifold_step_bisection(0.01, p_old, rad(rpm), thr, T_AMB, P_AMB);
+                    let fast = e.manifold_step(0.01, p_old, &inputs(thr, false, rad(rpm), T_AMB, P_AMB));
+                    let slow = e.manifold_step_bisection(0.01, p_old, &inputs(thr, false, rad(rpm), T_AMB, P_AMB));
                     worst = worst.max(((fast - slow) / slow).abs());
                 }
             }
@@ -119,7 +137,7 @@ fn backward_euler_step_equals_spec_bisection() {
         // evaluation count along a dynamic run with throttle steps
         for k in 0..600 {
             let thr = [5.0, 100.0, 20.0, 0.0, 60.0, 12.0][k / 100];
-            e.step(0.01, thr, true, rad(2500.0), T_AMB, P_AMB);
+            e.step(0.01, &inputs(thr, true, rad(2500.0), T_AMB, P_AMB));
             evals += e.last_solver_evaluations() as u64;
             max_evals = max_evals.max(e.last_solver_evaluations());
             steps += 1;
@@ -138,7 +156,7 @@ fn torque_friction_and_reported_torque() {
     // at rest: no torque (the shaft applies the static friction), friction from E8 at 0 rpm
     let o = e.outputs(true, 0.0);
     assert_eq!(o.torque, 0.0);
-    let tf0 = 0.97e5 * 0.002384 / (4.0 * PI);
+    let tf0 = 0.97e5 * 0.002384 / (4.0 * std::f64::consts::PI);
     assert!(
         (o.friction_torque - tf0).abs() < 1e-9,
         "{}",
@@ -161,7 +179,7 @@ fn torque_friction_and_reported_torque() {
     let o = run_steady(&mut e, 3000.0, 30.0, 1.0);
     assert!(o.torque > 50.0);
     assert_eq!(o.reported_torque, o.torque);
-    e.step(0.01, 30.0, false, rad(3000.0), T_AMB, P_AMB);
+    e.step(0.01, &inputs(30.0, false, rad(3000.0), T_AMB, P_AMB));
     let o = e.outputs(true, rad(3000.0));
     assert!((o.reported_torque + o.friction_torque).abs() < 1e-12);
     // fuel from the map at (N, T_b), power and CO2
@@ -172,7 +190,7 @@ fn torque_friction_and_reported_torque() {
     assert!(o.co2_rate > 0.0 && o.nox_rate > 0.0 && o.co_rate > 0.0 && o.hc_rate > 0.0);
     // fuel used integrates the rate
     let before = e.fuel_used();
-    e.step(0.01, 30.0, true, rad(3000.0), T_AMB, P_AMB);
+    e.step(0.01, &inputs(30.0, true, rad(3000.0), T_AMB, P_AMB));
     assert!((e.fuel_used() - before - 0.01 * o.fuel_rate).abs() < 1e-15);
 }
 
@@ -181,7 +199,7 @@ fn manifold_starts_at_ambient() {
     let mut e = engine(LEA);
     assert_eq!(e.manifold_pressure(), P_AMB);
     // engine stopped, lazily initialised from the ambient input of the first update
-    e.update(0.01, 0.0, false, 0.0, T_AMB, 90_000.0);
+    e.update(0.01, &inputs(0.0, false, 0.0, T_AMB, 90_000.0));
     assert!(
         (e.manifold_pressure() - 90_000.0).abs() < 1e-3,
         "{}",
@@ -206,7 +224,7 @@ fn ext_fuel_scale_and_manifold_volume_scale() {
     for e in [&mut base, &mut ext] {
         run_steady(e, 2000.0, 5.0, 1.0);
         for _ in 0..3 {
-            e.step(0.01, 40.0, true, rad(2000.0), T_AMB, P_AMB);
+            e.step(0.01, &inputs(40.0, true, rad(2000.0), T_AMB, P_AMB));
         }
     }
     assert!(ext.manifold_pressure() < base.manifold_pressure());
@@ -327,7 +345,7 @@ proptest! {
             let w = rad(rpm);
             for _ in 0..n {
                 let (p_up, _) = e.upstream(w, thr, T_AMB, P_AMB);
-                let o = e.step(0.01, thr, true, w, T_AMB, P_AMB);
+                let o = e.step(0.01, &inputs(thr, true, w, T_AMB, P_AMB));
                 prop_assert!(o.air_mass_flow >= 0.0);
                 let p = e.manifold_pressure();
                 let bound = 1.5 * p_up.max(o.manifold_pressure);

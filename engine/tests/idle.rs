@@ -2,10 +2,28 @@
 //! ECM + a free shaft (J = 0.25 kg m2, neutral), engine on, pedal 0, torque request 0, a
 //! 15 Nm load step 2 s after a steady start.
 
-use std::f64::consts::PI;
+use plant_core::units::RPM_PER_RAD_S;
 
 use plant_engine::Engine;
 use plant_soft_ecus::ecm::{Ecm, EcmInputs};
+
+/// The engine inputs of one step.
+fn inputs(
+    throttle_pct: f64,
+    fuel_on: bool,
+    speed_rad_s: f64,
+    ambient_temp_k: f64,
+    ambient_pressure_pa: f64,
+) -> plant_engine::EngineInputs {
+    plant_engine::EngineInputs {
+        throttle_pct,
+        fuel_on,
+        speed_rad_s,
+        ambient_temp_k,
+        ambient_pressure_pa,
+    }
+}
+
 
 const LEA: &str = include_str!("../../data/reference/wsu_p2/engine_lea.json");
 const STOCK: &str = include_str!("../../data/reference/wsu_p2/engine_stock.json");
@@ -28,7 +46,7 @@ fn run_idle(file: &str, torque_request: f64) -> (IdleResult, serde_json::Value) 
         .as_f64()
         .expect("load step");
     let (dt, j, t_step, t_end) = (0.01, 0.25, 2.0, 8.5);
-    let mut w = idle * PI / 30.0;
+    let mut w = idle / RPM_PER_RAD_S;
     // steady start: manifold at the equilibrium of the open-loop idle throttle (0 Nm request)
     let thr_idle = steady_zero_torque_throttle(&engine, w);
     let p0 = engine.steady_manifold_pressure(w, thr_idle, 298.15, 101_325.0);
@@ -43,7 +61,7 @@ fn run_idle(file: &str, torque_request: f64) -> (IdleResult, serde_json::Value) 
     let (mut thr_before, mut thr_after) = (0.0, 0.0);
     for k in 0..n_steps {
         let t = k as f64 * dt;
-        let n = w * 30.0 / PI;
+        let n = w * RPM_PER_RAD_S;
         if t >= t_step {
             min_n = min_n.min(n);
             if n < idle - 1.0 || min_n < idle - 1.0 {
@@ -73,7 +91,7 @@ fn run_idle(file: &str, torque_request: f64) -> (IdleResult, serde_json::Value) 
             thr_before = d.throttle_pct;
         }
         thr_after = d.throttle_pct;
-        let o = engine.step(dt, d.throttle_pct, d.fuel_on, w, 298.15, 101_325.0);
+        let o = engine.step(dt, &inputs(d.throttle_pct, d.fuel_on, w, 298.15, 101_325.0));
         let load = if t >= t_step { step } else { 0.0 };
         w = (w + dt * (o.torque - load) / j).max(0.0);
     }

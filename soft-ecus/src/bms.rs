@@ -31,18 +31,15 @@
 #![allow(non_snake_case)]
 
 use plant_core::params::{check_non_negative, check_positive, check_range};
+use plant_core::units::ZERO_CELSIUS_K;
 use plant_core::{
     BuildCtx, Component, InputPort, Inputs, OutputPort, Outputs, ParamError, StepCtx, Table1D,
     Table2D,
 };
 use serde::Deserialize;
 
-/// Kelvin at 0 degC.
-const KELVIN: f64 = 273.15;
 /// Tolerance of the timer comparisons, s (steps of 0.01 s summed in floating point).
 const TIME_EPS: f64 = 1e-9;
-/// The state names `bms.json` must list, in id order (Q2).
-pub const STATE_NAMES: [&str; 4] = ["OFF", "PRECHARGE", "CLOSED", "FAULT"];
 
 /// `bms.json` (SPEC 3.10), typed.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
@@ -135,79 +132,8 @@ pub struct BmsParams {
     pub mcu: McuView,
 }
 
-/// BMS state (Q2); the discriminant is the logged id.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum BmsState {
-    /// Contactors open, no current. Part of the id contract; this model never enters it (a run
-    /// starts in PRECHARGE, and a shutdown request is handled as a latched fault).
-    Off = 0,
-    /// Precharge contactor closed, DC link charging through the resistor (Q1).
-    Precharge = 1,
-    /// Main contactors closed: V_bus = V_pack.
-    Closed = 2,
-    /// Latched fault; contactors open after the opening delay.
-    Fault = 3,
-}
-
-impl BmsState {
-    /// The id on the bus (`Index`).
-    pub fn id(self) -> f64 {
-        self as u8 as f64
-    }
-
-    /// The state of a bus id (rounded to the nearest integer), `None` for an unknown id.
-    pub fn from_index(id: f64) -> Option<BmsState> {
-        match id.round() as i64 {
-            0 => Some(BmsState::Off),
-            1 => Some(BmsState::Precharge),
-            2 => Some(BmsState::Closed),
-            3 => Some(BmsState::Fault),
-            _ => None,
-        }
-    }
-
-    /// The name (`OFF`, `PRECHARGE`, `CLOSED`, `FAULT`).
-    pub fn name(self) -> &'static str {
-        match self {
-            BmsState::Off => "OFF",
-            BmsState::Precharge => "PRECHARGE",
-            BmsState::Closed => "CLOSED",
-            BmsState::Fault => "FAULT",
-        }
-    }
-}
-
-/// Fault codes of the `fault_code` output (the first cause found; 0 = none).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum BmsFault {
-    /// No fault.
-    None = 0,
-    /// Precharge not complete within `precharge_timeout_s` (Q1).
-    PrechargeTimeout = 1,
-    /// Discharge current above (1 + margin) x discharge limit for too long (Q4).
-    OverCurrentDischarge = 2,
-    /// Charge current above (1 + margin) x charge limit for too long (Q4).
-    OverCurrentCharge = 3,
-    /// Cell voltage above `cell_over_voltage_V` for too long (Q4).
-    CellOverVoltage = 4,
-    /// Cell voltage below `cell_under_voltage_V` for too long (Q4).
-    CellUnderVoltage = 5,
-    /// Cell temperature above `cell_over_temperature_degC` (Q4).
-    OverTemperature = 6,
-    /// Insulation resistance below `insulation_fault_ohm_per_V * V_pack` (Q4).
-    Insulation = 7,
-    /// MCU fault (U3) (Q4).
-    McuFault = 8,
-    /// HV shutdown request (MCU U3 or HSC), treated as a fault: FAULT, latched (Q2, Q4).
-    ShutdownRequest = 9,
-}
-
-impl BmsFault {
-    /// The code on the bus (`Index`).
-    pub fn code(self) -> f64 {
-        self as u8 as f64
-    }
-}
+/// BMS state (Q2) and fault code (the first cause found), with their bus codes.
+pub use plant_core::codes::{BmsFault, BmsState};
 
 /// Inputs of one BMS evaluation (plain API), in bus units.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -299,8 +225,8 @@ impl Bms {
     /// A BMS at t = 0: `PRECHARGE` with V_bus = 0 (Q1), no fault, R_est at its initial value.
     pub fn new(params: BmsParams) -> Result<Self, ParamError> {
         let BmsParams { bms: p, ess, mcu } = params;
-        if p.states.len() != STATE_NAMES.len()
-            || p.states.iter().zip(STATE_NAMES).any(|(a, b)| a != b)
+        if p.states.len() != BmsState::NAMES.len()
+            || p.states.iter().zip(BmsState::NAMES).any(|(a, b)| a != b)
         {
             return Err(ParamError::new(
                 "bms.states",
@@ -426,7 +352,7 @@ impl Bms {
     pub fn discharge_limit(&self, soc_pct: f64, cell_temp_k: f64) -> f64 {
         self.p
             .discharge_current_limit
-            .eval(soc_pct, cell_temp_k - KELVIN)
+            .eval(soc_pct, cell_temp_k - ZERO_CELSIUS_K)
     }
 
     /// Charge current limit at `soc_pct` (%) and `cell_temp_k` (K), A (Q3).
@@ -434,7 +360,7 @@ impl Bms {
     pub fn charge_limit(&self, soc_pct: f64, cell_temp_k: f64) -> f64 {
         self.p
             .charge_current_limit
-            .eval(soc_pct, cell_temp_k - KELVIN)
+            .eval(soc_pct, cell_temp_k - ZERO_CELSIUS_K)
     }
 
     /// Outputs for the present state and inputs. Pure.
@@ -446,7 +372,7 @@ impl Bms {
         };
         // Both limit maps at one located point (they usually share the axes).
         let limits = &self.p.discharge_current_limit;
-        let at = limits.cell(u.soc_pct, u.cell_temp_k - KELVIN);
+        let at = limits.cell(u.soc_pct, u.cell_temp_k - ZERO_CELSIUS_K);
         BmsOutputs {
             state: self.state,
             contactors_closed: self.contactors_closed(),
@@ -511,7 +437,7 @@ impl Bms {
             BmsFault::CellOverVoltage
         } else if uv {
             BmsFault::CellUnderVoltage
-        } else if u.cell_temp_k - KELVIN > p.cell_over_temperature_degC {
+        } else if u.cell_temp_k - ZERO_CELSIUS_K > p.cell_over_temperature_degC {
             BmsFault::OverTemperature
         } else if u.insulation_resistance_ohm < p.insulation_fault_ohm_per_V * u.ocv_voltage_v {
             BmsFault::Insulation
@@ -638,9 +564,14 @@ fn read_inputs(u: &plant_core::FixedInputs<'_, { input::COUNT }>) -> BmsInputs {
     }
 }
 
+impl Bms {
+    /// The registered kind.
+    pub const KIND: &'static str = "soft_ecus.bms";
+}
+
 impl Component for Bms {
     fn kind(&self) -> &'static str {
-        "soft_ecus.bms"
+        Self::KIND
     }
     fn input_ports(&self) -> Vec<InputPort> {
         ports::input_ports()
@@ -652,7 +583,7 @@ impl Component for Bms {
         let u = u.fixed::<{ input::COUNT }>();
         let mut y = y.fixed::<{ output::COUNT }>();
         let o = Bms::outputs(self, &read_inputs(&u));
-        y.set(output::state, o.state.id());
+        y.set(output::state, o.state.code());
         y.set(
             output::contactors_closed,
             if o.contactors_closed { 1.0 } else { 0.0 },
@@ -690,7 +621,7 @@ fn build(
     Ok(Box::new(Bms::new(p)?))
 }
 plant_core::register_component!(
-    "soft_ecus.bms",
+    Bms::KIND,
     "Battery management: precharge, contactors, current limits, protections, resistance estimate (Q1-Q5)",
     build
 );
@@ -902,7 +833,7 @@ mod tests {
         let cases: [(BmsInputs, BmsFault); 4] = [
             (
                 BmsInputs {
-                    cell_temp_k: 273.15 + 61.0,
+                    cell_temp_k: ZERO_CELSIUS_K + 61.0,
                     ..base
                 },
                 BmsFault::OverTemperature,
@@ -981,7 +912,7 @@ mod tests {
 
     #[test]
     fn component_contract() {
-        let kind = plant_core::find_kind("soft_ecus.bms").expect("registered");
+        let kind = plant_core::find_kind(Bms::KIND).expect("registered");
         let mut c = (kind.build)(&BuildCtx { id: "bms", dt: DT }, &params_value()).expect("builds");
         let ins: Vec<_> = c.input_ports().iter().map(|p| p.name.to_string()).collect();
         assert_eq!(
@@ -1034,7 +965,7 @@ mod tests {
             c.outputs(&ctx, Inputs::new(&u), Outputs(&mut y));
             c.update(&ctx, Inputs::new(&u));
             let o = plain.step(DT, &read_inputs(&Inputs::new(&u).fixed()));
-            assert_eq!(y[output::state.index()], o.state.id());
+            assert_eq!(y[output::state.index()], o.state.code());
             assert_eq!(y[output::precharge_current.index()], o.precharge_current_a);
         }
         assert_eq!(y[output::state.index()], 2.0);

@@ -29,16 +29,14 @@
 
 #![allow(non_snake_case)] // parameter keys mirror the files (`_Nm`)
 
-use std::f64::consts::PI;
-
 use plant_core::params::{check_finite, check_non_negative, check_positive};
+use plant_core::units::RPM_PER_RAD_S;
 use plant_core::{
     BuildCtx, Component, InputPort, Inputs, OutputPort, Outputs, ParamError, StepCtx, Table1D,
     Table2D,
 };
+use plant_engine::friction::{Friction, FrictionParams};
 use serde::Deserialize;
-
-const RPM_PER_RAD_S: f64 = 30.0 / PI;
 
 /// Idle speed PI (`ecm.idle_pi`).
 #[derive(Debug, Clone, PartialEq, Deserialize)]
@@ -112,17 +110,6 @@ pub struct EcmBlock {
     pub description: Option<String>,
 }
 
-/// Heywood friction coefficients read from the engine file (E8).
-#[derive(Debug, Clone, PartialEq, Deserialize)]
-pub struct FrictionView {
-    /// c0, bar.
-    pub fmep_c0_bar: f64,
-    /// c1, bar per 1000 rpm.
-    pub fmep_c1_bar_per_krpm: f64,
-    /// c2, bar per (1000 rpm)^2.
-    pub fmep_c2_bar_per_krpm2: f64,
-}
-
 /// ECM extensions (`ext`, neutral by default).
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -159,7 +146,7 @@ pub struct EcmParams {
     /// WOT torque over N rpm, Nm (pedal demand with `use_pedal`).
     pub wot_torque: Table1D,
     /// Heywood friction (E8).
-    pub friction: FrictionView,
+    pub friction: FrictionParams,
     /// Displacement, m3 (E8).
     pub displacement_m3: f64,
     /// Use `pedal_to_throttle(N, accel_pedal)` instead of `throttle_for_torque(N, T_req)`.
@@ -214,15 +201,7 @@ impl EcmParams {
             e.dfco.resume_speed_above_idle_rpm,
         )?;
         check_positive("displacement_m3", self.displacement_m3)?;
-        check_finite("friction.fmep_c0_bar", self.friction.fmep_c0_bar)?;
-        check_finite(
-            "friction.fmep_c1_bar_per_krpm",
-            self.friction.fmep_c1_bar_per_krpm,
-        )?;
-        check_finite(
-            "friction.fmep_c2_bar_per_krpm2",
-            self.friction.fmep_c2_bar_per_krpm2,
-        )?;
+        plant_engine::friction::validate(&self.friction)?;
         check_finite("ext.idle_speed_offset_rpm", self.ext.idle_speed_offset_rpm)?;
         check_non_negative("ext.idle_gain_scale", self.ext.idle_gain_scale)?;
         Ok(())
@@ -272,7 +251,7 @@ pub struct Ecm {
     idle_rpm: f64,
     kp: f64,
     ki: f64,
-    tf_factor: f64,
+    friction: Friction,
     // state
     rev_cut: bool,
     dfco_cut: bool,
@@ -288,7 +267,7 @@ impl Ecm {
             idle_rpm: p.ecm.idle_speed_rpm + p.ext.idle_speed_offset_rpm,
             kp: p.ecm.idle_pi.kp_pct_per_rpm * s,
             ki: p.ecm.idle_pi.ki_pct_per_rpm_s * s,
-            tf_factor: 1e5 * p.displacement_m3 / (4.0 * PI),
+            friction: Friction::new(&p.friction, p.displacement_m3),
             p,
             rev_cut: false,
             dfco_cut: false,
@@ -326,13 +305,10 @@ impl Ecm {
         self.dfco_cut
     }
 
-    /// Friction torque T_f(N) of the Heywood formula (E8), Nm, N in rpm.
+    /// Friction torque T_f(N) >= 0 of the Heywood formula (E8, the engine's
+    /// [`plant_engine::friction`]), Nm, N in rpm.
     pub fn friction_torque(&self, n_rpm: f64) -> f64 {
-        let f = &self.p.friction;
-        let x = n_rpm.max(0.0) / 1000.0;
-        ((f.fmep_c0_bar + f.fmep_c1_bar_per_krpm * x + f.fmep_c2_bar_per_krpm2 * x * x)
-            * self.tf_factor)
-            .max(0.0)
+        self.friction.torque(n_rpm)
     }
 
     /// This step's decision from the state and `u` (pure).
@@ -459,9 +435,14 @@ fn read_inputs(u: &plant_core::FixedInputs<'_, { input::COUNT }>) -> EcmInputs {
     }
 }
 
+impl EcmComponent {
+    /// The registered kind.
+    pub const KIND: &'static str = "soft_ecus.ecm";
+}
+
 impl Component for EcmComponent {
     fn kind(&self) -> &'static str {
-        "soft_ecus.ecm"
+        Self::KIND
     }
     fn input_ports(&self) -> Vec<InputPort> {
         ports::input_ports()
@@ -495,7 +476,7 @@ fn build(
 }
 
 plant_core::register_component!(
-    "soft_ecus.ecm",
+    EcmComponent::KIND,
     "Engine control module: fuelling with rev limiter and DFCO latches, torque-to-throttle map, idle PI (E12-E13)",
     build
 );
@@ -512,7 +493,7 @@ mod tests {
     }
 
     fn rad(rpm: f64) -> f64 {
-        rpm * PI / 30.0
+        rpm / RPM_PER_RAD_S
     }
 
     fn inp(rpm: f64, t_req: f64) -> EcmInputs {
@@ -530,7 +511,7 @@ mod tests {
         let _ = ecm(LEA);
         let s = ecm(STOCK);
         assert_eq!(s.idle_speed_rpm(), 700.0);
-        assert!(plant_core::find_kind("soft_ecus.ecm").is_some());
+        assert!(plant_core::find_kind(EcmComponent::KIND).is_some());
     }
 
     #[test]

@@ -54,15 +54,17 @@
 // Parameter keys keep the unit suffixes of the reference files (`engine_on_power_kW`).
 #![allow(non_snake_case)]
 
+use plant_core::codes::{BmsState, HscMode};
 use plant_core::params::{check_finite, check_non_negative, check_positive};
+use plant_core::units::RPM_PER_RAD_S;
 use plant_core::{
     BuildCtx, Component, InputPort, Inputs, OutputPort, Outputs, ParamError, StepCtx, Table1D,
     Table2D,
 };
+use plant_emachine::curves::{CurveParams, TorqueCurves, TorqueLimits};
+use plant_emachine::power::{dc_power_from_elec, map_electrical_power};
+use plant_engine::friction::{Friction, FrictionParams};
 use serde::Deserialize;
-
-const KELVIN: f64 = 273.15;
-const RPM_PER_RAD_S: f64 = 30.0 / std::f64::consts::PI;
 /// Halvings of the H2 bisection.
 const BISECTION_STEPS: usize = 30;
 
@@ -80,9 +82,11 @@ pub struct HscFile {
     #[serde(default)]
     pub description: Option<String>,
     /// Mode at the first step with HV unless a run forces one: `"cd"` or `"cs"` (H4).
-    pub initial_mode: String,
-    /// Logged `hsc_mode` ids (H4).
-    pub mode_ids: ModeIds,
+    pub initial_mode: HscMode,
+    /// Logged `hsc_mode` ids (H4); optional, and when given they must be the codes of
+    /// [`HscMode`] (the one encoding of the bus).
+    #[serde(default)]
+    pub mode_ids: Option<ModeIds>,
     /// Charge-depleting rules (H4, H5).
     pub cd: CdParams,
     /// Charge-sustaining rules (H5, H6).
@@ -176,33 +180,13 @@ pub struct CrankParams {
 /// What the HSC knows of `emachine.json` (view).
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 pub struct EmachineView {
-    /// Motoring limit 0 above this speed, rpm (M1).
-    pub max_speed_rpm: f64,
-    /// Peak motoring torque vs speed (rpm -> Nm, >= 0) (M1).
-    pub peak_torque_motoring: Table1D,
-    /// Peak generating torque vs speed (rpm -> Nm, <= 0) (M1).
-    pub peak_torque_generating: Table1D,
-    /// Continuous motoring torque vs speed (M1, derated limit).
-    pub continuous_torque_motoring: Table1D,
-    /// Continuous generating torque vs speed (M1, derated limit).
-    pub continuous_torque_generating: Table1D,
+    /// The torque curves and their derating (M1).
+    #[serde(flatten)]
+    pub curves: CurveParams,
     /// Efficiency (rpm, Nm) -> - (M3).
     pub efficiency: Table2D,
     /// Lower limit of the looked-up efficiency (M3).
     pub efficiency_floor: f64,
-    /// DC voltage at which the torque curves hold, V (M1).
-    pub curve_reference_dc_voltage_V: f64,
-    /// Winding derating temperatures.
-    pub thermal: EmachineThermalView,
-}
-
-/// `emachine.thermal` (view).
-#[derive(Debug, Clone, PartialEq, Deserialize)]
-pub struct EmachineThermalView {
-    /// Derating starts, degC (M1).
-    pub derate_start_degC: f64,
-    /// Continuous curve reached, degC (M1).
-    pub derate_end_degC: f64,
 }
 
 /// What the HSC knows of `mcu.json` (view).
@@ -218,20 +202,9 @@ pub struct EngineView {
     /// Displacement V_d, m3 (E8).
     pub displacement_m3: f64,
     /// Heywood friction coefficients (E8).
-    pub friction: FrictionView,
+    pub friction: FrictionParams,
     /// Steady WOT brake torque vs speed, rpm -> Nm (H3, H6).
     pub wot_torque: Table1D,
-}
-
-/// `engine.friction` (view).
-#[derive(Debug, Clone, PartialEq, Deserialize)]
-pub struct FrictionView {
-    /// FMEP constant c0, bar.
-    pub fmep_c0_bar: f64,
-    /// c1, bar per 1000 rpm.
-    pub fmep_c1_bar_per_krpm: f64,
-    /// c2, bar per (1000 rpm)^2.
-    pub fmep_c2_bar_per_krpm2: f64,
 }
 
 /// What the HSC knows of `driveline.json` (view).
@@ -258,7 +231,7 @@ pub struct AccessoriesView {
 }
 
 /// Parameters of `soft_ecus.hsc`: `{"hsc", "emachine", "mcu", "engine", "driveline",
-/// "chassis", "accessories", "ess"}` (one reference file each) and an optional `forced_mode`
+/// "chassis", "accessories"}` (one reference file each) and an optional `forced_mode`
 /// (`"cd"`, `"cs"`, `"engine_only"`, `"ev"`).
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -277,38 +250,13 @@ pub struct HscParams {
     pub chassis: ChassisView,
     /// `accessories.json` (view).
     pub accessories: AccessoriesView,
-    /// `ess.json`: accepted for the wiring contract; H1-H10 need nothing from it (the limits
-    /// come from the BMS, the SOC floor from `hsc.json`).
-    pub ess: serde::de::IgnoredAny,
-    /// Forced mode of the run (H4), none by default.
+    /// Not read (H1-H10 need nothing from `ess.json`: the limits come from the BMS, the SOC
+    /// floor from `hsc.json`); accepted only so that topologies that still pass the file load.
     #[serde(default)]
-    pub forced_mode: Option<String>,
-}
-
-/// Strategy mode (H4).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Mode {
-    /// Charge depleting.
-    Cd,
-    /// Charge sustaining.
-    Cs,
-    /// Engine only (forced): no assist, no regeneration, no charging.
-    EngineOnly,
-    /// Electric only (forced): engine never on.
-    Ev,
-}
-
-impl Mode {
-    /// Parses `"cd"`, `"cs"`, `"engine_only"`, `"ev"`.
-    pub fn parse(s: &str) -> Option<Mode> {
-        match s {
-            "cd" => Some(Mode::Cd),
-            "cs" => Some(Mode::Cs),
-            "engine_only" => Some(Mode::EngineOnly),
-            "ev" => Some(Mode::Ev),
-            _ => None,
-        }
-    }
+    pub ess: Option<serde::de::IgnoredAny>,
+    /// Forced mode of the run (H4): `cd`, `cs`, `engine_only` or `ev`; none by default.
+    #[serde(default)]
+    pub forced_mode: Option<HscMode>,
 }
 
 /// Which rule set governs a step (derived from the state; not stored).
@@ -337,8 +285,8 @@ pub struct HscState {
     pub hv_seen: bool,
     /// Safe mode latched (HV lost after `hv_seen`).
     pub safe: bool,
-    /// Strategy mode (meaningful once `hv_seen`).
-    pub mode: Mode,
+    /// Strategy mode (meaningful once `hv_seen`): never [`HscMode::Off`].
+    pub mode: HscMode,
     /// SOC-floor latch (H2).
     pub floor_latched: bool,
     /// Engine commanded on (H5).
@@ -360,11 +308,9 @@ pub struct HscInputs {
     pub vehicle_speed_mps: f64,
     /// State of charge, %.
     pub soc_pct: f64,
-    /// Cell temperature, K (not used by H1-H10: the limits come from the BMS).
-    pub cell_temp_k: f64,
     /// Winding temperature, K (M1 derating).
     pub motor_temp_k: f64,
-    /// BMS state id (2 = CLOSED).
+    /// BMS state code ([`BmsState`]).
     pub bms_state: f64,
     /// BMS discharge current limit, A, positive.
     pub discharge_limit_a: f64,
@@ -383,7 +329,7 @@ pub struct HscInputs {
 }
 
 impl Default for HscInputs {
-    /// At rest, HV closed, 50 % SOC, 25 degC cells, 65 degC winding, 300 / 150 A limits,
+    /// At rest, HV closed, 50 % SOC, 65 degC winding, 300 / 150 A limits,
     /// 370 V, first gear, clutch open, engine reporting 0 Nm.
     fn default() -> Self {
         HscInputs {
@@ -392,9 +338,8 @@ impl Default for HscInputs {
             shaft_speed_rad_s: 0.0,
             vehicle_speed_mps: 0.0,
             soc_pct: 50.0,
-            cell_temp_k: 298.15,
             motor_temp_k: 338.15,
-            bms_state: 2.0,
+            bms_state: BmsState::Closed.code(),
             discharge_limit_a: 300.0,
             charge_limit_a: 150.0,
             bus_voltage_prev_v: 370.0,
@@ -419,7 +364,7 @@ pub struct HscOutputs {
     pub motor_torque_cmd_nm: f64,
     /// Friction brake torque, wheel total, Nm, >= 0 (H9).
     pub brake_torque_nm: f64,
-    /// Logged mode id (H4).
+    /// Logged mode code (H4, [`HscMode::code`]).
     pub mode_id: f64,
     /// Motoring limit T_mot_max, Nm, >= 0 (H2).
     pub motor_torque_max_nm: f64,
@@ -439,10 +384,10 @@ pub struct HscOutputs {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Hsc {
     p: HscParams,
-    initial_mode: Mode,
-    forced: Option<Mode>,
-    /// `fmep * 1e5 * V_d / (4 pi)`: Nm per bar.
-    friction_nm_per_bar: f64,
+    initial_mode: HscMode,
+    forced: Option<HscMode>,
+    friction: Friction,
+    curves: TorqueCurves,
     state: HscState,
 }
 
@@ -450,13 +395,12 @@ impl Hsc {
     /// An HSC at t = 0: mode off (HV not yet seen), engine off, latches inactive.
     pub fn new(p: HscParams) -> Result<Self, ParamError> {
         let h = &p.hsc;
-        let initial_mode = match h.initial_mode.as_str() {
-            "cd" => Mode::Cd,
-            "cs" => Mode::Cs,
+        let initial_mode = match h.initial_mode {
+            m @ (HscMode::Cd | HscMode::Cs) => m,
             other => {
                 return Err(ParamError::new(
                     "hsc.initial_mode",
-                    format!("must be \"cd\" or \"cs\", found {other:?}"),
+                    format!("must be \"cd\" or \"cs\", found \"{other}\""),
                 ))
             }
         };
@@ -475,23 +419,30 @@ impl Hsc {
                 "must be true (the only behaviour the SPEC defines)",
             ));
         }
-        let forced = match &p.forced_mode {
-            None => None,
-            Some(s) => Some(Mode::parse(s).ok_or_else(|| {
-                ParamError::new(
+        let forced = match p.forced_mode {
+            Some(HscMode::Off) => {
+                return Err(ParamError::new(
                     "forced_mode",
-                    format!("must be \"cd\", \"cs\", \"engine_only\" or \"ev\", found {s:?}"),
-                )
-            })?),
+                    "must be \"cd\", \"cs\", \"engine_only\" or \"ev\", found \"off\"",
+                ))
+            }
+            m => m,
         };
-        for (path, v) in [
-            ("hsc.mode_ids.off", h.mode_ids.off),
-            ("hsc.mode_ids.cd", h.mode_ids.cd),
-            ("hsc.mode_ids.cs", h.mode_ids.cs),
-            ("hsc.mode_ids.engine_only", h.mode_ids.engine_only),
-            ("hsc.mode_ids.ev", h.mode_ids.ev),
-        ] {
-            check_non_negative(path, v)?;
+        if let Some(ids) = &h.mode_ids {
+            for (mode, v) in [
+                (HscMode::Off, ids.off),
+                (HscMode::Cd, ids.cd),
+                (HscMode::Cs, ids.cs),
+                (HscMode::EngineOnly, ids.engine_only),
+                (HscMode::Ev, ids.ev),
+            ] {
+                if v != mode.code() {
+                    return Err(ParamError::new(
+                        format!("hsc.mode_ids.{mode}"),
+                        format!("must be {} (the bus code of {mode}), found {v}", mode.code()),
+                    ));
+                }
+            }
         }
         check_non_negative("hsc.cd.engine_off_power_kW", h.cd.engine_off_power_kW)?;
         check_finite("hsc.cd.engine_on_power_kW", h.cd.engine_on_power_kW)?;
@@ -541,55 +492,12 @@ impl Hsc {
         check_positive("hsc.crank.fuel_on_speed_rpm", h.crank.fuel_on_speed_rpm)?;
 
         let e = &p.emachine;
-        check_positive("emachine.max_speed_rpm", e.max_speed_rpm)?;
-        if e.peak_torque_motoring.min() < 0.0 || e.continuous_torque_motoring.min() < 0.0 {
-            return Err(ParamError::new(
-                "emachine.peak_torque_motoring",
-                "motoring curves must not be negative",
-            ));
-        }
-        if e.peak_torque_generating.max() > 0.0 || e.continuous_torque_generating.max() > 0.0 {
-            return Err(ParamError::new(
-                "emachine.peak_torque_generating",
-                "generating curves must not be positive",
-            ));
-        }
-        if e.efficiency.min() <= 0.0 && e.efficiency_floor <= 0.0 {
-            return Err(ParamError::new(
-                "emachine.efficiency_floor",
-                "must be positive when the map has zeros",
-            ));
-        }
-        check_non_negative("emachine.efficiency_floor", e.efficiency_floor)?;
-        check_positive(
-            "emachine.curve_reference_dc_voltage_V",
-            e.curve_reference_dc_voltage_V,
-        )?;
-        check_finite(
-            "emachine.thermal.derate_start_degC",
-            e.thermal.derate_start_degC,
-        )?;
-        check_finite(
-            "emachine.thermal.derate_end_degC",
-            e.thermal.derate_end_degC,
-        )?;
-        if e.thermal.derate_end_degC <= e.thermal.derate_start_degC {
-            return Err(ParamError::new(
-                "emachine.thermal.derate_end_degC",
-                "must be above derate_start_degC",
-            ));
-        }
+        let curves = TorqueCurves::new(e.curves.clone()).map_err(|err| err.within("emachine"))?;
+        plant_emachine::power::validate_efficiency_map(&e.efficiency, e.efficiency_floor)
+            .map_err(|err| err.within("emachine"))?;
         plant_core::params::check_efficiency("mcu.inverter_efficiency", p.mcu.inverter_efficiency)?;
         check_positive("engine.displacement_m3", p.engine.displacement_m3)?;
-        check_finite("engine.friction.fmep_c0_bar", p.engine.friction.fmep_c0_bar)?;
-        check_finite(
-            "engine.friction.fmep_c1_bar_per_krpm",
-            p.engine.friction.fmep_c1_bar_per_krpm,
-        )?;
-        check_finite(
-            "engine.friction.fmep_c2_bar_per_krpm2",
-            p.engine.friction.fmep_c2_bar_per_krpm2,
-        )?;
+        plant_engine::friction::validate(&p.engine.friction).map_err(|e| e.within("engine"))?;
         if p.driveline.gear_ratios.is_empty() {
             return Err(ParamError::new(
                 "driveline.gear_ratios",
@@ -603,12 +511,13 @@ impl Hsc {
         check_non_negative("chassis.brake_torque_max_Nm", p.chassis.brake_torque_max_Nm)?;
         check_non_negative("accessories.hv_current_A", p.accessories.hv_current_A)?;
 
-        let friction_nm_per_bar = 1e5 * p.engine.displacement_m3 / (4.0 * std::f64::consts::PI);
+        let friction = Friction::new(&p.engine.friction, p.engine.displacement_m3);
         Ok(Hsc {
             p,
             initial_mode,
             forced,
-            friction_nm_per_bar,
+            friction,
+            curves,
             state: HscState {
                 hv_seen: false,
                 safe: false,
@@ -631,17 +540,15 @@ impl Hsc {
     }
 
     /// The forced mode of the run, if any.
-    pub fn forced_mode(&self) -> Option<Mode> {
+    pub fn forced_mode(&self) -> Option<HscMode> {
         self.forced
     }
 
-    /// Engine friction torque T_f(N) >= 0 at `n_rpm` (E8: Heywood FMEP, also below 600 rpm).
+    /// Engine friction torque T_f(N) >= 0 at `n_rpm` (E8: the engine's
+    /// [`plant_engine::friction`], also below 600 rpm).
     #[inline]
     pub fn friction_torque(&self, n_rpm: f64) -> f64 {
-        let f = &self.p.engine.friction;
-        let k = n_rpm / 1000.0;
-        (f.fmep_c0_bar + f.fmep_c1_bar_per_krpm * k + f.fmep_c2_bar_per_krpm2 * k * k)
-            * self.friction_nm_per_bar
+        self.friction.torque(n_rpm)
     }
 
     /// Steady WOT brake torque at `n_rpm`, Nm (engine file, clamped table).
@@ -650,58 +557,24 @@ impl Hsc {
         self.p.engine.wot_torque.eval(n_rpm)
     }
 
-    /// M1 torque curves `(T_max >= 0, T_min <= 0)`, Nm, at shaft speed `n_rpm`, DC voltage
-    /// `v_dc` (V) and winding temperature `motor_temp_k` (K).
+    /// M1 torque curves of the machine (`max >= 0`, `min <= 0`), Nm, at shaft speed `w`
+    /// (rad/s), DC voltage `v_dc` (V) and winding temperature `motor_temp_k` (K): the
+    /// e-machine's [`TorqueCurves::limits`].
     #[inline]
-    pub fn m1_limits(&self, n_rpm: f64, v_dc: f64, motor_temp_k: f64) -> (f64, f64) {
-        let e = &self.p.emachine;
-        let scale = if v_dc > 0.0 {
-            (e.curve_reference_dc_voltage_V / v_dc).max(1.0)
-        } else {
-            f64::INFINITY
-        };
-        let n_v = if n_rpm > 0.0 { n_rpm * scale } else { 0.0 };
-        let th = &e.thermal;
-        let x = ((motor_temp_k - KELVIN - th.derate_start_degC)
-            / (th.derate_end_degC - th.derate_start_degC))
-            .clamp(0.0, 1.0);
-        // Below the derating start (x = 0, the usual case) only the peak curves are read.
-        let blend = |peak: &plant_core::Table1D, cont: &plant_core::Table1D| {
-            let p = peak.eval(n_v);
-            if x > 0.0 {
-                (1.0 - x) * p + x * cont.eval(n_v)
-            } else {
-                p
-            }
-        };
-        let t_max = if n_rpm > e.max_speed_rpm {
-            0.0
-        } else {
-            blend(&e.peak_torque_motoring, &e.continuous_torque_motoring)
-        };
-        let t_min = blend(&e.peak_torque_generating, &e.continuous_torque_generating);
-        (t_max.max(0.0), t_min.min(0.0))
+    pub fn m1_limits(&self, w: f64, v_dc: f64, motor_temp_k: f64) -> TorqueLimits {
+        self.curves.limits(w, v_dc, motor_temp_k)
     }
 
     /// DC power of the inverter for torque `t` (Nm) at shaft speed `w` (rad/s), W, positive
-    /// drawn from the bus (M2-M4, U1).
+    /// drawn from the bus (M2-M4, U1: the e-machine's [`plant_emachine::power`] without the
+    /// plant's loss extension).
     #[inline]
     pub fn dc_power(&self, t: f64, w: f64) -> f64 {
-        let p_mech = t * w;
-        if p_mech == 0.0 {
-            return 0.0;
-        }
         let e = &self.p.emachine;
-        let eta = e
-            .efficiency
-            .eval(w * RPM_PER_RAD_S, t)
-            .max(e.efficiency_floor);
-        let eta_inv = self.p.mcu.inverter_efficiency;
-        if p_mech > 0.0 {
-            p_mech / eta / eta_inv
-        } else {
-            p_mech * eta * eta_inv
-        }
+        dc_power_from_elec(
+            map_electrical_power(&e.efficiency, e.efficiency_floor, t, w),
+            self.p.mcu.inverter_efficiency,
+        )
     }
 
     /// H2 limits `(T_mot_max, T_gen_min)` in Nm from the machine and the BMS current limits
@@ -716,8 +589,10 @@ impl Hsc {
         i_chg: f64,
     ) -> (f64, f64) {
         let w = w.max(0.0);
-        let n_rpm = w * RPM_PER_RAD_S;
-        let (t_max, t_min) = self.m1_limits(n_rpm, v_bus, motor_temp_k);
+        let TorqueLimits {
+            max: t_max,
+            min: t_min,
+        } = self.m1_limits(w, v_bus, motor_temp_k);
         let i_acc = self.p.accessories.hv_current_A;
         let budget = (i_dis - i_acc).max(0.0) * v_bus;
         let t_mot_max = if self.dc_power(t_max, w) <= budget {
@@ -751,15 +626,14 @@ impl Hsc {
         }
     }
 
-    /// The logged id of a regime.
-    pub fn mode_id(&self, r: Regime) -> f64 {
-        let ids = &self.p.hsc.mode_ids;
+    /// The logged mode of a regime (H4).
+    pub fn logged_mode(r: Regime) -> HscMode {
         match r {
-            Regime::Off => ids.off,
-            Regime::Safe | Regime::EngineOnly | Regime::Floor => ids.engine_only,
-            Regime::Cd => ids.cd,
-            Regime::Cs => ids.cs,
-            Regime::Ev => ids.ev,
+            Regime::Off => HscMode::Off,
+            Regime::Safe | Regime::EngineOnly | Regime::Floor => HscMode::EngineOnly,
+            Regime::Cd => HscMode::Cd,
+            Regime::Cs => HscMode::Cs,
+            Regime::Ev => HscMode::Ev,
         }
     }
 
@@ -774,12 +648,14 @@ impl Hsc {
         let n_rpm = w * RPM_PER_RAD_S;
 
         // H1: HV availability, mode start, safe mode.
-        let hv_ok = (u.bms_state - 2.0).abs() < 0.5 && !u.mcu_fault;
+        let hv_ok = BmsState::from_code(u.bms_state) == Some(BmsState::Closed) && !u.mcu_fault;
         if hv_ok && !s.hv_seen {
             s.hv_seen = true;
             s.mode = match self.forced {
                 Some(m) => m,
-                None if self.initial_mode == Mode::Cd && soc <= h.cs.soc_target_pct => Mode::Cs,
+                None if self.initial_mode == HscMode::Cd && soc <= h.cs.soc_target_pct => {
+                    HscMode::Cs
+                }
                 None => self.initial_mode,
             };
         }
@@ -794,27 +670,28 @@ impl Hsc {
         }
         // H4: CD -> CS; forced EV falls back to CS at the floor.
         if s.hv_seen && !s.safe {
-            if s.mode == Mode::Cd && soc <= h.cd.switch_to_cs_soc_pct {
-                s.mode = Mode::Cs;
+            if s.mode == HscMode::Cd && soc <= h.cd.switch_to_cs_soc_pct {
+                s.mode = HscMode::Cs;
             }
-            if s.mode == Mode::Ev && s.floor_latched {
-                s.mode = Mode::Cs;
+            if s.mode == HscMode::Ev && s.floor_latched {
+                s.mode = HscMode::Cs;
             }
         }
         let regime = if !s.hv_seen {
             Regime::Off
         } else if s.safe {
             Regime::Safe
-        } else if s.mode == Mode::EngineOnly {
+        } else if s.mode == HscMode::EngineOnly {
             Regime::EngineOnly
         } else if s.floor_latched {
             Regime::Floor
         } else {
             match s.mode {
-                Mode::Cd => Regime::Cd,
-                Mode::Cs => Regime::Cs,
-                Mode::Ev => Regime::Ev,
-                Mode::EngineOnly => Regime::EngineOnly,
+                HscMode::Cd => Regime::Cd,
+                HscMode::Cs => Regime::Cs,
+                HscMode::Ev => Regime::Ev,
+                HscMode::EngineOnly => Regime::EngineOnly,
+                HscMode::Off => Regime::Off,
             }
         };
 
@@ -937,7 +814,7 @@ impl Hsc {
             engine_torque_request_nm: t_req,
             motor_torque_cmd_nm: t_mot_cmd,
             brake_torque_nm: t_brake,
-            mode_id: self.mode_id(regime),
+            mode_id: Hsc::logged_mode(regime).code(),
             motor_torque_max_nm: t_mot_max,
             motor_torque_min_nm: t_gen_min,
             regime,
@@ -980,11 +857,12 @@ mod ports {
             vehicle_speed: Velocity = 0.0;
             /// State of charge at t_k, %.
             soc: Percent = 0.0;
-            /// Cell temperature at t_k, K (not used by H1-H10).
-            cell_temp: Temperature = 298.15;
+            /// Not read: accepted only so that topologies that still connect it load (H1-H10
+            /// take the battery through the BMS limits).
+            cell_temp: Temperature = 298.15, optional;
             /// Motor winding temperature at t_k, K (M1 derating).
             motor_temp: Temperature = 338.15;
-            /// BMS state id (0 OFF, 1 PRECHARGE, 2 CLOSED, 3 FAULT).
+            /// BMS state code ([`BmsState`]: 0 OFF, 1 PRECHARGE, 2 CLOSED, 3 FAULT).
             bms_state: Index = 1.0;
             /// BMS discharge current limit, A, positive.
             discharge_limit: Current = 0.0;
@@ -1003,25 +881,25 @@ mod ports {
         }
         outputs {
             /// Engine commanded on, flag (H5).
-            engine_on: Flag = 0.0 => [accel_pedal, brake_pedal, shaft_speed, vehicle_speed, soc, cell_temp, motor_temp, bms_state, discharge_limit, charge_limit, bus_voltage_prev, mcu_fault, tc_locked, gear, engine_reported_torque];
+            engine_on: Flag = 0.0 => [accel_pedal, brake_pedal, shaft_speed, vehicle_speed, soc, motor_temp, bms_state, discharge_limit, charge_limit, bus_voltage_prev, mcu_fault, tc_locked, gear, engine_reported_torque];
             /// Crank phase in progress (ECM does not fuel), flag (H10).
-            crank_active: Flag = 0.0 => [accel_pedal, brake_pedal, shaft_speed, vehicle_speed, soc, cell_temp, motor_temp, bms_state, discharge_limit, charge_limit, bus_voltage_prev, mcu_fault, tc_locked, gear, engine_reported_torque];
+            crank_active: Flag = 0.0 => [accel_pedal, brake_pedal, shaft_speed, vehicle_speed, soc, motor_temp, bms_state, discharge_limit, charge_limit, bus_voltage_prev, mcu_fault, tc_locked, gear, engine_reported_torque];
             /// Engine torque request to the ECM, Nm (H6).
-            engine_torque_request: Torque = 0.0 => [accel_pedal, brake_pedal, shaft_speed, vehicle_speed, soc, cell_temp, motor_temp, bms_state, discharge_limit, charge_limit, bus_voltage_prev, mcu_fault, tc_locked, gear, engine_reported_torque];
+            engine_torque_request: Torque = 0.0 => [accel_pedal, brake_pedal, shaft_speed, vehicle_speed, soc, motor_temp, bms_state, discharge_limit, charge_limit, bus_voltage_prev, mcu_fault, tc_locked, gear, engine_reported_torque];
             /// Motor torque command, Nm, positive motoring (H7, H10).
-            motor_torque_cmd: Torque = 0.0 => [accel_pedal, brake_pedal, shaft_speed, vehicle_speed, soc, cell_temp, motor_temp, bms_state, discharge_limit, charge_limit, bus_voltage_prev, mcu_fault, tc_locked, gear, engine_reported_torque];
+            motor_torque_cmd: Torque = 0.0 => [accel_pedal, brake_pedal, shaft_speed, vehicle_speed, soc, motor_temp, bms_state, discharge_limit, charge_limit, bus_voltage_prev, mcu_fault, tc_locked, gear, engine_reported_torque];
             /// Friction brake torque, wheel total, Nm, >= 0 (H9).
-            brake_torque: Torque = 0.0 => [accel_pedal, brake_pedal, shaft_speed, vehicle_speed, soc, cell_temp, motor_temp, bms_state, discharge_limit, charge_limit, bus_voltage_prev, mcu_fault, tc_locked, gear, engine_reported_torque];
-            /// Logged hsc_mode id: 0 off, 1 CD, 2 CS, 3 engine-only (forced, safe, SOC floor), 4 EV (H4).
-            mode: Index = 0.0 => [accel_pedal, brake_pedal, shaft_speed, vehicle_speed, soc, cell_temp, motor_temp, bms_state, discharge_limit, charge_limit, bus_voltage_prev, mcu_fault, tc_locked, gear, engine_reported_torque];
+            brake_torque: Torque = 0.0 => [accel_pedal, brake_pedal, shaft_speed, vehicle_speed, soc, motor_temp, bms_state, discharge_limit, charge_limit, bus_voltage_prev, mcu_fault, tc_locked, gear, engine_reported_torque];
+            /// Logged hsc_mode code ([`HscMode`]): 0 off, 1 CD, 2 CS, 3 engine-only (forced, safe, SOC floor), 4 EV (H4).
+            mode: Index = 0.0 => [accel_pedal, brake_pedal, shaft_speed, vehicle_speed, soc, motor_temp, bms_state, discharge_limit, charge_limit, bus_voltage_prev, mcu_fault, tc_locked, gear, engine_reported_torque];
             /// Motoring torque limit T_mot_max, Nm, >= 0 (H2).
-            motor_torque_max: Torque = 0.0 => [accel_pedal, brake_pedal, shaft_speed, vehicle_speed, soc, cell_temp, motor_temp, bms_state, discharge_limit, charge_limit, bus_voltage_prev, mcu_fault, tc_locked, gear, engine_reported_torque];
+            motor_torque_max: Torque = 0.0 => [accel_pedal, brake_pedal, shaft_speed, vehicle_speed, soc, motor_temp, bms_state, discharge_limit, charge_limit, bus_voltage_prev, mcu_fault, tc_locked, gear, engine_reported_torque];
             /// Generating torque limit T_gen_min, Nm, <= 0 (H2).
-            motor_torque_min: Torque = 0.0 => [accel_pedal, brake_pedal, shaft_speed, vehicle_speed, soc, cell_temp, motor_temp, bms_state, discharge_limit, charge_limit, bus_voltage_prev, mcu_fault, tc_locked, gear, engine_reported_torque];
+            motor_torque_min: Torque = 0.0 => [accel_pedal, brake_pedal, shaft_speed, vehicle_speed, soc, motor_temp, bms_state, discharge_limit, charge_limit, bus_voltage_prev, mcu_fault, tc_locked, gear, engine_reported_torque];
             /// The state this step's decision leads to, packed as an integer (bits: HV seen,
             /// safe mode, SOC-floor latch, engine on, cranking; then the mode number): what
             /// `update` commits.
-            state_code: Index = 0.0 => [accel_pedal, brake_pedal, shaft_speed, vehicle_speed, soc, cell_temp, motor_temp, bms_state, discharge_limit, charge_limit, bus_voltage_prev, mcu_fault, tc_locked, gear, engine_reported_torque];
+            state_code: Index = 0.0 => [accel_pedal, brake_pedal, shaft_speed, vehicle_speed, soc, motor_temp, bms_state, discharge_limit, charge_limit, bus_voltage_prev, mcu_fault, tc_locked, gear, engine_reported_torque];
         }
     }
 }
@@ -1034,7 +912,6 @@ fn read_inputs(u: &plant_core::FixedInputs<'_, { input::COUNT }>) -> HscInputs {
         shaft_speed_rad_s: u.get(input::shaft_speed),
         vehicle_speed_mps: u.get(input::vehicle_speed),
         soc_pct: u.get(input::soc),
-        cell_temp_k: u.get(input::cell_temp),
         motor_temp_k: u.get(input::motor_temp),
         bms_state: u.get(input::bms_state),
         discharge_limit_a: u.get(input::discharge_limit),
@@ -1047,23 +924,15 @@ fn read_inputs(u: &plant_core::FixedInputs<'_, { input::COUNT }>) -> HscInputs {
     }
 }
 
-fn mode_number(m: Mode) -> u32 {
-    match m {
-        Mode::Cd => 0,
-        Mode::Cs => 1,
-        Mode::EngineOnly => 2,
-        Mode::Ev => 3,
-    }
-}
-
-/// Packs a state into the `state_code` output (exact in an f64).
+/// Packs a state into the `state_code` output (exact in an f64): five flag bits, then the
+/// mode's bus code.
 fn encode_state(s: &HscState) -> f64 {
     let bits = s.hv_seen as u32
         | (s.safe as u32) << 1
         | (s.floor_latched as u32) << 2
         | (s.engine_on as u32) << 3
         | (s.cranking as u32) << 4
-        | mode_number(s.mode) << 5;
+        | (s.mode.code() as u32) << 5;
     bits as f64
 }
 
@@ -1076,12 +945,8 @@ fn decode_state(code: f64) -> HscState {
         floor_latched: bits & 4 != 0,
         engine_on: bits & 8 != 0,
         cranking: bits & 16 != 0,
-        mode: match bits >> 5 {
-            0 => Mode::Cd,
-            1 => Mode::Cs,
-            2 => Mode::EngineOnly,
-            _ => Mode::Ev,
-        },
+        // The code was written by encode_state from a valid mode.
+        mode: HscMode::from_code((bits >> 5) as f64).unwrap_or(HscMode::Cd),
     }
 }
 
@@ -1094,9 +959,14 @@ fn flag(b: bool) -> f64 {
     }
 }
 
+impl Hsc {
+    /// The registered kind.
+    pub const KIND: &'static str = "soft_ecus.hsc";
+}
+
 impl Component for Hsc {
     fn kind(&self) -> &'static str {
-        "soft_ecus.hsc"
+        Self::KIND
     }
     fn input_ports(&self) -> Vec<InputPort> {
         ports::input_ports()
@@ -1140,7 +1010,7 @@ fn build(
     Ok(Box::new(Hsc::new(p)?))
 }
 plant_core::register_component!(
-    "soft_ecus.hsc",
+    Hsc::KIND,
     "Reference rule-based supervisory controller: modes, engine on/off, torque split, regeneration, cranking (H1-H10)",
     build
 );
@@ -1156,16 +1026,14 @@ mod tests {
     const DRIVELINE_JSON: &str = include_str!("../../data/reference/wsu_p2/driveline.json");
     const CHASSIS_JSON: &str = include_str!("../../data/reference/wsu_p2/chassis.json");
     const ACC_JSON: &str = include_str!("../../data/reference/wsu_p2/accessories.json");
-    const ESS_JSON: &str = include_str!("../../data/reference/wsu_p2/ess.json");
-    const RPM: f64 = std::f64::consts::PI / 30.0;
+    const RPM: f64 = 1.0 / RPM_PER_RAD_S;
 
     fn params_value(forced: Option<&str>) -> serde_json::Value {
         let f =
             |s: &str| serde_json::from_str::<serde_json::Value>(s).expect("reference file parses");
         let mut v = serde_json::json!({
             "hsc": f(HSC_JSON), "emachine": f(EM_JSON), "mcu": f(MCU_JSON), "engine": f(ENGINE_JSON),
-            "driveline": f(DRIVELINE_JSON), "chassis": f(CHASSIS_JSON), "accessories": f(ACC_JSON),
-            "ess": f(ESS_JSON)
+            "driveline": f(DRIVELINE_JSON), "chassis": f(CHASSIS_JSON), "accessories": f(ACC_JSON)
         });
         if let Some(m) = forced {
             v["forced_mode"] = serde_json::json!(m);
@@ -1219,7 +1087,7 @@ mod tests {
     fn mode_off_before_closed_then_cd_then_safe() {
         let mut h = hsc(None);
         let mut u = at(&h, 0.0, 1.0);
-        u.bms_state = 1.0;
+        u.bms_state = BmsState::Precharge.code();
         u.brake_pedal_pct = 30.0;
         u.accel_pedal_pct = 0.0;
         u.soc_pct = 90.0;
@@ -1237,13 +1105,13 @@ mod tests {
             );
             assert!((y.brake_torque_nm - 0.3 * 6000.0).abs() < 1e-9);
         }
-        u.bms_state = 2.0;
+        u.bms_state = BmsState::Closed.code();
         let y = h.step(&u);
         assert_eq!(y.mode_id, 1.0, "CD from the first step with HV");
         assert!(!y.engine_on);
         assert!(y.motor_torque_max_nm > 199.0);
         // HV lost: safe mode for the rest of the run, even when it comes back.
-        u.bms_state = 3.0;
+        u.bms_state = BmsState::Fault.code();
         u.shaft_speed_rad_s = 1500.0 * RPM;
         u.accel_pedal_pct = 20.0;
         u.brake_pedal_pct = 0.0;
@@ -1268,7 +1136,7 @@ mod tests {
             (y.demand_torque_nm - (t_ct + 0.2 * (wot - t_ct))).abs() < 1e-9,
             "T_sys = wot in safe mode"
         );
-        u.bms_state = 2.0;
+        u.bms_state = BmsState::Closed.code();
         assert_eq!(h.step(&u).mode_id, 3.0);
         // An MCU fault alone also means no HV.
         let mut h = hsc(None);
@@ -1283,7 +1151,7 @@ mod tests {
         for (m, id) in [("cs", 2.0), ("engine_only", 3.0), ("ev", 4.0), ("cd", 1.0)] {
             let mut h = hsc(Some(m));
             let u = HscInputs {
-                bms_state: 1.0,
+                bms_state: BmsState::Precharge.code(),
                 ..HscInputs::default()
             };
             assert_eq!(h.step(&u).mode_id, 0.0);
@@ -1327,16 +1195,18 @@ mod tests {
     fn m1_voltage_and_temperature() {
         let h = hsc(None);
         // At 300 V the curve is read at 4000 * 350 / 300 rpm.
-        let (t, tmin) = h.m1_limits(4000.0, 300.0, 338.15);
-        let e = &h.params().emachine;
+        let TorqueLimits { max: t, min: tmin } = h.m1_limits(4000.0 * RPM, 300.0, 338.15);
+        let e = &h.params().emachine.curves;
         assert!((t - e.peak_torque_motoring.eval(4000.0 * 350.0 / 300.0)).abs() < 1e-9);
         assert!((tmin - e.peak_torque_generating.eval(4000.0 * 350.0 / 300.0)).abs() < 1e-9);
         // Halfway through the derating band.
-        let (t, _) = h.m1_limits(1000.0, 370.0, 273.15 + 137.5);
+        let t = h
+            .m1_limits(1000.0 * RPM, 370.0, plant_core::units::ZERO_CELSIUS_K + 137.5)
+            .max;
         let expect = 0.5 * e.peak_torque_motoring.eval(1000.0)
             + 0.5 * e.continuous_torque_motoring.eval(1000.0);
         assert!((t - expect).abs() < 1e-9);
-        assert_eq!(h.m1_limits(8100.0, 370.0, 338.15).0, 0.0);
+        assert_eq!(h.m1_limits(8100.0 * RPM, 370.0, 338.15).max, 0.0);
         // Generating limit with the BMS term: -(150 + 3) A * 370 V / max(w, 10 rad/s).
         let (_, g) = h.electric_limits(5.0, 370.0, 338.15, 300.0, 150.0);
         assert_eq!(g, -200.0);
@@ -1500,7 +1370,7 @@ mod tests {
         u.accel_pedal_pct = 30.0;
         let y = h.step(&u);
         assert_eq!(y.mode_id, 3.0, "floor latched");
-        assert_eq!(h.state().mode, Mode::Cs, "SOC <= CS target at start");
+        assert_eq!(h.state().mode, HscMode::Cs, "SOC <= CS target at start");
         assert!(y.engine_on);
         assert_eq!(y.motor_torque_max_nm, 0.0);
         assert!(y.motor_torque_min_nm < 0.0, "charging still allowed");
@@ -1605,7 +1475,7 @@ mod tests {
     #[test]
     fn state_code_round_trips_and_commits_the_same_state() {
         for bits in 0u32..32 {
-            for mode in [Mode::Cd, Mode::Cs, Mode::EngineOnly, Mode::Ev] {
+            for &mode in HscMode::FORCEABLE {
                 let s = HscState {
                     hv_seen: bits & 1 != 0,
                     safe: bits & 2 != 0,
@@ -1646,8 +1516,10 @@ mod tests {
     #[test]
     fn rejects_bad_parameters() {
         let p = |v: &serde_json::Value| plant_core::params::from_value::<HscParams>(v);
-        let e = Hsc::new(p(&params_value(Some("sport"))).expect("schema"))
-            .expect_err("unknown forced mode");
+        let e = p(&params_value(Some("sport"))).expect_err("unknown forced mode");
+        assert_eq!(e.path, "forced_mode");
+        let e = Hsc::new(p(&params_value(Some("off"))).expect("schema"))
+            .expect_err("off is not a strategy");
         assert_eq!(e.path, "forced_mode");
         let mut v = params_value(None);
         v["hsc"]["safe_mode_on_hv_fault"] = serde_json::json!("limp_home");
@@ -1667,11 +1539,21 @@ mod tests {
         );
         let mut v = params_value(None);
         v["hsc"]["initial_mode"] = serde_json::json!("eco");
+        assert_eq!(p(&v).expect_err("initial mode").path, "hsc.initial_mode");
+        v["hsc"]["initial_mode"] = serde_json::json!("ev");
         assert_eq!(
             Hsc::new(p(&v).expect("schema"))
                 .expect_err("initial mode")
                 .path,
             "hsc.initial_mode"
+        );
+        let mut v = params_value(None);
+        v["hsc"]["mode_ids"]["cs"] = serde_json::json!(5.0);
+        assert_eq!(
+            Hsc::new(p(&v).expect("schema"))
+                .expect_err("mode ids")
+                .path,
+            "hsc.mode_ids.cs"
         );
         let mut v = params_value(None);
         v["hsc"]["cd"]["engine_on_power_kw"] = serde_json::json!(45.0);
@@ -1688,7 +1570,7 @@ mod tests {
 
     #[test]
     fn component_contract() {
-        let kind = plant_core::find_kind("soft_ecus.hsc").expect("registered");
+        let kind = plant_core::find_kind(Hsc::KIND).expect("registered");
         let mut c = (kind.build)(
             &BuildCtx {
                 id: "hsc",
@@ -1734,7 +1616,10 @@ mod tests {
                 "state_code"
             ]
         );
-        let all: Vec<usize> = (0..input::COUNT).collect();
+        // Every input but the unread cell temperature.
+        let all: Vec<usize> = (0..input::COUNT)
+            .filter(|&i| i != input::cell_temp.index())
+            .collect();
         assert!(outs.iter().all(|p| p.feedthrough == all));
         let mut plain = hsc(None);
         let mut y = [0.0; output::COUNT];
@@ -1746,7 +1631,7 @@ mod tests {
             };
             let n = 10.0 * k as f64;
             let mut pu = at(&plain, n, 3.0);
-            pu.bms_state = if k < 60 { 1.0 } else { 2.0 };
+            pu.bms_state = if k < 60 { BmsState::Precharge } else { BmsState::Closed }.code();
             pu.accel_pedal_pct = (k % 100) as f64;
             pu.brake_pedal_pct = if k % 100 > 80 { 20.0 } else { 0.0 };
             let u = [
@@ -1755,7 +1640,7 @@ mod tests {
                 pu.shaft_speed_rad_s,
                 pu.vehicle_speed_mps,
                 pu.soc_pct,
-                pu.cell_temp_k,
+                298.15,
                 pu.motor_temp_k,
                 pu.bms_state,
                 pu.discharge_limit_a,

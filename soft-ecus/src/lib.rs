@@ -16,13 +16,13 @@ pub mod vcu;
 // `plant_core::extension`); the equations are in the components' `ext` parameters.
 plant_core::register_extension!(plant_core::Extension {
     id: "emachine.torque_slew",
-    kind: "soft_ecus.mcu",
+    kind: mcu::Mcu::KIND,
     cause: "The motor controller limits the torque slew rate: the delivered torque ramps toward the command instead of stepping.",
     params: &[plant_core::ExtParam { key: "torque_slew_Nm_per_s", unit: "Nm/s", lo: 100.0, hi: 20000.0, neutral: 0.0 }],
 });
 plant_core::register_extension!(plant_core::Extension {
     id: "engine.idle_control",
-    kind: "soft_ecus.ecm",
+    kind: ecm::EcmComponent::KIND,
     cause:
         "The idle-speed controller targets another speed or acts with other gains than modelled.",
     params: &[

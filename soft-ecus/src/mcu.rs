@@ -31,24 +31,14 @@
 // Parameter fields carry the unit-suffixed keys of the reference files (`dc_voltage_min_V`).
 #![allow(non_snake_case)]
 
-use plant_core::params::{
-    check_efficiency, check_finite, check_non_negative, check_positive, check_torque_curve,
-    from_value_named,
-};
-use plant_core::{
-    BuildCtx, Component, InputPort, Inputs, OutputPort, Outputs, ParamError, StepCtx, Table1D,
-};
+use plant_core::params::{check_non_negative, from_value_named};
+use plant_core::units::{RPM_PER_RAD_S, ZERO_CELSIUS_K};
+use plant_core::{BuildCtx, Component, InputPort, Inputs, OutputPort, Outputs, ParamError, StepCtx};
+use plant_emachine::curves::{CurveParams, TorqueCurves};
 use serde::Deserialize;
 
-/// rpm per rad/s.
-const RPM_PER_RAD_S: f64 = 30.0 / std::f64::consts::PI;
-/// Kelvin at 0 degC.
-const ZERO_CELSIUS_K: f64 = 273.15;
-/// Smallest voltage, V, in the field-weakening ratio `V_ref / V` (guards the division).
-pub const MIN_CURVE_VOLTAGE_V: f64 = 1.0;
-/// The only value of `torque_command_saturation` the specification defines (SPEC 3.8).
-pub const TORQUE_COMMAND_SATURATION: &str =
-    "emachine.peak_torque_motoring / emachine.peak_torque_generating";
+pub use plant_emachine::curves::MIN_CURVE_VOLTAGE_V;
+pub use plant_emachine::TORQUE_COMMAND_SATURATION;
 
 /// Fault bit: DC over-voltage (`V >= over_voltage_fault_V`).
 pub const FAULT_OVER_VOLTAGE: u8 = 1;
@@ -57,62 +47,12 @@ pub const FAULT_OVER_SPEED: u8 = 2;
 /// Fault bit: winding over-temperature (`T_w >= over_temperature_fault_degC`).
 pub const FAULT_OVER_TEMPERATURE: u8 = 4;
 
-/// `mcu.json` (SPEC 3.8), keys as in the file.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct McuParams {
-    /// Human text (not used).
-    #[serde(default)]
-    pub description: Option<String>,
-    /// Inverter efficiency (U1; used by the e-machine, checked here), in (0, 1].
-    pub inverter_efficiency: f64,
-    /// Below this DC voltage the command is 0 (not latched), V.
-    pub dc_voltage_min_V: f64,
-    /// Upper end of the operating range (= fault level), V.
-    pub dc_voltage_max_V: f64,
-    /// Curves the command is clamped to; must be [`TORQUE_COMMAND_SATURATION`].
-    pub torque_command_saturation: String,
-    /// Over-voltage warning flag level, V.
-    pub over_voltage_warning_V: f64,
-    /// Over-voltage severe-warning flag level, V.
-    pub over_voltage_severe_warning_V: f64,
-    /// Over-voltage latched-fault level, V.
-    pub over_voltage_fault_V: f64,
-    /// Over-speed latched-fault level, rpm.
-    pub over_speed_fault_rpm: f64,
-    /// Winding over-temperature latched-fault level, degC.
-    pub over_temperature_fault_degC: f64,
-    /// DC-link capacitance (precharge, Q1; not used here), F.
-    pub dc_link_capacitance_F: f64,
-}
+/// `mcu.json` (SPEC 3.8), keys as in the file: the inverter file the e-machine reads too.
+pub use plant_emachine::InverterParams as McuParams;
 
-/// The `thermal` fields of `emachine.json` the MCU reads (others ignored).
-#[derive(Debug, Clone, PartialEq, Deserialize)]
-pub struct ThermalView {
-    /// Derating starts, degC (M1).
-    pub derate_start_degC: f64,
-    /// Derating reaches the continuous curves, degC (M1).
-    pub derate_end_degC: f64,
-}
-
-/// The fields of `emachine.json` the MCU reads as its saturation knowledge (others ignored).
-#[derive(Debug, Clone, PartialEq, Deserialize)]
-pub struct EMachineView {
-    /// Motoring limit 0 above this speed, rpm.
-    pub max_speed_rpm: f64,
-    /// Upper limit vs speed [rpm] -> Nm.
-    pub peak_torque_motoring: Table1D,
-    /// Lower limit vs speed [rpm] -> Nm.
-    pub peak_torque_generating: Table1D,
-    /// Upper limit when hot, speed [rpm] -> Nm.
-    pub continuous_torque_motoring: Table1D,
-    /// Lower limit when hot, speed [rpm] -> Nm.
-    pub continuous_torque_generating: Table1D,
-    /// DC voltage at and above which the curves hold, V.
-    pub curve_reference_dc_voltage_V: f64,
-    /// Derating temperatures.
-    pub thermal: ThermalView,
-}
+/// The fields of `emachine.json` the MCU reads as its saturation knowledge (M1; others
+/// ignored).
+pub use plant_emachine::curves::CurveParams as EMachineView;
 
 /// Model extensions (`ext`), neutral by default.
 #[derive(Debug, Clone, PartialEq, Default, Deserialize)]
@@ -130,7 +70,7 @@ pub struct McuComponentParams {
     /// The MCU file.
     pub mcu: McuParams,
     /// The e-machine file (curves).
-    pub emachine: EMachineView,
+    pub emachine: CurveParams,
     /// Optional extensions.
     #[serde(default)]
     pub ext: McuExt,
@@ -147,19 +87,7 @@ impl McuComponentParams {
     /// Range, order and unit checks.
     pub fn validate(&self) -> Result<(), ParamError> {
         let m = &self.mcu;
-        let w = |e: ParamError| e.within("mcu");
-        check_efficiency("inverter_efficiency", m.inverter_efficiency).map_err(w)?;
-        if m.torque_command_saturation != TORQUE_COMMAND_SATURATION {
-            return Err(ParamError::new(
-                "mcu.torque_command_saturation",
-                format!(
-                    "the specification defines only \"{TORQUE_COMMAND_SATURATION}\", found \"{}\"",
-                    m.torque_command_saturation
-                ),
-            ));
-        }
-        check_non_negative("dc_voltage_min_V", m.dc_voltage_min_V).map_err(w)?;
-        check_positive("dc_voltage_max_V", m.dc_voltage_max_V).map_err(w)?;
+        plant_emachine::validate_inverter(m).map_err(|e| e.within("mcu"))?;
         if m.dc_voltage_max_V <= m.dc_voltage_min_V {
             return Err(ParamError::new(
                 "mcu.dc_voltage_max_V",
@@ -169,13 +97,6 @@ impl McuComponentParams {
                 ),
             ));
         }
-        check_positive("over_voltage_warning_V", m.over_voltage_warning_V).map_err(w)?;
-        check_positive(
-            "over_voltage_severe_warning_V",
-            m.over_voltage_severe_warning_V,
-        )
-        .map_err(w)?;
-        check_positive("over_voltage_fault_V", m.over_voltage_fault_V).map_err(w)?;
         if m.over_voltage_severe_warning_V < m.over_voltage_warning_V {
             return Err(ParamError::new(
                 "mcu.over_voltage_severe_warning_V",
@@ -194,44 +115,8 @@ impl McuComponentParams {
                 ),
             ));
         }
-        check_positive("over_speed_fault_rpm", m.over_speed_fault_rpm).map_err(w)?;
-        check_finite("over_temperature_fault_degC", m.over_temperature_fault_degC).map_err(w)?;
-        check_non_negative("dc_link_capacitance_F", m.dc_link_capacitance_F).map_err(w)?;
-
-        let e = &self.emachine;
-        let w = |e: ParamError| e.within("emachine");
-        check_positive("max_speed_rpm", e.max_speed_rpm).map_err(w)?;
-        check_torque_curve("peak_torque_motoring", &e.peak_torque_motoring, true).map_err(w)?;
-        check_torque_curve("peak_torque_generating", &e.peak_torque_generating, false)
-            .map_err(w)?;
-        check_torque_curve(
-            "continuous_torque_motoring",
-            &e.continuous_torque_motoring,
-            true,
-        )
-        .map_err(w)?;
-        check_torque_curve(
-            "continuous_torque_generating",
-            &e.continuous_torque_generating,
-            false,
-        )
-        .map_err(w)?;
-        check_positive(
-            "curve_reference_dc_voltage_V",
-            e.curve_reference_dc_voltage_V,
-        )
-        .map_err(w)?;
-        check_finite("thermal.derate_start_degC", e.thermal.derate_start_degC).map_err(w)?;
-        check_finite("thermal.derate_end_degC", e.thermal.derate_end_degC).map_err(w)?;
-        if e.thermal.derate_end_degC <= e.thermal.derate_start_degC {
-            return Err(ParamError::new(
-                "emachine.thermal.derate_end_degC",
-                format!(
-                    "must exceed derate_start_degC ({})",
-                    e.thermal.derate_start_degC
-                ),
-            ));
-        }
+        plant_emachine::curves::validate_curves(&self.emachine)
+            .map_err(|e| e.within("emachine"))?;
         check_non_negative("ext.torque_slew_Nm_per_s", self.ext.torque_slew_Nm_per_s)?;
         Ok(())
     }
@@ -276,14 +161,7 @@ pub struct McuOutput {
 /// The soft MCU (plain Rust API of `soft_ecus.mcu`). Units: Nm, rad/s, V, K, s.
 #[derive(Debug, Clone)]
 pub struct Mcu {
-    peak_m: Table1D,
-    peak_g: Table1D,
-    cont_m: Table1D,
-    cont_g: Table1D,
-    max_speed_rpm: f64,
-    v_ref: f64,
-    derate_start_k: f64,
-    derate_span_k: f64,
+    curves: TorqueCurves,
     v_min: f64,
     v_warn: f64,
     v_severe: f64,
@@ -303,14 +181,7 @@ impl Mcu {
         p.validate()?;
         let (m, e) = (p.mcu, p.emachine);
         Ok(Mcu {
-            peak_m: e.peak_torque_motoring,
-            peak_g: e.peak_torque_generating,
-            cont_m: e.continuous_torque_motoring,
-            cont_g: e.continuous_torque_generating,
-            max_speed_rpm: e.max_speed_rpm,
-            v_ref: e.curve_reference_dc_voltage_V,
-            derate_start_k: e.thermal.derate_start_degC + ZERO_CELSIUS_K,
-            derate_span_k: e.thermal.derate_end_degC - e.thermal.derate_start_degC,
+            curves: TorqueCurves::new(e).map_err(|e| e.within("emachine"))?,
             v_min: m.dc_voltage_min_V,
             v_warn: m.over_voltage_warning_V,
             v_severe: m.over_voltage_severe_warning_V,
@@ -329,35 +200,12 @@ impl Mcu {
     }
 
     /// (M1) saturation limits `(T_max, T_min)`, Nm, at speed `speed` (rad/s), DC voltage
-    /// `v_dc` (V, floored at [`MIN_CURVE_VOLTAGE_V`]) and winding temperature `motor_temp` (K).
+    /// `v_dc` (V) and winding temperature `motor_temp` (K): the machine's curves
+    /// ([`TorqueCurves::limits`]).
     #[inline]
     pub fn limits(&self, speed: f64, v_dc: f64, motor_temp: f64) -> (f64, f64) {
-        let n = speed.abs() * RPM_PER_RAD_S;
-        let v = if v_dc > MIN_CURVE_VOLTAGE_V {
-            v_dc
-        } else {
-            MIN_CURVE_VOLTAGE_V
-        };
-        let nv = n * (self.v_ref / v).max(1.0);
-        let x = (motor_temp - self.derate_start_k) / self.derate_span_k;
-        let x = if x > 0.0 { x.min(1.0) } else { 0.0 };
-        // x = 0 (cold, the normal case) and x = 1 read one curve each
-        let blend = |peak: &Table1D, cont: &Table1D| {
-            if x <= 0.0 {
-                peak.eval(nv)
-            } else if x >= 1.0 {
-                cont.eval(nv)
-            } else {
-                (1.0 - x) * peak.eval(nv) + x * cont.eval(nv)
-            }
-        };
-        let max = if n > self.max_speed_rpm {
-            0.0
-        } else {
-            blend(&self.peak_m, &self.cont_m)
-        };
-        let min = blend(&self.peak_g, &self.cont_g);
-        (max, min)
+        let l = self.curves.limits(speed, v_dc, motor_temp);
+        (l.max, l.min)
     }
 
     /// Fault bits met by speed `speed` (rad/s), DC voltage `v_dc` (V) and winding temperature
@@ -500,9 +348,14 @@ fn flag(b: bool) -> f64 {
     }
 }
 
+impl Mcu {
+    /// The registered kind.
+    pub const KIND: &'static str = "soft_ecus.mcu";
+}
+
 impl Component for Mcu {
     fn kind(&self) -> &'static str {
-        "soft_ecus.mcu"
+        Self::KIND
     }
     fn input_ports(&self) -> Vec<InputPort> {
         ports::input_ports()
@@ -553,7 +406,7 @@ fn build(
 }
 
 plant_core::register_component!(
-    "soft_ecus.mcu",
+    Mcu::KIND,
     "Motor controller: torque saturation at the machine curves, voltage / speed / temperature protections, optional torque ramp",
     build
 );
@@ -591,7 +444,7 @@ mod tests {
 
     #[test]
     fn registered_with_contract_ports() {
-        let kind = plant_core::find_kind("soft_ecus.mcu").unwrap();
+        let kind = plant_core::find_kind(Mcu::KIND).unwrap();
         let c = (kind.build)(
             &BuildCtx {
                 id: "mcu",

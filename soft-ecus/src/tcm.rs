@@ -29,6 +29,7 @@
 //! state is output and no decision is taken (timers do not advance).
 
 use plant_core::params::{check_non_negative, check_positive, check_range};
+use plant_core::units::RPM_PER_RAD_S;
 use plant_core::{Component, InputPort, Inputs, OutputPort, Outputs, ParamError, StepCtx, Table2D};
 use serde::Deserialize;
 
@@ -302,7 +303,7 @@ impl Tcm {
             kickdown_up_rpm,
             kickdown_down_rpm: t.kickdown_downshift_max_turbine_speed_rpm,
             ratios,
-            rpm_per_mps: i_fd / r * 30.0 / std::f64::consts::PI,
+            rpm_per_mps: i_fd / r * RPM_PER_RAD_S,
             lock_min_gear: l.min_gear as u8,
             lock_engage_kmh: l.engage_speed_kmh,
             lock_brake_max: l.engage_brake_pedal_max_pct,
@@ -511,9 +512,14 @@ impl Tcm {
     }
 }
 
+impl Tcm {
+    /// The registered kind.
+    pub const KIND: &'static str = "soft_ecus.tcm";
+}
+
 impl Component for Tcm {
     fn kind(&self) -> &'static str {
-        "soft_ecus.tcm"
+        Self::KIND
     }
     fn input_ports(&self) -> Vec<InputPort> {
         ports::input_ports()
@@ -560,7 +566,7 @@ fn build(
     Ok(Box::new(Tcm::from_json(params)?))
 }
 plant_core::register_component!(
-    "soft_ecus.tcm",
+    Tcm::KIND,
     "Shift schedule (S1-S5) and torque-converter lock-up logic (T7)",
     build
 );
@@ -716,7 +722,7 @@ mod tests {
     fn kickdown_selects_the_lowest_gear_under_3800_rpm() {
         let t0 = tcm();
         let n_t = |v_kmh: f64, i_g: f64| {
-            v_kmh / 3.6 / 0.34 * 3.27 * i_g * 60.0 / (2.0 * std::f64::consts::PI)
+            v_kmh / 3.6 / 0.34 * 3.27 * i_g * RPM_PER_RAD_S
         };
         let ratios = [4.62, 3.04, 2.07, 1.66, 1.26, 1.0, 0.85, 0.66];
         for v in [30.0, 45.0, 60.0, 80.0, 100.0, 120.0] {
@@ -873,7 +879,7 @@ mod tests {
         );
         let names: Vec<String> = t.input_ports().iter().map(|p| p.name.to_string()).collect();
         assert_eq!(names, ["vehicle_speed", "accel_pedal", "brake_pedal"]);
-        assert!(plant_core::find_kind("soft_ecus.tcm").is_some());
+        assert!(plant_core::find_kind(Tcm::KIND).is_some());
     }
 
     #[test]

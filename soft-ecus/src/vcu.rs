@@ -21,15 +21,14 @@
 
 #![allow(non_snake_case)] // parameter keys mirror the files (`_Nm`)
 
+use plant_core::codes::BmsState;
 use plant_core::params::{check_non_negative, check_positive};
+use plant_core::units::RPM_PER_RAD_S;
 use plant_core::{
     BuildCtx, Component, InputPort, Inputs, OutputPort, Outputs, ParamError, StepCtx,
 };
 use serde::Deserialize;
 
-const RPM_PER_RAD_S: f64 = 30.0 / std::f64::consts::PI;
-/// BMS state CLOSED.
-const BMS_CLOSED: f64 = 2.0;
 
 /// `vcu.json`.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
@@ -79,6 +78,29 @@ pub struct Vcu {
     p: VcuParams,
 }
 
+/// The inputs of one decision (SI, pedals in %).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct VcuInputs {
+    /// Accelerator pedal, %.
+    pub accel_pedal_pct: f64,
+    /// Brake pedal, %.
+    pub brake_pedal_pct: f64,
+    /// Motor shaft speed, rad/s.
+    pub motor_speed_rad_s: f64,
+    /// Motoring torque limit of the machine (M1), Nm, >= 0.
+    pub motor_torque_max_nm: f64,
+    /// Generating torque limit of the machine (M1), Nm, <= 0.
+    pub motor_torque_min_nm: f64,
+    /// BMS discharge current limit, A, positive.
+    pub discharge_limit_a: f64,
+    /// BMS charge current limit, A, positive.
+    pub charge_limit_a: f64,
+    /// Bus voltage of the previous step, V.
+    pub bus_voltage_prev_v: f64,
+    /// Main contactors closed (BMS `CLOSED`).
+    pub closed: bool,
+}
+
 /// Motor torque command and friction brake torque, Nm.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct VcuOutput {
@@ -96,19 +118,18 @@ impl Vcu {
     }
 
     /// The decision (see the module documentation).
-    #[allow(clippy::too_many_arguments)]
-    pub fn decide(
-        &self,
-        accel_pct: f64,
-        brake_pct: f64,
-        speed: f64,
-        torque_max: f64,
-        torque_min: f64,
-        discharge_limit: f64,
-        charge_limit: f64,
-        bus_voltage: f64,
-        closed: bool,
-    ) -> VcuOutput {
+    pub fn decide(&self, u: &VcuInputs) -> VcuOutput {
+        let VcuInputs {
+            accel_pedal_pct: accel_pct,
+            brake_pedal_pct: brake_pct,
+            motor_speed_rad_s: speed,
+            motor_torque_max_nm: torque_max,
+            motor_torque_min_nm: torque_min,
+            discharge_limit_a: discharge_limit,
+            charge_limit_a: charge_limit,
+            bus_voltage_prev_v: bus_voltage,
+            closed,
+        } = *u;
         let p = &self.p;
         let demand = brake_pct.clamp(0.0, 100.0) / 100.0 * p.brake_torque_max_Nm;
         if !closed {
@@ -159,7 +180,7 @@ mod ports {
             charge_limit: Current = 0.0;
             /// Bus voltage of the previous step, V.
             bus_voltage_prev: Voltage = 0.0;
-            /// BMS state (2 = CLOSED).
+            /// BMS state code ([`BmsState`]).
             bms_state: Index = 2.0, optional;
         }
         outputs {
@@ -172,9 +193,14 @@ mod ports {
 }
 use ports::{input, output};
 
+impl Vcu {
+    /// The registered kind.
+    pub const KIND: &'static str = "soft_ecus.vcu";
+}
+
 impl Component for Vcu {
     fn kind(&self) -> &'static str {
-        "soft_ecus.vcu"
+        Self::KIND
     }
     fn input_ports(&self) -> Vec<InputPort> {
         ports::input_ports()
@@ -185,17 +211,17 @@ impl Component for Vcu {
     fn outputs(&self, _ctx: &StepCtx, u: Inputs<'_>, y: Outputs<'_>) {
         let u = u.fixed::<{ input::COUNT }>();
         let mut y = y.fixed::<{ output::COUNT }>();
-        let o = self.decide(
-            u.get(input::accel_pedal),
-            u.get(input::brake_pedal),
-            u.get(input::motor_speed),
-            u.get(input::motor_torque_max),
-            u.get(input::motor_torque_min),
-            u.get(input::discharge_limit),
-            u.get(input::charge_limit),
-            u.get(input::bus_voltage_prev),
-            (u.get(input::bms_state) - BMS_CLOSED).abs() < 0.5,
-        );
+        let o = self.decide(&VcuInputs {
+            accel_pedal_pct: u.get(input::accel_pedal),
+            brake_pedal_pct: u.get(input::brake_pedal),
+            motor_speed_rad_s: u.get(input::motor_speed),
+            motor_torque_max_nm: u.get(input::motor_torque_max),
+            motor_torque_min_nm: u.get(input::motor_torque_min),
+            discharge_limit_a: u.get(input::discharge_limit),
+            charge_limit_a: u.get(input::charge_limit),
+            bus_voltage_prev_v: u.get(input::bus_voltage_prev),
+            closed: BmsState::from_code(u.get(input::bms_state)) == Some(BmsState::Closed),
+        });
         y.set(output::motor_torque_cmd, o.motor_torque_cmd);
         y.set(output::brake_torque, o.brake_torque);
     }
@@ -217,7 +243,7 @@ fn build(
 }
 
 plant_core::register_component!(
-    "soft_ecus.vcu",
+    Vcu::KIND,
     "Simple BEV supervisory controller: pedal to motor torque within machine and battery limits, regenerative braking first, friction for the rest",
     build
 );
@@ -242,23 +268,23 @@ mod tests {
     fn drive_regen_and_friction() {
         let v = vcu();
         // Half pedal: half the machine limit.
-        let o = v.decide(50.0, 0.0, 100.0, 250.0, -250.0, 1e4, 1e4, 360.0, true);
+        let o = v.decide(&VcuInputs { accel_pedal_pct: 50.0, brake_pedal_pct: 0.0, motor_speed_rad_s: 100.0, motor_torque_max_nm: 250.0, motor_torque_min_nm: -250.0, discharge_limit_a: 1e4, charge_limit_a: 1e4, bus_voltage_prev_v: 360.0, closed: true });
         assert!((o.motor_torque_cmd - 125.0).abs() < 1e-12 && o.brake_torque == 0.0);
         // Battery discharge limit as torque: 100 A * 360 V / 100 rad/s = 360 Nm > 250: machine.
-        let o = v.decide(100.0, 0.0, 100.0, 250.0, -250.0, 50.0, 1e4, 360.0, true);
+        let o = v.decide(&VcuInputs { accel_pedal_pct: 100.0, brake_pedal_pct: 0.0, motor_speed_rad_s: 100.0, motor_torque_max_nm: 250.0, motor_torque_min_nm: -250.0, discharge_limit_a: 50.0, charge_limit_a: 1e4, bus_voltage_prev_v: 360.0, closed: true });
         assert!((o.motor_torque_cmd - 180.0).abs() < 1e-9);
         // Light braking: all regenerative.
-        let o = v.decide(0.0, 10.0, 100.0, 250.0, -250.0, 1e4, 1e4, 360.0, true);
+        let o = v.decide(&VcuInputs { accel_pedal_pct: 0.0, brake_pedal_pct: 10.0, motor_speed_rad_s: 100.0, motor_torque_max_nm: 250.0, motor_torque_min_nm: -250.0, discharge_limit_a: 1e4, charge_limit_a: 1e4, bus_voltage_prev_v: 360.0, closed: true });
         assert!((o.motor_torque_cmd + 40.0).abs() < 1e-9 && o.brake_torque.abs() < 1e-9);
         // Hard braking: machine at its limit, friction for the rest.
-        let o = v.decide(0.0, 100.0, 100.0, 250.0, -250.0, 1e4, 1e4, 360.0, true);
+        let o = v.decide(&VcuInputs { accel_pedal_pct: 0.0, brake_pedal_pct: 100.0, motor_speed_rad_s: 100.0, motor_torque_max_nm: 250.0, motor_torque_min_nm: -250.0, discharge_limit_a: 1e4, charge_limit_a: 1e4, bus_voltage_prev_v: 360.0, closed: true });
         assert!(
             (o.motor_torque_cmd + 250.0).abs() < 1e-9 && (o.brake_torque - 1500.0).abs() < 1e-9
         );
         // Near standstill: friction only. Contactors open: friction only, no torque.
-        let o = v.decide(0.0, 10.0, 5.0, 250.0, -250.0, 1e4, 1e4, 360.0, true);
+        let o = v.decide(&VcuInputs { accel_pedal_pct: 0.0, brake_pedal_pct: 10.0, motor_speed_rad_s: 5.0, motor_torque_max_nm: 250.0, motor_torque_min_nm: -250.0, discharge_limit_a: 1e4, charge_limit_a: 1e4, bus_voltage_prev_v: 360.0, closed: true });
         assert!(o.motor_torque_cmd == 0.0 && (o.brake_torque - 400.0).abs() < 1e-9);
-        let o = v.decide(80.0, 10.0, 100.0, 250.0, -250.0, 1e4, 1e4, 360.0, false);
+        let o = v.decide(&VcuInputs { accel_pedal_pct: 80.0, brake_pedal_pct: 10.0, motor_speed_rad_s: 100.0, motor_torque_max_nm: 250.0, motor_torque_min_nm: -250.0, discharge_limit_a: 1e4, charge_limit_a: 1e4, bus_voltage_prev_v: 360.0, closed: false });
         assert!(o.motor_torque_cmd == 0.0 && (o.brake_torque - 400.0).abs() < 1e-9);
     }
 }
