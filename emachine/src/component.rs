@@ -45,7 +45,7 @@ use ports::{input, output};
 /// `emachine.map` as a [`Component`]: the model and nothing else.
 #[derive(Debug, Clone)]
 pub struct EMachineComponent {
-    /// The model.
+    /// The plain model the component steps.
     pub machine: EMachine,
 }
 
@@ -102,7 +102,8 @@ impl Component for EMachineComponent {
     fn update_with_outputs(&mut self, ctx: &StepCtx, _u: Inputs<'_>, y: &[f64]) {
         let y = plant_core::fixed_outputs::<{ output::COUNT }>(y);
         // The machine loss of this step's operating point is an output already.
-        self.machine.advance_thermal(ctx.dt, y[output::machine_loss.index()]);
+        self.machine
+            .advance_thermal(ctx.dt, y[output::machine_loss.index()]);
     }
     fn clone_box(&self) -> Box<dyn Component> {
         Box::new(self.clone())
@@ -152,4 +153,3 @@ mod tests {
         assert_eq!(c.output_ports()[output::motor_temp.index()].start, 338.15);
     }
 }
-

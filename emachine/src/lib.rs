@@ -389,7 +389,8 @@ impl EMachine {
     #[inline]
     pub fn electrical_power(&self, torque: f64, speed: f64) -> f64 {
         let p_mech = torque * speed;
-        if !(p_mech > 0.0 || p_mech < 0.0) {
+        // No power at rest or for a NaN operating point (as in the map's M4).
+        if p_mech == 0.0 || p_mech.is_nan() {
             return 0.0;
         }
         let p_map = power::map_electrical_power(&self.eff, self.floor, torque, speed);
@@ -509,4 +510,3 @@ impl EMachine {
         &self.eff
     }
 }
-

@@ -33,13 +33,13 @@ pub struct AdvisorEngineInfo {
     pub description: String,
     /// Displacement, m3 (friction E8).
     pub displacement_m3: f64,
-    /// Cylinders.
+    /// Number of cylinders (air per cylinder, E6; bore from the displacement).
     pub cylinders: u32,
     /// Compression ratio (information).
     pub compression_ratio: f64,
     /// Crank inertia, kg m2 (information).
     pub crank_inertia_kg_m2: f64,
-    /// Fuel properties.
+    /// Fuel properties (stoichiometric AFR, heating value, carbon fraction; E10, E11).
     pub fuel: FuelParams,
     /// ECM idle speed, rpm.
     pub idle_speed_rpm: f64,

@@ -54,7 +54,7 @@ use ports::{input, output};
 /// `engine.mean_value` as a [`Component`]: a thin wrapper around [`Engine`].
 #[derive(Debug, Clone)]
 pub struct MeanValueEngine {
-    /// The model.
+    /// The plain model the component steps.
     pub engine: Engine,
 }
 

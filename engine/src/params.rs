@@ -250,7 +250,7 @@ pub struct EngineParams {
     /// Map-only mode (see [`MapOnlyParams`]).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub map_only: Option<MapOnlyParams>,
-    /// Model extensions.
+    /// Model extensions (`ext`), neutral by default.
     #[serde(default, skip_serializing_if = "is_default_ext")]
     pub ext: EngineExt,
 }

@@ -22,7 +22,6 @@ fn inputs(
     }
 }
 
-
 const INSIGHT_FUEL: &str = include_str!(
     "../../data/measured/component_maps_advisor/engine_honda_insight_1L0_fuel_map.csv"
 );

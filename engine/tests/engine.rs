@@ -22,7 +22,6 @@ fn inputs(
     }
 }
 
-
 const LEA: &str = include_str!("../../data/reference/wsu_p2/engine_lea.json");
 const STOCK: &str = include_str!("../../data/reference/wsu_p2/engine_stock.json");
 const T_AMB: f64 = 298.15;
@@ -128,8 +127,13 @@ fn backward_euler_step_equals_spec_bisection() {
         for &rpm in &[600.0, 750.0, 1500.0, 3000.0, 5000.0, 7000.0] {
             for &thr in &[0.0, 2.0, 8.0, 20.0, 45.0, 70.0, 100.0] {
                 for &p_old in &[15_000.0, 40_000.0, 80_000.0, 101_325.0, 180_000.0] {
-                    let fast = e.manifold_step(0.01, p_old, &inputs(thr, false, rad(rpm), T_AMB, P_AMB));
-                    let slow = e.manifold_step_bisection(0.01, p_old, &inputs(thr, false, rad(rpm), T_AMB, P_AMB));
+                    let fast =
+                        e.manifold_step(0.01, p_old, &inputs(thr, false, rad(rpm), T_AMB, P_AMB));
+                    let slow = e.manifold_step_bisection(
+                        0.01,
+                        p_old,
+                        &inputs(thr, false, rad(rpm), T_AMB, P_AMB),
+                    );
                     worst = worst.max(((fast - slow) / slow).abs());
                 }
             }

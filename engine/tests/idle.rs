@@ -24,7 +24,6 @@ fn inputs(
     }
 }
 
-
 const LEA: &str = include_str!("../../data/reference/wsu_p2/engine_lea.json");
 const STOCK: &str = include_str!("../../data/reference/wsu_p2/engine_stock.json");
 

@@ -31,7 +31,7 @@ pub struct Extension {
     pub kind: &'static str,
     /// The physical cause, one sentence.
     pub cause: &'static str,
-    /// Parameters.
+    /// Its parameters, each a key of the component's `ext` object.
     pub params: &'static [ExtParam],
 }
 

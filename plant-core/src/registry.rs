@@ -24,7 +24,7 @@ pub struct ComponentKind {
     pub kind: &'static str,
     /// One line on what the model is.
     pub summary: &'static str,
-    /// Constructor.
+    /// Builds a component from its resolved parameters.
     pub build: BuildFn,
 }
 

@@ -231,11 +231,11 @@ impl Table1D {
         self.y[i] + w * (self.y[i + 1] - self.y[i])
     }
 
-    /// Breakpoints.
+    /// Breakpoints of the axis, strictly increasing.
     pub fn x(&self) -> &[f64] {
         &self.x
     }
-    /// Values.
+    /// Values at the breakpoints.
     pub fn y(&self) -> &[f64] {
         &self.y
     }
@@ -482,8 +482,8 @@ impl Table2D {
     /// NaN for NaN input.
     #[inline]
     pub fn eval(&self, x: f64, y: f64) -> f64 {
-        // The rule of `cell` + `GridCell::eval`, written out: going through a `GridCell`
-        // here cost about 2 % more instructions per vehicle step (measured).
+        // The rule of `cell` + `GridCell::eval`, written out: the lookup on the hot path of
+        // every step does not build a `GridCell`.
         if x.is_nan() || y.is_nan() {
             return f64::NAN;
         }

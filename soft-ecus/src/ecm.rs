@@ -98,7 +98,7 @@ pub struct EcmBlock {
     pub rev_limit_resume_rpm: f64,
     /// No fuel below, rpm.
     pub fuel_on_min_speed_rpm: f64,
-    /// Idle PI.
+    /// Idle speed PI (E13).
     pub idle_pi: IdlePiParams,
     /// Deceleration fuel cut.
     pub dfco: DfcoParams,
@@ -139,7 +139,7 @@ impl Default for EcmExt {
 /// ignored) plus its own `use_pedal` and `ext`.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 pub struct EcmParams {
-    /// The ECM block.
+    /// The `ecm` block of the engine file (E12, E13).
     pub ecm: EcmBlock,
     /// Open-loop throttle for a torque request (N rpm, T Nm), %.
     pub throttle_for_torque: Table2D,
@@ -152,7 +152,7 @@ pub struct EcmParams {
     /// Use `pedal_to_throttle(N, accel_pedal)` instead of `throttle_for_torque(N, T_req)`.
     #[serde(default)]
     pub use_pedal: bool,
-    /// Extensions.
+    /// Model extensions (`ext`), neutral by default.
     #[serde(default)]
     pub ext: EcmExt,
 }
@@ -421,7 +421,7 @@ use ports::{input, output};
 /// `soft_ecus.ecm` as a [`Component`].
 #[derive(Debug, Clone)]
 pub struct EcmComponent {
-    /// The controller.
+    /// The plain controller the component steps.
     pub ecm: Ecm,
 }
 

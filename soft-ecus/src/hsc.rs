@@ -439,7 +439,10 @@ impl Hsc {
                 if v != mode.code() {
                     return Err(ParamError::new(
                         format!("hsc.mode_ids.{mode}"),
-                        format!("must be {} (the bus code of {mode}), found {v}", mode.code()),
+                        format!(
+                            "must be {} (the bus code of {mode}), found {v}",
+                            mode.code()
+                        ),
                     ));
                 }
             }
@@ -1201,7 +1204,11 @@ mod tests {
         assert!((tmin - e.peak_torque_generating.eval(4000.0 * 350.0 / 300.0)).abs() < 1e-9);
         // Halfway through the derating band.
         let t = h
-            .m1_limits(1000.0 * RPM, 370.0, plant_core::units::ZERO_CELSIUS_K + 137.5)
+            .m1_limits(
+                1000.0 * RPM,
+                370.0,
+                plant_core::units::ZERO_CELSIUS_K + 137.5,
+            )
             .max;
         let expect = 0.5 * e.peak_torque_motoring.eval(1000.0)
             + 0.5 * e.continuous_torque_motoring.eval(1000.0);
@@ -1550,9 +1557,7 @@ mod tests {
         let mut v = params_value(None);
         v["hsc"]["mode_ids"]["cs"] = serde_json::json!(5.0);
         assert_eq!(
-            Hsc::new(p(&v).expect("schema"))
-                .expect_err("mode ids")
-                .path,
+            Hsc::new(p(&v).expect("schema")).expect_err("mode ids").path,
             "hsc.mode_ids.cs"
         );
         let mut v = params_value(None);
@@ -1631,7 +1636,12 @@ mod tests {
             };
             let n = 10.0 * k as f64;
             let mut pu = at(&plain, n, 3.0);
-            pu.bms_state = if k < 60 { BmsState::Precharge } else { BmsState::Closed }.code();
+            pu.bms_state = if k < 60 {
+                BmsState::Precharge
+            } else {
+                BmsState::Closed
+            }
+            .code();
             pu.accel_pedal_pct = (k % 100) as f64;
             pu.brake_pedal_pct = if k % 100 > 80 { 20.0 } else { 0.0 };
             let u = [

@@ -3,7 +3,47 @@
 //! Soft ECUs of the P2 vehicle, each a registered component:
 //! `soft_ecus.ecm` (engine control), `soft_ecus.mcu` (motor controller), `soft_ecus.tcm`
 //! (shift schedule and lock-up), `soft_ecus.bms` (contactors, limits, protections) and
-//! `soft_ecus.hsc` (the reference supervisory strategy).
+//! `soft_ecus.hsc` (the reference supervisory strategy), and `soft_ecus.vcu` (a BEV's
+//! supervisory controller).
+//!
+//! Where a controller needs a plant's equation it calls the one pure function of the crate
+//! that owns the physics: the engine friction (E8) of [`plant_engine::friction`], the torque
+//! curves (M1) of [`plant_emachine::curves`], the power chain (M2-U1) of
+//! [`plant_emachine::power`]. The bus codes (BMS state, HSC mode) are
+//! [`plant_core::codes`].
+//!
+//! Each controller is a plain Rust type that runs without the assembly:
+//!
+//! ```
+//! use plant_core::codes::HscMode;
+//! use plant_soft_ecus::hsc::{Hsc, HscInputs};
+//!
+//! let f = |s: &str| -> serde_json::Value { serde_json::from_str(s).unwrap() };
+//! let params = serde_json::json!({
+//!     "hsc": f(include_str!("../../data/reference/wsu_p2/hsc.json")),
+//!     "emachine": f(include_str!("../../data/reference/wsu_p2/emachine.json")),
+//!     "mcu": f(include_str!("../../data/reference/wsu_p2/mcu.json")),
+//!     "engine": f(include_str!("../../data/reference/wsu_p2/engine_lea.json")),
+//!     "driveline": f(include_str!("../../data/reference/wsu_p2/driveline.json")),
+//!     "chassis": f(include_str!("../../data/reference/wsu_p2/chassis.json")),
+//!     "accessories": f(include_str!("../../data/reference/wsu_p2/accessories.json")),
+//! });
+//! let mut hsc = Hsc::new(plant_core::params::from_value(&params).unwrap()).unwrap();
+//! // Full pedal at 2000 rpm, HV available, 50 % SOC: charge depleting, the engine starts
+//! // (the motor alone is short of the demand) and the motor assists at its limit.
+//! let u = HscInputs {
+//!     accel_pedal_pct: 100.0,
+//!     shaft_speed_rad_s: 2000.0 / plant_core::units::RPM_PER_RAD_S,
+//!     vehicle_speed_mps: 15.0,
+//!     tc_locked: true,
+//!     gear: 3.0,
+//!     ..HscInputs::default()
+//! };
+//! let y = hsc.step(&u);
+//! assert_eq!(HscMode::from_code(y.mode_id), Some(HscMode::Cd));
+//! assert!(y.engine_on);
+//! assert!(y.motor_torque_cmd_nm > 0.0 && y.motor_torque_cmd_nm == y.motor_torque_max_nm);
+//! ```
 
 pub mod bms;
 pub mod ecm;

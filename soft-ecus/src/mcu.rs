@@ -33,7 +33,9 @@
 
 use plant_core::params::{check_non_negative, from_value_named};
 use plant_core::units::{RPM_PER_RAD_S, ZERO_CELSIUS_K};
-use plant_core::{BuildCtx, Component, InputPort, Inputs, OutputPort, Outputs, ParamError, StepCtx};
+use plant_core::{
+    BuildCtx, Component, InputPort, Inputs, OutputPort, Outputs, ParamError, StepCtx,
+};
 use plant_emachine::curves::{CurveParams, TorqueCurves};
 use serde::Deserialize;
 

@@ -721,9 +721,7 @@ mod tests {
     #[test]
     fn kickdown_selects_the_lowest_gear_under_3800_rpm() {
         let t0 = tcm();
-        let n_t = |v_kmh: f64, i_g: f64| {
-            v_kmh / 3.6 / 0.34 * 3.27 * i_g * RPM_PER_RAD_S
-        };
+        let n_t = |v_kmh: f64, i_g: f64| v_kmh / 3.6 / 0.34 * 3.27 * i_g * RPM_PER_RAD_S;
         let ratios = [4.62, 3.04, 2.07, 1.66, 1.26, 1.0, 0.85, 0.66];
         for v in [30.0, 45.0, 60.0, 80.0, 100.0, 120.0] {
             let mut t = t0.clone();

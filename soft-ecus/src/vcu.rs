@@ -29,7 +29,6 @@ use plant_core::{
 };
 use serde::Deserialize;
 
-
 /// `vcu.json`.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -50,7 +49,7 @@ pub struct VcuParams {
 }
 
 impl VcuParams {
-    /// Range checks.
+    /// Range checks; the error names the failing key.
     pub fn validate(&self) -> Result<(), ParamError> {
         check_positive("total_ratio", self.total_ratio)?;
         check_positive("brake_torque_max_Nm", self.brake_torque_max_Nm)?;
@@ -72,7 +71,7 @@ impl VcuParams {
     }
 }
 
-/// The controller.
+/// The BEV supervisory controller (plain Rust API of `soft_ecus.vcu`): stateless.
 #[derive(Debug, Clone)]
 pub struct Vcu {
     p: VcuParams,
@@ -268,23 +267,83 @@ mod tests {
     fn drive_regen_and_friction() {
         let v = vcu();
         // Half pedal: half the machine limit.
-        let o = v.decide(&VcuInputs { accel_pedal_pct: 50.0, brake_pedal_pct: 0.0, motor_speed_rad_s: 100.0, motor_torque_max_nm: 250.0, motor_torque_min_nm: -250.0, discharge_limit_a: 1e4, charge_limit_a: 1e4, bus_voltage_prev_v: 360.0, closed: true });
+        let o = v.decide(&VcuInputs {
+            accel_pedal_pct: 50.0,
+            brake_pedal_pct: 0.0,
+            motor_speed_rad_s: 100.0,
+            motor_torque_max_nm: 250.0,
+            motor_torque_min_nm: -250.0,
+            discharge_limit_a: 1e4,
+            charge_limit_a: 1e4,
+            bus_voltage_prev_v: 360.0,
+            closed: true,
+        });
         assert!((o.motor_torque_cmd - 125.0).abs() < 1e-12 && o.brake_torque == 0.0);
         // Battery discharge limit as torque: 100 A * 360 V / 100 rad/s = 360 Nm > 250: machine.
-        let o = v.decide(&VcuInputs { accel_pedal_pct: 100.0, brake_pedal_pct: 0.0, motor_speed_rad_s: 100.0, motor_torque_max_nm: 250.0, motor_torque_min_nm: -250.0, discharge_limit_a: 50.0, charge_limit_a: 1e4, bus_voltage_prev_v: 360.0, closed: true });
+        let o = v.decide(&VcuInputs {
+            accel_pedal_pct: 100.0,
+            brake_pedal_pct: 0.0,
+            motor_speed_rad_s: 100.0,
+            motor_torque_max_nm: 250.0,
+            motor_torque_min_nm: -250.0,
+            discharge_limit_a: 50.0,
+            charge_limit_a: 1e4,
+            bus_voltage_prev_v: 360.0,
+            closed: true,
+        });
         assert!((o.motor_torque_cmd - 180.0).abs() < 1e-9);
         // Light braking: all regenerative.
-        let o = v.decide(&VcuInputs { accel_pedal_pct: 0.0, brake_pedal_pct: 10.0, motor_speed_rad_s: 100.0, motor_torque_max_nm: 250.0, motor_torque_min_nm: -250.0, discharge_limit_a: 1e4, charge_limit_a: 1e4, bus_voltage_prev_v: 360.0, closed: true });
+        let o = v.decide(&VcuInputs {
+            accel_pedal_pct: 0.0,
+            brake_pedal_pct: 10.0,
+            motor_speed_rad_s: 100.0,
+            motor_torque_max_nm: 250.0,
+            motor_torque_min_nm: -250.0,
+            discharge_limit_a: 1e4,
+            charge_limit_a: 1e4,
+            bus_voltage_prev_v: 360.0,
+            closed: true,
+        });
         assert!((o.motor_torque_cmd + 40.0).abs() < 1e-9 && o.brake_torque.abs() < 1e-9);
         // Hard braking: machine at its limit, friction for the rest.
-        let o = v.decide(&VcuInputs { accel_pedal_pct: 0.0, brake_pedal_pct: 100.0, motor_speed_rad_s: 100.0, motor_torque_max_nm: 250.0, motor_torque_min_nm: -250.0, discharge_limit_a: 1e4, charge_limit_a: 1e4, bus_voltage_prev_v: 360.0, closed: true });
+        let o = v.decide(&VcuInputs {
+            accel_pedal_pct: 0.0,
+            brake_pedal_pct: 100.0,
+            motor_speed_rad_s: 100.0,
+            motor_torque_max_nm: 250.0,
+            motor_torque_min_nm: -250.0,
+            discharge_limit_a: 1e4,
+            charge_limit_a: 1e4,
+            bus_voltage_prev_v: 360.0,
+            closed: true,
+        });
         assert!(
             (o.motor_torque_cmd + 250.0).abs() < 1e-9 && (o.brake_torque - 1500.0).abs() < 1e-9
         );
         // Near standstill: friction only. Contactors open: friction only, no torque.
-        let o = v.decide(&VcuInputs { accel_pedal_pct: 0.0, brake_pedal_pct: 10.0, motor_speed_rad_s: 5.0, motor_torque_max_nm: 250.0, motor_torque_min_nm: -250.0, discharge_limit_a: 1e4, charge_limit_a: 1e4, bus_voltage_prev_v: 360.0, closed: true });
+        let o = v.decide(&VcuInputs {
+            accel_pedal_pct: 0.0,
+            brake_pedal_pct: 10.0,
+            motor_speed_rad_s: 5.0,
+            motor_torque_max_nm: 250.0,
+            motor_torque_min_nm: -250.0,
+            discharge_limit_a: 1e4,
+            charge_limit_a: 1e4,
+            bus_voltage_prev_v: 360.0,
+            closed: true,
+        });
         assert!(o.motor_torque_cmd == 0.0 && (o.brake_torque - 400.0).abs() < 1e-9);
-        let o = v.decide(&VcuInputs { accel_pedal_pct: 80.0, brake_pedal_pct: 10.0, motor_speed_rad_s: 100.0, motor_torque_max_nm: 250.0, motor_torque_min_nm: -250.0, discharge_limit_a: 1e4, charge_limit_a: 1e4, bus_voltage_prev_v: 360.0, closed: false });
+        let o = v.decide(&VcuInputs {
+            accel_pedal_pct: 80.0,
+            brake_pedal_pct: 10.0,
+            motor_speed_rad_s: 100.0,
+            motor_torque_max_nm: 250.0,
+            motor_torque_min_nm: -250.0,
+            discharge_limit_a: 1e4,
+            charge_limit_a: 1e4,
+            bus_voltage_prev_v: 360.0,
+            closed: false,
+        });
         assert!(o.motor_torque_cmd == 0.0 && (o.brake_torque - 400.0).abs() < 1e-9);
     }
 }
