@@ -33,13 +33,13 @@ pub struct AdvisorEngineInfo {
     pub description: String,
     /// Displacement, m3 (friction E8).
     pub displacement_m3: f64,
-    /// Cylinders.
+    /// Number of cylinders (air per cylinder, E6; bore from the displacement).
     pub cylinders: u32,
     /// Compression ratio (information).
     pub compression_ratio: f64,
     /// Crank inertia, kg m2 (information).
     pub crank_inertia_kg_m2: f64,
-    /// Fuel properties.
+    /// Fuel properties (stoichiometric AFR, heating value, carbon fraction; E10, E11).
     pub fuel: FuelParams,
     /// ECM idle speed, rpm.
     pub idle_speed_rpm: f64,
@@ -218,15 +218,8 @@ pub fn engine_params_from_maps(
         fmep_c2_bar_per_krpm2: 0.05,
     };
     let vd = info.displacement_m3;
-    let tf = |n: f64| {
-        let k = n.max(0.0) / 1000.0;
-        (friction.fmep_c0_bar
-            + friction.fmep_c1_bar_per_krpm * k
-            + friction.fmep_c2_bar_per_krpm2 * k * k)
-            * 1e5
-            * vd
-            / (4.0 * PI)
-    };
+    let friction_model = crate::friction::Friction::new(&friction, vd);
+    let tf = |n: f64| friction_model.torque(n);
     let ws = wot.x().to_vec();
     let friction_torque = Table1D::with_names(
         "speed",

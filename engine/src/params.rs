@@ -250,7 +250,7 @@ pub struct EngineParams {
     /// Map-only mode (see [`MapOnlyParams`]).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub map_only: Option<MapOnlyParams>,
-    /// Model extensions.
+    /// Model extensions (`ext`), neutral by default.
     #[serde(default, skip_serializing_if = "is_default_ext")]
     pub ext: EngineExt,
 }
@@ -309,15 +309,7 @@ impl EngineParams {
         check_positive("stroke_m", self.stroke_m)?;
         check_positive("compression_ratio", self.compression_ratio)?;
         check_non_negative("crank_inertia_kg_m2", self.crank_inertia_kg_m2)?;
-        check_non_negative("friction.fmep_c0_bar", self.friction.fmep_c0_bar)?;
-        check_finite(
-            "friction.fmep_c1_bar_per_krpm",
-            self.friction.fmep_c1_bar_per_krpm,
-        )?;
-        check_finite(
-            "friction.fmep_c2_bar_per_krpm2",
-            self.friction.fmep_c2_bar_per_krpm2,
-        )?;
+        crate::friction::validate(&self.friction)?;
         check_table_range(
             "fuel_rate",
             self.fuel_rate.values(),
