@@ -162,7 +162,12 @@ impl BenchDef {
         let text = crate::builtin::file(self.topology).ok_or_else(|| {
             BenchError::Other(format!("shipped topology {} is missing", self.topology))
         })?;
-        let mut topo = Topology::from_json(text).map_err(|message| AssemblyError::Topology {
+        let mut topo = Topology::from_json_in(
+            text,
+            &format!("builtin:{}", self.topology),
+            &crate::resolver::Resolver,
+        )
+        .map_err(|message| AssemblyError::Topology {
             file: self.topology.into(),
             message,
         })?;

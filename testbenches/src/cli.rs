@@ -910,8 +910,12 @@ fn model_setup(m: &ModelArgs) -> Result<ModelSetup> {
             );
         }
         let p = bench::inline_params(&mut topo, id)?;
-        plant_vehicle_assembly::resolve::set_path(p, rest, value.clone())
-            .map_err(|e| anyhow!("--set {path}: {}", plant_core::text::clip_marked(&e)))?;
+        plant_vehicle_assembly::resolve::set_path(p, rest, value.clone()).map_err(|e| {
+            anyhow!(
+                "--set {path}: {}",
+                plant_core::text::clip_marked(&e.to_string())
+            )
+        })?;
     }
     Ok((def, topo, log, warnings))
 }

@@ -61,7 +61,12 @@ impl Mode {
 pub fn load_vehicle(name_or_file: &str) -> Result<Topology, BenchError> {
     let builtin = format!("topologies/{name_or_file}.json");
     if let Some(text) = crate::builtin::file(&builtin) {
-        let mut topo = Topology::from_json(text).map_err(|message| AssemblyError::Topology {
+        let mut topo = Topology::from_json_in(
+            text,
+            &format!("builtin:{builtin}"),
+            &crate::resolver::Resolver,
+        )
+        .map_err(|message| AssemblyError::Topology {
             file: builtin.clone(),
             message,
         })?;
@@ -90,10 +95,13 @@ pub fn load_topology_file(path: &std::path::Path) -> Result<Topology, BenchError
         path: origin.clone(),
         message: e.to_string(),
     })?;
-    let mut topo = Topology::from_json(&text).map_err(|message| AssemblyError::Topology {
-        file: origin.clone(),
-        message,
-    })?;
+    let mut topo =
+        Topology::from_json_in(&text, &origin, &crate::resolver::Resolver).map_err(|message| {
+            AssemblyError::Topology {
+                file: origin.clone(),
+                message,
+            }
+        })?;
     plant_vehicle_assembly::limits::check_time_step(&origin, topo.time_step_s)?;
     let dir = path
         .parent()

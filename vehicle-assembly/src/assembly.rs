@@ -211,7 +211,7 @@ impl Assembly {
             for (p, v) in &overrides[i] {
                 set_path(&mut params, p, v.clone()).map_err(|message| AssemblyError::Override {
                     path: format!("{}.{p}", spec.id),
-                    message,
+                    message: message.to_string(),
                 })?;
             }
             let ctx = plant_core::BuildCtx { id: &spec.id, dt };

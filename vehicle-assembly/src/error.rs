@@ -21,13 +21,13 @@ fn text(message: &str) -> String {
 /// Why a topology cannot be assembled or run.
 #[derive(Debug, Clone, Error, PartialEq)]
 pub enum AssemblyError {
-    /// The topology JSON is malformed.
-    #[error("topology {f}: {m}", f = clip_to(.file, MAX_PATH), m = text(.message))]
+    /// The topology JSON is malformed, or its overlay does not apply.
+    #[error("topology {f}: {m}", f = clip_to(.file, MAX_PATH), m = text(&.message.detail_in(.file)))]
     Topology {
         /// File or name of the topology.
         file: String,
         /// What is wrong.
-        message: String,
+        message: TopologyError,
     },
     /// Two components share an id.
     #[error("components[{index}]: duplicate component id \"{i}\"", i = clip(.id))]
@@ -174,4 +174,112 @@ pub enum AssemblyError {
     /// A bad step or option.
     #[error("{0}")]
     Invalid(String),
+}
+
+/// Why a topology cannot be read: its JSON, its schema, or its overlay (`$base` and patches,
+/// [`crate::overlay`]). `file` is the topology file the error is in (a `$base` of the file
+/// asked for, maybe), `path` the JSON path inside it.
+#[derive(Debug, Clone, Error, PartialEq)]
+pub enum TopologyError {
+    /// The text is not JSON (serde_json's message, with line and column).
+    #[error("{f}{m}", f = prefix(.file), m = text(.message))]
+    Json {
+        /// The topology file (empty for text given without a file).
+        file: String,
+        /// What is wrong.
+        message: String,
+    },
+    /// The JSON is not a topology (or not an overlay): a missing, unknown or mistyped field.
+    #[error("{f}{p}: {m}", f = prefix(.file), p = clip_to(.path, MAX_PATH), m = text(.message))]
+    Schema {
+        /// The topology file (empty for text given without a file).
+        file: String,
+        /// JSON path of the field (empty for the whole document).
+        path: String,
+        /// What is wrong.
+        message: String,
+    },
+    /// A `$base` cannot be read.
+    #[error("{f}$base {b}: {m}", f = prefix(.file), b = clip_to(.base, MAX_PATH), m = text(.message))]
+    Read {
+        /// The overlay naming the base.
+        file: String,
+        /// The reference as written.
+        base: String,
+        /// What is wrong (the reader's message).
+        message: String,
+    },
+    /// A topology is (through its `$base` chain) its own base.
+    #[error("{f}$base {b}, which is already in this chain ({c}): an overlay loop", f = prefix(.file), b = clip_to(.base, MAX_PATH), c = clip_to(.chain, MAX_TEXT))]
+    Loop {
+        /// The overlay naming the base again.
+        file: String,
+        /// The base named again (resolved name).
+        base: String,
+        /// The chain, outermost first, `a -> b -> ...`.
+        chain: String,
+    },
+    /// A `$base` chain longer than [`crate::overlay::MAX_OVERLAY_DEPTH`].
+    #[error("{f}$base chain nests more than {depth} deep", f = prefix(.file))]
+    TooDeep {
+        /// The overlay whose base is one too many.
+        file: String,
+        /// The limit.
+        depth: usize,
+    },
+    /// A patch entry does not apply to its base.
+    #[error("{f}{p}: {m}", f = prefix(.file), p = clip_to(.path, MAX_PATH), m = text(.message))]
+    Patch {
+        /// The overlay holding the entry.
+        file: String,
+        /// JSON path of the entry (`remove_components[1]`, `components.hsc.params_merge`).
+        path: String,
+        /// What is wrong.
+        message: String,
+    },
+    /// A `--set`-style parameter path does not exist in a component's parameters
+    /// ([`crate::resolve::set_path`]).
+    #[error("{m}", m = text(.message))]
+    ParamPath {
+        /// The dot-separated path asked for.
+        path: String,
+        /// What is wrong (names the keys there).
+        message: String,
+    },
+}
+
+impl TopologyError {
+    /// The file the error is in (empty when the text came without a file).
+    pub fn file(&self) -> &str {
+        match self {
+            TopologyError::Json { file, .. }
+            | TopologyError::Schema { file, .. }
+            | TopologyError::Read { file, .. }
+            | TopologyError::Loop { file, .. }
+            | TopologyError::TooDeep { file, .. }
+            | TopologyError::Patch { file, .. } => file,
+            TopologyError::ParamPath { .. } => "",
+        }
+    }
+
+    /// The error as text under a heading that names `file` already: the error's own file is
+    /// left out when it is that one (`builtin:` aside), so a message names each file once.
+    pub fn detail_in(&self, file: &str) -> String {
+        let full = self.to_string();
+        let own = self.file();
+        let same = !own.is_empty() && (own == file || own.strip_prefix("builtin:") == Some(file));
+        match full.strip_prefix(&prefix(own)) {
+            Some(rest) if same => rest.to_string(),
+            _ => full,
+        }
+    }
+}
+
+/// `"<file>: "`, or nothing for text given without a file.
+fn prefix(file: &str) -> String {
+    if file.is_empty() {
+        String::new()
+    } else {
+        format!("{}: ", clip_to(file, MAX_PATH))
+    }
 }

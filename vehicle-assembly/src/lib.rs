@@ -20,14 +20,16 @@
 pub mod assembly;
 pub mod error;
 pub mod limits;
+pub mod overlay;
 pub mod resolve;
 mod schedule;
 pub mod series;
 pub mod topology;
 
 pub use assembly::{Assembly, BuildOptions, LoopStats, NoSignals, RecordColumn, SignalSource};
-pub use error::AssemblyError;
+pub use error::{AssemblyError, TopologyError};
 pub use limits::{step_count, MAX_STEPS};
+pub use overlay::{Overlay, Resolved};
 pub use resolve::{parse_value, FileResolver};
 pub use series::{Sampler, Series};
 pub use topology::{ComponentSpec, Connection, InputBinding, Interp, RecordSpec, Topology};

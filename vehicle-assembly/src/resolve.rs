@@ -2,6 +2,7 @@
 
 use serde_json::Value;
 
+use crate::error::TopologyError;
 use crate::AssemblyError;
 
 /// Reads the parameter files a topology references. `base` is the location of the topology
@@ -57,7 +58,8 @@ fn load(
     Ok((v, name))
 }
 
-fn merge(base: &mut Value, over: Value) {
+/// Merges `over` into `base`: objects into objects key by key, anything else replaced.
+pub(crate) fn merge(base: &mut Value, over: Value) {
     match (base, over) {
         (Value::Object(b), Value::Object(o)) => {
             for (k, v) in o {
@@ -71,6 +73,27 @@ fn merge(base: &mut Value, over: Value) {
         }
         (b, o) => *b = o,
     }
+}
+
+/// Joins the file references of a component's `params` with `dir` by the rules of
+/// [`resolve_params`]: a string `params` names a file, so does a `$base`, and so does any other
+/// member's string that ends in `.json` (how a topology read from a base in another folder keeps
+/// its files). An empty `dir` leaves them as written.
+pub fn rebase_params(params: &mut Value, dir: &str) {
+    fn walk(v: &mut Value, dir: &str, top: bool) {
+        match v {
+            Value::String(s) if top || s.ends_with(".json") => *s = join(dir, s),
+            Value::Object(m) => {
+                for (k, x) in m.iter_mut() {
+                    if matches!(x, Value::String(_)) {
+                        walk(x, dir, k == "$base");
+                    }
+                }
+            }
+            _ => {}
+        }
+    }
+    walk(params, dir, true);
 }
 
 /// Resolves a component's `params` to one JSON object (rules in [`crate::topology`]).
@@ -192,7 +215,14 @@ fn resolve_in(
 /// One exception: `ext.<key>` may name an extension parameter that is not yet set (the
 /// component's parameter schema then decides whether it exists), so that a model extension
 /// or a fault can be switched on from the command line.
-pub fn set_path(params: &mut Value, path: &str, value: Value) -> Result<(), String> {
+pub fn set_path(params: &mut Value, path: &str, value: Value) -> Result<(), TopologyError> {
+    set_path_in(params, path, value).map_err(|message| TopologyError::ParamPath {
+        path: path.to_string(),
+        message,
+    })
+}
+
+fn set_path_in(params: &mut Value, path: &str, value: Value) -> Result<(), String> {
     if let (Some(key), Value::Object(map)) = (path.strip_prefix("ext."), &mut *params) {
         if !key.contains('.') {
             let ext = map
@@ -342,7 +372,10 @@ mod tests {
         assert_eq!(v["mass_kg"], 2.5);
         assert_eq!(v["ratios"][1], 3);
         let e = set_path(&mut v, "masss_kg", parse_value("1")).unwrap_err();
-        assert!(e.contains("mass_kg"), "{e}");
+        assert_eq!(
+            e.to_string(),
+            "no parameter \"masss_kg\" here; parameters: mass_kg, ratios, t"
+        );
         set_path(&mut v, "ext.extra_mass_kg", parse_value("100")).unwrap();
         assert_eq!(v["ext"]["extra_mass_kg"], 100);
     }

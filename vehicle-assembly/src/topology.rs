@@ -23,6 +23,9 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::error::TopologyError;
+use crate::resolve::FileResolver;
+
 /// A complete topology.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
@@ -151,10 +154,25 @@ pub struct RecordSpec {
 }
 
 impl Topology {
-    /// Parses a topology from JSON text.
-    pub fn from_json(text: &str) -> Result<Self, String> {
-        let v: serde_json::Value = serde_json::from_str(text).map_err(|e| e.to_string())?;
-        plant_core::params::from_value(&v).map_err(|e| e.to_string())
+    /// Parses a complete topology from JSON text (no `$base`: an overlay needs its file's
+    /// location, [`Topology::from_json_in`]).
+    pub fn from_json(text: &str) -> Result<Self, TopologyError> {
+        crate::overlay::parse_full(text, "")
+    }
+
+    /// Parses the text of topology file `file` (named as `reader` names files: a path or
+    /// `builtin:<path>`), resolving its `$base` chain through `reader` ([`crate::overlay`]).
+    pub fn from_json_in(
+        text: &str,
+        file: &str,
+        reader: &dyn FileResolver,
+    ) -> Result<Self, TopologyError> {
+        Ok(crate::overlay::resolve(text, file, reader)?.topology)
+    }
+
+    /// Reads topology file `file` through `reader` and resolves its `$base` chain.
+    pub fn load(file: &str, reader: &dyn FileResolver) -> Result<Self, TopologyError> {
+        Ok(crate::overlay::load(file, reader)?.topology)
     }
 
     /// The component with id `id`.
