@@ -374,7 +374,8 @@ pub struct PowerSolution {
     pub limited: bool,
 }
 
-mod ports {
+/// The ports of `ess.thevenin` (typed handles and declarations).
+pub mod ports {
     plant_core::ports! {
         inputs {
             /// Pack current, A, positive discharging.

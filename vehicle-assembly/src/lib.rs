@@ -18,6 +18,7 @@
 #![cfg_attr(test, allow(clippy::unwrap_used))]
 
 pub mod assembly;
+pub mod builder;
 pub mod error;
 pub mod limits;
 pub mod overlay;
