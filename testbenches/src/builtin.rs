@@ -1,5 +1,9 @@
 //! Files shipped inside p2sim: the reference parameter set (`wsu_p2/*.json`, from
-//! `plant-data`) and the shipped topologies (`topologies/*.json`: benches and vehicles).
+//! `plant-data`), the shipped topologies (`topologies/*.json`: benches and vehicles, some of
+//! them overlays of another, `docs/TOPOLOGY.md`) and the patches the benches apply by the log
+//! (`topologies/patches/*.json`).
+
+use plant_vehicle_assembly::{AssemblyError, Overlay, Topology};
 
 /// The shipped topologies: (`topologies/<name>.json`, text).
 pub const TOPOLOGIES: &[(&str, &str)] = &[
@@ -30,6 +34,30 @@ pub const TOPOLOGIES: &[(&str, &str)] = &[
     (
         "topologies/vehicle_bench.json",
         include_str!("../topologies/vehicle_bench.json"),
+    ),
+    (
+        "topologies/vehicle_mixed_bench.json",
+        include_str!("../topologies/vehicle_mixed_bench.json"),
+    ),
+    (
+        "topologies/vehicle_pedals_bench.json",
+        include_str!("../topologies/vehicle_pedals_bench.json"),
+    ),
+    (
+        "topologies/patches/vehicle_pedal_feedforward.json",
+        include_str!("../topologies/patches/vehicle_pedal_feedforward.json"),
+    ),
+    (
+        "topologies/patches/engine_throttle.json",
+        include_str!("../topologies/patches/engine_throttle.json"),
+    ),
+    (
+        "topologies/patches/engine_no_pedal.json",
+        include_str!("../topologies/patches/engine_no_pedal.json"),
+    ),
+    (
+        "topologies/patches/drivetrain_friction_brake.json",
+        include_str!("../topologies/patches/drivetrain_friction_brake.json"),
     ),
     (
         "topologies/bmw_i3_edrive_bench.json",
@@ -93,3 +121,26 @@ pub fn names() -> Vec<&'static str> {
 
 /// Names of the shipped vehicles (`p2sim run --vehicle NAME`).
 pub const VEHICLES: &[&str] = &["wsu_p2", "wsu_p2_stock", "bmw_i3"];
+
+/// The shipped patch `topologies/patches/<name>.json` (an [`Overlay`] without `$base`, applied
+/// by a bench to its topology).
+pub fn patch(name: &str) -> Result<Overlay, AssemblyError> {
+    let path = format!("topologies/patches/{name}.json");
+    let text = file(&path)
+        .ok_or_else(|| AssemblyError::Invalid(format!("shipped patch {path} is missing")))?;
+    Overlay::from_json(text, &path).map_err(|message| AssemblyError::Topology {
+        file: path.clone(),
+        message,
+    })
+}
+
+/// Applies the shipped patch `name` ([`patch`]) to `topo`.
+pub fn apply_patch(topo: &mut Topology, name: &str) -> Result<(), AssemblyError> {
+    let path = format!("topologies/patches/{name}.json");
+    patch(name)?
+        .apply(topo, &path)
+        .map_err(|message| AssemblyError::Topology {
+            file: path,
+            message,
+        })
+}

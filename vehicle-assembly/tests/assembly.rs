@@ -11,6 +11,8 @@ use plant_vehicle_assembly::{
 use serde::Deserialize;
 use serde_json::json;
 
+mod topologies;
+
 mod battery_ports {
     plant_core::ports! {
         inputs {

@@ -6,13 +6,15 @@
 //! - `engine_torque` (required, Nm) into `tc.engine_torque`; `motor_torque` (Nm, 0 when
 //!   absent: the stock car) into `tc.motor_torque`.
 //! - `accel_pedal`, `brake_pedal` (required, %) into the TCM with a delay of one step (as in
-//!   `wsu_p2`: the TCM runs on the pedals of the previous step); `brake_pedal` also into
+//!   `wsu_p2`: the TCM runs on the pedals of the previous step; `delay_s` 0.01 in the topology,
+//!   its step); `brake_pedal` also into
 //!   `chassis.brake_pedal`: friction brake torque `brake_torque_max * pedal / 100`, i.e. the
 //!   whole brake demand on the friction brakes (right for the stock car; for a hybrid with
 //!   regeneration the logged negative motor torque then brakes a second time). A log with the
 //!   pass-through column `friction_brake_torque` (Nm, wheel total; the `vehicle` bench's
 //!   topology records it, header `friction_brake_torque [Nm]`) feeds `chassis.brake_torque`
-//!   with it instead, and the pedal is then used by the TCM only.
+//!   with it instead, and the pedal is then used by the TCM only
+//!   (`topologies/patches/drivetrain_friction_brake.json`).
 //! - `road_grade` (%, 0 when absent), `ambient_temp` / `ambient_pressure` (25 degC,
 //!   101.325 kPa when absent).
 //!
@@ -36,7 +38,7 @@
 //! `--params FILE` replaces the chassis parameters (`chassis.json`).
 
 use plant_data::Log;
-use plant_vehicle_assembly::{InputBinding, Interp, Topology};
+use plant_vehicle_assembly::Topology;
 
 use crate::bench::{first, BenchDef, BenchError, Compared};
 
@@ -77,21 +79,8 @@ pub fn require_start_at_rest(bench: &str, log: &Log) -> Result<(), BenchError> {
 
 fn prepare(topo: &mut Topology, log: &Log) -> Result<(), BenchError> {
     require_start_at_rest(DEF.name, log)?;
-    // The TCM reads the pedals of the previous step.
-    let dt = topo.time_step_s;
-    for to in ["tcm.accel_pedal", "tcm.brake_pedal"] {
-        if let Some(b) = topo.input_binding_mut(to) {
-            b.delay_s = dt;
-        }
-    }
     if log.has(FRICTION_BRAKE_TORQUE) {
-        topo.inputs
-            .retain(|b| b.to != "chassis.brake_pedal" && b.to != "chassis.brake_torque");
-        topo.inputs.push(InputBinding::new(
-            "chassis.brake_torque",
-            FRICTION_BRAKE_TORQUE,
-            Interp::Linear,
-        ));
+        crate::builtin::apply_patch(topo, "drivetrain_friction_brake")?;
     }
     Ok(())
 }

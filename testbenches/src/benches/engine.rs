@@ -1,11 +1,13 @@
 //! The `engine` bench: the ECM (pedal map, fuelling decisions, idle PI) and the mean-value
 //! engine on the measured engine speed.
 //!
-//! - With a logged `throttle` the engine is fed the measured throttle (the prepare step removes
-//!   the `ecm.throttle -> engine.throttle` connection and binds `engine.throttle` to the log);
+//! - With a logged `throttle` the engine is fed the measured throttle (the prepare step applies
+//!   `topologies/patches/engine_throttle.json`: no `ecm.throttle -> engine.throttle`
+//!   connection, `engine.throttle` bound to the log);
 //!   the ECM still decides the fuelling (rev limiter, minimum speed, deceleration fuel cut on
 //!   the pedal demand). A log with a throttle and no `accel_pedal` gets the pedal at 100 %:
-//!   fuelled except at the rev limiter and below the minimum speed (no DFCO information).
+//!   fuelled except at the rev limiter and below the minimum speed (no DFCO information;
+//!   `topologies/patches/engine_no_pedal.json`).
 //! - Without it the throttle is the ECM's `pedal_to_throttle(N, accel_pedal)` plus the idle PI
 //!   (`use_pedal`); the log must then have `accel_pedal`.
 //! - `engine_on` defaults to 1 (a log may carry it, 0/1); ambient 25 degC / 101.325 kPa unless
@@ -18,7 +20,7 @@
 //! estimate. `fuel_used` is accumulated (final error reported).
 
 use plant_data::Log;
-use plant_vehicle_assembly::{InputBinding, Interp, Topology};
+use plant_vehicle_assembly::Topology;
 
 use crate::bench::{BenchDef, BenchError, Compared};
 
@@ -42,17 +44,9 @@ pub const DEF: BenchDef = BenchDef {
 
 fn prepare(topo: &mut Topology, log: &Log) -> Result<(), BenchError> {
     if log.has("throttle") {
-        topo.connections.retain(|c| c.to != "engine.throttle");
-        topo.inputs.retain(|b| b.to != "engine.throttle");
-        topo.inputs.push(InputBinding::new(
-            "engine.throttle",
-            "throttle",
-            Interp::Linear,
-        ));
+        crate::builtin::apply_patch(topo, "engine_throttle")?;
         if !log.has("accel_pedal") {
-            if let Some(b) = topo.input_binding_mut("ecm.accel_pedal") {
-                b.default = Some(100.0);
-            }
+            crate::builtin::apply_patch(topo, "engine_no_pedal")?;
         }
     } else if !log.has("accel_pedal") {
         return Err(BenchError::Other(format!(

@@ -35,11 +35,12 @@ pub const DEF: BenchDef = BenchDef {
     seeds: PACK_SEEDS,
 };
 
-/// An error in the pack parameters, reported like the assembly's (the bench names the file).
-fn param_error(path: String, message: String) -> BenchError {
+/// An error in the parameters of the pack (of kind `kind`), reported like the assembly's (the
+/// bench names the file).
+fn param_error(kind: &str, path: String, message: String) -> BenchError {
     BenchError::Assembly(AssemblyError::Param {
         id: DEF.component.into(),
-        kind: "ess.thevenin".into(),
+        kind: kind.into(),
         file: String::new(),
         path,
         message,
@@ -51,7 +52,11 @@ fn param_error(path: String, message: String) -> BenchError {
 /// `battery_temp`; without `ambient_temp` the ambient is the first `battery_temp` (else
 /// 25 degC).
 fn prepare(topo: &mut Topology, log: &Log) -> Result<(), BenchError> {
-    let params = inline_params(topo, "ess")?;
+    let kind = topo
+        .component(DEF.component)
+        .map(|c| c.kind.clone())
+        .unwrap_or_default();
+    let params = inline_params(topo, DEF.component)?;
     let soc0 = match first(log, "battery_soc") {
         Some(s) => Some(s),
         None => match first(log, "battery_voltage") {
@@ -69,11 +74,11 @@ fn prepare(topo: &mut Topology, log: &Log) -> Result<(), BenchError> {
                             } else {
                                 format!("ocv.{}", e.path)
                             };
-                            param_error(path, e.message)
+                            param_error(&kind, path, e.message)
                         })?;
-                let inv = ocv
-                    .inverse()
-                    .map_err(|e| param_error("ocv".into(), format!("is not invertible: {e}")))?;
+                let inv = ocv.inverse().map_err(|e| {
+                    param_error(&kind, "ocv".into(), format!("is not invertible: {e}"))
+                })?;
                 Some(inv.eval(v / ns).clamp(0.0, 100.0))
             }
             None => None,

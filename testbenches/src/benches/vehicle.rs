@@ -1,6 +1,8 @@
 //! The `vehicle`, `vehicle_mixed` and `vehicle_pedals` benches: the `wsu_p2` vehicle
-//! (`topologies/vehicle_bench.json`, a copy of `topologies/wsu_p2.json` that also records the
-//! friction brake torque) driven by a measured log.
+//! (`topologies/vehicle_bench.json`, an overlay of `topologies/wsu_p2.json` that also records
+//! the friction brake torque) driven by a measured log. The variants are overlays of it
+//! (`vehicle_mixed_bench.json`, `vehicle_pedals_bench.json`) and the driver on logged pedals
+//! is the patch `topologies/patches/vehicle_pedal_feedforward.json`.
 //!
 //! - The PI driver follows the logged `vehicle_speed` (`speed_ref` linear, `accel_ref` the
 //!   slope of the row segment, as `wsu_p2` does with a cycle); `road_grade`, `ambient_temp`
@@ -27,11 +29,12 @@
 //!   has no `--mode` option.
 //! - `vehicle_mixed` (requires `motor_torque_cmd`): the MCU's torque request is the logged
 //!   `motor_torque_cmd` (linear) instead of the HSC's command (the `hsc.motor_torque_cmd ->
-//!   mcu.torque_request` connection is removed); the HSC still decides the engine and the
+//!   mcu.torque_request` connection is removed, `topologies/vehicle_mixed_bench.json`); the HSC still decides the engine and the
 //!   friction brakes. This separates the electric path (MCU limits, machine, pack) from the
 //!   supervisory strategy.
 //! - `vehicle_pedals` (requires `accel_pedal`, `brake_pedal`): no driver; the logged pedals
-//!   feed every input the driver fed (HSC, ECM; the TCM with its delay of one step), so the
+//!   feed every input the driver fed (HSC, ECM; the TCM with its delay of one step,
+//!   `topologies/vehicle_pedals_bench.json`), so the
 //!   vehicle runs open loop and its speed is compared. On a log of this model it reproduces
 //!   the log exactly; it separates the driver's share of the `vehicle` residuals from the
 //!   plant's and the HSC's. On a measured log the speed drifts with any error of the road load
@@ -55,7 +58,7 @@
 //! `--params FILE` replaces the chassis parameters (`chassis.json`).
 
 use plant_data::Log;
-use plant_vehicle_assembly::{InputBinding, Interp, Topology};
+use plant_vehicle_assembly::Topology;
 use serde_json::{json, Value};
 
 use crate::bench::{first, inline_params, BenchDef, BenchError, BenchRun, Compared, PACK_SEEDS};
@@ -86,7 +89,7 @@ pub const DEF: BenchDef = BenchDef {
 pub const MIXED: BenchDef = BenchDef {
     name: "vehicle_mixed",
     summary: "closed-loop wsu_p2 with the logged motor torque command into the MCU: pack current, SOC, fuel, distance",
-    topology: "topologies/vehicle_bench.json",
+    topology: "topologies/vehicle_mixed_bench.json",
     component: "chassis",
     required: &["vehicle_speed", "motor_torque_cmd"],
     compared: &[
@@ -107,7 +110,7 @@ pub const MIXED: BenchDef = BenchDef {
 pub const PEDALS: BenchDef = BenchDef {
     name: "vehicle_pedals",
     summary: "wsu_p2 driven open loop by the logged pedals (no driver): speed, distance, SOC, fuel, pack current",
-    topology: "topologies/vehicle_bench.json",
+    topology: "topologies/vehicle_pedals_bench.json",
     component: "chassis",
     required: &["accel_pedal", "brake_pedal"],
     compared: &[
@@ -145,56 +148,38 @@ pub fn first_mode(log: &Log) -> Option<f64> {
 
 fn prepare(topo: &mut Topology, log: &Log) -> Result<(), BenchError> {
     prepare_common(DEF.name, topo, log)?;
-    pedal_feedforward(topo, log);
-    Ok(())
+    pedal_feedforward(topo, log)
 }
 
 fn prepare_mixed(topo: &mut Topology, log: &Log) -> Result<(), BenchError> {
     prepare_common(MIXED.name, topo, log)?;
-    pedal_feedforward(topo, log);
-    topo.connections.retain(|c| c.to != "mcu.torque_request");
-    topo.inputs.retain(|b| b.to != "mcu.torque_request");
-    topo.inputs.push(InputBinding::new(
-        "mcu.torque_request",
-        "motor_torque_cmd",
-        Interp::Linear,
-    ));
-    Ok(())
+    pedal_feedforward(topo, log)
 }
 
 /// With both `accel_pedal` and `brake_pedal` in the log, the driver becomes
-/// `driver.pedal_feedforward`: the logged pedals plus the PI correction that keeps the
-/// vehicle on the logged speed (no cycle-slope feed-forward; the pedals carry it). Without
-/// them the plain PI driver stays.
-fn pedal_feedforward(topo: &mut Topology, log: &Log) {
+/// `driver.pedal_feedforward` (`topologies/patches/vehicle_pedal_feedforward.json`): the logged
+/// pedals plus the PI correction that keeps the vehicle on the logged speed (no cycle-slope
+/// feed-forward; the pedals carry it). Without them the plain PI driver stays.
+fn pedal_feedforward(topo: &mut Topology, log: &Log) -> Result<(), BenchError> {
     if !(log.has("accel_pedal") && log.has("brake_pedal")) {
-        return;
+        return Ok(());
     }
-    let Some(driver) = topo.component_mut("driver") else {
-        return;
-    };
-    driver.kind = "driver.pedal_feedforward".into();
-    topo.inputs.retain(|b| {
-        !matches!(
-            b.to.as_str(),
-            "driver.accel_ref" | "driver.accel_ff" | "driver.brake_ff"
-        )
-    });
+    let name = "vehicle_pedal_feedforward";
+    let mut patch = crate::builtin::patch(name)?;
     // The nearest sample (a hold shifted half a row interval earlier): a pedal step falls
     // anywhere between two rows, and both pedals step at the same instant (brake released,
     // accelerator pressed). Linear interpolation would ramp the brake off and the
     // accelerator on across the whole interval before the step, so the vehicle would leave
     // the brake hold early at every launch; the nearest sample is unbiased.
     let half = 0.5 * median_interval(&log.time);
-    for (port, signal) in [
-        ("driver.accel_ff", "accel_pedal"),
-        ("driver.brake_ff", "brake_pedal"),
-    ] {
-        topo.inputs.push(InputBinding {
-            delay_s: -half,
-            ..InputBinding::new(port, signal, Interp::Hold)
-        });
+    for b in &mut patch.add_inputs {
+        b.delay_s = -half;
     }
+    let file = format!("topologies/patches/{name}.json");
+    patch
+        .apply(topo, &file)
+        .map_err(|message| plant_vehicle_assembly::AssemblyError::Topology { file, message })?;
+    Ok(())
 }
 
 /// The median interval between the rows of `time`, s (0 for fewer than two rows).
@@ -209,27 +194,7 @@ fn median_interval(time: &[f64]) -> f64 {
 }
 
 fn prepare_pedals(topo: &mut Topology, log: &Log) -> Result<(), BenchError> {
-    prepare_common(PEDALS.name, topo, log)?;
-    let dt = topo.time_step_s;
-    let mut bindings = Vec::new();
-    for c in &topo.connections {
-        let signal = match c.from.as_str() {
-            "driver.accel_pedal" => "accel_pedal",
-            "driver.brake_pedal" => "brake_pedal",
-            _ => continue,
-        };
-        bindings.push(InputBinding {
-            delay_s: f64::from(c.delay) * dt,
-            ..InputBinding::new(c.to.clone(), signal, Interp::Linear)
-        });
-    }
-    topo.connections
-        .retain(|c| !c.from.starts_with("driver.") && !c.to.starts_with("driver."));
-    topo.inputs.retain(|b| !b.to.starts_with("driver."));
-    topo.components.retain(|c| c.id != "driver");
-    topo.record.retain(|r| !r.from.starts_with("driver."));
-    topo.inputs.extend(bindings);
-    Ok(())
+    prepare_common(PEDALS.name, topo, log)
 }
 
 fn prepare_common(bench: &str, topo: &mut Topology, log: &Log) -> Result<(), BenchError> {
