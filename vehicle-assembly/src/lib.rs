@@ -2,6 +2,8 @@
 //!
 //! Turns a topology JSON into a checked, scheduled assembly and runs it:
 //!
+//! - a topology from JSON, complete or an overlay of a `$base` topology ([`overlay`]), or
+//!   from Rust through the typed builder ([`builder`]);
 //! - every component built through the registry from its (resolved) parameters;
 //! - every port resolved, quantities checked, every input driven exactly once (by a
 //!   connection, a log signal, or left at its start value when optional);

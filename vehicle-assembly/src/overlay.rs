@@ -196,6 +196,31 @@ pub fn load(file: &str, reader: &dyn FileResolver) -> Result<Resolved, TopologyE
     Ok(r)
 }
 
+/// The topology files that reading `file` through `reader` reads (itself and its `$base`
+/// chain, as far as the chain resolves: the load reports an error), `builtin:` files left
+/// out: the inputs an output must not overwrite, next to the parameter files.
+pub fn topology_files(file: &str, reader: &dyn FileResolver) -> Vec<std::path::PathBuf> {
+    struct Recording<'a>(&'a dyn FileResolver, std::cell::RefCell<Vec<String>>);
+    impl FileResolver for Recording<'_> {
+        fn read(&self, base: &str, reference: &str) -> Result<(String, String), String> {
+            let r = self.0.read(base, reference);
+            if let Ok((_, name)) = &r {
+                self.1.borrow_mut().push(name.clone());
+            }
+            r
+        }
+    }
+    let rec = Recording(reader, Default::default());
+    let _ = load(file, &rec);
+    let mut names = rec.1.into_inner();
+    names.dedup();
+    names
+        .into_iter()
+        .filter(|n| !n.starts_with("builtin:"))
+        .map(std::path::PathBuf::from)
+        .collect()
+}
+
 /// Resolves the text of topology file `file` (named as `reader` names files): a complete
 /// topology as it is, an overlay by loading its `$base` chain through `reader` and applying
 /// the patches, innermost first.
@@ -674,6 +699,20 @@ mod tests {
                 .to_string()
                 .starts_with("topology d/v.json: d/base.json: name"),
             "{whole}"
+        );
+    }
+
+    #[test]
+    fn topology_files_follow_the_chain_as_far_as_it_reads() {
+        let r = mem(&[
+            ("d/a.json", r#"{"$base": "b.json"}"#),
+            ("d/b.json", r#"{"$base": "builtin:t/c.json"}"#),
+            ("builtin:t/c.json", r#"{"$base": "missing.json"}"#),
+        ]);
+        let files = topology_files("d/a.json", &r);
+        assert_eq!(
+            files,
+            [std::path::PathBuf::from("d/a.json"), "d/b.json".into()]
         );
     }
 

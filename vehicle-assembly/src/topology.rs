@@ -20,6 +20,11 @@
 //!    (recursively for nested objects);
 //! 3. in an object, every top-level string value ending in `.json` is replaced by that file,
 //!    resolved by the same rules (how a controller receives several reference files).
+//!
+//! A topology file may instead name a `"$base"` topology file and patch it (an overlay:
+//! [`crate::overlay`], `docs/TOPOLOGY.md`); [`Topology::from_json_in`] and [`Topology::load`]
+//! resolve it, [`Topology::from_json`] takes complete topologies only. The typed builder
+//! ([`crate::builder`]) produces the same structure in Rust.
 
 use serde::{Deserialize, Serialize};
 
