@@ -178,11 +178,13 @@ pub enum AssemblyError {
 
 /// Why a topology cannot be read: its JSON, its schema, or its overlay (`$base` and patches,
 /// [`crate::overlay`]). `file` is the topology file the error is in (a `$base` of the file
-/// asked for, maybe), `path` the JSON path inside it.
+/// asked for, maybe), `path` the JSON path inside it. The parser's messages (`Json`, `Schema`,
+/// `ParamPath`) show whole, as the parser wrote them: [`AssemblyError::Topology`] and the
+/// callers clip them.
 #[derive(Debug, Clone, Error, PartialEq)]
 pub enum TopologyError {
     /// The text is not JSON (serde_json's message, with line and column).
-    #[error("{f}{m}", f = prefix(.file), m = text(.message))]
+    #[error("{f}{message}", f = prefix(.file))]
     Json {
         /// The topology file (empty for text given without a file).
         file: String,
@@ -190,7 +192,7 @@ pub enum TopologyError {
         message: String,
     },
     /// The JSON is not a topology (or not an overlay): a missing, unknown or mistyped field.
-    #[error("{f}{p}: {m}", f = prefix(.file), p = clip_to(.path, MAX_PATH), m = text(.message))]
+    #[error("{f}{path}: {message}", f = prefix(.file))]
     Schema {
         /// The topology file (empty for text given without a file).
         file: String,
@@ -239,7 +241,7 @@ pub enum TopologyError {
     },
     /// A `--set`-style parameter path does not exist in a component's parameters
     /// ([`crate::resolve::set_path`]).
-    #[error("{m}", m = text(.message))]
+    #[error("{message}")]
     ParamPath {
         /// The dot-separated path asked for.
         path: String,
