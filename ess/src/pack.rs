@@ -11,6 +11,7 @@
 use plant_core::ParamError;
 
 pub mod component;
+pub use component::ports;
 
 use crate::cell::{Cell, CellCoeffs, CellTables, RcBranch, StepEnergy, ZERO_DEGC_K};
 use crate::params::{EssParams, ModelKind};

@@ -212,7 +212,12 @@ impl BenchDef {
     pub fn topology(&self, params: Option<&str>) -> Result<Topology, BenchError> {
         let text = crate::builtin::file(self.topology)
             .ok_or_else(|| BenchError::MissingTopology(self.topology.into()))?;
-        let mut topo = Topology::from_json(text).map_err(|message| AssemblyError::Topology {
+        let mut topo = Topology::from_json_in(
+            text,
+            &format!("builtin:{}", self.topology),
+            &crate::resolver::Resolver,
+        )
+        .map_err(|message| AssemblyError::Topology {
             file: self.topology.into(),
             message,
         })?;

@@ -2,6 +2,8 @@
 //!
 //! Turns a topology JSON into a checked, scheduled assembly and runs it:
 //!
+//! - a topology from JSON, complete or an overlay of a `$base` topology ([`overlay`]), or
+//!   from Rust through the typed builder ([`builder`]);
 //! - every component built through the registry from its (resolved) parameters;
 //! - every port resolved, quantities checked, every input driven exactly once (by a
 //!   connection, a log signal, or left at its start value when optional);
@@ -19,8 +21,10 @@
 #![cfg_attr(test, allow(clippy::unwrap_used))]
 
 pub mod assembly;
+pub mod builder;
 pub mod error;
 pub mod limits;
+pub mod overlay;
 pub mod resolve;
 pub mod run;
 pub mod schedule;
@@ -28,8 +32,9 @@ pub mod series;
 pub mod topology;
 
 pub use assembly::{Assembly, BuildOptions, LoopStats, NoSignals, RecordColumn, SignalSource};
-pub use error::AssemblyError;
+pub use error::{AssemblyError, TopologyError};
 pub use limits::{step_count, MAX_STEPS};
+pub use overlay::{Overlay, Resolved};
 pub use resolve::{parse_value, FileResolver};
 pub use schedule::ScheduleBlock;
 pub use run::{NoSink, NonFinite, Recorder, RowSink, Step, FINITE_CHECK_STEPS};

@@ -20,8 +20,16 @@
 //!    (recursively for nested objects);
 //! 3. in an object, every top-level string value ending in `.json` is replaced by that file,
 //!    resolved by the same rules (how a controller receives several reference files).
+//!
+//! A topology file may instead name a `"$base"` topology file and patch it (an overlay:
+//! [`crate::overlay`], `docs/TOPOLOGY.md`); [`Topology::from_json_in`] and [`Topology::load`]
+//! resolve it, [`Topology::from_json`] takes complete topologies only. The typed builder
+//! ([`crate::builder`]) produces the same structure in Rust.
 
 use serde::{Deserialize, Serialize};
+
+use crate::error::TopologyError;
+use crate::resolve::FileResolver;
 
 /// A complete topology.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
@@ -151,10 +159,25 @@ pub struct RecordSpec {
 }
 
 impl Topology {
-    /// Parses a topology from JSON text.
-    pub fn from_json(text: &str) -> Result<Self, String> {
-        let v: serde_json::Value = serde_json::from_str(text).map_err(|e| e.to_string())?;
-        plant_core::params::from_value(&v).map_err(|e| e.to_string())
+    /// Parses a complete topology from JSON text (no `$base`: an overlay needs its file's
+    /// location, [`Topology::from_json_in`]).
+    pub fn from_json(text: &str) -> Result<Self, TopologyError> {
+        crate::overlay::parse_full(text, "")
+    }
+
+    /// Parses the text of topology file `file` (named as `reader` names files: a path or
+    /// `builtin:<path>`), resolving its `$base` chain through `reader` ([`crate::overlay`]).
+    pub fn from_json_in(
+        text: &str,
+        file: &str,
+        reader: &dyn FileResolver,
+    ) -> Result<Self, TopologyError> {
+        Ok(crate::overlay::resolve(text, file, reader)?.topology)
+    }
+
+    /// Reads topology file `file` through `reader` and resolves its `$base` chain.
+    pub fn load(file: &str, reader: &dyn FileResolver) -> Result<Self, TopologyError> {
+        Ok(crate::overlay::load(file, reader)?.topology)
     }
 
     /// The component with id `id`.

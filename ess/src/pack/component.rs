@@ -5,7 +5,9 @@ use plant_core::{Component, InputPort, Inputs, OutputPort, Outputs, ParamError, 
 
 use super::Pack;
 
-mod ports {
+/// The ports of `ess.thevenin`: the typed handles (`input::current`, `output::voltage`) a
+/// builder wires and their declarations.
+pub mod ports {
     plant_core::ports! {
         inputs {
             /// Pack current, A, positive discharging.
