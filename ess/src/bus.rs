@@ -6,14 +6,11 @@
 use plant_core::ParamError;
 use serde::{Deserialize, Serialize};
 
+use plant_core::codes::BmsState;
+
 use crate::params::AccessoryParams;
 
 pub mod component;
-
-/// BMS state index of `PRECHARGE` (SPEC Q2).
-pub const BMS_PRECHARGE: f64 = 1.0;
-/// BMS state index of `CLOSED` (SPEC Q2).
-pub const BMS_CLOSED: f64 = 2.0;
 
 /// Connection state of the bus as seen by the junction.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -53,12 +50,13 @@ impl HvBus {
     /// The bus state from the BMS state index and the main-contactor flag.
     #[inline]
     pub fn state(bms_state: f64, contactors_closed: bool) -> BusState {
-        if contactors_closed || (bms_state - BMS_CLOSED).abs() < 0.5 {
-            BusState::Closed
-        } else if (bms_state - BMS_PRECHARGE).abs() < 0.5 {
-            BusState::Precharge
-        } else {
-            BusState::Open
+        if contactors_closed {
+            return BusState::Closed;
+        }
+        match BmsState::from_code(bms_state) {
+            Some(BmsState::Closed) => BusState::Closed,
+            Some(BmsState::Precharge) => BusState::Precharge,
+            _ => BusState::Open,
         }
     }
 

@@ -9,12 +9,11 @@
 //! branch is advanced exactly, `V <- V e^(-dt/tau) + R i (1 - e^(-dt/tau))`, `tau = R C`, and
 //! the SOC is integrated exactly (it is linear in the held current).
 
+use plant_core::units::ZERO_CELSIUS_K;
 use plant_core::{ParamError, Table1D, Table2D};
 
 use crate::params::ModelKind;
 
-/// 0 degC in K.
-pub const ZERO_DEGC_K: f64 = 273.15;
 
 /// Tables of one RC polarisation branch over (SOC %, cell temperature degC).
 #[derive(Debug, Clone, PartialEq)]
@@ -141,7 +140,7 @@ impl Cell {
     /// Re-reads the coefficients at the present state.
     fn refresh(&mut self) {
         let soc = self.soc_pct;
-        let tc = self.temp_k - ZERO_DEGC_K;
+        let tc = self.temp_k - ZERO_CELSIUS_K;
         let t = &self.tables;
         let ocv = t.ocv.eval(soc)
             + t.ocv_offset_low_v

@@ -13,7 +13,8 @@ use plant_core::ParamError;
 pub mod component;
 pub use component::ports;
 
-use crate::cell::{Cell, CellCoeffs, CellTables, RcBranch, StepEnergy, ZERO_DEGC_K};
+use crate::cell::{Cell, CellCoeffs, CellTables, RcBranch, StepEnergy};
+use plant_core::units::ZERO_CELSIUS_K;
 use crate::params::{EssParams, ModelKind};
 
 /// Default initial cell temperature when neither `initial_temp_degC` nor an ambient is known
@@ -143,7 +144,7 @@ impl Pack {
         };
         let temp_k = params
             .initial_temp_degc
-            .map_or(DEFAULT_AMBIENT_K, |t| t + ZERO_DEGC_K);
+            .map_or(DEFAULT_AMBIENT_K, |t| t + ZERO_CELSIUS_K);
         let cell = Cell::new(
             tables,
             params.cell_capacity_ah * x.capacity_scale,
@@ -188,7 +189,7 @@ impl Pack {
         self.cell.set_temp_k(
             self.params
                 .initial_temp_degc
-                .map_or(DEFAULT_AMBIENT_K, |t| t + ZERO_DEGC_K),
+                .map_or(DEFAULT_AMBIENT_K, |t| t + ZERO_CELSIUS_K),
         );
         self.ledger = EnergyLedger::default();
     }
@@ -260,7 +261,7 @@ impl Pack {
 
     /// Cell (pack) temperature, degC.
     pub fn cell_temp_degc(&self) -> f64 {
-        self.cell.temp_k() - ZERO_DEGC_K
+        self.cell.temp_k() - ZERO_CELSIUS_K
     }
 
     /// Pack open-circuit voltage `Ns OCV(SOC)`, V.

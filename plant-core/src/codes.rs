@@ -151,18 +151,6 @@ bus_code_enum! {
     }
 }
 
-impl BmsState {
-    /// [`BmsState::from_code`] under its former name, for callers not yet switched.
-    pub fn from_index(v: f64) -> Option<BmsState> {
-        BmsState::from_code(v)
-    }
-
-    /// [`BmsState::as_str`] under its former name, for callers not yet switched.
-    pub fn name(self) -> &'static str {
-        self.as_str()
-    }
-}
-
 impl HscMode {
     /// The strategies a run may force (every mode but `off`), in code order.
     pub const FORCEABLE: &'static [HscMode] =

@@ -5,6 +5,7 @@ use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::Instant;
 
+use plant_core::codes::{BmsState, HscMode};
 use plant_core::text::num;
 use plant_cycles::{speed_band, Cycle};
 use plant_vehicle_assembly::resolve::resolve_params;
@@ -16,45 +17,24 @@ use crate::bench::{inline_params, BenchError};
 use crate::resolver::Resolver;
 use crate::source::LogSource;
 
-/// Supervisory mode forced on a run (`--mode`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Mode {
-    /// Charge depleting, then charge sustaining (the reference strategy; nothing forced).
-    Cd,
-    /// Charge sustaining from the start.
-    Cs,
-    /// Engine only: no assist, regeneration or charging.
-    EngineOnly,
-    /// Electric only.
-    Ev,
+/// Parses `--mode`: one of [`HscMode::CLI_NAMES`] (`engine_only` also reads). `cd` is the
+/// reference strategy, which forces nothing.
+pub fn parse_mode(s: &str) -> Result<HscMode, String> {
+    s.parse::<HscMode>()
+        .ok()
+        .filter(|m| HscMode::FORCEABLE.contains(m))
+        .ok_or_else(|| {
+            format!(
+                "unknown mode \"{s}\"; modes: {}",
+                HscMode::CLI_NAMES.join(", ")
+            )
+        })
 }
 
-impl Mode {
-    /// The names `--mode` takes.
-    pub const NAMES: &'static [&'static str] = &["cd", "cs", "engine-only", "ev"];
-
-    /// Parses `cd`, `cs`, `engine-only`, `ev`.
-    pub fn parse(s: &str) -> Result<Mode, String> {
-        match s {
-            "cd" => Ok(Mode::Cd),
-            "cs" => Ok(Mode::Cs),
-            "engine-only" | "engine_only" => Ok(Mode::EngineOnly),
-            "ev" => Ok(Mode::Ev),
-            _ => Err(format!(
-                "unknown mode \"{s}\"; modes: {}",
-                Mode::NAMES.join(", ")
-            )),
-        }
-    }
-
-    fn forced(self) -> Option<&'static str> {
-        match self {
-            Mode::Cd => None,
-            Mode::Cs => Some("cs"),
-            Mode::EngineOnly => Some("engine_only"),
-            Mode::Ev => Some("ev"),
-        }
-    }
+/// The `forced_mode` parameter of the HSC for a run in `mode` (`None` for CD, the reference
+/// strategy: nothing forced).
+pub fn forced_mode(mode: HscMode) -> Option<&'static str> {
+    (mode != HscMode::Cd && HscMode::FORCEABLE.contains(&mode)).then(|| mode.as_str())
 }
 
 /// Loads a vehicle topology: a shipped name (`wsu_p2`) or a JSON file.
@@ -154,7 +134,7 @@ fn missing(context: &str, topo: &Topology, what: &str) -> BenchError {
 #[derive(Clone)]
 pub struct RunOptions {
     /// Forced mode.
-    pub mode: Mode,
+    pub mode: HscMode,
     /// Initial SOC, %.
     pub soc_init: Option<f64>,
     /// Cycle repetitions.
@@ -174,7 +154,7 @@ pub struct RunOptions {
 impl Default for RunOptions {
     fn default() -> Self {
         RunOptions {
-            mode: Mode::Cd,
+            mode: HscMode::Cd,
             soc_init: None,
             repeat: 1,
             out: None,
@@ -345,14 +325,14 @@ pub fn run_vehicle(
     opts: &RunOptions,
 ) -> Result<RunSummary, BenchError> {
     let mut topo = topo.clone();
-    if let Some(forced) = opts.mode.forced() {
-        let hsc = component_of_kind(&topo, "soft_ecus.hsc")
+    if let Some(forced) = forced_mode(opts.mode) {
+        let hsc = component_of_kind(&topo, plant_soft_ecus::hsc::Hsc::KIND)
             .ok_or_else(|| missing("--mode: ", &topo, "supervisory controller"))?;
         if let Some(o) = inline_params(&mut topo, &hsc)?.as_object_mut() {
             o.insert("forced_mode".into(), Value::from(forced));
         }
     }
-    let ess_id = component_of_kind(&topo, "ess.thevenin");
+    let ess_id = component_of_kind(&topo, plant_ess::Pack::KIND);
     if let Some(soc) = opts.soc_init {
         if !(0.0..=100.0).contains(&soc) {
             return Err(BenchError::BadOption {
@@ -368,7 +348,7 @@ pub fn run_vehicle(
             o.insert("initial_soc_pct".into(), Value::from(soc));
         }
     }
-    let engine_id = component_of_kind(&topo, "engine.mean_value");
+    let engine_id = component_of_kind(&topo, plant_engine::MeanValueEngine::KIND);
     let (density, lhv) = match &engine_id {
         Some(id) => {
             let spec = topo
@@ -383,7 +363,7 @@ pub fn run_vehicle(
         }
         None => (None, None),
     };
-    let hsc_id = component_of_kind(&topo, "soft_ecus.hsc");
+    let hsc_id = component_of_kind(&topo, plant_soft_ecus::hsc::Hsc::KIND);
     let cs_target = match &hsc_id {
         Some(id) => {
             let spec = topo
@@ -443,10 +423,10 @@ pub fn run_vehicle(
         c
     })?;
 
-    let chassis = component_of_kind(&topo, "drivetrain.chassis");
-    let bus = component_of_kind(&topo, "ess.hv_bus");
-    let driver = component_of_kind(&topo, "driver.pi");
-    let bms = component_of_kind(&topo, "soft_ecus.bms");
+    let chassis = component_of_kind(&topo, plant_drivetrain::Chassis::KIND);
+    let bus = component_of_kind(&topo, plant_ess::HvBus::KIND);
+    let driver = component_of_kind(&topo, plant_driver::Driver::KIND);
+    let bms = component_of_kind(&topo, plant_soft_ecus::bms::Bms::KIND);
     let probe = Probe {
         speed: slot(&asm, &chassis, "vehicle_speed")
             .ok_or_else(|| missing("", &topo, "chassis"))?,
@@ -698,7 +678,7 @@ pub fn run_vehicle(
             100.0 * full_pedal as f64 / n_steps.max(1) as f64
         ));
     }
-    if opts.mode == Mode::Cs {
+    if opts.mode == HscMode::Cs {
         if let (Some(a), Some(b), Some(target)) = (soc_start, soc_end, cs_target) {
             if a - b > 1.0 && a > target + 2.0 {
                 warnings.push(format!(
@@ -743,12 +723,9 @@ pub fn run_vehicle(
     })
 }
 
-/// The BMS state's name (soft_ecus.bms: 0 OFF, 1 PRECHARGE, 2 CLOSED, 3 FAULT).
+/// The BMS state's name for a bus value (`unknown` for none of the codes).
 fn bms_state_name(v: f64) -> &'static str {
-    match plant_soft_ecus::bms::BmsState::from_index(v) {
-        Some(s) => s.name(),
-        None => "unknown",
-    }
+    BmsState::from_code(v).map_or("unknown", BmsState::as_str)
 }
 
 impl RunSummary {

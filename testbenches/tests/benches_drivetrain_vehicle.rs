@@ -10,7 +10,8 @@ use plant_cycles::Cycle;
 use plant_data::Log;
 use plant_testbenches::bench::{self, BenchOptions, BenchRun, SignalReport};
 use plant_testbenches::benches::{drivetrain, vehicle};
-use plant_testbenches::run::{load_vehicle, run_vehicle, Mode, RunOptions};
+use plant_core::codes::HscMode;
+use plant_testbenches::run::{load_vehicle, run_vehicle, RunOptions};
 use plant_vehicle_assembly::RecordSpec;
 use serde_json::Value;
 
@@ -254,7 +255,7 @@ fn vehicle_benches_detect_a_heavier_vehicle() {
     // traction energy, no engine start blurs it.
     let ev = |name: &str, overrides| {
         let opts = RunOptions {
-            mode: Mode::Ev,
+            mode: HscMode::Ev,
             ..RunOptions::default()
         };
         vehicle_log_with(name, overrides, opts)

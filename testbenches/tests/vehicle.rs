@@ -305,7 +305,8 @@ fn energy_closes_over_udds() {
         let fuel = x(s.fuel_power);
         let brake_power_engine = x(s.engine_torque) * w_p;
         let terminal = x(s.pack_v) * x(s.pack_i);
-        let closed = x(s.bms_state) == 2.0;
+        let closed = plant_core::codes::BmsState::from_code(x(s.bms_state))
+            == Some(plant_core::codes::BmsState::Closed);
         let acc = if closed { x(s.acc_i) * x(s.bus_v) } else { 0.0 };
         let precharge = if closed { 0.0 } else { terminal };
         let losses = [

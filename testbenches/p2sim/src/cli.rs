@@ -157,7 +157,7 @@ fn cycle_help() -> String {
 fn mode_help() -> String {
     format!(
         "Supervisory mode: {} (cd: charge depleting, the reference strategy)",
-        plant_testbenches::run::Mode::NAMES.join(", ")
+        plant_core::codes::HscMode::CLI_NAMES.join(", ")
     )
 }
 
@@ -639,11 +639,25 @@ fn model_inputs(m: &ModelArgs) -> Result<Vec<(&'static str, PathBuf)>> {
     }
     if let Some(t) = &m.topology {
         v.push(("--topology", t.clone()));
+        for f in base_topologies(t) {
+            v.push(("a topology file it reads", f));
+        }
     }
     for f in plant_testbenches::resolver::parameter_files(&model_topology(def, m)?) {
         v.push(("a parameter file it reads", f));
     }
     Ok(v)
+}
+
+/// The `$base` topologies an overlay file reads (the file itself left out).
+fn base_topologies(file: &Path) -> Vec<PathBuf> {
+    plant_vehicle_assembly::overlay::topology_files(
+        &file.to_string_lossy(),
+        &plant_testbenches::resolver::Resolver,
+    )
+    .into_iter()
+    .skip(1)
+    .collect()
 }
 
 /// `value` with `first` (the warnings of reading the log) ahead of the warnings it carries.
@@ -703,18 +717,21 @@ fn bench_cmd(a: BenchArgs) -> Result<()> {
 }
 
 fn run_cmd(a: RunArgs) -> Result<()> {
-    use plant_testbenches::run::{load_vehicle, run_vehicle, Mode, RunOptions};
+    use plant_testbenches::run::{load_vehicle, parse_mode, run_vehicle, RunOptions};
     if a.repeat == 0 {
         bail!("--repeat must be at least 1");
     }
     if a.decimate == 0 {
         bail!("--decimate must be at least 1");
     }
-    let mode = Mode::parse(&a.mode).map_err(|e| anyhow!("--mode: {e}"))?;
+    let mode = parse_mode(&a.mode).map_err(|e| anyhow!("--mode: {e}"))?;
     let topo = load_vehicle(&a.vehicle)?;
     let mut inputs = Vec::new();
     if Path::new(&a.vehicle).is_file() {
         inputs.push(("--vehicle", PathBuf::from(&a.vehicle)));
+        for f in base_topologies(Path::new(&a.vehicle)) {
+            inputs.push(("a topology file of --vehicle", f));
+        }
     }
     for f in plant_testbenches::resolver::parameter_files(&topo) {
         inputs.push(("a parameter file of --vehicle", f));

@@ -1183,6 +1183,47 @@ fn every_file_the_parameters_read_is_an_input() {
         &["--out", "parameter file it reads", "destroy the input"],
     );
     assert_eq!(read(&cwd_p.to_string_lossy()), before);
+    // An overlay's `$base` topology is an input too (for --topology and --vehicle).
+    let over = write(
+        &d.join("tsub"),
+        "over.json",
+        r#"{"$base": "t.json", "name": "over"}"#,
+    );
+    let base_before = read(&topo);
+    succeeds(&["validate", "ess", "--data", &log, "--topology", &over]);
+    fails(
+        &[
+            "calibrate",
+            "ess",
+            "--data",
+            &log,
+            "--topology",
+            &over,
+            "--param",
+            "ess.cell_capacity_Ah",
+            "--out",
+            &topo,
+        ],
+        &["--out", "topology file it reads", "destroy the input"],
+    );
+    let veh_over = write(
+        &d,
+        "veh_over.json",
+        r#"{"$base": "veh.json", "name": "veh_over"}"#,
+    );
+    fails(
+        &[
+            "run",
+            "--vehicle",
+            &veh_over,
+            "--cycle",
+            &short,
+            "--out",
+            &d.join("veh.json").to_string_lossy(),
+        ],
+        &["--out", "topology file of --vehicle", "destroy the input"],
+    );
+    assert_eq!(read(&topo), base_before);
     // --params with --topology: the parameters go to the bench component of that topology.
     let with_both = json_of(&succeeds(&[
         "validate",

@@ -59,6 +59,7 @@
 
 use plant_data::Log;
 use plant_vehicle_assembly::Topology;
+use plant_core::codes::HscMode;
 use serde_json::{json, Value};
 
 use crate::bench::{first, inline_params, BenchDef, BenchError, BenchRun, Compared, PACK_SEEDS};
@@ -130,12 +131,7 @@ pub const PEDALS: BenchDef = BenchDef {
 /// The forced HSC mode (`forced_mode` parameter) for a logged `hsc_mode` id (`None`: CD, the
 /// default strategy, or an unknown id).
 pub fn forced_mode(id: f64) -> Option<&'static str> {
-    match id.round() as i64 {
-        2 => Some("cs"),
-        3 => Some("engine_only"),
-        4 => Some("ev"),
-        _ => None,
-    }
+    HscMode::from_code(id).and_then(crate::run::forced_mode)
 }
 
 /// The first nonzero logged `hsc_mode`.
