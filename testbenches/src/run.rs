@@ -355,11 +355,14 @@ pub fn run_vehicle(
                 .component(id)
                 .ok_or_else(|| missing("", &topo, "engine"))?;
             let (p, _) = resolve_params(&Resolver, id, "", &spec.params)?;
-            let d = p.pointer("/fuel/density_kg_per_m3").and_then(Value::as_f64);
-            let l = p
-                .pointer("/fuel/lower_heating_value_J_per_kg")
-                .and_then(Value::as_f64);
-            (d, l)
+            // Parameters the assembly refuses are reported by the build below.
+            match plant_core::params::from_value::<plant_engine::EngineParams>(&p) {
+                Ok(e) => (
+                    Some(e.fuel.density_kg_per_m3),
+                    Some(e.fuel.lower_heating_value_J_per_kg),
+                ),
+                Err(_) => (None, None),
+            }
         }
         None => (None, None),
     };
@@ -370,9 +373,9 @@ pub fn run_vehicle(
                 .component(id)
                 .ok_or_else(|| missing("", &topo, "supervisory controller"))?;
             let (p, _) = resolve_params(&Resolver, id, "", &spec.params)?;
-            p.pointer("/hsc/cs/soc_target_pct")
-                .or_else(|| p.pointer("/cs/soc_target_pct"))
-                .and_then(Value::as_f64)
+            plant_core::params::from_value::<plant_soft_ecus::hsc::HscParams>(&p)
+                .ok()
+                .map(|h| h.hsc.cs.soc_target_pct)
         }
         None => None,
     };

@@ -13,8 +13,8 @@
 //!   driver on the logged speed lags it by its own tracking error (it leaves the brake hold
 //!   only once the logged speed crosses the stop threshold, then presses harder to catch up),
 //!   so the HSC sees other pedal peaks than the log's driver made and starts the engine where
-//!   the log did not; on a log of this very model that costs about 0.14 % SOC over 500 s of
-//!   UDDS, which every candidate fit then absorbs. With the logged pedals the model that wrote
+//!   the log did not, an SOC error that every candidate fit then absorbs. With the logged
+//!   pedals the model that wrote
 //!   a log reproduces it up to the sub-sample timing of the pedal steps (an engine start a
 //!   tenth of a second apart at a launch near the H5 threshold), and a plant that differs
 //!   (more mass, drag, load) still follows the logged speed while the correction supplies the
@@ -29,13 +29,13 @@
 //!   has no `--mode` option.
 //! - `vehicle_mixed` (requires `motor_torque_cmd`): the MCU's torque request is the logged
 //!   `motor_torque_cmd` (linear) instead of the HSC's command (the `hsc.motor_torque_cmd ->
-//!   mcu.torque_request` connection is removed, `topologies/vehicle_mixed_bench.json`); the HSC still decides the engine and the
-//!   friction brakes. This separates the electric path (MCU limits, machine, pack) from the
+//!   mcu.torque_request` connection is removed, `topologies/vehicle_mixed_bench.json`); the
+//!   HSC still decides the engine and the friction brakes. This separates the electric path (MCU limits, machine, pack) from the
 //!   supervisory strategy.
 //! - `vehicle_pedals` (requires `accel_pedal`, `brake_pedal`): no driver; the logged pedals
 //!   feed every input the driver fed (HSC, ECM; the TCM with its delay of one step,
-//!   `topologies/vehicle_pedals_bench.json`), so the
-//!   vehicle runs open loop and its speed is compared. On a log of this model it reproduces
+//!   `topologies/vehicle_pedals_bench.json`), so the vehicle runs open loop and its speed is
+//!   compared. On a log of this model it reproduces
 //!   the log exactly; it separates the driver's share of the `vehicle` residuals from the
 //!   plant's and the HSC's. On a measured log the speed drifts with any error of the road load
 //!   or the torques (no feedback), which is what it shows.
