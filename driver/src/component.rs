@@ -70,13 +70,12 @@ fn build(
     let p: DriverParams = plant_core::params::from_value(params)?;
     Ok(Box::new(Driver::new(p)?))
 }
-plant_core::inventory::submit! {
-    plant_core::ComponentKind {
-        kind: Driver::KIND,
-        summary: "PI speed-tracking driver with cycle acceleration feed-forward (R1-R3)",
-        build,
-    }
-}
+
+plant_core::register_component!(
+    Driver::KIND,
+    "PI speed-tracking driver with cycle acceleration feed-forward (R1-R3)",
+    build
+);
 
 mod ff_ports {
     plant_core::ports! {
@@ -144,10 +143,8 @@ fn build_ff(
     let p: DriverParams = plant_core::params::from_value(params)?;
     Ok(Box::new(PedalFeedforwardDriver::new(p)?))
 }
-plant_core::inventory::submit! {
-    plant_core::ComponentKind {
-        kind: PedalFeedforwardDriver::KIND,
-        summary: "PI driver following a measured speed on top of the measured pedals (bench driver for logs with pedals)",
-        build: build_ff,
-    }
-}
+plant_core::register_component!(
+    PedalFeedforwardDriver::KIND,
+    "PI driver following a measured speed on top of the measured pedals (bench driver for logs with pedals)",
+    build_ff
+);

@@ -14,7 +14,6 @@ use plant_core::{ParamError, Table1D, Table2D};
 
 use crate::params::ModelKind;
 
-
 /// Tables of one RC polarisation branch over (SOC %, cell temperature degC).
 #[derive(Debug, Clone, PartialEq)]
 pub struct RcBranch {

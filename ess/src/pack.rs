@@ -14,8 +14,8 @@ pub mod component;
 pub use component::ports;
 
 use crate::cell::{Cell, CellCoeffs, CellTables, RcBranch, StepEnergy};
-use plant_core::units::ZERO_CELSIUS_K;
 use crate::params::{EssParams, ModelKind};
+use plant_core::units::ZERO_CELSIUS_K;
 
 /// Default initial cell temperature when neither `initial_temp_degC` nor an ambient is known
 /// yet: the `ambient_temp` port start value, 298.15 K (25 degC).

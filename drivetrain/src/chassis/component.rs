@@ -109,10 +109,9 @@ fn build(
     let p = ChassisParams::from_json(params)?;
     Ok(Box::new(Chassis::new(&p)?))
 }
-plant_core::inventory::submit! {
-    plant_core::ComponentKind {
-        kind: Chassis::KIND,
-        summary: "Road load, friction brakes and longitudinal dynamics with the standstill rule (C1-C8)",
-        build,
-    }
-}
+
+plant_core::register_component!(
+    Chassis::KIND,
+    "Road load, friction brakes and longitudinal dynamics with the standstill rule (C1-C8)",
+    build
+);

@@ -72,10 +72,9 @@ fn build(
     }
     Ok(Box::new(FinalDrive::new(&p)?))
 }
-plant_core::inventory::submit! {
-    plant_core::ComponentKind {
-        kind: FinalDrive::KIND,
-        summary: "Final drive and differential with efficiency (D4)",
-        build,
-    }
-}
+
+plant_core::register_component!(
+    FinalDrive::KIND,
+    "Final drive and differential with efficiency (D4)",
+    build
+);

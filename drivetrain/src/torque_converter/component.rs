@@ -92,10 +92,9 @@ fn build(
 ) -> Result<Box<dyn Component>, ParamError> {
     Ok(Box::new(TorqueConverter::from_json(params)?))
 }
-plant_core::inventory::submit! {
-    plant_core::ComponentKind {
-        kind: TorqueConverter::KIND,
-        summary: "K-factor torque converter with lock-up clutch and the engine/motor shaft state (T1-T6)",
-        build,
-    }
-}
+
+plant_core::register_component!(
+    TorqueConverter::KIND,
+    "K-factor torque converter with lock-up clutch and the engine/motor shaft state (T1-T6)",
+    build
+);

@@ -74,10 +74,9 @@ fn build(
     let p = DrivelineParams::from_json(params)?;
     Ok(Box::new(Transmission::new(&p)?))
 }
-plant_core::inventory::submit! {
-    plant_core::ComponentKind {
-        kind: Transmission::KIND,
-        summary: "8-speed transmission: ratio, spin loss and mesh efficiency (D1-D3)",
-        build,
-    }
-}
+
+plant_core::register_component!(
+    Transmission::KIND,
+    "8-speed transmission: ratio, spin loss and mesh efficiency (D1-D3)",
+    build
+);

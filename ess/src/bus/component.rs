@@ -94,13 +94,11 @@ fn build_hv_bus(
     Ok(Box::new(HvBus))
 }
 
-plant_core::inventory::submit! {
-    plant_core::ComponentKind {
-        kind: HvBus::KIND,
-        summary: "HV bus junction: pack current and bus voltage from the contactor state (B8, Q1)",
-        build: build_hv_bus,
-    }
-}
+plant_core::register_component!(
+    HvBus::KIND,
+    "HV bus junction: pack current and bus voltage from the contactor state (B8, Q1)",
+    build_hv_bus
+);
 
 mod acc_ports {
     plant_core::ports! {
@@ -160,10 +158,8 @@ fn build_accessory(
     Ok(Box::new(Accessory::from_json(params)?))
 }
 
-plant_core::inventory::submit! {
-    plant_core::ComponentKind {
-        kind: Accessory::KIND,
-        summary: "HV accessory load (A1): nominal DC-DC current plus an optional extra bus power",
-        build: build_accessory,
-    }
-}
+plant_core::register_component!(
+    Accessory::KIND,
+    "HV accessory load (A1): nominal DC-DC current plus an optional extra bus power",
+    build_accessory
+);

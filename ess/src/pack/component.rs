@@ -90,10 +90,8 @@ fn build_thevenin(
     Ok(Box::new(Pack::from_json(params)?))
 }
 
-plant_core::inventory::submit! {
-    plant_core::ComponentKind {
-        kind: Pack::KIND,
-        summary: "Thevenin 1-RC / 2-RC cell model scaled to a pack, coulomb counting, lumped thermal model",
-        build: build_thevenin,
-    }
-}
+plant_core::register_component!(
+    Pack::KIND,
+    "Thevenin 1-RC / 2-RC cell model scaled to a pack, coulomb counting, lumped thermal model",
+    build_thevenin
+);
