@@ -98,6 +98,33 @@ struct Rig {
     k: u64,
 }
 
+/// What drives one step of the rig.
+struct Drive<E> {
+    gear: f64,
+    locked: bool,
+    /// Engine torque, Nm, as a function of the shaft speed, rad/s.
+    engine: E,
+    motor: f64,
+    friction: f64,
+    brake: f64,
+    grade: f64,
+}
+
+impl Drive<fn(f64) -> f64> {
+    /// Coasting in neutral on the level: no torque anywhere.
+    fn coast() -> Self {
+        Drive {
+            gear: 0.0,
+            locked: false,
+            engine: |_| 0.0,
+            motor: 0.0,
+            friction: 0.0,
+            brake: 0.0,
+            grade: 0.0,
+        }
+    }
+}
+
 /// What one step of the rig computed (values at t_k).
 #[derive(Debug, Clone, Copy)]
 struct Sample {
@@ -128,16 +155,16 @@ impl Rig {
 
     /// One step with gear, clutch, engine torque as a function of the shaft speed, motor
     /// torque and brake torque.
-    fn step(
-        &mut self,
-        gear: f64,
-        locked: bool,
-        engine: impl Fn(f64) -> f64,
-        motor: f64,
-        friction: f64,
-        brake: f64,
-        grade: f64,
-    ) -> Sample {
+    fn step(&mut self, d: &Drive<impl Fn(f64) -> f64>) -> Sample {
+        let Drive {
+            gear,
+            locked,
+            ref engine,
+            motor,
+            friction,
+            brake,
+            grade,
+        } = *d;
         let ctx = StepCtx {
             t: self.k as f64 * DT,
             dt: DT,
@@ -219,7 +246,7 @@ fn coast_down_in_neutral_matches_road_load() {
     let mut checked = Vec::new();
     let mut worst: f64 = 0.0;
     for _ in 0..20_000 {
-        let s = rig.step(0.0, false, |_| 0.0, 0.0, 0.0, 0.0, 0.0);
+        let s = rig.step(&Drive::coast());
         if s.v <= 0.0 {
             break;
         }
@@ -250,7 +277,15 @@ fn eighth_gear_locked_engine_drag_matches_d2_to_d4() {
     let mut rig = Rig::new(100.0 / 3.6, 0.0);
     let mut at_100 = None;
     for k in 0..3000 {
-        let s = rig.step(8.0, true, |w| -heywood_friction(w), 0.0, 0.0, 0.0, 0.0);
+        let s = rig.step(&Drive {
+            gear: 8.0,
+            locked: true,
+            engine: |w| -heywood_friction(w),
+            motor: 0.0,
+            friction: 0.0,
+            brake: 0.0,
+            grade: 0.0,
+        });
         let w_t = s.v / r * i_fd * i_g;
         assert!((s.w_p - w_t).abs() < 1e-9 && (s.w_t - w_t).abs() < 1e-9);
         assert!((s.m_eq - m_eq).abs() < 1e-9, "{} {}", s.m_eq, m_eq);
@@ -493,7 +528,14 @@ fn energy_balance(gear: f64, locked: bool, seed: u64) -> f64 {
                 0.0
             };
         }
-        let s = rig.step(gear, locked, |_| 0.0, motor, 0.0, brake, 2.0);
+        let s = rig.step(&Drive {
+            gear,
+            locked,
+            motor,
+            brake,
+            grade: 2.0,
+            ..Drive::coast()
+        });
         assert!(s.v > 1.0, "keep away from standstill: {}", s.v);
         first.get_or_insert(s);
         w_in += s.drive_power * DT;
@@ -502,7 +544,12 @@ fn energy_balance(gear: f64, locked: bool, seed: u64) -> f64 {
         last = Some(s);
     }
     // Kinetic energy at the end from a final evaluation.
-    let end = rig.step(gear, locked, |_| 0.0, 0.0, 0.0, 0.0, 2.0);
+    let end = rig.step(&Drive {
+        gear,
+        locked,
+        grade: 2.0,
+        ..Drive::coast()
+    });
     let s0 = first.expect("first");
     let _ = last;
     let shaft_ke = |s: &Sample| {

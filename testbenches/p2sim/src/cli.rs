@@ -775,7 +775,7 @@ fn run_cmd(a: RunArgs) -> Result<()> {
         out: a.out.clone(),
         decimate: a.decimate,
         overrides: parse_sets(&a.sets)?,
-        progress: crate::progress::Bar::new(!a.json, true, "running", Duration::from_secs(1)),
+        progress: crate::progress::Bar::for_job(!a.json, true, "running", Duration::from_secs(1)),
         max_steps: a.limits.max_steps,
     };
     let s = run_vehicle(&topo, &cycle, &opts)?;
@@ -919,7 +919,7 @@ fn diagnose_cmd(a: DiagnoseArgs) -> Result<()> {
         train_fraction: a.train_fraction,
         only: a.extensions.clone(),
         second_cause: true,
-        progress: crate::progress::Bar::new(!a.json, false, "calibrating", Duration::ZERO),
+        progress: crate::progress::Bar::for_job(!a.json, false, "calibrating", Duration::ZERO),
         max_steps: a.model.limits.max_steps,
     };
     let d = plant_diagnosis::diagnose(def, topo.clone(), &log, &opts)?;

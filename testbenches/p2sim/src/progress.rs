@@ -20,7 +20,7 @@ pub struct Bar {
 impl Bar {
     /// A bar for a job, or `None` when nothing is to be drawn (`enabled` false, or stderr
     /// (and stdout, with `need_stdout_terminal`) not a terminal).
-    pub fn new(
+    pub fn for_job(
         enabled: bool,
         need_stdout_terminal: bool,
         message: &'static str,
