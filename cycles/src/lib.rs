@@ -1,3 +1,8 @@
+//! # plant-cycles
+//!
+//! For: drive cycles, shipped or taken from a log. Depends on: plant-core and plant-data
+//! (log reading).
+//!
 //! Standard drive cycles and cycles from measured logs.
 //!
 //! A [`Cycle`] is a speed trace (time in s, speed in m/s) with an optional road grade (%).

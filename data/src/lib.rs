@@ -1,3 +1,8 @@
+//! # plant-data
+//!
+//! For: reading and writing measured logs and shipping the reference parameters. Depends on:
+//! plant-core only.
+//!
 //! Measured-log reading (LOG_SCHEMA), column maps, units, and the embedded reference parameter sets.
 //!
 //! - [`signals`](mod@signals): the LOG_SCHEMA signal table (name, canonical unit, quantity) and conversions

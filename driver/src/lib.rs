@@ -1,5 +1,7 @@
 //! # plant-driver
 //!
+//! For: the drivers that close the speed loop of a vehicle. Depends on: plant-core only.
+//!
 //! PI speed-tracking driver with cycle feed-forward, registered as `driver.pi`
 //! (reference `driver.json`, SPEC 3.12, equations R1-R3).
 //!

@@ -1,5 +1,8 @@
 //! # plant-drivetrain
 //!
+//! For: converter, transmission, final drive and chassis, standalone or as components.
+//! Depends on: plant-core only.
+//!
 //! The mechanical path from the P2 shaft to the road, forward-facing: torques flow from the
 //! shaft to the wheels, speeds flow back from the states (vehicle speed, open-converter shaft
 //! speed), and the inertia of the rotating parts travels as a signal (`reflected_inertia`) so

@@ -1,5 +1,8 @@
 //! # plant-emachine
 //!
+//! For: the e-machine and inverter, standalone or as a component; the one M1 curves and DC
+//! power the MCU and HSC call. Depends on: plant-core only.
+//!
 //! Map-based e-machine and inverter, registered as the component kind `emachine.map`
 //! (reference specification `data/reference/wsu_p2/SPEC.md`, equations M1-M5 and U1-U2):
 //!

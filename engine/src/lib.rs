@@ -1,5 +1,8 @@
 //! # plant-engine
 //!
+//! For: the engine model, standalone or as a component; the one E8 friction the ECM and HSC
+//! call. Depends on: plant-core only.
+//!
 //! Mean-value engine `engine.mean_value` (reference SPEC 3.6, E1-E11 and E14): quasi-static
 //! boost (E1), compressible throttle flow (E2-E3), speed-density cylinder flow (E4), the intake
 //! manifold advanced with backward Euler (E5) by a fast safeguarded Newton solver, brake torque

@@ -1,5 +1,8 @@
 //! # plant-ess
 //!
+//! For: the pack, bus and accessory models, standalone or as components. Depends on:
+//! plant-core only (nalgebra and levenberg-marquardt only with the `identify` feature).
+//!
 //! Battery (energy storage system) models: the Thevenin 1-RC cell and its 2-RC (dual
 //! polarisation) variant scaled to a pack, coulomb counting, the lumped thermal model, the HV
 //! bus junction and accessory loads, and parameter identification from HPPC/OCV tests

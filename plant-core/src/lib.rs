@@ -1,5 +1,8 @@
 //! # plant-core
 //!
+//! For: the types every crate shares. Depends on: no p2sim crate (serde, thiserror, inventory
+//! only).
+//!
 //! The foundation every p2sim component stands on:
 //!
 //! - [`Quantity`] and [`units`]: what a signal is, how its units convert to SI, and the unit

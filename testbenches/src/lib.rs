@@ -1,9 +1,10 @@
 //! # plant-testbenches
 //!
-//! Benches, metrics and validation: a topology run on a measured log or a drive cycle and
-//! compared per signal and per operating regime; the library a binding or a downstream crate
-//! calls. Depends on the component crates, the assembly, cycles and data; never on clap or a
-//! terminal (progress goes through [`run::Progress`]).
+//! For: benches, metrics and validation, the library a binding or a downstream crate calls.
+//! Depends on: the component crates, the assembly, cycles and data; never on clap or a terminal.
+//!
+//! A topology runs on a measured log or a drive cycle and is compared per signal and per
+//! operating regime; progress goes through [`run::Progress`].
 //!
 //! Every component crate is named here: `inventory` drops the registrations of a crate no
 //! binary names, and [`EXPECTED_KINDS`] is checked against the registry by a test.

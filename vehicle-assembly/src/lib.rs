@@ -1,5 +1,8 @@
 //! # plant-vehicle-assembly
 //!
+//! For: composing registered components into a runnable vehicle or bench. Depends on:
+//! plant-core only (components are found through the registry, never named).
+//!
 //! Turns a topology JSON into a checked, scheduled assembly and runs it:
 //!
 //! - a topology from JSON, complete or an overlay of a `$base` topology ([`overlay`]), or

@@ -1,7 +1,7 @@
 //! # plant-diagnosis
 //!
-//! Diagnosis and calibration of a bench against a measured log. Depends on the bench library
-//! (`plant-testbenches`), the assembly and the data reader; never on clap or a terminal.
+//! For: diagnosis and calibration of a bench against a measured log. Depends on: the bench
+//! library (`plant-testbenches`), the assembly, the data reader; never on clap or a terminal.
 //!
 //! Diagnosis: what does the simulation get wrong, and why?
 //!

@@ -1,5 +1,10 @@
-//! `p2sim`: the command-line tool. Errors print one line on stderr and exit with code 2; a
-//! closed stdout (`p2sim list | head -1`) ends the program quietly with code 0.
+//! # p2sim
+//!
+//! For: the command-line tool over the libraries. Depends on: every p2sim crate; the only
+//! crate with clap, indicatif, anyhow and terminal output.
+//!
+//! Errors print one line on stderr and exit with code 2; a closed stdout
+//! (`p2sim list | head -1`) ends the program quietly with code 0.
 
 use std::io::Write;
 use std::process::ExitCode;

@@ -1,7 +1,7 @@
 //! # plant-report
 //!
-//! The HTML report of a validation run. Depends on the bench library (`plant-testbenches`) and
-//! plotters only.
+//! For: the HTML report of a validation run. Depends on: the bench library
+//! (`plant-testbenches`), the data crate (atomic writes) and plotters.
 //!
 //! The HTML validation report of a bench run: one self-contained page (no JavaScript, no
 //! external resources) with a metrics table, an overlay / residual / histogram SVG plot and a

@@ -1,7 +1,7 @@
 //! # plant-synth
 //!
-//! Test support, not shipped: a dev-dependency of the crates whose tests need generated logs.
-//! Depends on the bench and diagnosis libraries.
+//! For: test support, not shipped (a dev-dependency of the tests that need generated logs).
+//! Depends on: the bench and diagnosis libraries.
 //!
 //! Synthetic measured logs: the reference model with hidden extensions, measurement noise and
 //! quantisation, for testing `plant_diagnosis` on data whose cause is known.
