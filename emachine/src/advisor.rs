@@ -123,7 +123,7 @@ fn sorted_unique(mut v: Vec<f64>) -> Vec<f64> {
 }
 
 /// Parses a long-format efficiency grid `speed_rpm,torque_Nm,efficiency` into a 2-D table
-/// (speed [rpm] x torque [Nm] -> -). Errors name `efficiency_csv:<line>`.
+/// (speed (rpm) x torque (Nm) -> -). Errors name `efficiency_csv:<line>`.
 pub fn efficiency_table(csv: &str) -> Result<Table2D, ParamError> {
     const F: &str = "efficiency_csv";
     let mut rows = csv_rows(csv);
@@ -180,7 +180,7 @@ pub fn efficiency_table(csv: &str) -> Result<Table2D, ParamError> {
         .map_err(|e| ParamError::new(F, e.to_string()))
 }
 
-/// Parses a limits file into (motoring, generating) curves (speed [rpm] -> Nm).
+/// Parses a limits file into (motoring, generating) curves (speed (rpm) -> Nm).
 pub fn limit_curves(csv: &str) -> Result<(Table1D, Table1D), ParamError> {
     const F: &str = "limits_csv";
     let mut rows = csv_rows(csv);

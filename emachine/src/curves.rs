@@ -39,13 +39,13 @@ pub struct DerateParams {
 pub struct CurveParams {
     /// Motoring limit 0 above this speed, rpm.
     pub max_speed_rpm: f64,
-    /// Upper torque limit vs speed [rpm] -> Nm (>= 0).
+    /// Upper torque limit vs speed (rpm) -> Nm (>= 0).
     pub peak_torque_motoring: Table1D,
-    /// Lower torque limit vs speed [rpm] -> Nm (<= 0).
+    /// Lower torque limit vs speed (rpm) -> Nm (<= 0).
     pub peak_torque_generating: Table1D,
-    /// Upper limit when hot, speed [rpm] -> Nm (>= 0).
+    /// Upper limit when hot, speed (rpm) -> Nm (>= 0).
     pub continuous_torque_motoring: Table1D,
-    /// Lower limit when hot, speed [rpm] -> Nm (<= 0).
+    /// Lower limit when hot, speed (rpm) -> Nm (<= 0).
     pub continuous_torque_generating: Table1D,
     /// DC voltage at and above which the curves hold, V.
     pub curve_reference_dc_voltage_V: f64,

@@ -124,15 +124,15 @@ pub struct MachineParams {
     pub peak_power_W: f64,
     /// Base speed, rpm (information).
     pub base_speed_rpm: f64,
-    /// Upper torque limit vs speed [rpm] -> Nm (>= 0) (M1).
+    /// Upper torque limit vs speed (rpm) -> Nm (>= 0) (M1).
     pub peak_torque_motoring: Table1D,
-    /// Lower torque limit vs speed [rpm] -> Nm (<= 0) (M1).
+    /// Lower torque limit vs speed (rpm) -> Nm (<= 0) (M1).
     pub peak_torque_generating: Table1D,
-    /// Upper limit when hot, speed [rpm] -> Nm (>= 0) (M1).
+    /// Upper limit when hot, speed (rpm) -> Nm (>= 0) (M1).
     pub continuous_torque_motoring: Table1D,
-    /// Lower limit when hot, speed [rpm] -> Nm (<= 0) (M1).
+    /// Lower limit when hot, speed (rpm) -> Nm (<= 0) (M1).
     pub continuous_torque_generating: Table1D,
-    /// Efficiency eta(speed [rpm], torque [Nm]) in [0, 1] (M3). Zeros are allowed (measured
+    /// Efficiency eta(speed (rpm), torque (Nm)) in [0, 1] (M3). Zeros are allowed (measured
     /// maps); they are reproduced through the bilinear interpolation and only the floor acts.
     pub efficiency: Table2D,
     /// Lower limit of the looked-up efficiency, in (0, 1] (M3).

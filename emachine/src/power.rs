@@ -58,7 +58,7 @@ pub fn dc_current(dc_power: f64, bus_voltage: f64) -> f64 {
     }
 }
 
-/// Checks the (M3) efficiency map (axes speed [rpm] x torque [Nm], values in [0, 1]) and its
+/// Checks the (M3) efficiency map (axes speed (rpm) x torque (Nm), values in [0, 1]) and its
 /// floor (in (0, 1]); paths relative to the e-machine file.
 pub fn validate_efficiency_map(map: &Table2D, floor: f64) -> Result<(), ParamError> {
     let e = map;

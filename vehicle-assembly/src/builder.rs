@@ -14,7 +14,7 @@
 //! A [`Source<Q>`] connects only to a [`Sink<Q>`] of the same quantity `Q`: connecting a
 //! voltage to a current does not compile. Port names come from the component's port
 //! declarations (the `input_ports()` / `output_ports()` the `plant_core::ports!` macro writes
-//! next to the handle constants, [`ports_of!`]), so the builder needs the component's `ports`
+//! next to the handle constants, [`ports_of!`](crate::ports_of)), so the builder needs the component's `ports`
 //! module and never spells a port. A handle used with another component's declarations (whose
 //! port at that index carries another quantity, or which has no port there) gives a path the
 //! assembly rejects (`"<id>.#<index>"`), naming the component's ports.
@@ -158,7 +158,7 @@ impl TopologyBuilder {
     }
 
     /// Adds component `id` of registered `kind` with `params` (inline or a file reference, as
-    /// in JSON); `ports` are its declarations ([`ports_of!`]).
+    /// in JSON); `ports` are its declarations ([`ports_of!`](crate::ports_of)).
     pub fn component(
         &mut self,
         id: impl Into<String>,
