@@ -4,7 +4,7 @@
 //! ```ignore
 //! use plant_ess::pack::ports as pack;
 //! let mut b = TopologyBuilder::new("ess_bench");
-//! let ess = b.component("ess", "ess.thevenin", ports_of!(plant_ess::pack::ports), json!("builtin:wsu_p2/ess.json"));
+//! let ess = b.component("ess", plant_ess::Pack::KIND, ports_of!(plant_ess::pack::ports), json!("builtin:wsu_p2/ess.json"));
 //! b.input(ess.inp(pack::input::current), "battery_current", Interp::Hold);
 //! b.record("battery_voltage", ess.out(pack::output::voltage));
 //! b.connect(ess.out(pack::output::voltage), bus.inp(bus::input::pack_voltage)); // Voltage -> Voltage

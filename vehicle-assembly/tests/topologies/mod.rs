@@ -153,7 +153,7 @@ fn ess_bench_built() -> Topology {
     .time_step_s(0.01);
     let ess = b.component(
         "ess",
-        "ess.thevenin",
+        plant_ess::Pack::KIND,
         ports_of!(plant_ess::pack::ports),
         json!("builtin:wsu_p2/ess.json"),
     );
@@ -196,7 +196,7 @@ impl SignalSource for Profile {
     }
     fn to_bus(&self, signal: &str, _q: plant_core::Quantity, v: f64) -> Result<f64, String> {
         Ok(if signal == "ambient_temp" {
-            v + 273.15
+            v + plant_core::units::ZERO_CELSIUS_K
         } else {
             v
         })
