@@ -639,7 +639,7 @@ pub fn run_vehicle(
         if x_engine.max.is_finite() {
             found.push(format!(
                 "engine speed at most {:.0} rpm",
-                x_engine.max * 30.0 / std::f64::consts::PI
+                x_engine.max * plant_core::units::RPM_PER_RAD_S
             ));
         }
         if x_limit.first.is_finite() {
