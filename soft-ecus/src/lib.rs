@@ -52,6 +52,16 @@ pub mod mcu;
 pub mod tcm;
 pub mod vcu;
 
+/// A flag as a bus value: 1 for true, 0 for false.
+#[inline(always)]
+fn flag(b: bool) -> f64 {
+    if b {
+        1.0
+    } else {
+        0.0
+    }
+}
+
 // The model-extension catalogue entries this crate's components carry (see
 // `plant_core::extension`); the equations are in the components' `ext` parameters.
 plant_core::register_extension!(plant_core::Extension {

@@ -18,26 +18,29 @@
 //!   to the BMS;
 //! - `enable = 0`: command 0 (not latched);
 //! - extension `ext.torque_slew_Nm_per_s` (default 0 = none, the reference): the delivered
-//!   command moves towards the saturated request by at most `rate * dt` per step (the real
-//!   controller's torque ramp, about 1500 Nm/s in the thesis), then stays within the present
-//!   limits. A cut (fault, under-voltage, disable) sets the command to 0 at once and the ramp
-//!   restarts from 0.
+//!   command moves towards the saturated request by at most `rate * dt` per step (the
+//!   controller's torque ramp), then stays within the present limits. A cut (fault,
+//!   under-voltage, disable) sets the command to 0 at once and the ramp restarts from 0.
 //!
-//! Timing: [`Component::outputs`] is pure; a fault condition met by the present inputs
-//! already zeroes the present command, and [`Component::update`] latches it. The `fault` and
-//! `shutdown_request` outputs depend on the latched state only (no feedthrough), so they rise
-//! one step after the condition.
+//! Timing: [`Mcu::evaluate`] is pure; a fault condition met by the present inputs already
+//! zeroes the present command, and [`Mcu::step`] (or [`Mcu::commit`]) latches it. The `fault`
+//! and `shutdown_request` outputs depend on the latched state only (no feedthrough), so they
+//! rise one step after the condition.
+//!
+//! [`Mcu`] is the plain model; [`McuComponent`] (module [`component`]) is the registered
+//! component `soft_ecus.mcu` around it.
 
 // Parameter fields carry the unit-suffixed keys of the reference files (`dc_voltage_min_V`).
 #![allow(non_snake_case)]
 
 use plant_core::params::{check_non_negative, from_value_named};
 use plant_core::units::{RPM_PER_RAD_S, ZERO_CELSIUS_K};
-use plant_core::{
-    BuildCtx, Component, InputPort, Inputs, OutputPort, Outputs, ParamError, StepCtx,
-};
+use plant_core::ParamError;
 use plant_emachine::curves::{CurveParams, TorqueCurves};
 use serde::Deserialize;
+
+pub mod component;
+pub use component::{ports, McuComponent};
 
 pub use plant_emachine::curves::MIN_CURVE_VOLTAGE_V;
 pub use plant_emachine::TORQUE_COMMAND_SATURATION;
@@ -178,6 +181,9 @@ pub struct Mcu {
 }
 
 impl Mcu {
+    /// The registered kind of [`McuComponent`].
+    pub const KIND: &'static str = "soft_ecus.mcu";
+
     /// Validates the parameters and builds the MCU, no fault latched, last command 0.
     pub fn new(p: McuComponentParams) -> Result<Self, ParamError> {
         p.validate()?;
@@ -266,13 +272,22 @@ impl Mcu {
     /// for the ramp. Returns the evaluation (with the flags before the latch).
     pub fn step(&mut self, dt: f64, u: &McuInputs) -> McuOutput {
         let out = self.evaluate(dt, u);
-        self.commit(out.new_faults, out.torque_cmd);
+        self.latch(out.new_faults, out.torque_cmd);
         out
+    }
+
+    /// Commits a step whose delivered command `torque_cmd` (Nm) is known already (the
+    /// `torque_cmd` of [`evaluate`](Self::evaluate) for `u`): latches the faults `u` meets and
+    /// keeps the command for the next ramp, without evaluating the torque curves again.
+    #[inline]
+    pub fn commit(&mut self, u: &McuInputs, torque_cmd: f64) {
+        let new_faults = self.fault_conditions(u.speed, u.dc_voltage, u.motor_temp);
+        self.latch(new_faults, torque_cmd);
     }
 
     /// Latches the faults met in the step and keeps its command for the next ramp.
     #[inline]
-    fn commit(&mut self, new_faults: u8, torque_cmd: f64) {
+    fn latch(&mut self, new_faults: u8, torque_cmd: f64) {
         self.faults |= new_faults;
         self.last_cmd = torque_cmd;
     }
@@ -298,120 +313,6 @@ impl Mcu {
         self.last_cmd
     }
 }
-
-/// Port declarations of `soft_ecus.mcu`.
-pub mod ports {
-    plant_core::ports! {
-        inputs {
-            /// Torque request, Nm, positive motoring.
-            torque_request: Torque = 0.0;
-            /// Shaft speed, rad/s.
-            speed: AngularVelocity = 0.0;
-            /// DC voltage, V (previous step's bus voltage in the vehicle: delay 1).
-            dc_voltage: Voltage = 0.0;
-            /// Winding temperature, K.
-            motor_temp: Temperature = 338.15;
-            /// Inverter enable, 0/1 (unconnected: 1).
-            enable: Flag = 1.0, optional;
-        }
-        outputs {
-            /// Delivered torque command, Nm, positive motoring.
-            torque_cmd: Torque = 0.0 => [torque_request, speed, dc_voltage, motor_temp, enable];
-            /// Latched fault, 0/1 (state only).
-            fault: Flag = 0.0 => [];
-            /// Over-voltage warning, 0/1.
-            ov_warning: Flag = 0.0 => [dc_voltage];
-            /// Over-voltage severe warning, 0/1.
-            ov_severe: Flag = 0.0 => [dc_voltage];
-            /// HV shutdown request to the BMS, 0/1 (= latched fault, state only).
-            shutdown_request: Flag = 0.0 => [];
-        }
-    }
-}
-use ports::{input, output};
-
-#[inline]
-fn read(u: &plant_core::FixedInputs<'_, { input::COUNT }>) -> McuInputs {
-    McuInputs {
-        torque_request: u.get(input::torque_request),
-        speed: u.get(input::speed),
-        dc_voltage: u.get(input::dc_voltage),
-        motor_temp: u.get(input::motor_temp),
-        enable: u.flag(input::enable),
-    }
-}
-
-#[inline]
-fn flag(b: bool) -> f64 {
-    if b {
-        1.0
-    } else {
-        0.0
-    }
-}
-
-impl Mcu {
-    /// The registered kind.
-    pub const KIND: &'static str = "soft_ecus.mcu";
-}
-
-impl Component for Mcu {
-    fn kind(&self) -> &'static str {
-        Self::KIND
-    }
-    fn input_ports(&self) -> Vec<InputPort> {
-        ports::input_ports()
-    }
-    fn output_ports(&self) -> Vec<OutputPort> {
-        ports::output_ports()
-    }
-    fn outputs(&self, ctx: &StepCtx, u: Inputs<'_>, y: Outputs<'_>) {
-        let u = u.fixed::<{ input::COUNT }>();
-        let mut y = y.fixed::<{ output::COUNT }>();
-        let o = self.evaluate(ctx.dt, &read(&u));
-        y.set(output::torque_cmd, o.torque_cmd);
-        y.set(output::fault, flag(o.fault));
-        y.set(output::ov_warning, flag(o.ov_warning));
-        y.set(output::ov_severe, flag(o.ov_severe));
-        y.set(output::shutdown_request, flag(o.shutdown_request));
-    }
-    fn state_outputs(&self, _ctx: &StepCtx, _u: Inputs<'_>, y: Outputs<'_>) {
-        let mut y = y.fixed::<{ output::COUNT }>();
-        // The latched fault alone (the schedule asks for it before the command is known).
-        let faulted = self.is_faulted();
-        y.set(output::fault, flag(faulted));
-        y.set(output::shutdown_request, flag(faulted));
-    }
-    fn update(&mut self, ctx: &StepCtx, u: Inputs<'_>) {
-        let u = u.fixed::<{ input::COUNT }>();
-        self.step(ctx.dt, &read(&u));
-    }
-    fn update_with_outputs(&mut self, _ctx: &StepCtx, u: Inputs<'_>, y: &[f64]) {
-        let u = u.fixed::<{ input::COUNT }>();
-        let y = plant_core::fixed_outputs::<{ output::COUNT }>(y);
-        // The step's command is an output already: latch the faults and keep the command
-        // (the start of the next ramp) without evaluating the torque curves again.
-        let i = read(&u);
-        let new_faults = self.fault_conditions(i.speed, i.dc_voltage, i.motor_temp);
-        self.commit(new_faults, y[output::torque_cmd.index()]);
-    }
-    fn clone_box(&self) -> Box<dyn Component> {
-        Box::new(self.clone())
-    }
-}
-
-fn build(
-    _ctx: &BuildCtx<'_>,
-    params: &serde_json::Value,
-) -> Result<Box<dyn Component>, ParamError> {
-    Ok(Box::new(Mcu::from_json(params)?))
-}
-
-plant_core::register_component!(
-    Mcu::KIND,
-    "Motor controller: torque saturation at the machine curves, voltage / speed / temperature protections, optional torque ramp",
-    build
-);
 
 #[cfg(test)]
 #[allow(clippy::unwrap_used)]
@@ -442,49 +343,6 @@ mod tests {
             motor_temp: k(temp_c),
             enable: true,
         }
-    }
-
-    #[test]
-    fn registered_with_contract_ports() {
-        let kind = plant_core::find_kind(Mcu::KIND).unwrap();
-        let c = (kind.build)(
-            &BuildCtx {
-                id: "mcu",
-                dt: 0.01,
-            },
-            &params(),
-        )
-        .unwrap();
-        let names: Vec<_> = c
-            .output_ports()
-            .iter()
-            .map(|p| p.name.to_string())
-            .collect();
-        assert_eq!(
-            names,
-            [
-                "torque_cmd",
-                "fault",
-                "ov_warning",
-                "ov_severe",
-                "shutdown_request"
-            ]
-        );
-        let ins: Vec<_> = c.input_ports().iter().map(|p| p.name.to_string()).collect();
-        assert_eq!(
-            ins,
-            [
-                "torque_request",
-                "speed",
-                "dc_voltage",
-                "motor_temp",
-                "enable"
-            ]
-        );
-        assert!(c.input_ports()[4].optional && c.input_ports()[4].start == 1.0);
-        assert_eq!(c.output_ports()[0].feedthrough, vec![0, 1, 2, 3, 4]);
-        assert!(c.output_ports()[1].feedthrough.is_empty());
-        assert_eq!(c.output_ports()[2].feedthrough, vec![2]);
     }
 
     #[test]
@@ -620,20 +478,6 @@ mod tests {
         m.step(dt, &inp(100.0, 2000.0, 200.0, 65.0));
         assert_eq!(m.last_command(), 0.0);
         assert!((m.step(dt, &inp(100.0, 2000.0, 360.0, 65.0)).torque_cmd - 15.0).abs() < 1e-9);
-        // through the component interface the ramp uses ctx.dt
-        let mut c: Box<dyn Component> = Box::new(Mcu::from_json(&p).unwrap());
-        let ctx = StepCtx {
-            t: 0.0,
-            dt: 0.02,
-            step: 0,
-        };
-        let u = [100.0, rad(2000.0), 360.0, k(65.0), 1.0];
-        let mut y = [0.0; output::COUNT];
-        c.outputs(&ctx, Inputs::new(&u), Outputs(&mut y));
-        assert!((y[output::torque_cmd.index()] - 30.0).abs() < 1e-9);
-        c.update(&ctx, Inputs::new(&u));
-        c.outputs(&ctx, Inputs::new(&u), Outputs(&mut y));
-        assert!((y[output::torque_cmd.index()] - 60.0).abs() < 1e-9);
     }
 
     #[test]
