@@ -24,14 +24,21 @@
 //! Timing in the component framework (ARCHITECTURE.md): the SPEC runs the TCM after the Euler
 //! update of step k with `V(t_k+1)` and the pedals of step k. Here it is evaluated in step k+1
 //! from `vehicle_speed` (the chassis state at t_k+1) and the pedals connected with
-//! `"delay": 1`: [`Component::outputs`] computes this step's decision from the state and the
-//! inputs, and [`Component::update`] commits exactly the same decision. At step 0 the initial
-//! state is output and no decision is taken (timers do not advance).
+//! `"delay": 1`: the outputs of [`TcmComponent`] are this step's decision ([`Tcm::decide`])
+//! from the state and the inputs, and its update commits exactly the same decision. At step 0
+//! the initial state is output and no decision is taken (timers do not advance).
+//!
+//! [`Tcm`] is the plain model ([`Tcm::step`] decides and commits); [`TcmComponent`] (module
+//! [`component`]) is the registered component `soft_ecus.tcm` around it.
 
 use plant_core::params::{check_non_negative, check_positive, check_range};
 use plant_core::units::RPM_PER_RAD_S;
-use plant_core::{Component, InputPort, Inputs, OutputPort, Outputs, ParamError, StepCtx, Table2D};
+use plant_core::{ParamError, Table2D};
 use serde::Deserialize;
+
+pub mod component;
+pub use component::ports::{self, input, output};
+pub use component::TcmComponent;
 
 /// Number of forward gears.
 pub const NUM_GEARS: usize = 8;
@@ -134,7 +141,18 @@ pub struct TcmState {
     pub locked: bool,
 }
 
-/// The TCM: shift schedule and lock-up logic.
+/// The inputs of one TCM decision.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TcmInputs {
+    /// Vehicle speed V, m/s.
+    pub vehicle_speed_mps: f64,
+    /// Accelerator pedal, %.
+    pub accel_pedal_pct: f64,
+    /// Brake pedal, %.
+    pub brake_pedal_pct: f64,
+}
+
+/// The TCM: shift schedule and lock-up logic, with its state ([`TcmState`]).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Tcm {
     up: Table2D,
@@ -175,6 +193,9 @@ fn check_gear_axis(path: &str, axis: &[f64], first: usize) -> Result<(), ParamEr
 }
 
 impl Tcm {
+    /// The registered kind of [`TcmComponent`].
+    pub const KIND: &'static str = "soft_ecus.tcm";
+
     /// A TCM from its parameters, in its initial state (gear 1, open, time in gear expired).
     pub fn new(p: &TcmBuildParams) -> Result<Self, ParamError> {
         let t = &p.tcm;
@@ -396,16 +417,14 @@ impl Tcm {
         None
     }
 
-    /// One decision (S1-S5, then T7) from state `s`, vehicle speed `v_mps` m/s, accelerator and
-    /// brake pedals % and step `dt` s: the new state. Pure.
-    pub fn decide(
-        &self,
-        s: &TcmState,
-        v_mps: f64,
-        accel_pedal: f64,
-        brake_pedal: f64,
-        dt: f64,
-    ) -> TcmState {
+    /// One decision (S1-S5, then T7) from state `s` with the inputs `u` over a step of `dt` s:
+    /// the new state. Pure.
+    pub fn decide(&self, s: &TcmState, u: &TcmInputs, dt: f64) -> TcmState {
+        let TcmInputs {
+            vehicle_speed_mps: v_mps,
+            accel_pedal_pct: accel_pedal,
+            brake_pedal_pct: brake_pedal,
+        } = *u;
         let mut n = *s;
         n.gear = n.gear.clamp(1, NUM_GEARS as u8);
         n.target = n.target.clamp(1, NUM_GEARS as u8);
@@ -457,119 +476,12 @@ impl Tcm {
         n
     }
 
-    /// Plain API: takes one decision and commits it; returns the new state.
-    pub fn step(&mut self, v_mps: f64, accel_pedal: f64, brake_pedal: f64, dt: f64) -> TcmState {
-        self.state = self.decide(&self.state, v_mps, accel_pedal, brake_pedal, dt);
+    /// Takes one decision over a step of `dt` s and commits it; returns the new state.
+    pub fn step(&mut self, u: &TcmInputs, dt: f64) -> TcmState {
+        self.state = self.decide(&self.state, u, dt);
         self.state
     }
 }
-
-mod ports {
-    plant_core::ports! {
-        inputs {
-            /// Vehicle speed V at the start of the step (chassis state), m/s.
-            vehicle_speed: Velocity = 0.0;
-            /// Accelerator pedal of the previous step (delay 1), %.
-            accel_pedal: Percent = 0.0;
-            /// Brake pedal of the previous step (delay 1), %.
-            brake_pedal: Percent = 0.0;
-        }
-        outputs {
-            /// Engaged gear 1..8 for this step.
-            gear: Index = 1.0 => [vehicle_speed, accel_pedal, brake_pedal];
-            /// Lock-up clutch locked for this step (T7), flag.
-            tc_lockup: Flag = 0.0 => [vehicle_speed, accel_pedal, brake_pedal];
-            /// A shift is in progress (decided, ratio not yet stepped), flag.
-            shifting: Flag = 0.0 => [vehicle_speed, accel_pedal, brake_pedal];
-            /// Target gear of the shift in progress (= gear when none).
-            target_gear: Index = 1.0 => [vehicle_speed, accel_pedal, brake_pedal];
-            /// Time since the shift decision, s (0 when not shifting).
-            shift_timer: Time = 0.0 => [vehicle_speed, accel_pedal, brake_pedal];
-            /// Time since the last ratio step, s.
-            time_in_gear: Time = 0.0 => [vehicle_speed, accel_pedal, brake_pedal];
-        }
-    }
-}
-pub use ports::{input, output};
-
-impl Tcm {
-    fn step_state(
-        &self,
-        ctx: &StepCtx,
-        u: &plant_core::FixedInputs<'_, { input::COUNT }>,
-    ) -> TcmState {
-        if ctx.step == 0 {
-            self.state
-        } else {
-            self.decide(
-                &self.state,
-                u.get(input::vehicle_speed),
-                u.get(input::accel_pedal),
-                u.get(input::brake_pedal),
-                ctx.dt,
-            )
-        }
-    }
-}
-
-impl Tcm {
-    /// The registered kind.
-    pub const KIND: &'static str = "soft_ecus.tcm";
-}
-
-impl Component for Tcm {
-    fn kind(&self) -> &'static str {
-        Self::KIND
-    }
-    fn input_ports(&self) -> Vec<InputPort> {
-        ports::input_ports()
-    }
-    fn output_ports(&self) -> Vec<OutputPort> {
-        ports::output_ports()
-    }
-    fn outputs(&self, ctx: &StepCtx, u: Inputs<'_>, y: Outputs<'_>) {
-        let u = u.fixed::<{ input::COUNT }>();
-        let mut y = y.fixed::<{ output::COUNT }>();
-        let s = self.step_state(ctx, &u);
-        y.set(output::gear, s.gear as f64);
-        y.set(output::tc_lockup, if s.locked { 1.0 } else { 0.0 });
-        y.set(output::shifting, if s.shifting { 1.0 } else { 0.0 });
-        y.set(output::target_gear, s.target as f64);
-        y.set(output::shift_timer, s.shift_timer);
-        y.set(output::time_in_gear, s.time_in_gear);
-    }
-    fn update(&mut self, ctx: &StepCtx, u: Inputs<'_>) {
-        let u = u.fixed::<{ input::COUNT }>();
-        self.state = self.step_state(ctx, &u);
-    }
-    fn update_with_outputs(&mut self, _ctx: &StepCtx, _u: Inputs<'_>, y: &[f64]) {
-        let y = plant_core::fixed_outputs::<{ output::COUNT }>(y);
-        // The outputs carry the whole decided state: commit it without deciding again.
-        self.state = TcmState {
-            gear: y[output::gear.index()] as u8,
-            target: y[output::target_gear.index()] as u8,
-            shifting: y[output::shifting.index()] > 0.5,
-            shift_timer: y[output::shift_timer.index()],
-            time_in_gear: y[output::time_in_gear.index()],
-            locked: y[output::tc_lockup.index()] > 0.5,
-        };
-    }
-    fn clone_box(&self) -> Box<dyn Component> {
-        Box::new(self.clone())
-    }
-}
-
-fn build(
-    _ctx: &plant_core::BuildCtx<'_>,
-    params: &serde_json::Value,
-) -> Result<Box<dyn Component>, ParamError> {
-    Ok(Box::new(Tcm::from_json(params)?))
-}
-plant_core::register_component!(
-    Tcm::KIND,
-    "Shift schedule (S1-S5) and torque-converter lock-up logic (T7)",
-    build
-);
 
 #[cfg(test)]
 mod tests {
@@ -597,6 +509,14 @@ mod tests {
         v / 3.6
     }
 
+    fn inp(v_mps: f64, accel_pct: f64, brake_pct: f64) -> TcmInputs {
+        TcmInputs {
+            vehicle_speed_mps: v_mps,
+            accel_pedal_pct: accel_pct,
+            brake_pedal_pct: brake_pct,
+        }
+    }
+
     /// In gear `g`, no shift, time in gear expired, clutch as given.
     fn in_gear(t: &mut Tcm, g: u8, locked: bool) {
         t.set_state(TcmState {
@@ -622,7 +542,7 @@ mod tests {
         let mut prev = t.state();
         for k in 0..40_000u32 {
             v += ramp;
-            let s = t.step(kmh(v), 20.0, 0.0, DT);
+            let s = t.step(&inp(kmh(v), 20.0, 0.0), DT);
             if s.shifting && !prev.shifting {
                 decisions.push((k, prev.gear, s.target, v));
             }
@@ -660,7 +580,7 @@ mod tests {
         let mut v = 38.0;
         let decision = loop {
             v -= 0.005;
-            let s = t.step(kmh(v), 20.0, 0.0, DT);
+            let s = t.step(&inp(kmh(v), 20.0, 0.0), DT);
             if s.shifting {
                 break (v, s.target);
             }
@@ -676,12 +596,12 @@ mod tests {
         // V >= downshift(g') is 3 (13 <= 20 < 24).
         let mut t = tcm();
         in_gear(&mut t, 6, false);
-        let s = t.step(kmh(20.0), 0.0, 0.0, DT);
+        let s = t.step(&inp(kmh(20.0), 0.0, 0.0), DT);
         assert_eq!((s.shifting, s.target), (true, 3));
         // Below every line: gear 1.
         let mut t = tcm();
         in_gear(&mut t, 5, false);
-        assert_eq!(t.step(kmh(2.0), 0.0, 0.0, DT).target, 1);
+        assert_eq!(t.step(&inp(kmh(2.0), 0.0, 0.0), DT).target, 1);
     }
 
     #[test]
@@ -691,7 +611,7 @@ mod tests {
         let mut events = Vec::new();
         let mut prev = t.state();
         for k in 0..1000u32 {
-            let s = t.step(kmh(150.0), 20.0, 0.0, DT);
+            let s = t.step(&inp(kmh(150.0), 20.0, 0.0), DT);
             if s.shifting && !prev.shifting {
                 events.push(("decision", k));
             }
@@ -714,7 +634,7 @@ mod tests {
         let mut p = params();
         p["tcm"]["shift_duration_s"] = serde_json::json!(0.0);
         let mut t = Tcm::from_json(&p).expect("tcm");
-        let s = t.step(kmh(150.0), 20.0, 0.0, DT);
+        let s = t.step(&inp(kmh(150.0), 20.0, 0.0), DT);
         assert_eq!((s.gear, s.shifting, s.time_in_gear), (2, false, 0.0));
     }
 
@@ -731,7 +651,7 @@ mod tests {
                 ..t.state()
             }); // kickdown ignores it
             let expected = (1..8u8).find(|&g| n_t(v, ratios[g as usize - 1]) <= 3800.0);
-            let s = t.step(kmh(v), 95.0, 0.0, DT);
+            let s = t.step(&inp(kmh(v), 95.0, 0.0), DT);
             match expected {
                 Some(g) => assert_eq!((s.shifting, s.target), (true, g), "{v} km/h"),
                 None => assert!(!s.shifting, "{v} km/h"),
@@ -741,7 +661,7 @@ mod tests {
         // 60 km/h: 7071 / 4653 / 3168 rpm in 1st / 2nd / 3rd -> 3rd.
         let mut t = t0.clone();
         in_gear(&mut t, 8, false);
-        assert_eq!(t.step(kmh(60.0), 95.0, 0.0, DT).target, 3);
+        assert_eq!(t.step(&inp(kmh(60.0), 95.0, 0.0), DT).target, 3);
         // Kickdown upshift from 2nd at N_t >= 4800 rpm, with the time in gear not expired.
         let v_up = 4800.0 / n_t(1.0, 3.04);
         let mut t = t0.clone();
@@ -754,16 +674,16 @@ mod tests {
             target: 2,
             ..t.state()
         });
-        assert!(!t.step(kmh(v_up - 0.01), 95.0, 0.0, DT).shifting);
-        let s = t.step(kmh(v_up + 0.01), 95.0, 0.0, DT);
+        assert!(!t.step(&inp(kmh(v_up - 0.01), 95.0, 0.0), DT).shifting);
+        let s = t.step(&inp(kmh(v_up + 0.01), 95.0, 0.0), DT);
         assert_eq!((s.shifting, s.target), (true, 3));
         // Above the kickdown pedal (S3) is skipped even when (S2) finds no shift: in 2nd at
         // 50 km/h the 95 % upshift line (46.6 km/h) is passed, but N_t = 3877 rpm < 4800 and
         // 1st would turn 5892 rpm > 3800.
         let mut t = t0.clone();
         in_gear(&mut t, 2, false);
-        assert!(!t.step(kmh(50.0), 95.0, 0.0, DT).shifting);
-        assert!(t.step(kmh(50.0), 85.0, 0.0, DT).shifting);
+        assert!(!t.step(&inp(kmh(50.0), 95.0, 0.0), DT).shifting);
+        assert!(t.step(&inp(kmh(50.0), 85.0, 0.0), DT).shifting);
     }
 
     #[test]
@@ -776,7 +696,7 @@ mod tests {
                 time_in_gear: 0.0,
                 ..t.state()
             }); // no shift decisions
-            t.step(kmh(v), 20.0, brake, DT).locked
+            t.step(&inp(kmh(v), 20.0, brake), DT).locked
         };
         assert!(lock(3, false, 30.5, 0.0));
         assert!(!lock(3, false, 29.99, 0.0), "only above 30 km/h");
@@ -803,81 +723,8 @@ mod tests {
             time_in_gear: 0.0,
             locked: true,
         });
-        let s = t.step(kmh(40.0), 20.0, 0.0, DT);
+        let s = t.step(&inp(kmh(40.0), 20.0, 0.0), DT);
         assert_eq!((s.gear, s.locked), (2, false));
-    }
-
-    #[test]
-    fn component_timing() {
-        let mut t = tcm();
-        let u = [kmh(150.0), 20.0, 0.0];
-        let mut y = [0.0; 6];
-        let ctx0 = StepCtx {
-            t: 0.0,
-            dt: DT,
-            step: 0,
-        };
-        t.outputs(&ctx0, Inputs::new(&u), Outputs(&mut y));
-        assert_eq!(
-            y,
-            [1.0, 0.0, 0.0, 1.0, 0.0, 1.0],
-            "time in gear starts at the minimum"
-        );
-        t.update(&ctx0, Inputs::new(&u));
-        assert_eq!(
-            t.state(),
-            Tcm::initial_state(1.0),
-            "no decision, no timer at step 0"
-        );
-        for k in 1..200u64 {
-            let ctx = StepCtx {
-                t: k as f64 * DT,
-                dt: DT,
-                step: k,
-            };
-            t.outputs(&ctx, Inputs::new(&u), Outputs(&mut y));
-            let y2 = y;
-            t.outputs(&ctx, Inputs::new(&u), Outputs(&mut y)); // pure
-            assert_eq!(y, y2);
-            t.update(&ctx, Inputs::new(&u));
-            let s = t.state();
-            assert_eq!(
-                y,
-                [
-                    s.gear as f64,
-                    if s.locked { 1.0 } else { 0.0 },
-                    if s.shifting { 1.0 } else { 0.0 },
-                    s.target as f64,
-                    s.shift_timer,
-                    s.time_in_gear,
-                ]
-            );
-            if k == 1 {
-                assert_eq!(y[..4], [1.0, 0.0, 1.0, 2.0], "first decision in step 1");
-            }
-            if k == 41 {
-                assert_eq!(y[0], 2.0);
-            }
-        }
-        let names: Vec<String> = t
-            .output_ports()
-            .iter()
-            .map(|p| p.name.to_string())
-            .collect();
-        assert_eq!(
-            names,
-            [
-                "gear",
-                "tc_lockup",
-                "shifting",
-                "target_gear",
-                "shift_timer",
-                "time_in_gear"
-            ]
-        );
-        let names: Vec<String> = t.input_ports().iter().map(|p| p.name.to_string()).collect();
-        assert_eq!(names, ["vehicle_speed", "accel_pedal", "brake_pedal"]);
-        assert!(plant_core::find_kind(Tcm::KIND).is_some());
     }
 
     #[test]
@@ -919,30 +766,10 @@ mod tests {
             let mut t = tcm();
             for (v, p, b, n) in steps {
                 for _ in 0..n {
-                    let s = t.step(kmh(v), p, b, DT);
+                    let s = t.step(&inp(kmh(v), p, b), DT);
                     prop_assert!((1..=8).contains(&s.gear));
                     prop_assert!((1..=8).contains(&s.target));
                     prop_assert!(!s.locked || s.gear >= 3);
-                }
-            }
-        }
-
-        #[test]
-        fn committing_the_outputs_equals_deciding_again(
-            steps in proptest::collection::vec((0.0f64..260.0, 0.0f64..100.0, 0.0f64..100.0, 1u32..100), 1..30),
-        ) {
-            let (mut a, mut b) = (tcm(), tcm());
-            let mut k = 0u64;
-            for (v, p, br, n) in steps {
-                for _ in 0..n {
-                    let ctx = StepCtx { t: k as f64 * DT, dt: DT, step: k };
-                    let u = [kmh(v), p, br];
-                    let mut y = [0.0; 6];
-                    a.outputs(&ctx, Inputs::new(&u), Outputs(&mut y));
-                    a.update_with_outputs(&ctx, Inputs::new(&u), &y);
-                    b.update(&ctx, Inputs::new(&u));
-                    prop_assert_eq!(a.state, b.state);
-                    k += 1;
                 }
             }
         }
