@@ -15,19 +15,21 @@
 //! - motor command `T = T_drive - B_regen / ratio`; with the contactors open (`bms_state` not
 //!   CLOSED) the command is 0 and the friction brakes take all of `B`.
 //!
-//! Stateless: `update` does nothing. Parameters (`vcu.json`): `total_ratio` (motor to wheel),
+//! Stateless: [`Vcu::decide`] is the whole model. [`VcuComponent`] (module [`component`]) is
+//! the registered component `soft_ecus.vcu` around it. Parameters (`vcu.json`): `total_ratio` (motor to wheel),
 //! `brake_torque_max_Nm` (wheel, all brakes), `regen_fade_start_rpm`, `regen_fade_end_rpm`,
 //! `min_speed_for_power_limit_rad_s`.
 
 #![allow(non_snake_case)] // parameter keys mirror the files (`_Nm`)
 
-use plant_core::codes::BmsState;
 use plant_core::params::{check_non_negative, check_positive};
 use plant_core::units::RPM_PER_RAD_S;
-use plant_core::{
-    BuildCtx, Component, InputPort, Inputs, OutputPort, Outputs, ParamError, StepCtx,
-};
+use plant_core::ParamError;
 use serde::Deserialize;
+
+pub mod component;
+pub use component::ports::{self, input, output};
+pub use component::VcuComponent;
 
 /// `vcu.json`.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
@@ -110,7 +112,10 @@ pub struct VcuOutput {
 }
 
 impl Vcu {
-    /// A checked controller.
+    /// The registered kind of [`VcuComponent`].
+    pub const KIND: &'static str = "soft_ecus.vcu";
+
+    /// A controller from checked parameters ([`VcuParams::validate`]).
     pub fn new(p: VcuParams) -> Result<Self, ParamError> {
         p.validate()?;
         Ok(Vcu { p })
@@ -159,93 +164,6 @@ impl Vcu {
         }
     }
 }
-
-mod ports {
-    plant_core::ports! {
-        inputs {
-            /// Accelerator pedal, %.
-            accel_pedal: Percent = 0.0;
-            /// Brake pedal, %.
-            brake_pedal: Percent = 0.0;
-            /// Motor shaft speed, rad/s.
-            motor_speed: AngularVelocity = 0.0;
-            /// Motoring torque limit of the machine, Nm (>= 0).
-            motor_torque_max: Torque = 0.0;
-            /// Generating torque limit of the machine, Nm (<= 0).
-            motor_torque_min: Torque = 0.0;
-            /// BMS discharge current limit, A.
-            discharge_limit: Current = 0.0;
-            /// BMS charge current limit, A.
-            charge_limit: Current = 0.0;
-            /// Bus voltage of the previous step, V.
-            bus_voltage_prev: Voltage = 0.0;
-            /// BMS state code ([`BmsState`]).
-            bms_state: Index = 2.0, optional;
-        }
-        outputs {
-            /// Motor torque command, Nm.
-            motor_torque_cmd: Torque = 0.0 => [accel_pedal, brake_pedal, motor_speed, motor_torque_max, motor_torque_min, discharge_limit, charge_limit, bus_voltage_prev, bms_state];
-            /// Friction brake torque at the wheels, Nm.
-            brake_torque: Torque = 0.0 => [accel_pedal, brake_pedal, motor_speed, motor_torque_max, motor_torque_min, discharge_limit, charge_limit, bus_voltage_prev, bms_state];
-        }
-    }
-}
-use ports::{input, output};
-
-impl Vcu {
-    /// The registered kind.
-    pub const KIND: &'static str = "soft_ecus.vcu";
-}
-
-impl Component for Vcu {
-    fn kind(&self) -> &'static str {
-        Self::KIND
-    }
-    fn input_ports(&self) -> Vec<InputPort> {
-        ports::input_ports()
-    }
-    fn output_ports(&self) -> Vec<OutputPort> {
-        ports::output_ports()
-    }
-    fn outputs(&self, _ctx: &StepCtx, u: Inputs<'_>, y: Outputs<'_>) {
-        let u = u.fixed::<{ input::COUNT }>();
-        let mut y = y.fixed::<{ output::COUNT }>();
-        let o = self.decide(&VcuInputs {
-            accel_pedal_pct: u.get(input::accel_pedal),
-            brake_pedal_pct: u.get(input::brake_pedal),
-            motor_speed_rad_s: u.get(input::motor_speed),
-            motor_torque_max_nm: u.get(input::motor_torque_max),
-            motor_torque_min_nm: u.get(input::motor_torque_min),
-            discharge_limit_a: u.get(input::discharge_limit),
-            charge_limit_a: u.get(input::charge_limit),
-            bus_voltage_prev_v: u.get(input::bus_voltage_prev),
-            closed: BmsState::from_code(u.get(input::bms_state)) == Some(BmsState::Closed),
-        });
-        y.set(output::motor_torque_cmd, o.motor_torque_cmd);
-        y.set(output::brake_torque, o.brake_torque);
-    }
-    fn update(&mut self, _ctx: &StepCtx, _u: Inputs<'_>) {}
-    fn stateless(&self) -> bool {
-        true
-    }
-    fn clone_box(&self) -> Box<dyn Component> {
-        Box::new(self.clone())
-    }
-}
-
-fn build(
-    _ctx: &BuildCtx<'_>,
-    params: &serde_json::Value,
-) -> Result<Box<dyn Component>, ParamError> {
-    let p: VcuParams = plant_core::params::from_value(params)?;
-    Ok(Box::new(Vcu::new(p)?))
-}
-
-plant_core::register_component!(
-    Vcu::KIND,
-    "Simple BEV supervisory controller: pedal to motor torque within machine and battery limits, regenerative braking first, friction for the rest",
-    build
-);
 
 #[cfg(test)]
 mod tests {
