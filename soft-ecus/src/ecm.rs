@@ -13,9 +13,10 @@
 //!   in the direction of `e` (conditional integration).
 //! - Engine off: throttle 0, no fuel.
 //!
-//! Timing: [`Component::outputs`] is pure and computes this step's decision from the latches and
-//! integrator of the previous steps and the present inputs; [`Component::update`] stores the
-//! latches of that decision and integrates the PI.
+//! Timing: [`Ecm::decide`] is pure and computes this step's decision from the latches and
+//! integrator of the previous steps and the present inputs; [`Ecm::update`] stores the latches
+//! of that decision and integrates the PI. [`EcmComponent`] (module [`component`]) is the
+//! registered component `soft_ecus.ecm` around the model.
 //!
 //! With `use_pedal` the DFCO request is the pedal's torque demand of the same map that
 //! `pedal_to_throttle` inverts (H3 without the motor): `T_req = -T_f + p/100 (wot + T_f)`, with
@@ -31,12 +32,13 @@
 
 use plant_core::params::{check_finite, check_non_negative, check_positive};
 use plant_core::units::RPM_PER_RAD_S;
-use plant_core::{
-    BuildCtx, Component, InputPort, Inputs, OutputPort, Outputs, ParamError, StepCtx, Table1D,
-    Table2D,
-};
+use plant_core::{ParamError, Table1D, Table2D};
 use plant_engine::friction::{Friction, FrictionParams};
 use serde::Deserialize;
+
+pub mod component;
+pub use component::ports::{self, input, output};
+pub use component::EcmComponent;
 
 /// Idle speed PI (`ecm.idle_pi`).
 #[derive(Debug, Clone, PartialEq, Deserialize)]
@@ -392,94 +394,6 @@ impl Ecm {
         d
     }
 }
-
-/// Port declarations of `soft_ecus.ecm`.
-pub mod ports {
-    plant_core::ports! {
-        inputs {
-            /// HSC engine command, flag (1 on).
-            engine_on: Flag = 1.0, optional;
-            /// Engine torque request, Nm.
-            torque_request: Torque = 0.0, optional;
-            /// Accelerator pedal, %.
-            accel_pedal: Percent = 0.0, optional;
-            /// Engine speed, rad/s.
-            engine_speed: AngularVelocity = 0.0;
-            /// Crank phase in progress (H10), flag.
-            crank_active: Flag = 0.0, optional;
-        }
-        outputs {
-            /// Throttle command, % (0..100).
-            throttle: Percent = 0.0 => [engine_on, torque_request, accel_pedal, engine_speed, crank_active];
-            /// Fuelling decision, flag.
-            fuel_on: Flag = 0.0 => [engine_on, torque_request, accel_pedal, engine_speed, crank_active];
-        }
-    }
-}
-use ports::{input, output};
-
-/// `soft_ecus.ecm` as a [`Component`].
-#[derive(Debug, Clone)]
-pub struct EcmComponent {
-    /// The plain controller the component steps.
-    pub ecm: Ecm,
-}
-
-fn read_inputs(u: &plant_core::FixedInputs<'_, { input::COUNT }>) -> EcmInputs {
-    EcmInputs {
-        engine_on: u.flag(input::engine_on),
-        torque_request_nm: u.get(input::torque_request),
-        accel_pedal_pct: u.get(input::accel_pedal),
-        engine_speed_rad_s: u.get(input::engine_speed),
-        crank_active: u.flag(input::crank_active),
-    }
-}
-
-impl EcmComponent {
-    /// The registered kind.
-    pub const KIND: &'static str = "soft_ecus.ecm";
-}
-
-impl Component for EcmComponent {
-    fn kind(&self) -> &'static str {
-        Self::KIND
-    }
-    fn input_ports(&self) -> Vec<InputPort> {
-        ports::input_ports()
-    }
-    fn output_ports(&self) -> Vec<OutputPort> {
-        ports::output_ports()
-    }
-    fn outputs(&self, _ctx: &StepCtx, u: Inputs<'_>, y: Outputs<'_>) {
-        let u = u.fixed::<{ input::COUNT }>();
-        let mut y = y.fixed::<{ output::COUNT }>();
-        let d = self.ecm.decide(&read_inputs(&u));
-        y.set(output::throttle, d.throttle_pct);
-        y.set(output::fuel_on, if d.fuel_on { 1.0 } else { 0.0 });
-    }
-    fn update(&mut self, ctx: &StepCtx, u: Inputs<'_>) {
-        let u = u.fixed::<{ input::COUNT }>();
-        self.ecm.update(ctx.dt, &read_inputs(&u));
-    }
-    fn clone_box(&self) -> Box<dyn Component> {
-        Box::new(self.clone())
-    }
-}
-
-fn build(
-    _ctx: &BuildCtx<'_>,
-    params: &serde_json::Value,
-) -> Result<Box<dyn Component>, ParamError> {
-    Ok(Box::new(EcmComponent {
-        ecm: Ecm::from_json(params)?,
-    }))
-}
-
-plant_core::register_component!(
-    EcmComponent::KIND,
-    "Engine control module: fuelling with rev limiter and DFCO latches, torque-to-throttle map, idle PI (E12-E13)",
-    build
-);
 
 #[cfg(test)]
 mod tests {
