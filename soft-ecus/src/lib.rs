@@ -1,10 +1,17 @@
 //! # plant-soft-ecus
 //!
-//! Soft ECUs of the P2 vehicle, each a registered component:
-//! `soft_ecus.ecm` (engine control), `soft_ecus.mcu` (motor controller), `soft_ecus.tcm`
-//! (shift schedule and lock-up), `soft_ecus.bms` (contactors, limits, protections) and
-//! `soft_ecus.hsc` (the reference supervisory strategy), and `soft_ecus.vcu` (a BEV's
-//! supervisory controller).
+//! The soft ECUs of the shipped vehicles: `soft_ecus.ecm` (engine control), `soft_ecus.mcu`
+//! (motor controller), `soft_ecus.tcm` (shift schedule and lock-up), `soft_ecus.bms`
+//! (contactors, limits, protections) and `soft_ecus.hsc` (the reference supervisory strategy)
+//! of the P2 hybrid, and `soft_ecus.vcu` (the supervisory controller of a battery-electric
+//! vehicle).
+//!
+//! Each ECU's module holds the plain model ([`mcu::Mcu`], [`hsc::Hsc`], ...) with a direct
+//! API (an inputs struct in, a decision or outputs struct out); its `component` submodule
+//! holds the public `ports` (re-exported as `<ecu>::ports`, for the typed builder), the thin
+//! [`plant_core::Component`] wrapper ([`mcu::McuComponent`], ...) and the registration. The
+//! wrapper only reads the fixed-size port views into the inputs struct and writes the outputs
+//! back.
 //!
 //! Where a controller needs a plant's equation it calls the one pure function of the crate
 //! that owns the physics: the engine friction (E8) of [`plant_engine::friction`], the torque
@@ -12,7 +19,7 @@
 //! [`plant_emachine::power`]. The bus codes (BMS state, HSC mode) are
 //! [`plant_core::codes`].
 //!
-//! Each controller is a plain Rust type that runs without the assembly:
+//! A controller runs without the assembly:
 //!
 //! ```
 //! use plant_core::codes::HscMode;

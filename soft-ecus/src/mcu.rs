@@ -72,11 +72,11 @@ pub struct McuExt {
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct McuComponentParams {
-    /// The MCU file.
+    /// `mcu.json`: the protection thresholds.
     pub mcu: McuParams,
-    /// The e-machine file (curves).
+    /// `emachine.json`: the torque curves the command is saturated at (M1).
     pub emachine: CurveParams,
-    /// Optional extensions.
+    /// Model extensions, neutral by default.
     #[serde(default)]
     pub ext: McuExt,
 }

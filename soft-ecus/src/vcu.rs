@@ -15,10 +15,11 @@
 //! - motor command `T = T_drive - B_regen / ratio`; with the contactors open (`bms_state` not
 //!   CLOSED) the command is 0 and the friction brakes take all of `B`.
 //!
+//! Parameters (`vcu.json`): `total_ratio` (motor to wheel), `brake_torque_max_Nm` (wheel, all
+//! brakes), `regen_fade_start_rpm`, `regen_fade_end_rpm`, `min_speed_for_power_limit_rad_s`.
+//!
 //! Stateless: [`Vcu::decide`] is the whole model. [`VcuComponent`] (module [`component`]) is
-//! the registered component `soft_ecus.vcu` around it. Parameters (`vcu.json`): `total_ratio` (motor to wheel),
-//! `brake_torque_max_Nm` (wheel, all brakes), `regen_fade_start_rpm`, `regen_fade_end_rpm`,
-//! `min_speed_for_power_limit_rad_s`.
+//! the registered component `soft_ecus.vcu` around it.
 
 #![allow(non_snake_case)] // parameter keys mirror the files (`_Nm`)
 

@@ -1,5 +1,6 @@
 //! `soft_ecus.bms` as a [`Component`]: the ports and [`BmsComponent`], a thin wrapper that
-//! reads the ports into [`BmsInputs`] and writes [`BmsOutputs`] back (the model is [`Bms`]).
+//! reads the ports into [`BmsInputs`] and writes [`BmsOutputs`](super::BmsOutputs) back (the
+//! model is [`Bms`]).
 
 use plant_core::{
     BuildCtx, Component, InputPort, Inputs, OutputPort, Outputs, ParamError, StepCtx,

@@ -53,7 +53,7 @@ fn read_inputs(u: &plant_core::FixedInputs<'_, { input::COUNT }>) -> EcmInputs {
 }
 
 impl EcmComponent {
-    /// The registered kind.
+    /// The registered kind `soft_ecus.ecm`.
     pub const KIND: &'static str = "soft_ecus.ecm";
 }
 

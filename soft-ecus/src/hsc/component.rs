@@ -1,6 +1,6 @@
 //! `soft_ecus.hsc` as a [`Component`]: the ports and [`HscComponent`], a thin wrapper that
-//! reads the ports into [`HscInputs`], writes [`HscOutputs`] back and commits the decided
-//! [`HscState`] through the `state_code` output (the model is [`Hsc`]).
+//! reads the ports into [`HscInputs`], writes [`HscOutputs`](super::HscOutputs) back and
+//! commits the decided [`HscState`] through the `state_code` output (the model is [`Hsc`]).
 
 use plant_core::codes::HscMode;
 use plant_core::{

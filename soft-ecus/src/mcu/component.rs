@@ -1,5 +1,6 @@
 //! `soft_ecus.mcu` as a [`Component`]: the ports and [`McuComponent`], a thin wrapper that
-//! reads the ports into [`McuInputs`] and writes [`McuOutput`] back (the model is [`Mcu`]).
+//! reads the ports into [`McuInputs`] and writes [`McuOutput`](super::McuOutput) back (the
+//! model is [`Mcu`]).
 
 use plant_core::{
     BuildCtx, Component, InputPort, Inputs, OutputPort, Outputs, ParamError, StepCtx,

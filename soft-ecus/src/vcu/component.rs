@@ -1,6 +1,6 @@
 //! `soft_ecus.vcu` as a [`Component`]: the ports and [`VcuComponent`], a thin stateless
-//! wrapper that reads the ports into [`VcuInputs`] and writes [`VcuOutput`] back (the model is
-//! [`Vcu`]).
+//! wrapper that reads the ports into [`VcuInputs`] and writes
+//! [`VcuOutput`](super::VcuOutput) back (the model is [`Vcu`]).
 
 use plant_core::codes::BmsState;
 use plant_core::{
