@@ -134,11 +134,12 @@ pub fn patch(name: &str) -> Result<Overlay, AssemblyError> {
     })
 }
 
-/// Applies the shipped patch `name` ([`patch`]) to `topo`.
+/// Applies the shipped patch `name` ([`patch`]) to `topo`, once: a bench prepares a topology
+/// again for a part of its log or a robust start ([`Overlay::apply_again`]).
 pub fn apply_patch(topo: &mut Topology, name: &str) -> Result<(), AssemblyError> {
     let path = format!("topologies/patches/{name}.json");
     patch(name)?
-        .apply(topo, &path)
+        .apply_again(topo, &path)
         .map_err(|message| AssemblyError::Topology {
             file: path,
             message,

@@ -6,11 +6,11 @@ use std::path::PathBuf;
 use std::sync::OnceLock;
 use std::time::Instant;
 
+use plant_core::codes::HscMode;
 use plant_cycles::Cycle;
 use plant_data::Log;
 use plant_testbenches::bench::{self, BenchOptions, BenchRun, SignalReport};
 use plant_testbenches::benches::{drivetrain, vehicle};
-use plant_core::codes::HscMode;
 use plant_testbenches::run::{load_vehicle, run_vehicle, RunOptions};
 use plant_vehicle_assembly::RecordSpec;
 use serde_json::Value;

@@ -39,7 +39,7 @@ pub use error::{AssemblyError, TopologyError};
 pub use limits::{step_count, MAX_STEPS};
 pub use overlay::{Overlay, Resolved};
 pub use resolve::{parse_value, FileResolver};
-pub use schedule::ScheduleBlock;
 pub use run::{NoSink, NonFinite, Recorder, RowSink, Step, FINITE_CHECK_STEPS};
+pub use schedule::ScheduleBlock;
 pub use series::{Sampler, Series};
 pub use topology::{ComponentSpec, Connection, InputBinding, Interp, RecordSpec, Topology};

@@ -337,6 +337,91 @@ impl Overlay {
         from_value(&parse_value(text, file)?, file)
     }
 
+    /// Whether `topo` already carries this patch: every removed component, connection, log
+    /// binding and record entry is absent, every added one is present (by its id, input or
+    /// signal), and every in-place change holds. A patch of names and descriptions only
+    /// counts as applied.
+    pub fn is_applied(&self, topo: &Topology) -> bool {
+        let has_input = |to: &str| topo.inputs.iter().any(|b| b.to == to);
+        let has_conn = |to: &str| topo.connections.iter().any(|c| c.to == to);
+        let has_record = |sig: &str| topo.record.iter().any(|r| r.signal == sig);
+        let removed = self
+            .remove_components
+            .iter()
+            .all(|id| topo.component(id).is_none())
+            && self.remove_connections.iter().all(|to| !has_conn(to))
+            && self.remove_inputs.iter().all(|to| !has_input(to))
+            && self.remove_record.iter().all(|sig| !has_record(sig));
+        let added = self
+            .add_components
+            .iter()
+            .all(|c| topo.component(&c.id).is_some())
+            && self.add_connections.iter().all(|c| has_conn(&c.to))
+            && self.add_inputs.iter().all(|b| has_input(&b.to))
+            && self.add_record.iter().all(|r| has_record(&r.signal));
+        let components = self.components.iter().all(|(id, p)| {
+            topo.component(id).is_some_and(|c| {
+                p.params_merge.is_none()
+                    && p.kind.as_ref().is_none_or(|k| *k == c.kind)
+                    && p.params.as_ref().is_none_or(|v| *v == c.params)
+            })
+        });
+        let connections = self.connections.iter().all(|(to, p)| {
+            topo.connections.iter().any(|c| {
+                c.to == *to
+                    && p.from.as_ref().is_none_or(|f| *f == c.from)
+                    && p.delay.is_none_or(|d| d == c.delay)
+            })
+        });
+        let inputs = self.inputs.iter().all(|(to, p)| {
+            topo.inputs.iter().any(|b| {
+                b.to == *to
+                    && p.signal.as_ref().is_none_or(|s| *s == b.signal)
+                    && p.interp.is_none_or(|i| i == b.interp)
+                    && p.default.is_none_or(|d| Some(d) == b.default)
+                    && p.delay_s.is_none_or(|d| d == b.delay_s)
+                    && p.window_s.is_none_or(|w| w == b.window_s)
+            })
+        });
+        let record = self.record.iter().all(|(sig, p)| {
+            topo.record
+                .iter()
+                .any(|r| r.signal == *sig && p.from.as_ref().is_none_or(|f| *f == r.from))
+        });
+        removed && added && components && connections && inputs && record
+    }
+
+    /// Applies the patch, or, when `topo` already carries it ([`Overlay::is_applied`]), puts
+    /// its additions in again in place of the earlier ones (a patch a bench applies on every
+    /// preparation of the same topology, with values taken from the log): applying twice is
+    /// applying once with the second patch's values.
+    pub fn apply_again(&self, topo: &mut Topology, file: &str) -> Result<(), TopologyError> {
+        if !self.is_applied(topo) {
+            return self.apply(topo, file);
+        }
+        for c in &self.add_components {
+            if let Some(old) = topo.components.iter_mut().find(|o| o.id == c.id) {
+                *old = c.clone();
+            }
+        }
+        for c in &self.add_connections {
+            if let Some(old) = topo.connections.iter_mut().find(|o| o.to == c.to) {
+                *old = c.clone();
+            }
+        }
+        for b in &self.add_inputs {
+            if let Some(old) = topo.inputs.iter_mut().find(|o| o.to == b.to) {
+                *old = b.clone();
+            }
+        }
+        for r in &self.add_record {
+            if let Some(old) = topo.record.iter_mut().find(|o| o.signal == r.signal) {
+                *old = r.clone();
+            }
+        }
+        Ok(())
+    }
+
     /// Applies the patch to `topo` (order and rules in the module docs); `file` names the
     /// overlay in errors. On an error `topo` may be partly patched.
     pub fn apply(&self, topo: &mut Topology, file: &str) -> Result<(), TopologyError> {

@@ -641,8 +641,12 @@ pub(crate) fn blocks(blocks: &[Block], ids: &[String]) -> Vec<ScheduleBlock> {
     blocks
         .iter()
         .map(|b| match b {
-            Block::Compute(c) => ScheduleBlock::Compute { id: ids[*c].clone() },
-            Block::StateCompute(c) => ScheduleBlock::StateCompute { id: ids[*c].clone() },
+            Block::Compute(c) => ScheduleBlock::Compute {
+                id: ids[*c].clone(),
+            },
+            Block::StateCompute(c) => ScheduleBlock::StateCompute {
+                id: ids[*c].clone(),
+            },
             Block::Loop(l) => ScheduleBlock::Loop {
                 tears: l.slots.len(),
                 sequence: l.seq.iter().map(|e| ids[e.comp].clone()).collect(),

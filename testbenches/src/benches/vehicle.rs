@@ -57,9 +57,9 @@
 //!
 //! `--params FILE` replaces the chassis parameters (`chassis.json`).
 
+use plant_core::codes::HscMode;
 use plant_data::Log;
 use plant_vehicle_assembly::Topology;
-use plant_core::codes::HscMode;
 use serde_json::{json, Value};
 
 use crate::bench::{first, inline_params, BenchDef, BenchError, BenchRun, Compared, PACK_SEEDS};
@@ -173,7 +173,7 @@ fn pedal_feedforward(topo: &mut Topology, log: &Log) -> Result<(), BenchError> {
     }
     let file = format!("topologies/patches/{name}.json");
     patch
-        .apply(topo, &file)
+        .apply_again(topo, &file)
         .map_err(|message| plant_vehicle_assembly::AssemblyError::Topology { file, message })?;
     Ok(())
 }

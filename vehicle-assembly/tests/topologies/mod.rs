@@ -140,7 +140,39 @@ fn the_shipped_patches_apply() {
         let (text, _) = Disk.read("", &file).unwrap();
         let o = plant_vehicle_assembly::Overlay::from_json(&text, &file).unwrap();
         let mut t = shipped(bench);
+        assert!(
+            !o.is_applied(&t) || o.add_inputs.is_empty(),
+            "{patch} on {bench}"
+        );
         o.apply(&mut t, &file).unwrap_or_else(|e| panic!("{e}"));
+        assert!(o.is_applied(&t), "{patch} on {bench}");
+        // A bench prepares its topology again (a part of the log, a robust start): applying
+        // the patch again is applying it once, with the second patch's values.
+        let once = t.clone();
+        o.apply_again(&mut t, &file)
+            .unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(t, once, "{patch} on {bench}");
+        let mut later = o.clone();
+        for b in &mut later.add_inputs {
+            b.delay_s = -0.05;
+        }
+        later
+            .apply_again(&mut t, &file)
+            .unwrap_or_else(|e| panic!("{e}"));
+        let mut expected = once.clone();
+        for b in &mut expected.inputs {
+            if later.add_inputs.iter().any(|a| a.to == b.to) {
+                b.delay_s = -0.05;
+            }
+        }
+        assert_eq!(t, expected, "{patch} on {bench}");
+        // Applied plainly a second time, a patch that removes refuses: it names what is gone.
+        if !o.remove_inputs.is_empty() {
+            assert!(
+                o.apply(&mut t.clone(), &file).is_err(),
+                "{patch} on {bench}"
+            );
+        }
     }
 }
 
