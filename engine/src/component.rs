@@ -1,8 +1,6 @@
 //! The registered component `engine.mean_value` (ports as in docs/ARCHITECTURE.md).
 
-use plant_core::{
-    BuildCtx, Component, InputPort, Inputs, OutputPort, Outputs, ParamError, StepCtx,
-};
+use plant_core::{BuildCtx, Component, Inputs, Outputs, ParamError, StepCtx};
 
 use crate::model::{Engine, EngineInputs, EngineOutputs};
 
@@ -75,15 +73,7 @@ fn read_inputs(u: &plant_core::FixedInputs<'_, { input::COUNT }>) -> EngineInput
 }
 
 impl Component for MeanValueEngine {
-    fn kind(&self) -> &'static str {
-        Self::KIND
-    }
-    fn input_ports(&self) -> Vec<InputPort> {
-        ports::input_ports()
-    }
-    fn output_ports(&self) -> Vec<OutputPort> {
-        ports::output_ports()
-    }
+    plant_core::component_basics!();
     fn outputs(&self, _ctx: &StepCtx, u: Inputs<'_>, y: Outputs<'_>) {
         let u = u.fixed::<{ input::COUNT }>();
         let mut y = y.fixed::<{ output::COUNT }>();
@@ -126,9 +116,6 @@ impl Component for MeanValueEngine {
             nox_rate: y[output::nox_rate.index()],
         };
         self.engine.update_with(&o, ctx.dt, &read_inputs(&u));
-    }
-    fn clone_box(&self) -> Box<dyn Component> {
-        Box::new(self.clone())
     }
 }
 

@@ -44,6 +44,29 @@ pub fn find_kind(name: &str) -> Option<&'static ComponentKind> {
         .find(|k| k.kind == name)
 }
 
+/// The four `Component` methods every wrapper writes the same way, inside its
+/// `impl Component for X`: `kind` (the type's `KIND` constant), `input_ports` and
+/// `output_ports` (the declarations of the `ports` module in scope, written by
+/// [`ports!`](crate::ports)) and `clone_box`. A component whose declarations depend on its
+/// parameters writes its own.
+#[macro_export]
+macro_rules! component_basics {
+    () => {
+        fn kind(&self) -> &'static str {
+            Self::KIND
+        }
+        fn input_ports(&self) -> ::std::vec::Vec<$crate::InputPort> {
+            ports::input_ports()
+        }
+        fn output_ports(&self) -> ::std::vec::Vec<$crate::OutputPort> {
+            ports::output_ports()
+        }
+        fn clone_box(&self) -> ::std::boxed::Box<dyn $crate::Component> {
+            ::std::boxed::Box::new(self.clone())
+        }
+    };
+}
+
 /// Registers a component kind: `register_component!("ess.thevenin", "summary", build_fn);`
 /// The kind may be a constant (`register_component!(Pack::KIND, "summary", build_fn)`), the
 /// one the component's `kind()` returns.

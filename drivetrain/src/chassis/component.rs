@@ -1,9 +1,7 @@
 //! The `drivetrain.chassis` component: ports and the [`Component`] impl, a thin wrapper over
 //! [`Chassis::forces`] and [`Chassis::step`].
 
-use plant_core::{
-    Component, FixedInputs, InputPort, Inputs, OutputPort, Outputs, ParamError, StepCtx,
-};
+use plant_core::{Component, FixedInputs, Inputs, Outputs, ParamError, StepCtx};
 
 use super::{Chassis, ChassisInputs, ChassisParams};
 
@@ -64,15 +62,7 @@ fn read_inputs(u: &FixedInputs<'_, { input::COUNT }>) -> ChassisInputs {
 }
 
 impl Component for Chassis {
-    fn kind(&self) -> &'static str {
-        Chassis::KIND
-    }
-    fn input_ports(&self) -> Vec<InputPort> {
-        ports::input_ports()
-    }
-    fn output_ports(&self) -> Vec<OutputPort> {
-        ports::output_ports()
-    }
+    plant_core::component_basics!();
     fn outputs(&self, _ctx: &StepCtx, u: Inputs<'_>, y: Outputs<'_>) {
         let u = u.fixed::<{ input::COUNT }>();
         let mut y = y.fixed::<{ output::COUNT }>();
@@ -96,9 +86,6 @@ impl Component for Chassis {
     fn update(&mut self, ctx: &StepCtx, u: Inputs<'_>) {
         let u = u.fixed::<{ input::COUNT }>();
         self.step(ctx.dt, &read_inputs(&u));
-    }
-    fn clone_box(&self) -> Box<dyn Component> {
-        Box::new(self.clone())
     }
 }
 

@@ -1,7 +1,7 @@
 //! The `drivetrain.final_drive` component: ports and the [`Component`] impl, a thin wrapper
 //! over [`FinalDrive`].
 
-use plant_core::{Component, InputPort, Inputs, OutputPort, Outputs, ParamError, StepCtx};
+use plant_core::{Component, Inputs, Outputs, ParamError, StepCtx};
 
 use super::FinalDrive;
 use crate::driveline::DrivelineParams;
@@ -31,15 +31,7 @@ mod ports {
 pub use ports::{input, output};
 
 impl Component for FinalDrive {
-    fn kind(&self) -> &'static str {
-        FinalDrive::KIND
-    }
-    fn input_ports(&self) -> Vec<InputPort> {
-        ports::input_ports()
-    }
-    fn output_ports(&self) -> Vec<OutputPort> {
-        ports::output_ports()
-    }
+    plant_core::component_basics!();
     fn outputs(&self, _ctx: &StepCtx, u: Inputs<'_>, y: Outputs<'_>) {
         let u = u.fixed::<{ input::COUNT }>();
         let mut y = y.fixed::<{ output::COUNT }>();
@@ -56,9 +48,6 @@ impl Component for FinalDrive {
     fn update(&mut self, _ctx: &StepCtx, _u: Inputs<'_>) {}
     fn stateless(&self) -> bool {
         true
-    }
-    fn clone_box(&self) -> Box<dyn Component> {
-        Box::new(self.clone())
     }
 }
 

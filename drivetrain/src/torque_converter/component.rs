@@ -2,7 +2,7 @@
 //! wrapper over [`TorqueConverter::shaft_speed`], [`TorqueConverter::open_torques`] and
 //! [`TorqueConverter::advance`].
 
-use plant_core::{Component, InputPort, Inputs, OutputPort, Outputs, ParamError, StepCtx};
+use plant_core::{Component, Inputs, Outputs, ParamError, StepCtx};
 
 use super::{ConverterInputs, TorqueConverter};
 
@@ -39,15 +39,7 @@ mod ports {
 pub use ports::{input, output};
 
 impl Component for TorqueConverter {
-    fn kind(&self) -> &'static str {
-        TorqueConverter::KIND
-    }
-    fn input_ports(&self) -> Vec<InputPort> {
-        ports::input_ports()
-    }
-    fn output_ports(&self) -> Vec<OutputPort> {
-        ports::output_ports()
-    }
+    plant_core::component_basics!();
     fn outputs(&self, _ctx: &StepCtx, u: Inputs<'_>, y: Outputs<'_>) {
         let u = u.fixed::<{ input::COUNT }>();
         let mut y = y.fixed::<{ output::COUNT }>();
@@ -80,9 +72,6 @@ impl Component for TorqueConverter {
             locked: u.flag(input::locked),
         };
         self.advance(ctx.dt, &inputs);
-    }
-    fn clone_box(&self) -> Box<dyn Component> {
-        Box::new(self.clone())
     }
 }
 

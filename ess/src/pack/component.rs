@@ -1,7 +1,7 @@
 //! The `ess.thevenin` component: the ports of [`Pack`] and its [`Component`] impl, a thin
 //! wrapper over the plain API ([`Pack::terminal_voltage`], [`Pack::step`], ...).
 
-use plant_core::{Component, InputPort, Inputs, OutputPort, Outputs, ParamError, StepCtx};
+use plant_core::{Component, Inputs, Outputs, ParamError, StepCtx};
 
 use super::Pack;
 
@@ -35,15 +35,7 @@ pub mod ports {
 }
 
 impl Component for Pack {
-    fn kind(&self) -> &'static str {
-        Pack::KIND
-    }
-    fn input_ports(&self) -> Vec<InputPort> {
-        ports::input_ports()
-    }
-    fn output_ports(&self) -> Vec<OutputPort> {
-        ports::output_ports()
-    }
+    plant_core::component_basics!();
     fn outputs(&self, _ctx: &StepCtx, u: Inputs<'_>, y: Outputs<'_>) {
         let u = u.fixed::<{ ports::input::COUNT }>();
         let mut y = y.fixed::<{ ports::output::COUNT }>();
@@ -77,9 +69,6 @@ impl Component for Pack {
             u.get(ports::input::current),
             u.get(ports::input::ambient_temp),
         );
-    }
-    fn clone_box(&self) -> Box<dyn Component> {
-        Box::new(self.clone())
     }
 }
 

@@ -2,9 +2,7 @@
 //! reads the ports into [`BmsInputs`] and writes [`BmsOutputs`](super::BmsOutputs) back (the
 //! model is [`Bms`]).
 
-use plant_core::{
-    BuildCtx, Component, InputPort, Inputs, OutputPort, Outputs, ParamError, StepCtx,
-};
+use plant_core::{BuildCtx, Component, Inputs, Outputs, ParamError, StepCtx};
 
 use super::{Bms, BmsInputs, BmsParams};
 use crate::flag;
@@ -79,15 +77,7 @@ fn read_inputs(u: &plant_core::FixedInputs<'_, { input::COUNT }>) -> BmsInputs {
 }
 
 impl Component for BmsComponent {
-    fn kind(&self) -> &'static str {
-        Self::KIND
-    }
-    fn input_ports(&self) -> Vec<InputPort> {
-        ports::input_ports()
-    }
-    fn output_ports(&self) -> Vec<OutputPort> {
-        ports::output_ports()
-    }
+    plant_core::component_basics!();
     fn outputs(&self, _ctx: &StepCtx, u: Inputs<'_>, y: Outputs<'_>) {
         let u = u.fixed::<{ input::COUNT }>();
         let mut y = y.fixed::<{ output::COUNT }>();
@@ -115,9 +105,6 @@ impl Component for BmsComponent {
         );
         self.bms
             .update_with_limits(ctx.dt, &read_inputs(&u), Some(limits));
-    }
-    fn clone_box(&self) -> Box<dyn Component> {
-        Box::new(self.clone())
     }
 }
 

@@ -2,9 +2,7 @@
 //! reads the ports into [`EcmInputs`] and writes the [`Ecm::decide`] decision back (the model
 //! is [`Ecm`]).
 
-use plant_core::{
-    BuildCtx, Component, InputPort, Inputs, OutputPort, Outputs, ParamError, StepCtx,
-};
+use plant_core::{BuildCtx, Component, Inputs, Outputs, ParamError, StepCtx};
 
 use super::{Ecm, EcmInputs};
 use crate::flag;
@@ -58,15 +56,7 @@ impl EcmComponent {
 }
 
 impl Component for EcmComponent {
-    fn kind(&self) -> &'static str {
-        Self::KIND
-    }
-    fn input_ports(&self) -> Vec<InputPort> {
-        ports::input_ports()
-    }
-    fn output_ports(&self) -> Vec<OutputPort> {
-        ports::output_ports()
-    }
+    plant_core::component_basics!();
     fn outputs(&self, _ctx: &StepCtx, u: Inputs<'_>, y: Outputs<'_>) {
         let u = u.fixed::<{ input::COUNT }>();
         let mut y = y.fixed::<{ output::COUNT }>();
@@ -77,9 +67,6 @@ impl Component for EcmComponent {
     fn update(&mut self, ctx: &StepCtx, u: Inputs<'_>) {
         let u = u.fixed::<{ input::COUNT }>();
         self.ecm.update(ctx.dt, &read_inputs(&u));
-    }
-    fn clone_box(&self) -> Box<dyn Component> {
-        Box::new(self.clone())
     }
 }
 

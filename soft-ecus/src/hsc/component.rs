@@ -3,9 +3,7 @@
 //! commits the decided [`HscState`] through the `state_code` output (the model is [`Hsc`]).
 
 use plant_core::codes::HscMode;
-use plant_core::{
-    BuildCtx, Component, InputPort, Inputs, OutputPort, Outputs, ParamError, StepCtx,
-};
+use plant_core::{BuildCtx, Component, Inputs, Outputs, ParamError, StepCtx};
 
 use super::{Hsc, HscInputs, HscParams, HscState};
 use crate::flag;
@@ -128,15 +126,7 @@ fn decode_state(code: f64) -> HscState {
 }
 
 impl Component for HscComponent {
-    fn kind(&self) -> &'static str {
-        Self::KIND
-    }
-    fn input_ports(&self) -> Vec<InputPort> {
-        ports::input_ports()
-    }
-    fn output_ports(&self) -> Vec<OutputPort> {
-        ports::output_ports()
-    }
+    plant_core::component_basics!();
     fn outputs(&self, _ctx: &StepCtx, u: Inputs<'_>, y: Outputs<'_>) {
         let u = u.fixed::<{ input::COUNT }>();
         let mut y = y.fixed::<{ output::COUNT }>();
@@ -160,9 +150,6 @@ impl Component for HscComponent {
         // The decision of this step is in the outputs: commit it without deciding again.
         self.hsc
             .set_state(decode_state(y[output::state_code.index()]));
-    }
-    fn clone_box(&self) -> Box<dyn Component> {
-        Box::new(self.clone())
     }
 }
 

@@ -2,9 +2,7 @@
 //! reads the ports into [`McuInputs`] and writes [`McuOutput`](super::McuOutput) back (the
 //! model is [`Mcu`]).
 
-use plant_core::{
-    BuildCtx, Component, InputPort, Inputs, OutputPort, Outputs, ParamError, StepCtx,
-};
+use plant_core::{BuildCtx, Component, Inputs, Outputs, ParamError, StepCtx};
 
 use super::{Mcu, McuInputs};
 use crate::flag;
@@ -65,15 +63,7 @@ fn read(u: &plant_core::FixedInputs<'_, { input::COUNT }>) -> McuInputs {
 }
 
 impl Component for McuComponent {
-    fn kind(&self) -> &'static str {
-        Self::KIND
-    }
-    fn input_ports(&self) -> Vec<InputPort> {
-        ports::input_ports()
-    }
-    fn output_ports(&self) -> Vec<OutputPort> {
-        ports::output_ports()
-    }
+    plant_core::component_basics!();
     fn outputs(&self, ctx: &StepCtx, u: Inputs<'_>, y: Outputs<'_>) {
         let u = u.fixed::<{ input::COUNT }>();
         let mut y = y.fixed::<{ output::COUNT }>();
@@ -101,9 +91,6 @@ impl Component for McuComponent {
         // The step's command is an output already: latch the faults and keep the command
         // (the start of the next ramp) without evaluating the torque curves again.
         self.mcu.commit(&read(&u), y[output::torque_cmd.index()]);
-    }
-    fn clone_box(&self) -> Box<dyn Component> {
-        Box::new(self.clone())
     }
 }
 

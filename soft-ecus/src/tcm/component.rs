@@ -2,9 +2,7 @@
 //! [`Tcm::decide`] that outputs the whole decided [`TcmState`] and commits it (the model is
 //! [`Tcm`]).
 
-use plant_core::{
-    BuildCtx, Component, FixedInputs, InputPort, Inputs, OutputPort, Outputs, ParamError, StepCtx,
-};
+use plant_core::{BuildCtx, Component, FixedInputs, Inputs, Outputs, ParamError, StepCtx};
 
 use super::{Tcm, TcmInputs, TcmState};
 use crate::flag;
@@ -71,15 +69,7 @@ impl TcmComponent {
 }
 
 impl Component for TcmComponent {
-    fn kind(&self) -> &'static str {
-        Self::KIND
-    }
-    fn input_ports(&self) -> Vec<InputPort> {
-        ports::input_ports()
-    }
-    fn output_ports(&self) -> Vec<OutputPort> {
-        ports::output_ports()
-    }
+    plant_core::component_basics!();
     fn outputs(&self, ctx: &StepCtx, u: Inputs<'_>, y: Outputs<'_>) {
         let u = u.fixed::<{ input::COUNT }>();
         let mut y = y.fixed::<{ output::COUNT }>();
@@ -107,9 +97,6 @@ impl Component for TcmComponent {
             time_in_gear: y[output::time_in_gear.index()],
             locked: y[output::tc_lockup.index()] > 0.5,
         });
-    }
-    fn clone_box(&self) -> Box<dyn Component> {
-        Box::new(self.clone())
     }
 }
 

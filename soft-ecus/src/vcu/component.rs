@@ -3,9 +3,7 @@
 //! [`VcuOutput`](super::VcuOutput) back (the model is [`Vcu`]).
 
 use plant_core::codes::BmsState;
-use plant_core::{
-    BuildCtx, Component, InputPort, Inputs, OutputPort, Outputs, ParamError, StepCtx,
-};
+use plant_core::{BuildCtx, Component, Inputs, Outputs, ParamError, StepCtx};
 
 use super::{Vcu, VcuInputs, VcuParams};
 
@@ -56,15 +54,7 @@ impl VcuComponent {
 }
 
 impl Component for VcuComponent {
-    fn kind(&self) -> &'static str {
-        Self::KIND
-    }
-    fn input_ports(&self) -> Vec<InputPort> {
-        ports::input_ports()
-    }
-    fn output_ports(&self) -> Vec<OutputPort> {
-        ports::output_ports()
-    }
+    plant_core::component_basics!();
     fn outputs(&self, _ctx: &StepCtx, u: Inputs<'_>, y: Outputs<'_>) {
         let u = u.fixed::<{ input::COUNT }>();
         let mut y = y.fixed::<{ output::COUNT }>();
@@ -85,9 +75,6 @@ impl Component for VcuComponent {
     fn update(&mut self, _ctx: &StepCtx, _u: Inputs<'_>) {}
     fn stateless(&self) -> bool {
         true
-    }
-    fn clone_box(&self) -> Box<dyn Component> {
-        Box::new(self.clone())
     }
 }
 
