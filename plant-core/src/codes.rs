@@ -11,11 +11,19 @@ use std::str::FromStr;
 
 use serde::{Deserialize, Serialize};
 
-/// The integer a bus value stands for, if it lies within 0.5 of it.
+/// The integer a bus value stands for, if it lies within 0.5 of it. Truncation and two
+/// neighbours instead of `f64::round`, which is a library call on the baseline x86-64 target
+/// (no SSE4.1), and this runs several times per step (the bus junction inside the pack's
+/// algebraic loop).
 #[inline]
 fn nearest_code(v: f64) -> Option<i64> {
-    let k = v.round();
-    ((v - k).abs() < 0.5).then_some(k as i64)
+    if !v.is_finite() {
+        return None;
+    }
+    let t = v as i64;
+    [t, t.wrapping_add(1), t.wrapping_sub(1)]
+        .into_iter()
+        .find(|&k| (v - k as f64).abs() < 0.5)
 }
 
 /// An unknown name, with the names accepted.
@@ -186,6 +194,12 @@ mod tests {
             assert_eq!(BmsFault::from_code(f.code()), Some(f));
         }
         assert_eq!(BmsState::Closed.code(), 2.0);
+        for (v, k) in [(1.6, Some(2)), (2.4, Some(2)), (-0.4, Some(0)), (-0.6, Some(-1))] {
+            assert_eq!(nearest_code(v), k, "{v}");
+        }
+        for v in [1.5, 2.5, -0.5, f64::NAN, f64::INFINITY, 1e300] {
+            assert_eq!(nearest_code(v), None, "{v}");
+        }
         assert_eq!(HscMode::EngineOnly.code(), 3.0);
         assert_eq!(BmsFault::ShutdownRequest.code(), 9.0);
     }
