@@ -194,7 +194,12 @@ mod tests {
             assert_eq!(BmsFault::from_code(f.code()), Some(f));
         }
         assert_eq!(BmsState::Closed.code(), 2.0);
-        for (v, k) in [(1.6, Some(2)), (2.4, Some(2)), (-0.4, Some(0)), (-0.6, Some(-1))] {
+        for (v, k) in [
+            (1.6, Some(2)),
+            (2.4, Some(2)),
+            (-0.4, Some(0)),
+            (-0.6, Some(-1)),
+        ] {
             assert_eq!(nearest_code(v), k, "{v}");
         }
         for v in [1.5, 2.5, -0.5, f64::NAN, f64::INFINITY, 1e300] {
