@@ -182,6 +182,21 @@ mod tests {
         .expect("params")
     }
 
+    /// 100 rad/s on a closed 360 V bus, machine limits +-250 Nm, no battery limit.
+    pub(crate) fn at_speed() -> VcuInputs {
+        VcuInputs {
+            accel_pedal_pct: 0.0,
+            brake_pedal_pct: 0.0,
+            motor_speed_rad_s: 100.0,
+            motor_torque_max_nm: 250.0,
+            motor_torque_min_nm: -250.0,
+            discharge_limit_a: 1e4,
+            charge_limit_a: 1e4,
+            bus_voltage_prev_v: 360.0,
+            closed: true,
+        }
+    }
+
     #[test]
     fn drive_regen_and_friction() {
         let v = vcu();
@@ -189,52 +204,29 @@ mod tests {
         let o = v.decide(&VcuInputs {
             accel_pedal_pct: 50.0,
             brake_pedal_pct: 0.0,
-            motor_speed_rad_s: 100.0,
-            motor_torque_max_nm: 250.0,
-            motor_torque_min_nm: -250.0,
-            discharge_limit_a: 1e4,
-            charge_limit_a: 1e4,
-            bus_voltage_prev_v: 360.0,
-            closed: true,
+            ..at_speed()
         });
         assert!((o.motor_torque_cmd - 125.0).abs() < 1e-12 && o.brake_torque == 0.0);
         // Battery discharge limit as torque: 100 A * 360 V / 100 rad/s = 360 Nm > 250: machine.
         let o = v.decide(&VcuInputs {
             accel_pedal_pct: 100.0,
             brake_pedal_pct: 0.0,
-            motor_speed_rad_s: 100.0,
-            motor_torque_max_nm: 250.0,
-            motor_torque_min_nm: -250.0,
             discharge_limit_a: 50.0,
-            charge_limit_a: 1e4,
-            bus_voltage_prev_v: 360.0,
-            closed: true,
+            ..at_speed()
         });
         assert!((o.motor_torque_cmd - 180.0).abs() < 1e-9);
         // Light braking: all regenerative.
         let o = v.decide(&VcuInputs {
             accel_pedal_pct: 0.0,
             brake_pedal_pct: 10.0,
-            motor_speed_rad_s: 100.0,
-            motor_torque_max_nm: 250.0,
-            motor_torque_min_nm: -250.0,
-            discharge_limit_a: 1e4,
-            charge_limit_a: 1e4,
-            bus_voltage_prev_v: 360.0,
-            closed: true,
+            ..at_speed()
         });
         assert!((o.motor_torque_cmd + 40.0).abs() < 1e-9 && o.brake_torque.abs() < 1e-9);
         // Hard braking: machine at its limit, friction for the rest.
         let o = v.decide(&VcuInputs {
             accel_pedal_pct: 0.0,
             brake_pedal_pct: 100.0,
-            motor_speed_rad_s: 100.0,
-            motor_torque_max_nm: 250.0,
-            motor_torque_min_nm: -250.0,
-            discharge_limit_a: 1e4,
-            charge_limit_a: 1e4,
-            bus_voltage_prev_v: 360.0,
-            closed: true,
+            ..at_speed()
         });
         assert!(
             (o.motor_torque_cmd + 250.0).abs() < 1e-9 && (o.brake_torque - 1500.0).abs() < 1e-9

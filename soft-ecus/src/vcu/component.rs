@@ -159,13 +159,7 @@ mod tests {
         let o = plain.decide(&VcuInputs {
             accel_pedal_pct: 80.0,
             brake_pedal_pct: 10.0,
-            motor_speed_rad_s: 100.0,
-            motor_torque_max_nm: 250.0,
-            motor_torque_min_nm: -250.0,
-            discharge_limit_a: 1e4,
-            charge_limit_a: 1e4,
-            bus_voltage_prev_v: 360.0,
-            closed: true,
+            ..crate::vcu::tests::at_speed()
         });
         assert_eq!(y, [o.motor_torque_cmd, o.brake_torque]);
     }
