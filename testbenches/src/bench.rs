@@ -546,10 +546,10 @@ fn name_params_file(e: BenchError, component: &str, params: Option<&str>) -> Ben
                 message,
             }),
             Some(p),
-        ) if id == component && file.is_empty() => BenchError::Assembly(AssemblyError::Param {
+        ) if id == component && file.is_none() => BenchError::Assembly(AssemblyError::Param {
             id,
             kind,
-            file: format!(" in {p}"),
+            file: Some(p.to_string()),
             path,
             message,
         }),

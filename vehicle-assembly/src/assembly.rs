@@ -218,11 +218,7 @@ impl Assembly {
             let comp = (kind.build)(&ctx, &params).map_err(|e| AssemblyError::Param {
                 id: spec.id.clone(),
                 kind: spec.kind.clone(),
-                file: if file.is_empty() {
-                    String::new()
-                } else {
-                    format!(" in {file}")
-                },
+                file: (!file.is_empty()).then(|| file.clone()),
                 path: if e.path.is_empty() {
                     "(top level)".into()
                 } else {

@@ -18,6 +18,13 @@ fn text(message: &str) -> String {
 // Names from the topology (ids, kinds, ports, signals) are the user's text: every message
 // shows them clipped ([`clip`]), so that it stays one short line whatever the file held.
 
+/// `" in <file>"` for a parameter error from a file, else nothing.
+fn in_file(file: &Option<String>) -> String {
+    file.as_deref()
+        .map(|f| format!(" in {}", clip_to(f, MAX_PATH)))
+        .unwrap_or_default()
+}
+
 /// Why a topology cannot be assembled or run.
 #[derive(Debug, Clone, Error, PartialEq)]
 pub enum AssemblyError {
@@ -58,14 +65,14 @@ pub enum AssemblyError {
         message: String,
     },
     /// A parameter is missing, malformed or out of range.
-    #[error("component \"{i}\" ({kind}){f}: parameter {p}: {m}", i = clip(.id), f = clip_to(.file, MAX_PATH), p = clip_to(.path, MAX_PATH), m = text(.message))]
+    #[error("component \"{i}\" ({kind}){f}: parameter {p}: {m}", i = clip(.id), f = in_file(.file), p = clip_to(.path, MAX_PATH), m = text(.message))]
     Param {
         /// Component id.
         id: String,
         /// Its kind.
         kind: String,
-        /// `" in <file>"` or empty.
-        file: String,
+        /// The parameter file the value came from, when it came from one.
+        file: Option<String>,
         /// JSON path of the field.
         path: String,
         /// What is wrong.

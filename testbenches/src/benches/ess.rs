@@ -41,7 +41,7 @@ fn param_error(kind: &str, path: String, message: String) -> BenchError {
     BenchError::Assembly(AssemblyError::Param {
         id: DEF.component.into(),
         kind: kind.into(),
-        file: String::new(),
+        file: None,
         path,
         message,
     })
