@@ -73,6 +73,14 @@ pub enum BenchError {
         /// The shipped vehicles.
         known: String,
     },
+    /// A supervisory mode that is not one of the forceable ones.
+    #[error("unknown mode \"{name}\"; modes: {known}")]
+    UnknownMode {
+        /// The name given (clipped).
+        name: String,
+        /// The modes a run takes.
+        known: String,
+    },
     /// A shipped topology a bench names is not in the binary (a build error).
     #[error("shipped topology {0} is missing")]
     MissingTopology(String),

@@ -19,15 +19,13 @@ use crate::source::LogSource;
 
 /// Parses `--mode`: one of [`HscMode::CLI_NAMES`] (`engine_only` also reads). `cd` is the
 /// reference strategy, which forces nothing.
-pub fn parse_mode(s: &str) -> Result<HscMode, String> {
+pub fn parse_mode(s: &str) -> Result<HscMode, BenchError> {
     s.parse::<HscMode>()
         .ok()
         .filter(|m| HscMode::FORCEABLE.contains(m))
-        .ok_or_else(|| {
-            format!(
-                "unknown mode \"{s}\"; modes: {}",
-                HscMode::CLI_NAMES.join(", ")
-            )
+        .ok_or_else(|| BenchError::UnknownMode {
+            name: plant_core::text::clip(s),
+            known: HscMode::CLI_NAMES.join(", "),
         })
 }
 

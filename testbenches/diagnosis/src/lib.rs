@@ -1500,22 +1500,26 @@ pub struct CalibrateSpec {
 
 impl CalibrateSpec {
     /// Parses `ID.PATH` or `ID.PATH=LO..HI`.
-    pub fn parse(text: &str) -> Result<CalibrateSpec, String> {
+    pub fn parse(text: &str) -> Result<CalibrateSpec, DiagnosisError> {
+        let bad = |message: String| DiagnosisError::Param {
+            param: text.into(),
+            message,
+        };
         let (lhs, bounds) = match text.split_once('=') {
             Some((l, r)) => {
                 let (a, b) = r
                     .split_once("..")
-                    .ok_or_else(|| format!("--param {text}: bounds must read LO..HI"))?;
+                    .ok_or_else(|| bad("bounds must read LO..HI".into()))?;
                 let lo: f64 = a
                     .trim()
                     .parse()
-                    .map_err(|_| format!("--param {text}: \"{a}\" is not a number"))?;
+                    .map_err(|_| bad(format!("\"{a}\" is not a number")))?;
                 let hi: f64 = b
                     .trim()
                     .parse()
-                    .map_err(|_| format!("--param {text}: \"{b}\" is not a number"))?;
+                    .map_err(|_| bad(format!("\"{b}\" is not a number")))?;
                 if !(lo.is_finite() && hi.is_finite() && lo < hi) {
-                    return Err(format!("--param {text}: need finite bounds with LO < HI"));
+                    return Err(bad("need finite bounds with LO < HI".into()));
                 }
                 (l, Some((lo, hi)))
             }
@@ -1523,7 +1527,7 @@ impl CalibrateSpec {
         };
         let (id, path) = lhs
             .split_once('.')
-            .ok_or_else(|| format!("--param {text}: expected ID.PARAM"))?;
+            .ok_or_else(|| bad("expected ID.PARAM".into()))?;
         Ok(CalibrateSpec {
             id: id.trim().into(),
             path: path.trim().into(),

@@ -969,7 +969,7 @@ fn calibrate_cmd(a: CalibrateArgs) -> Result<()> {
     let specs: Vec<plant_diagnosis::CalibrateSpec> = a
         .fit
         .iter()
-        .map(|p| plant_diagnosis::CalibrateSpec::parse(p).map_err(|e| anyhow!(e)))
+        .map(|p| Ok(plant_diagnosis::CalibrateSpec::parse(p)?))
         .collect::<Result<_>>()?;
     let c = plant_diagnosis::calibrate(
         def,
