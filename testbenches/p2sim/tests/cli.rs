@@ -388,3 +388,82 @@ fn run_json() {
     assert!(number(&v, "/soc_end_pct") < number(&v, "/soc_start_pct"));
     assert!(number(&v, "/electric_energy_wh_per_km") > 0.0);
 }
+
+/// The crate graph of docs/ARCHITECTURE.md: only the binary has clap, indicatif and anyhow;
+/// a component crate depends on no assembly, and on no other component crate except the soft
+/// ECUs on the engine and e-machine models; plant-ess has nalgebra and levenberg-marquardt
+/// only behind its `identify` feature.
+#[test]
+fn the_crates_keep_the_architecture() {
+    fn dependencies(manifest: &str) -> Vec<(String, String)> {
+        let text = std::fs::read_to_string(repo().join(manifest)).expect("manifest");
+        let mut deps = Vec::new();
+        let mut in_deps = false;
+        for line in text.lines() {
+            let line = line.trim();
+            if line.starts_with('[') {
+                in_deps = line == "[dependencies]";
+                continue;
+            }
+            if in_deps && !line.is_empty() && !line.starts_with('#') {
+                let name = line.split(['.', ' ', '=']).next().unwrap_or("").to_string();
+                deps.push((name, line.to_string()));
+            }
+        }
+        deps
+    }
+    let libraries = [
+        "plant-core/Cargo.toml",
+        "engine/Cargo.toml",
+        "emachine/Cargo.toml",
+        "ess/Cargo.toml",
+        "drivetrain/Cargo.toml",
+        "soft-ecus/Cargo.toml",
+        "driver/Cargo.toml",
+        "vehicle-assembly/Cargo.toml",
+        "cycles/Cargo.toml",
+        "data/Cargo.toml",
+        "testbenches/Cargo.toml",
+        "testbenches/diagnosis/Cargo.toml",
+        "testbenches/report/Cargo.toml",
+        "testbenches/synth/Cargo.toml",
+    ];
+    for m in libraries {
+        for (name, _) in dependencies(m) {
+            assert!(
+                ![
+                    "clap",
+                    "clap_complete",
+                    "clap_mangen",
+                    "indicatif",
+                    "anyhow"
+                ]
+                .contains(&name.as_str()),
+                "{m} depends on {name}"
+            );
+        }
+    }
+    let components = [
+        ("engine/Cargo.toml", &[][..]),
+        ("emachine/Cargo.toml", &[][..]),
+        ("ess/Cargo.toml", &[][..]),
+        ("drivetrain/Cargo.toml", &[][..]),
+        ("driver/Cargo.toml", &[][..]),
+        (
+            "soft-ecus/Cargo.toml",
+            &["plant-engine", "plant-emachine"][..],
+        ),
+    ];
+    for (m, allowed) in components {
+        for (name, _) in dependencies(m) {
+            if name.starts_with("plant-") && name != "plant-core" {
+                assert!(allowed.contains(&name.as_str()), "{m} depends on {name}");
+            }
+        }
+    }
+    for (name, line) in dependencies("ess/Cargo.toml") {
+        if name == "nalgebra" || name == "levenberg-marquardt" {
+            assert!(line.contains("optional = true"), "ess: {line}");
+        }
+    }
+}
