@@ -49,7 +49,7 @@ pub struct CurveParams {
     pub continuous_torque_generating: Table1D,
     /// DC voltage at and above which the curves hold, V.
     pub curve_reference_dc_voltage_V: f64,
-    /// Derating temperatures.
+    /// The winding temperatures between which the curves derate from peak to continuous.
     pub thermal: DerateParams,
 }
 

@@ -17,7 +17,9 @@ use serde::{Deserialize, Serialize};
 /// algebraic loop).
 #[inline]
 fn nearest_code(v: f64) -> Option<i64> {
-    if !v.is_finite() {
+    // Beyond 2^52 the neighbours of an f64 are integers apart: no code lies there, and the
+    // cast would saturate.
+    if v.is_nan() || v.abs() >= 4.5e15 {
         return None;
     }
     let t = v as i64;
@@ -202,7 +204,15 @@ mod tests {
         ] {
             assert_eq!(nearest_code(v), k, "{v}");
         }
-        for v in [1.5, 2.5, -0.5, f64::NAN, f64::INFINITY, 1e300] {
+        for v in [
+            1.5,
+            2.5,
+            -0.5,
+            f64::NAN,
+            f64::INFINITY,
+            1e300,
+            9.223_372_036_854_776e18,
+        ] {
             assert_eq!(nearest_code(v), None, "{v}");
         }
         assert_eq!(HscMode::EngineOnly.code(), 3.0);

@@ -85,10 +85,12 @@ pub enum BenchError {
     #[error("shipped topology {0} is missing")]
     MissingTopology(String),
     /// The topology lacks the component the job needs.
-    #[error("{context}topology {topology} has no {what}{known}")]
+    #[error("{context}{owner} {topology} has no {what}{known}")]
     MissingComponent {
         /// What asked for it (`--mode: `), or empty.
         context: String,
+        /// `vehicle` for a closed-loop run, else `topology`.
+        owner: &'static str,
         /// Topology name.
         topology: String,
         /// The component: `component "ess"`, `supervisory controller`, `battery`.
@@ -239,6 +241,7 @@ impl BenchDef {
                 topo.component_mut(self.component)
                     .ok_or_else(|| BenchError::MissingComponent {
                         context: String::new(),
+                        owner: "topology",
                         topology: topo_name.clone(),
                         what: format!("component \"{}\"", self.component),
                         known: String::new(),
@@ -282,6 +285,7 @@ pub fn inline_params<'a>(topo: &'a mut Topology, id: &str) -> Result<&'a mut Val
         .component_mut(id)
         .ok_or_else(|| BenchError::MissingComponent {
             context: String::new(),
+            owner: "topology",
             topology: name,
             what: format!("component \"{id}\""),
             known: format!("; components: {ids}"),

@@ -36,12 +36,12 @@ pub const TOPOLOGIES: &[(&str, &str)] = &[
         include_str!("../topologies/vehicle_bench.json"),
     ),
     (
-        "topologies/vehicle_mixed_bench.json",
-        include_str!("../topologies/vehicle_mixed_bench.json"),
+        "topologies/patches/vehicle_mixed.json",
+        include_str!("../topologies/patches/vehicle_mixed.json"),
     ),
     (
-        "topologies/vehicle_pedals_bench.json",
-        include_str!("../topologies/vehicle_pedals_bench.json"),
+        "topologies/patches/vehicle_pedals.json",
+        include_str!("../topologies/patches/vehicle_pedals.json"),
     ),
     (
         "topologies/patches/vehicle_pedal_feedforward.json",

@@ -122,6 +122,7 @@ pub fn component_of_kind(topo: &Topology, kind: &str) -> Option<String> {
 fn missing(context: &str, topo: &Topology, what: &str) -> BenchError {
     BenchError::MissingComponent {
         context: context.into(),
+        owner: "vehicle",
         topology: topo.name.clone(),
         what: what.into(),
         known: String::new(),

@@ -768,10 +768,14 @@ impl Assembly {
 
     /// Runs `n` steps, calling `observe` after each evaluation (before the commit): the
     /// moment the log row of that step is taken (SPEC section 2, log timing).
-    /// [`run_observed`](Self::run_observed) without a recorder; stops early at a
-    /// non-finite value on the bus.
-    pub fn run_steps(&mut self, n: u64, mut observe: impl FnMut(&Assembly)) {
-        let _ = self.run_observed::<crate::run::NoSink>(n, None, |s| observe(s.asm));
+    /// [`run_observed`](Self::run_observed) without a recorder: `n` steps, or fewer and the
+    /// error at the first non-finite value on the bus.
+    pub fn run_steps(
+        &mut self,
+        n: u64,
+        mut observe: impl FnMut(&Assembly),
+    ) -> Result<u64, crate::run::NonFinite> {
+        self.run_observed::<crate::run::NoSink>(n, None, |s| observe(s.asm))
     }
 }
 

@@ -214,7 +214,7 @@ impl TopologyBuilder {
         self
     }
 
-    /// The topology.
+    /// The topology assembled so far, the same structure a JSON file gives.
     pub fn build(self) -> Topology {
         self.topo
     }

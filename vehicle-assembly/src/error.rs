@@ -173,7 +173,7 @@ pub enum AssemblyError {
         steps: String,
         /// The step, s.
         dt: String,
-        /// The limit.
+        /// The largest number of steps a job may take.
         limit: u64,
         /// What sets the duration.
         cause: String,
@@ -233,7 +233,7 @@ pub enum TopologyError {
     TooDeep {
         /// The overlay whose base is one too many.
         file: String,
-        /// The limit.
+        /// The deepest `$base` chain accepted.
         depth: usize,
     },
     /// A patch entry does not apply to its base.

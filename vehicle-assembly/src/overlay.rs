@@ -339,8 +339,9 @@ impl Overlay {
 
     /// Whether `topo` already carries this patch: every removed component, connection, log
     /// binding and record entry is absent, every added one is present (by its id, input or
-    /// signal), and every in-place change holds. A patch of names and descriptions only
-    /// counts as applied.
+    /// signal), and every in-place change (also of the name, description and time step)
+    /// holds. A component patch with `params_merge` never counts as applied (the merge cannot
+    /// be compared).
     pub fn is_applied(&self, topo: &Topology) -> bool {
         let has_input = |to: &str| topo.inputs.iter().any(|b| b.to == to);
         let has_conn = |to: &str| topo.connections.iter().any(|c| c.to == to);
@@ -388,7 +389,13 @@ impl Overlay {
                 .iter()
                 .any(|r| r.signal == *sig && p.from.as_ref().is_none_or(|f| *f == r.from))
         });
-        removed && added && components && connections && inputs && record
+        let top = self.name.as_ref().is_none_or(|n| *n == topo.name)
+            && self
+                .description
+                .as_ref()
+                .is_none_or(|d| *d == topo.description)
+            && self.time_step_s.is_none_or(|dt| dt == topo.time_step_s);
+        top && removed && added && components && connections && inputs && record
     }
 
     /// Applies the patch, or, when `topo` already carries it ([`Overlay::is_applied`]), puts

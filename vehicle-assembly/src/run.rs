@@ -70,14 +70,7 @@ impl<S: RowSink> Recorder<S> {
 
     /// Writes the row of the present step when it is due (after an evaluation).
     pub fn observe(&mut self, asm: &Assembly) {
-        if asm.steps() % self.every == 0 {
-            self.observe_now(asm);
-        }
-    }
-
-    /// Writes the row of the present step whatever the decimation (the last step of a run).
-    pub fn observe_now(&mut self, asm: &Assembly) {
-        if self.error.is_some() {
+        if asm.steps() % self.every != 0 || self.error.is_some() {
             return;
         }
         for (k, (slot, conv)) in self.columns.iter().enumerate() {

@@ -188,7 +188,7 @@ fn a_stateless_component_is_left_out_of_the_commit() {
     let mut v = loop_topology();
     v["components"][0]["params"]["declare_stateless"] = json!(true);
     let mut a = build(v).unwrap();
-    a.run_steps(10, |_| {});
+    a.run_steps(10, |_| {}).expect("finite");
     a.evaluate();
     // the update that would integrate the charge never ran; the loop still solves
     assert_eq!(a.value(a.output_slot("bat.charge").unwrap()), 0.0);
@@ -213,7 +213,7 @@ fn a_delay_breaks_the_loop() {
 #[test]
 fn state_integrates_with_the_step() {
     let mut a = build(loop_topology()).unwrap();
-    a.run_steps(100, |_| {});
+    a.run_steps(100, |_| {}).expect("finite");
     a.evaluate();
     let q = a.value(a.output_slot("bat.charge").unwrap());
     let i = a.value(a.output_slot("load.current").unwrap());
@@ -362,7 +362,7 @@ fn external_inputs_are_sampled_and_missing_signals_reported() {
         &BuildOptions::default(),
     )
     .unwrap();
-    a.run_steps(50, |_| {});
+    a.run_steps(50, |_| {}).expect("finite");
     a.evaluate();
     // t = 0.5 s -> 5 kW extra
     let i = a.value(a.output_slot("load.current").unwrap());

@@ -12,7 +12,7 @@ use plant_testbenches::run::Progress;
 /// An indicatif bar behind the libraries' [`Progress`] reports.
 pub struct Bar {
     bar: ProgressBar,
-    started: Instant,
+    started: std::sync::Mutex<Instant>,
     delay: Duration,
     shown: std::sync::atomic::AtomicBool,
 }
@@ -35,7 +35,7 @@ impl Bar {
         bar.set_message(message);
         Some(Arc::new(Bar {
             bar,
-            started: Instant::now(),
+            started: Instant::now().into(),
             delay,
             shown: false.into(),
         }))
@@ -45,7 +45,12 @@ impl Bar {
 impl Bar {
     fn show_when_due(&self) {
         use std::sync::atomic::Ordering;
-        if !self.shown.load(Ordering::Relaxed) && self.started.elapsed() >= self.delay {
+        let due = self
+            .started
+            .lock()
+            .map(|t| t.elapsed() >= self.delay)
+            .unwrap_or(true);
+        if !self.shown.load(Ordering::Relaxed) && due {
             self.shown.store(true, Ordering::Relaxed);
             self.bar.set_draw_target(ProgressDrawTarget::stderr());
         }
@@ -54,6 +59,10 @@ impl Bar {
 
 impl Progress for Bar {
     fn start(&self, total: u64) {
+        // The delay counts from the start of the job's loop, not from the set-up before it.
+        if let Ok(mut t) = self.started.lock() {
+            *t = Instant::now();
+        }
         self.bar.set_length(total);
         self.show_when_due();
     }

@@ -1,8 +1,9 @@
 //! The `vehicle`, `vehicle_mixed` and `vehicle_pedals` benches: the `wsu_p2` vehicle
 //! (`topologies/vehicle_bench.json`, an overlay of `topologies/wsu_p2.json` that also records
-//! the friction brake torque) driven by a measured log. The variants are overlays of it
-//! (`vehicle_mixed_bench.json`, `vehicle_pedals_bench.json`) and the driver on logged pedals
-//! is the patch `topologies/patches/vehicle_pedal_feedforward.json`.
+//! the friction brake torque) driven by a measured log. The variants are shipped patches that
+//! the benches apply to it, or to a `--topology` of the user (`topologies/patches/
+//! vehicle_mixed.json`, `vehicle_pedals.json`), and so is the driver on logged pedals
+//! (`vehicle_pedal_feedforward.json`).
 //!
 //! - The PI driver follows the logged `vehicle_speed` (`speed_ref` linear, `accel_ref` the
 //!   slope of the row segment, as `wsu_p2` does with a cycle); `road_grade`, `ambient_temp`
@@ -29,14 +30,13 @@
 //!   has no `--mode` option.
 //! - `vehicle_mixed` (requires `motor_torque_cmd`): the MCU's torque request is the logged
 //!   `motor_torque_cmd` (linear) instead of the HSC's command (the `hsc.motor_torque_cmd ->
-//!   mcu.torque_request` connection is removed, `topologies/vehicle_mixed_bench.json`); the
-//!   HSC still decides the engine and the friction brakes. This separates the electric path (MCU limits, machine, pack) from the
-//!   supervisory strategy.
+//!   mcu.torque_request` connection is removed, `patches/vehicle_mixed.json`); the HSC still
+//!   decides the engine and the friction brakes. This separates the electric path (MCU
+//!   limits, machine, pack) from the supervisory strategy.
 //! - `vehicle_pedals` (requires `accel_pedal`, `brake_pedal`): no driver; the logged pedals
 //!   feed every input the driver fed (HSC, ECM; the TCM with its delay of one step,
-//!   `topologies/vehicle_pedals_bench.json`), so the vehicle runs open loop and its speed is
-//!   compared. On a log of this model it reproduces
-//!   the log exactly; it separates the driver's share of the `vehicle` residuals from the
+//!   `patches/vehicle_pedals.json`), so the vehicle runs open loop and its speed is
+//!   compared. On a log of this model it reproduces the log exactly; it separates the driver's share of the `vehicle` residuals from the
 //!   plant's and the HSC's. On a measured log the speed drifts with any error of the road load
 //!   or the torques (no feedback), which is what it shows.
 //! - The HSC's decisions (engine start on `P_dem` above 45 kW or on a motor torque short of the
@@ -90,7 +90,7 @@ pub const DEF: BenchDef = BenchDef {
 pub const MIXED: BenchDef = BenchDef {
     name: "vehicle_mixed",
     summary: "closed-loop wsu_p2 with the logged motor torque command into the MCU: pack current, SOC, fuel, distance",
-    topology: "topologies/vehicle_mixed_bench.json",
+    topology: "topologies/vehicle_bench.json",
     component: "chassis",
     required: &["vehicle_speed", "motor_torque_cmd"],
     compared: &[
@@ -111,7 +111,7 @@ pub const MIXED: BenchDef = BenchDef {
 pub const PEDALS: BenchDef = BenchDef {
     name: "vehicle_pedals",
     summary: "wsu_p2 driven open loop by the logged pedals (no driver): speed, distance, SOC, fuel, pack current",
-    topology: "topologies/vehicle_pedals_bench.json",
+    topology: "topologies/vehicle_bench.json",
     component: "chassis",
     required: &["accel_pedal", "brake_pedal"],
     compared: &[
@@ -149,6 +149,7 @@ fn prepare(topo: &mut Topology, log: &Log) -> Result<(), BenchError> {
 
 fn prepare_mixed(topo: &mut Topology, log: &Log) -> Result<(), BenchError> {
     prepare_common(MIXED.name, topo, log)?;
+    crate::builtin::apply_patch(topo, "vehicle_mixed")?;
     pedal_feedforward(topo, log)
 }
 
@@ -190,7 +191,18 @@ fn median_interval(time: &[f64]) -> f64 {
 }
 
 fn prepare_pedals(topo: &mut Topology, log: &Log) -> Result<(), BenchError> {
-    prepare_common(PEDALS.name, topo, log)
+    prepare_common(PEDALS.name, topo, log)?;
+    let name = "vehicle_pedals";
+    let mut patch = crate::builtin::patch(name)?;
+    // The patch's delays of one step are one step of this topology.
+    for b in patch.add_inputs.iter_mut().filter(|b| b.delay_s > 0.0) {
+        b.delay_s = topo.time_step_s;
+    }
+    let file = format!("topologies/patches/{name}.json");
+    patch
+        .apply_again(topo, &file)
+        .map_err(|message| plant_vehicle_assembly::AssemblyError::Topology { file, message })?;
+    Ok(())
 }
 
 fn prepare_common(bench: &str, topo: &mut Topology, log: &Log) -> Result<(), BenchError> {

@@ -87,11 +87,17 @@ fn vehicle_bench_is_wsu_p2_recording_the_friction_brakes() {
 #[test]
 fn the_vehicle_bench_variants_patch_the_vehicle_bench() {
     let base = shipped("vehicle_bench");
+    let patched = |name: &str| {
+        let file = format!("builtin:topologies/patches/{name}.json");
+        let (text, _) = Disk.read("", &file).unwrap();
+        let o = plant_vehicle_assembly::Overlay::from_json(&text, &file).unwrap();
+        let mut t = base.clone();
+        o.apply(&mut t, &file).unwrap_or_else(|e| panic!("{e}"));
+        t
+    };
     // vehicle_mixed: the MCU on the logged command.
-    let mixed = shipped("vehicle_mixed_bench");
+    let mixed = patched("vehicle_mixed");
     let mut want = base.clone();
-    want.name = mixed.name.clone();
-    want.description = mixed.description.clone();
     want.connections.retain(|c| c.to != "mcu.torque_request");
     want.inputs.push(plant_vehicle_assembly::InputBinding::new(
         "mcu.torque_request",
@@ -100,10 +106,8 @@ fn the_vehicle_bench_variants_patch_the_vehicle_bench() {
     ));
     assert_eq!(mixed, want);
     // vehicle_pedals: no driver, the logged pedals into every input it fed.
-    let pedals = shipped("vehicle_pedals_bench");
+    let pedals = patched("vehicle_pedals");
     let mut want = base.clone();
-    want.name = pedals.name.clone();
-    want.description = pedals.description.clone();
     let dt = want.time_step_s;
     let mut bindings = Vec::new();
     for c in &want.connections {
@@ -131,7 +135,8 @@ fn the_vehicle_bench_variants_patch_the_vehicle_bench() {
 fn the_shipped_patches_apply() {
     for (patch, bench) in [
         ("vehicle_pedal_feedforward", "vehicle_bench"),
-        ("vehicle_pedal_feedforward", "vehicle_mixed_bench"),
+        ("vehicle_mixed", "vehicle_bench"),
+        ("vehicle_pedals", "vehicle_bench"),
         ("engine_throttle", "engine_bench"),
         ("engine_no_pedal", "engine_bench"),
         ("drivetrain_friction_brake", "drivetrain_bench"),
@@ -250,7 +255,8 @@ fn trace(topo: &Topology, steps: u64) -> Vec<Vec<u64>> {
     let mut rows = Vec::new();
     asm.run_steps(steps, |a| {
         rows.push(slots.iter().map(|&s| a.value(s).to_bits()).collect());
-    });
+    })
+    .expect("finite");
     rows
 }
 
@@ -269,17 +275,15 @@ fn the_built_ess_bench_is_the_json_one_and_runs_the_same() {
 
 #[test]
 fn a_topology_without_base_has_no_files_and_an_overlay_lists_its_chain() {
-    let r =
-        plant_vehicle_assembly::overlay::load("builtin:topologies/vehicle_mixed_bench.json", &Disk)
-            .unwrap();
+    let r = plant_vehicle_assembly::overlay::load("builtin:topologies/vehicle_bench.json", &Disk)
+        .unwrap();
     assert_eq!(
         r.files,
         [
-            "builtin:topologies/vehicle_mixed_bench.json",
             "builtin:topologies/vehicle_bench.json",
             "builtin:topologies/wsu_p2.json"
         ]
     );
     let v: Value = serde_json::to_value(&r.topology).unwrap();
-    assert_eq!(v["name"], "vehicle_mixed_bench");
+    assert_eq!(v["name"], "vehicle_bench");
 }
