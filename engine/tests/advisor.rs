@@ -3,24 +3,7 @@
 use plant_core::units::RPM_PER_RAD_S;
 
 use plant_engine::advisor::{engine_params_from_maps, parse_fuel_map, AdvisorEngineInfo};
-use plant_engine::Engine;
-
-/// The engine inputs of one step.
-fn inputs(
-    throttle_pct: f64,
-    fuel_on: bool,
-    speed_rad_s: f64,
-    ambient_temp_k: f64,
-    ambient_pressure_pa: f64,
-) -> plant_engine::EngineInputs {
-    plant_engine::EngineInputs {
-        throttle_pct,
-        fuel_on,
-        speed_rad_s,
-        ambient_temp_k,
-        ambient_pressure_pa,
-    }
-}
+use plant_engine::{Engine, EngineInputs};
 
 const INSIGHT_FUEL: &str = include_str!(
     "../../data/measured/component_maps_advisor/engine_honda_insight_1L0_fuel_map.csv"
@@ -85,7 +68,15 @@ fn advisor_maps_load_and_run() {
                 let tf = e.friction_torque(w);
                 let throttle = 100.0 * (t + tf) / (e.wot_torque(w) + tf);
                 for _ in 0..3 {
-                    e.step(0.01, &inputs(throttle, true, w, 298.15, 101_325.0));
+                    e.step(
+                        0.01,
+                        &EngineInputs {
+                            throttle_pct: throttle,
+                            fuel_on: true,
+                            speed_rad_s: w,
+                            ..Default::default()
+                        },
+                    );
                 }
                 let o = e.outputs(true, w);
                 assert!(
@@ -121,7 +112,15 @@ fn advisor_maps_load_and_run() {
             masked += above.len();
             let w = rad(n);
             for _ in 0..2 {
-                e.step(0.01, &inputs(100.0, true, w, 298.15, 101_325.0));
+                e.step(
+                    0.01,
+                    &EngineInputs {
+                        throttle_pct: 100.0,
+                        fuel_on: true,
+                        speed_rad_s: w,
+                        ..Default::default()
+                    },
+                );
             }
             let o = e.outputs(true, w);
             assert!((o.torque - t_wot).abs() < 1e-9);

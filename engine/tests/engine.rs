@@ -2,25 +2,8 @@
 
 use plant_core::units::RPM_PER_RAD_S;
 
-use plant_engine::{Engine, EngineParams};
+use plant_engine::{Engine, EngineInputs, EngineParams};
 use proptest::prelude::*;
-
-/// The engine inputs of one step.
-fn inputs(
-    throttle_pct: f64,
-    fuel_on: bool,
-    speed_rad_s: f64,
-    ambient_temp_k: f64,
-    ambient_pressure_pa: f64,
-) -> plant_engine::EngineInputs {
-    plant_engine::EngineInputs {
-        throttle_pct,
-        fuel_on,
-        speed_rad_s,
-        ambient_temp_k,
-        ambient_pressure_pa,
-    }
-}
 
 const LEA: &str = include_str!("../../data/reference/wsu_p2/engine_lea.json");
 const STOCK: &str = include_str!("../../data/reference/wsu_p2/engine_stock.json");
@@ -49,7 +32,15 @@ fn run_steady(
     let dt = 0.01;
     let n = (seconds / dt) as usize;
     for _ in 0..n {
-        e.step(dt, &inputs(throttle, true, rad(rpm), T_AMB, P_AMB));
+        e.step(
+            dt,
+            &EngineInputs {
+                throttle_pct: throttle,
+                fuel_on: true,
+                speed_rad_s: rad(rpm),
+                ..Default::default()
+            },
+        );
     }
     e.outputs(true, rad(rpm))
 }
@@ -127,12 +118,25 @@ fn backward_euler_step_equals_spec_bisection() {
         for &rpm in &[600.0, 750.0, 1500.0, 3000.0, 5000.0, 7000.0] {
             for &thr in &[0.0, 2.0, 8.0, 20.0, 45.0, 70.0, 100.0] {
                 for &p_old in &[15_000.0, 40_000.0, 80_000.0, 101_325.0, 180_000.0] {
-                    let fast =
-                        e.manifold_step(0.01, p_old, &inputs(thr, false, rad(rpm), T_AMB, P_AMB));
+                    let fast = e.manifold_step(
+                        0.01,
+                        p_old,
+                        &EngineInputs {
+                            throttle_pct: thr,
+                            fuel_on: false,
+                            speed_rad_s: rad(rpm),
+                            ..Default::default()
+                        },
+                    );
                     let slow = e.manifold_step_bisection(
                         0.01,
                         p_old,
-                        &inputs(thr, false, rad(rpm), T_AMB, P_AMB),
+                        &EngineInputs {
+                            throttle_pct: thr,
+                            fuel_on: false,
+                            speed_rad_s: rad(rpm),
+                            ..Default::default()
+                        },
                     );
                     worst = worst.max(((fast - slow) / slow).abs());
                 }
@@ -141,7 +145,15 @@ fn backward_euler_step_equals_spec_bisection() {
         // evaluation count along a dynamic run with throttle steps
         for k in 0..600 {
             let thr = [5.0, 100.0, 20.0, 0.0, 60.0, 12.0][k / 100];
-            e.step(0.01, &inputs(thr, true, rad(2500.0), T_AMB, P_AMB));
+            e.step(
+                0.01,
+                &EngineInputs {
+                    throttle_pct: thr,
+                    fuel_on: true,
+                    speed_rad_s: rad(2500.0),
+                    ..Default::default()
+                },
+            );
             evals += e.last_solver_evaluations() as u64;
             max_evals = max_evals.max(e.last_solver_evaluations());
             steps += 1;
@@ -183,7 +195,15 @@ fn torque_friction_and_reported_torque() {
     let o = run_steady(&mut e, 3000.0, 30.0, 1.0);
     assert!(o.torque > 50.0);
     assert_eq!(o.reported_torque, o.torque);
-    e.step(0.01, &inputs(30.0, false, rad(3000.0), T_AMB, P_AMB));
+    e.step(
+        0.01,
+        &EngineInputs {
+            throttle_pct: 30.0,
+            fuel_on: false,
+            speed_rad_s: rad(3000.0),
+            ..Default::default()
+        },
+    );
     let o = e.outputs(true, rad(3000.0));
     assert!((o.reported_torque + o.friction_torque).abs() < 1e-12);
     // fuel from the map at (N, T_b), power and CO2
@@ -194,7 +214,15 @@ fn torque_friction_and_reported_torque() {
     assert!(o.co2_rate > 0.0 && o.nox_rate > 0.0 && o.co_rate > 0.0 && o.hc_rate > 0.0);
     // fuel used integrates the rate
     let before = e.fuel_used();
-    e.step(0.01, &inputs(30.0, true, rad(3000.0), T_AMB, P_AMB));
+    e.step(
+        0.01,
+        &EngineInputs {
+            throttle_pct: 30.0,
+            fuel_on: true,
+            speed_rad_s: rad(3000.0),
+            ..Default::default()
+        },
+    );
     assert!((e.fuel_used() - before - 0.01 * o.fuel_rate).abs() < 1e-15);
 }
 
@@ -203,7 +231,16 @@ fn manifold_starts_at_ambient() {
     let mut e = engine(LEA);
     assert_eq!(e.manifold_pressure(), P_AMB);
     // engine stopped, lazily initialised from the ambient input of the first update
-    e.update(0.01, &inputs(0.0, false, 0.0, T_AMB, 90_000.0));
+    e.update(
+        0.01,
+        &EngineInputs {
+            throttle_pct: 0.0,
+            fuel_on: false,
+            speed_rad_s: 0.0,
+            ambient_pressure_pa: 90_000.0,
+            ..Default::default()
+        },
+    );
     assert!(
         (e.manifold_pressure() - 90_000.0).abs() < 1e-3,
         "{}",
@@ -228,7 +265,15 @@ fn ext_fuel_scale_and_manifold_volume_scale() {
     for e in [&mut base, &mut ext] {
         run_steady(e, 2000.0, 5.0, 1.0);
         for _ in 0..3 {
-            e.step(0.01, &inputs(40.0, true, rad(2000.0), T_AMB, P_AMB));
+            e.step(
+                0.01,
+                &EngineInputs {
+                    throttle_pct: 40.0,
+                    fuel_on: true,
+                    speed_rad_s: rad(2000.0),
+                    ..Default::default()
+                },
+            );
         }
     }
     assert!(ext.manifold_pressure() < base.manifold_pressure());
@@ -349,7 +394,7 @@ proptest! {
             let w = rad(rpm);
             for _ in 0..n {
                 let (p_up, _) = e.upstream(w, thr, T_AMB, P_AMB);
-                let o = e.step(0.01, &inputs(thr, true, w, T_AMB, P_AMB));
+                let o = e.step(0.01, &EngineInputs { throttle_pct: thr, fuel_on: true, speed_rad_s: w, ..Default::default() });
                 prop_assert!(o.air_mass_flow >= 0.0);
                 let p = e.manifold_pressure();
                 let bound = 1.5 * p_up.max(o.manifold_pressure);

@@ -4,25 +4,8 @@
 
 use plant_core::units::RPM_PER_RAD_S;
 
-use plant_engine::Engine;
+use plant_engine::{Engine, EngineInputs};
 use plant_soft_ecus::ecm::{Ecm, EcmInputs};
-
-/// The engine inputs of one step.
-fn inputs(
-    throttle_pct: f64,
-    fuel_on: bool,
-    speed_rad_s: f64,
-    ambient_temp_k: f64,
-    ambient_pressure_pa: f64,
-) -> plant_engine::EngineInputs {
-    plant_engine::EngineInputs {
-        throttle_pct,
-        fuel_on,
-        speed_rad_s,
-        ambient_temp_k,
-        ambient_pressure_pa,
-    }
-}
 
 const LEA: &str = include_str!("../../data/reference/wsu_p2/engine_lea.json");
 const STOCK: &str = include_str!("../../data/reference/wsu_p2/engine_stock.json");
@@ -90,7 +73,15 @@ fn run_idle(file: &str, torque_request: f64) -> (IdleResult, serde_json::Value) 
             thr_before = d.throttle_pct;
         }
         thr_after = d.throttle_pct;
-        let o = engine.step(dt, &inputs(d.throttle_pct, d.fuel_on, w, 298.15, 101_325.0));
+        let o = engine.step(
+            dt,
+            &EngineInputs {
+                throttle_pct: d.throttle_pct,
+                fuel_on: d.fuel_on,
+                speed_rad_s: w,
+                ..Default::default()
+            },
+        );
         let load = if t >= t_step { step } else { 0.0 };
         w = (w + dt * (o.torque - load) / j).max(0.0);
     }
