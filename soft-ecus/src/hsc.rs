@@ -870,7 +870,7 @@ mod tests {
     const ACC_JSON: &str = include_str!("../../data/reference/wsu_p2/accessories.json");
     const RPM: f64 = 1.0 / RPM_PER_RAD_S;
 
-    fn params_value(forced: Option<&str>) -> serde_json::Value {
+    pub(crate) fn params_value(forced: Option<&str>) -> serde_json::Value {
         let f =
             |s: &str| serde_json::from_str::<serde_json::Value>(s).expect("reference file parses");
         let mut v = serde_json::json!({
@@ -883,13 +883,13 @@ mod tests {
         v
     }
 
-    fn hsc(forced: Option<&str>) -> Hsc {
+    pub(crate) fn hsc(forced: Option<&str>) -> Hsc {
         let p: HscParams = plant_core::params::from_value(&params_value(forced)).expect("schema");
         Hsc::new(p).expect("valid")
     }
 
     /// Inputs at shaft speed `n_rpm`, clutch locked in `gear`, engine reporting `-T_f`.
-    fn at(h: &Hsc, n_rpm: f64, gear: f64) -> HscInputs {
+    pub(crate) fn at(h: &Hsc, n_rpm: f64, gear: f64) -> HscInputs {
         let w = n_rpm * RPM;
         let ratio = h.overall_ratio(gear);
         HscInputs {

@@ -491,7 +491,7 @@ mod tests {
 
     const DT: f64 = 0.01;
 
-    fn params() -> Value {
+    pub(crate) fn params() -> Value {
         let f = |s: &str| -> Value { serde_json::from_str(s).expect("json") };
         serde_json::json!({
             "tcm": f(include_str!("../../data/reference/wsu_p2/tcm.json")),

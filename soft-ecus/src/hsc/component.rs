@@ -169,44 +169,8 @@ plant_core::register_component!(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::hsc::tests::{at, params_value};
     use plant_core::codes::BmsState;
-    use plant_core::units::RPM_PER_RAD_S;
-
-    const RPM: f64 = 1.0 / RPM_PER_RAD_S;
-
-    fn params_value() -> serde_json::Value {
-        let f =
-            |s: &str| serde_json::from_str::<serde_json::Value>(s).expect("reference file parses");
-        serde_json::json!({
-            "hsc": f(include_str!("../../../data/reference/wsu_p2/hsc.json")),
-            "emachine": f(include_str!("../../../data/reference/wsu_p2/emachine.json")),
-            "mcu": f(include_str!("../../../data/reference/wsu_p2/mcu.json")),
-            "engine": f(include_str!("../../../data/reference/wsu_p2/engine_lea.json")),
-            "driveline": f(include_str!("../../../data/reference/wsu_p2/driveline.json")),
-            "chassis": f(include_str!("../../../data/reference/wsu_p2/chassis.json")),
-            "accessories": f(include_str!("../../../data/reference/wsu_p2/accessories.json")),
-        })
-    }
-
-    fn hsc() -> Hsc {
-        let p: HscParams = plant_core::params::from_value(&params_value()).expect("schema");
-        Hsc::new(p).expect("valid")
-    }
-
-    /// Inputs at shaft speed `n_rpm`, clutch locked in `gear`, engine reporting `-T_f`.
-    fn at(h: &Hsc, n_rpm: f64, gear: f64) -> HscInputs {
-        let w = n_rpm * RPM;
-        let ratio = h.overall_ratio(gear);
-        HscInputs {
-            shaft_speed_rad_s: w,
-            vehicle_speed_mps: if ratio > 0.0 { w / ratio * 0.34 } else { 0.0 },
-            tc_locked: true,
-            gear,
-            engine_reported_torque_nm: -h.friction_torque(n_rpm),
-            ..HscInputs::default()
-        }
-    }
-
     #[test]
     fn state_code_round_trips_and_commits_the_same_state() {
         for bits in 0u32..32 {
@@ -222,7 +186,7 @@ mod tests {
                 assert_eq!(decode_state(encode_state(&s)), s);
             }
         }
-        let mut a = hsc();
+        let mut a = crate::hsc::tests::hsc(None);
         let mut u = at(&a, 3000.0, 5.0);
         u.accel_pedal_pct = 90.0;
         let mut b = a.clone();
@@ -240,7 +204,7 @@ mod tests {
                 id: "hsc",
                 dt: 0.01,
             },
-            &params_value(),
+            &params_value(None),
         )
         .expect("builds");
         let ins: Vec<_> = c.input_ports().iter().map(|p| p.name.to_string()).collect();
@@ -282,7 +246,7 @@ mod tests {
         // Every output reads every input.
         let all: Vec<usize> = (0..input::COUNT).collect();
         assert!(outs.iter().all(|p| p.feedthrough == all));
-        let mut plain = hsc();
+        let mut plain = crate::hsc::tests::hsc(None);
         let mut y = [0.0; output::COUNT];
         for k in 0..300u64 {
             let ctx = StepCtx {

@@ -119,23 +119,12 @@ plant_core::register_component!(
 mod tests {
     use super::*;
     use proptest::prelude::*;
-    use serde_json::Value;
 
     const DT: f64 = 0.01;
 
-    fn params() -> Value {
-        let f = |s: &str| -> Value { serde_json::from_str(s).expect("json") };
-        serde_json::json!({
-            "tcm": f(include_str!("../../../data/reference/wsu_p2/tcm.json")),
-            "driveline": f(include_str!("../../../data/reference/wsu_p2/driveline.json")),
-            "torque_converter": f(include_str!("../../../data/reference/wsu_p2/torque_converter.json")),
-            "chassis": f(include_str!("../../../data/reference/wsu_p2/chassis.json")),
-        })
-    }
-
     fn tcm() -> TcmComponent {
         TcmComponent {
-            tcm: Tcm::from_json(&params()).expect("tcm"),
+            tcm: Tcm::from_json(&crate::tcm::tests::params()).expect("tcm"),
         }
     }
 
