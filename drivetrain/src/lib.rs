@@ -50,12 +50,14 @@ plant_core::register_extension!(plant_core::Extension {
     id: "driveline.spin_loss",
     kind: Transmission::KIND,
     cause: "The transmission loses more torque than modelled, growing with speed (a + b w: a modified or different gearbox, cold oil).",
+    reveals: "coasting in gear at several speeds with no torque demand",
     params: &[plant_core::ExtParam { key: "spin_loss_a_Nm", unit: "Nm", lo: -5.0, hi: 60.0, neutral: 0.0 }, plant_core::ExtParam { key: "spin_loss_b_Nm_s_per_rad", unit: "Nm s/rad", lo: -0.05, hi: 0.5, neutral: 0.0 }],
 });
 plant_core::register_extension!(plant_core::Extension {
     id: "chassis.road_load",
     kind: Chassis::KIND,
     cause: "An extra road-load force A + B v + C v^2 acts on the vehicle (tyres, dragging brakes, aerodynamics, a roof box).",
+    reveals: "coast-downs over a wide speed range (drag at constant speed, without acceleration)",
     params: &[plant_core::ExtParam { key: "road_load_a_N", unit: "N", lo: -300.0, hi: 800.0, neutral: 0.0 }, plant_core::ExtParam { key: "road_load_b_N_s_per_m", unit: "N s/m", lo: -20.0, hi: 40.0, neutral: 0.0 }, plant_core::ExtParam { key: "road_load_c_N_s2_per_m2", unit: "N s2/m2", lo: -0.5, hi: 1.0, neutral: 0.0 }],
 });
 plant_core::register_extension!(plant_core::Extension {
@@ -63,6 +65,7 @@ plant_core::register_extension!(plant_core::Extension {
     kind: Chassis::KIND,
     cause:
         "The vehicle is heavier or lighter than modelled (payload, passengers, a different build).",
+    reveals: "hard accelerations (mass acts only while the speed changes)",
     params: &[plant_core::ExtParam {
         key: "extra_mass_kg",
         unit: "kg",

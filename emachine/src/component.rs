@@ -133,6 +133,7 @@ plant_core::register_extension!(plant_core::Extension {
     id: "emachine.loss_scale",
     kind: EMachineComponent::KIND,
     cause: "The machine's losses are larger or smaller than its efficiency map says (another map, temperature, wear).",
+    reveals: "steady operation at several torque and speed points with the DC current logged",
     params: &[plant_core::ExtParam { key: "loss_scale", unit: "-", lo: 0.0, hi: 4.0, neutral: 1.0 }],
 });
 

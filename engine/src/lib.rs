@@ -59,11 +59,13 @@ plant_core::register_extension!(plant_core::Extension {
     id: "engine.fuel_scale",
     kind: MeanValueEngine::KIND,
     cause: "The engine burns more or less fuel for the same torque than its fuel map says (another calibration, fuel or injector).",
+    reveals: "steady operating points with the fuel flow logged",
     params: &[plant_core::ExtParam { key: "fuel_scale", unit: "-", lo: 0.5, hi: 1.5, neutral: 1.0 }],
 });
 plant_core::register_extension!(plant_core::Extension {
     id: "engine.manifold_lag",
     kind: MeanValueEngine::KIND,
     cause: "The intake manifold fills more slowly or quickly than modelled: the engine torque lags throttle changes with another time constant.",
+    reveals: "throttle steps with the manifold pressure logged at a high rate",
     params: &[plant_core::ExtParam { key: "manifold_volume_scale", unit: "-", lo: 0.2, hi: 10.0, neutral: 1.0 }],
 });

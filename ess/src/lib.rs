@@ -45,35 +45,41 @@ plant_core::register_extension!(plant_core::Extension {
     id: "ess.resistance",
     kind: Pack::KIND,
     cause: "The cells' ohmic (series) resistance differs from the model's: the instantaneous voltage drop under load is larger or smaller (ageing, temperature, contacts).",
+    reveals: "current steps (the instantaneous voltage jump at a step is the ohmic resistance alone)",
     params: &[plant_core::ExtParam { key: "r0_scale", unit: "-", lo: 0.3, hi: 3.0, neutral: 1.0 }],
 });
 plant_core::register_extension!(plant_core::Extension {
     id: "ess.capacity",
     kind: Pack::KIND,
     cause: "The usable cell capacity differs from the model's (ageing, another cell): the SOC moves faster or slower per ampere-hour.",
+    reveals: "a wide SOC swing at a known charge throughput",
     params: &[plant_core::ExtParam { key: "capacity_scale", unit: "-", lo: 0.5, hi: 1.5, neutral: 1.0 }],
 });
 plant_core::register_extension!(plant_core::Extension {
     id: "ess.polarization",
     kind: Pack::KIND,
     cause: "The polarisation (diffusion) branch differs: its resistance and time constant shape the slow voltage sag under load and the recovery at rest.",
+    reveals: "current steps followed by rests (the slow recovery after a step is the polarisation alone)",
     params: &[plant_core::ExtParam { key: "r1_scale", unit: "-", lo: 0.2, hi: 5.0, neutral: 1.0 }, plant_core::ExtParam { key: "tau_scale", unit: "-", lo: 0.2, hi: 5.0, neutral: 1.0 }],
 });
 plant_core::register_extension!(plant_core::Extension {
     id: "ess.ocv_offset",
     kind: Pack::KIND,
     cause: "The open-circuit voltage curve is offset, by an amount that varies with SOC (another chemistry, hysteresis, a calibration error).",
+    reveals: "rests at several states of charge (the relaxed voltage is the OCV alone)",
     params: &[plant_core::ExtParam { key: "ocv_offset_low_V", unit: "V", lo: -0.2, hi: 0.2, neutral: 0.0 }, plant_core::ExtParam { key: "ocv_offset_high_V", unit: "V", lo: -0.2, hi: 0.2, neutral: 0.0 }],
 });
 plant_core::register_extension!(plant_core::Extension {
     id: "ess.thermal",
     kind: Pack::KIND,
     cause: "The pack's heat capacity or its heat transfer to ambient differs: it warms and cools at another rate.",
+    reveals: "the cell temperature logged through heating and cooling phases",
     params: &[plant_core::ExtParam { key: "heat_capacity_scale", unit: "-", lo: 0.2, hi: 5.0, neutral: 1.0 }, plant_core::ExtParam { key: "heat_transfer_scale", unit: "-", lo: 0.2, hi: 5.0, neutral: 1.0 }],
 });
 plant_core::register_extension!(plant_core::Extension {
     id: "accessory.load",
     kind: Accessory::KIND,
     cause: "An extra load draws constant power from the HV bus (heating, air conditioning, an auxiliary the controller does not know).",
+    reveals: "standstill periods with the bus on (only a constant load draws power there)",
     params: &[plant_core::ExtParam { key: "extra_power_W", unit: "W", lo: -1000.0, hi: 6000.0, neutral: 0.0 }],
 });

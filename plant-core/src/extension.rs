@@ -31,6 +31,9 @@ pub struct Extension {
     pub kind: &'static str,
     /// The physical cause, one sentence.
     pub cause: &'static str,
+    /// The excitation (or logged signal) that shows this effect apart from the others, as it
+    /// completes "a log with ... would separate them".
+    pub reveals: &'static str,
     /// Its parameters, each a key of the component's `ext` object.
     pub params: &'static [ExtParam],
 }
@@ -68,6 +71,7 @@ inventory::submit! {
         id: "signal.delay",
         kind: INPUT_DELAY,
         cause: "An input reaches the component later than the log shows (CAN latency, a controller cycle): a transport delay on the signal.",
+        reveals: "fast steps of the delayed signal, logged faster than the delay",
         params: &[ExtParam { key: "delay_s", unit: "s", lo: 0.0, hi: 0.5, neutral: 0.0 }],
     }
 }

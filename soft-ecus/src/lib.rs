@@ -75,6 +75,7 @@ plant_core::register_extension!(plant_core::Extension {
     id: "emachine.torque_slew",
     kind: mcu::Mcu::KIND,
     cause: "The motor controller limits the torque slew rate: the delivered torque ramps toward the command instead of stepping.",
+    reveals: "fast torque-command steps logged at a high rate",
     params: &[plant_core::ExtParam { key: "torque_slew_Nm_per_s", unit: "Nm/s", lo: 100.0, hi: 20000.0, neutral: 0.0 }],
 });
 plant_core::register_extension!(plant_core::Extension {
@@ -82,6 +83,7 @@ plant_core::register_extension!(plant_core::Extension {
     kind: ecm::EcmComponent::KIND,
     cause:
         "The idle-speed controller targets another speed or acts with other gains than modelled.",
+    reveals: "idle periods with load changes, engine speed logged",
     params: &[
         plant_core::ExtParam {
             key: "idle_speed_offset_rpm",

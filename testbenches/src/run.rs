@@ -174,6 +174,11 @@ pub trait Progress: Send + Sync {
     fn set(&self, done: u64);
     /// The job is over (finished or stopped).
     fn finish(&self);
+    /// A stage of the job begins with `total` units; `set` counts within it.
+    fn stage(&self, name: &str, total: u64) {
+        let _ = name;
+        self.start(total)
+    }
 }
 
 /// How often (in steps) a run reports its progress.

@@ -224,10 +224,21 @@ pub struct DiagnoseArgs {
     /// Only these catalogue extensions (repeatable; default: every applicable one).
     #[arg(long = "extension", value_name = "ID")]
     pub extensions: Vec<String>,
-    /// Share of the log (from its start) used for fitting; the rest is held out.
+    /// Share of each log (from its start) used for fitting; the rest is held out.
     #[arg(long, default_value_t = 0.6, allow_negative_numbers = true)]
     pub train_fraction: f64,
-    /// Write the bench topology extended with the accepted causes (for `validate --topology`).
+    /// A log held out whole (repeatable): scored only, never fitted on (cross-log
+    /// validation); read with the same --map and --const as --data.
+    #[arg(long, value_name = "LOG")]
+    pub holdout: Vec<PathBuf>,
+    /// Block resamples of the training rows: how often each cause is chosen (0: none).
+    #[arg(long, default_value_t = 0, value_name = "K")]
+    pub bootstrap: usize,
+    /// Seed of the bootstrap's resampling.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Write the bench topology extended with the accepted causes (for `validate --topology`;
+    /// with several logs, the topology prepared on the first).
     #[arg(long)]
     pub write_extended: Option<PathBuf>,
     /// Write an HTML report of the extended model (or the baseline when nothing is found)
@@ -257,9 +268,12 @@ pub struct CalibrateArgs {
         allow_hyphen_values = true
     )]
     pub fit: Vec<String>,
-    /// Share of the log (from its start) used for fitting.
+    /// Share of each log (from its start) used for fitting.
     #[arg(long, default_value_t = 0.6, allow_negative_numbers = true)]
     pub train_fraction: f64,
+    /// A log held out whole (repeatable): scored only, never fitted on.
+    #[arg(long, value_name = "LOG")]
+    pub holdout: Vec<PathBuf>,
     /// Output: the calibrated parameters of the component (or the topology when several
     /// components were calibrated).
     #[arg(long)]
@@ -325,9 +339,10 @@ pub struct RunArgs {
 #[derive(Debug, Args, Clone)]
 pub struct DataArgs {
     /// Measured log (LOG_SCHEMA CSV, or any CSV with --map; a gzip-compressed file is read
-    /// transparently).
-    #[arg(long)]
-    pub data: PathBuf,
+    /// transparently). validate, diagnose and calibrate take several (repeat --data): one
+    /// model fitted and scored on all of them.
+    #[arg(long, required = true)]
+    pub data: Vec<PathBuf>,
     /// Column map: a shipped map's name or a JSON file.
     #[arg(long)]
     pub map: Option<String>,
@@ -348,12 +363,29 @@ pub struct DataArgs {
 }
 
 impl DataArgs {
-    /// The log these options name, with its `--const` values and the reader's checks, and
-    /// the warnings of reading it (see [`read_log`]).
-    pub fn read(&self) -> Result<(Log, Vec<String>)> {
+    /// The one log these options name (a command that takes one), with its `--const` values
+    /// and the reader's checks, and the warnings of reading it (see [`read_log`]).
+    pub fn read(&self, command: &str) -> Result<(Log, Vec<String>)> {
+        let path = self.one(command)?;
+        self.read_file(path)
+    }
+
+    /// The one `--data` file of a command that takes one.
+    pub fn one(&self, command: &str) -> Result<&Path> {
+        match self.data.as_slice() {
+            [one] => Ok(one),
+            _ => bail!(
+                "--data: {command} takes one log ({} given); validate, diagnose and calibrate take several",
+                self.data.len()
+            ),
+        }
+    }
+
+    /// The log at `path`, read with these options.
+    pub fn read_file(&self, path: &Path) -> Result<(Log, Vec<String>)> {
         let mut warnings = Vec::new();
         let log = read_log(
-            &self.data,
+            path,
             self.map.as_deref(),
             &self.consts,
             &self.read_options(),
@@ -630,7 +662,8 @@ fn model_topology(def: &bench::BenchDef, m: &ModelArgs) -> Result<Topology> {
 /// and every parameter file the topology reads.
 fn model_inputs(m: &ModelArgs) -> Result<Vec<(&'static str, PathBuf)>> {
     let def = bench::bench(&m.bench)?;
-    let mut v = vec![("--data", m.data.data.clone())];
+    let mut v: Vec<(&'static str, PathBuf)> =
+        m.data.data.iter().map(|d| ("--data", d.clone())).collect();
     if let Some(f) = map_file(m.data.map.as_deref()) {
         v.push(("--map", f));
     }
@@ -680,7 +713,7 @@ fn bench_cmd(a: BenchArgs) -> Result<()> {
     if a.decimate == 0 {
         bail!("--decimate must be at least 1");
     }
-    let mut inputs = vec![("--data", a.data.data.clone())];
+    let mut inputs = vec![("--data", a.data.one("bench")?.to_path_buf())];
     if let Some(f) = map_file(a.data.map.as_deref()) {
         inputs.push(("--map", f));
     }
@@ -695,7 +728,7 @@ fn bench_cmd(a: BenchArgs) -> Result<()> {
         }
         guard(&inputs, &[("--out", o)])?;
     }
-    let (log, warnings) = a.data.read()?;
+    let (log, warnings) = a.data.read("bench")?;
     let opts = BenchOptions {
         params: a.params.as_ref().map(|p| p.to_string_lossy().into_owned()),
         overrides: parse_sets(&a.sets)?,
@@ -798,26 +831,60 @@ fn run_cmd(a: RunArgs) -> Result<()> {
     }
 }
 
-/// The bench, its prepared topology, the log and the warnings of reading it.
-type ModelSetup = (
-    &'static bench::BenchDef,
-    plant_vehicle_assembly::Topology,
-    Log,
-    Vec<String>,
-);
+/// One log of a model command and the bench topology prepared on it.
+struct LogSetup {
+    log: Log,
+    topo: Topology,
+    /// Given with `--holdout`: scored only.
+    held_out: bool,
+}
 
-/// The bench, its prepared topology and the log of a model command.
-fn model_setup(m: &ModelArgs) -> Result<ModelSetup> {
+/// The bench, a topology prepared on each log, and the warnings of reading them.
+type ModelSetup = (&'static bench::BenchDef, Vec<LogSetup>, Vec<String>);
+
+/// The bench and the logs of a model command (`--data`, then the `holdout` logs), each with
+/// the bench topology prepared on it and the `--set` overrides applied.
+fn model_setup(m: &ModelArgs, holdout: &[PathBuf]) -> Result<ModelSetup> {
     let def = bench::bench(&m.bench)?;
-    let (log, warnings) = m.data.read()?;
-    let refs: Vec<&str> = def.required.to_vec();
-    log.require(&refs)?;
-    let mut topo = model_topology(def, m)?;
-    // The step count of the whole job before anything runs.
-    bench::step_counts(&log, &topo.name, topo.time_step_s, m.limits.max_steps)?;
-    (def.prepare)(&mut topo, &log)?;
+    for h in holdout {
+        let same = |d: &PathBuf| match (std::fs::canonicalize(d), std::fs::canonicalize(h)) {
+            (Ok(a), Ok(b)) => a == b,
+            _ => d == h,
+        };
+        if m.data.data.iter().any(same) {
+            bail!(
+                "--holdout {}: the log is also given with --data; a held-out log is only scored, so give it once, with --holdout",
+                h.display()
+            );
+        }
+    }
+    let base = model_topology(def, m)?;
     let sets = parse_sets(&m.sets)?;
-    for (full, value) in &sets {
+    let mut out = Vec::new();
+    let mut warnings = Vec::new();
+    let files = m.data.data.iter().map(|p| (p, false));
+    for (path, held_out) in files.chain(holdout.iter().map(|p| (p, true))) {
+        let (log, w) = m.data.read_file(path)?;
+        warnings.extend(w);
+        let refs: Vec<&str> = def.required.to_vec();
+        log.require(&refs)?;
+        let mut topo = base.clone();
+        // The step count of the whole job before anything runs.
+        bench::step_counts(&log, &topo.name, topo.time_step_s, m.limits.max_steps)?;
+        (def.prepare)(&mut topo, &log)?;
+        apply_sets(&mut topo, &sets)?;
+        out.push(LogSetup {
+            log,
+            topo,
+            held_out,
+        });
+    }
+    Ok((def, out, warnings))
+}
+
+/// Applies `--set` overrides to `topo`.
+fn apply_sets(topo: &mut Topology, sets: &[(String, Value)]) -> Result<()> {
+    for (full, value) in sets {
         let path = plant_core::text::clip(full);
         let (id, rest) = full
             .split_once('.')
@@ -830,7 +897,7 @@ fn model_setup(m: &ModelArgs) -> Result<ModelSetup> {
                 ids.join(", ")
             );
         }
-        let p = bench::inline_params(&mut topo, id)?;
+        let p = bench::inline_params(topo, id)?;
         plant_vehicle_assembly::resolve::set_path(p, rest, value.clone()).map_err(|e| {
             anyhow!(
                 "--set {path}: {}",
@@ -838,7 +905,7 @@ fn model_setup(m: &ModelArgs) -> Result<ModelSetup> {
             )
         })?;
     }
-    Ok((def, topo, log, warnings))
+    Ok(())
 }
 
 fn bench_options(m: &ModelArgs) -> BenchOptions {
@@ -851,13 +918,79 @@ fn bench_options(m: &ModelArgs) -> BenchOptions {
 fn validate_cmd(a: ValidateArgs) -> Result<()> {
     let inputs = model_inputs(&a.model)?;
     if let Some(dir) = &a.report {
+        if a.model.data.data.len() > 1 {
+            bail!(
+                "--report {}: a validation page shows one log; give one --data (or run validate once per log)",
+                dir.display()
+            );
+        }
         guard_report(dir, a.force, &inputs)?;
     }
-    let (def, topo, log, read_warnings) = model_setup(&a.model)?;
-    let run = bench::simulate(def, &topo, &log, &bench_options(&a.model))
+    let (def, setups, read_warnings) = model_setup(&a.model, &[])?;
+    let mut logs = Vec::new();
+    let mut text = String::new();
+    for setup in &setups {
+        let (out, t) = validate_one(def, setup, &a)?;
+        logs.push(out);
+        text.push_str(&t);
+    }
+    if logs.len() == 1 {
+        let out = logs.pop().unwrap_or(Value::Null);
+        if a.json {
+            return print_json(with_warnings_first(out, &read_warnings), &[]);
+        }
+        return print(&text);
+    }
+    // Several logs: each log's figures, and the RMSE of each signal pooled over them.
+    let mut pooled: std::collections::BTreeMap<String, (f64, f64)> = Default::default();
+    for l in &logs {
+        if let Some(sig) = l.get("signals").and_then(Value::as_object) {
+            for (name, m) in sig {
+                let rmse = m.get("rmse").and_then(Value::as_f64).unwrap_or(f64::NAN);
+                let n = m.get("n").and_then(Value::as_f64).unwrap_or(0.0);
+                if rmse.is_finite() && n > 0.0 {
+                    let e = pooled.entry(name.clone()).or_insert((0.0, 0.0));
+                    e.0 += rmse * rmse * n;
+                    e.1 += n;
+                }
+            }
+        }
+    }
+    let pooled: serde_json::Map<String, Value> = pooled
+        .into_iter()
+        .map(|(k, (s2, n))| (k, Value::from((s2 / n).sqrt())))
+        .collect();
+    if a.json {
+        let out = serde_json::json!({
+            "schema_version": plant_testbenches::run::SCHEMA_VERSION,
+            "bench": def.name,
+            "per_log": logs,
+            "pooled_rmse": pooled,
+            "warnings": [],
+        });
+        return print_json(with_warnings_first(out, &read_warnings), &[]);
+    }
+    text.push_str("pooled over the logs (rmse of each signal):\n");
+    for (k, v) in &pooled {
+        text.push_str(&format!(
+            "  {k:<22} {:.6}\n",
+            v.as_f64().unwrap_or(f64::NAN)
+        ));
+    }
+    print(&text)
+}
+
+/// Validates one log: its JSON object and its text.
+fn validate_one(
+    def: &bench::BenchDef,
+    setup: &LogSetup,
+    a: &ValidateArgs,
+) -> Result<(Value, String)> {
+    let (topo, log) = (&setup.topo, &setup.log);
+    let run = bench::simulate(def, topo, log, &bench_options(&a.model))
         .with_context(|| format!("{} bench", def.name))?;
     print_warnings(&run.warnings);
-    let regimes = plant_testbenches::regimes::split(&log, &run.trace);
+    let regimes = plant_testbenches::regimes::split(log, &run.trace);
     let mut out = run.to_json();
     out["regimes"] = serde_json::to_value(&regimes)?;
     if let Some(dir) = &a.report {
@@ -865,9 +998,6 @@ fn validate_cmd(a: ValidateArgs) -> Result<()> {
         let page = plant_report::write_report(dir, &title, &run, &regimes, None)
             .with_context(|| dir.display().to_string())?;
         out["report"] = Value::from(page.display().to_string());
-    }
-    if a.json {
-        return print_json(with_warnings_first(out, &read_warnings), &[]);
     }
     let mut s = run.table();
     s.push_str("by regime (rmse of each signal):\n");
@@ -888,7 +1018,7 @@ fn validate_cmd(a: ValidateArgs) -> Result<()> {
     if let Some(p) = out.get("report") {
         s.push_str(&format!("report: {}\n", p.as_str().unwrap_or_default()));
     }
-    print(&s)
+    Ok((out, s))
 }
 
 fn check_train_fraction(f: f64) -> Result<()> {
@@ -904,7 +1034,8 @@ fn check_train_fraction(f: f64) -> Result<()> {
 
 fn diagnose_cmd(a: DiagnoseArgs) -> Result<()> {
     check_train_fraction(a.train_fraction)?;
-    let inputs = model_inputs(&a.model)?;
+    let mut inputs = model_inputs(&a.model)?;
+    inputs.extend(a.holdout.iter().map(|h| ("--holdout", h.clone())));
     if let Some(p) = &a.write_extended {
         guard(&inputs, &[("--write-extended", p)])?;
     }
@@ -914,29 +1045,48 @@ fn diagnose_cmd(a: DiagnoseArgs) -> Result<()> {
             guard_report(dir, true, &[("--write-extended", p.clone())])?;
         }
     }
-    let (def, topo, log, read_warnings) = model_setup(&a.model)?;
+    let (def, setups, read_warnings) = model_setup(&a.model, &a.holdout)?;
     let opts = plant_diagnosis::DiagnoseOptions {
         train_fraction: a.train_fraction,
         only: a.extensions.clone(),
         second_cause: true,
         progress: crate::progress::Bar::for_job(!a.json, false, "calibrating", Duration::ZERO),
         max_steps: a.model.limits.max_steps,
+        bootstrap: a.bootstrap,
+        seed: a.seed,
     };
-    let d = plant_diagnosis::diagnose(def, topo.clone(), &log, &opts)?;
+    let logs: Vec<plant_diagnosis::LogInput> = setups
+        .iter()
+        .map(|s| plant_diagnosis::LogInput {
+            log: &s.log,
+            topo: s.topo.clone(),
+            held_out: s.held_out,
+        })
+        .collect();
+    let d = plant_diagnosis::diagnose_logs(def, logs, &opts)?;
     print_warnings(&d.warnings);
     if let Some(path) = &a.write_extended {
-        let t = d.extended.as_ref().unwrap_or(&topo);
+        let t = d
+            .extended
+            .as_ref()
+            .and_then(|e| e.first())
+            .unwrap_or(&setups[0].topo);
         plant_data::write_atomic(path, (serde_json::to_string_pretty(t)? + "\n").as_bytes())
             .with_context(|| path.display().to_string())?;
     }
     let mut out = serde_json::to_value(&d)?;
     if let Some(dir) = &a.report {
-        let t = d.extended.as_ref().unwrap_or(&topo);
-        let run = bench::simulate(def, t, &log, &bench_options(&a.model))?;
-        let regimes = plant_testbenches::regimes::split(&log, &run.trace);
+        let first = &setups[0];
+        let t = d
+            .extended
+            .as_ref()
+            .and_then(|e| e.first())
+            .unwrap_or(&first.topo);
+        let run = bench::simulate(def, t, &first.log, &bench_options(&a.model))?;
+        let regimes = plant_testbenches::regimes::split(&first.log, &run.trace);
         let title = format!(
             "{} bench on {}: diagnosis ({})",
-            def.name, log.source, d.verdict
+            def.name, first.log.source, d.verdict
         );
         let page = plant_report::write_report(
             dir,
@@ -963,18 +1113,26 @@ fn diagnose_cmd(a: DiagnoseArgs) -> Result<()> {
 
 fn calibrate_cmd(a: CalibrateArgs) -> Result<()> {
     check_train_fraction(a.train_fraction)?;
-    let inputs = model_inputs(&a.model)?;
+    let mut inputs = model_inputs(&a.model)?;
+    inputs.extend(a.holdout.iter().map(|h| ("--holdout", h.clone())));
     guard(&inputs, &[("--out", &a.out)])?;
-    let (def, topo, log, mut read_warnings) = model_setup(&a.model)?;
+    let (def, setups, mut read_warnings) = model_setup(&a.model, &a.holdout)?;
     let specs: Vec<plant_diagnosis::CalibrateSpec> = a
         .fit
         .iter()
         .map(|p| Ok(plant_diagnosis::CalibrateSpec::parse(p)?))
         .collect::<Result<_>>()?;
-    let c = plant_diagnosis::calibrate(
+    let logs: Vec<plant_diagnosis::LogInput> = setups
+        .iter()
+        .map(|s| plant_diagnosis::LogInput {
+            log: &s.log,
+            topo: s.topo.clone(),
+            held_out: s.held_out,
+        })
+        .collect();
+    let c = plant_diagnosis::calibrate_logs(
         def,
-        topo,
-        &log,
+        logs,
         &specs,
         a.train_fraction,
         a.model.limits.max_steps,
@@ -1004,7 +1162,11 @@ fn calibrate_cmd(a: CalibrateArgs) -> Result<()> {
     }
     let mut s = String::new();
     for (k, v) in &c.result.params {
-        s.push_str(&format!("{k} = {v:.6}\n"));
+        let iv = match c.result.interval.get(k) {
+            Some([lo, hi]) => format!("  (95 %: {lo:.6} .. {hi:.6})"),
+            None => "  (not determined by the logs)".into(),
+        };
+        s.push_str(&format!("{k} = {v:.6}{iv}\n"));
     }
     let g = c.result.gain_percent;
     s.push_str(&format!(
@@ -1013,6 +1175,16 @@ fn calibrate_cmd(a: CalibrateArgs) -> Result<()> {
         g.abs(),
         if g >= 0.0 { "lower" } else { "higher" }
     ));
+    if c.result.per_log.len() > 1 {
+        for l in &c.result.per_log {
+            s.push_str(&format!(
+                "  {}{}: {:.1} %\n",
+                l.data,
+                if l.held_out { " (held out)" } else { "" },
+                l.gain_percent
+            ));
+        }
+    }
     s.push_str(&format!("written to {}\n", a.out.display()));
     print(&s)
 }

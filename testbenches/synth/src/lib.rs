@@ -198,7 +198,7 @@ impl Hidden {
 
     /// The candidate of `topo` it applies to.
     pub fn candidate(&self, topo: &Topology) -> Result<Candidate, SynthError> {
-        candidates(topo)
+        candidates(topo, &[])
             .into_iter()
             .find(|c| {
                 c.id == self.id

@@ -1,0 +1,580 @@
+//! Calibrating one candidate on the training rows, and the confidence of its parameters.
+//!
+//! A smooth candidate is fitted by Levenberg-Marquardt (the `levenberg-marquardt` crate) on
+//! the weighted residual vector of the training rows, with forward-difference sensitivities
+//! in the unit box of its bounds (each parameter mapped to 0..1). The 95 % interval of each
+//! parameter comes from the Jacobian at the optimum: `cov = s^2 (J'J)^-1`, with `s^2` the
+//! residual variance over an effective sample count that accounts for the residuals'
+//! autocorrelation (`m (1 - rho) / (1 + rho)`, rho the lag-1 autocorrelation).
+//!
+//! A transport delay is quantised by the simulation's time step: its cost is a staircase on
+//! whose treads a finite difference is zero. It is fitted by a coarse and a fine scan, the
+//! estimate taken at the centre of the plateau it lands on, and its interval is the profile:
+//! the values whose training cost lies within the 95 % chi-square margin of the best.
+
+use std::collections::HashMap;
+use std::sync::Mutex;
+
+use levenberg_marquardt::{LeastSquaresProblem, LevenbergMarquardt};
+use nalgebra::{DMatrix, DVector, Dyn, Owned};
+use plant_vehicle_assembly::Topology;
+use rayon::prelude::*;
+
+use crate::candidate::{apply, Candidate, SearchParam, Target};
+use crate::problem::{Part, Problem, Scored};
+use crate::DiagnosisError;
+
+/// Forward-difference step in the unit box of a parameter's bounds.
+pub const FD_STEP: f64 = 0.005;
+
+/// Quantile of the standard normal for a two-sided 95 % interval.
+const Z95: f64 = 1.959964;
+
+/// Evaluations of the residual vector Levenberg-Marquardt may spend per parameter and one.
+const LM_PATIENCE: usize = 8;
+
+/// One calibrated candidate.
+#[derive(Debug, Clone)]
+pub struct Fitted {
+    /// The candidate.
+    pub cand: Candidate,
+    /// Fitted values (in the order of the candidate's parameters).
+    pub values: Vec<f64>,
+    /// Scores per log with the fit applied.
+    pub scored: Vec<Scored>,
+    /// Normalised training error.
+    pub train_cost: f64,
+    /// Normalised held-out error (1 = baseline).
+    pub held_cost: f64,
+    /// Simulations spent.
+    pub evaluations: usize,
+    /// 95 % interval per parameter (clipped to its bounds); `None` where the log does not
+    /// determine it (a zero sensitivity).
+    pub interval: Vec<Option<(f64, f64)>>,
+    /// Per parameter: the fit lies on a bound that is not the neutral value.
+    pub at_bound: Vec<bool>,
+    /// The linearisation at the optimum (training residual and sensitivities per unit of each
+    /// parameter's range), for the bootstrap.
+    pub linear: Option<Linear>,
+}
+
+/// A fit's residual and Jacobian at its optimum (training rows, unit box).
+#[derive(Debug, Clone)]
+pub struct Linear {
+    /// Weighted residual.
+    pub r: DVector<f64>,
+    /// Sensitivity per parameter (columns).
+    pub j: DMatrix<f64>,
+}
+
+fn unit_to_value(p: &SearchParam, u: f64) -> f64 {
+    p.lo + u.clamp(0.0, 1.0) * (p.hi - p.lo)
+}
+
+fn value_to_unit(p: &SearchParam, v: f64) -> f64 {
+    ((v - p.lo) / (p.hi - p.lo)).clamp(0.0, 1.0)
+}
+
+/// The start value of a parameter: the neutral value, or for an extension whose neutral
+/// value means "off" outside its bounds (a torque slew rate of infinity), the bound nearest
+/// to it.
+pub fn start_value(p: &SearchParam) -> f64 {
+    if p.neutral < p.lo {
+        p.lo
+    } else if p.neutral > p.hi {
+        p.hi
+    } else {
+        p.neutral
+    }
+}
+
+/// Whether a parameter is off at its neutral value (outside its bounds): no sensitivity at
+/// the start, so it is scanned first.
+pub fn off_at_neutral(p: &SearchParam) -> bool {
+    p.neutral < p.lo || p.neutral > p.hi
+}
+
+/// Whether a candidate is fitted by scanning (a transport delay).
+pub fn scanned(cand: &Candidate) -> bool {
+    matches!(cand.target, Target::Delay { .. })
+}
+
+/// A simulation of a candidate at given values: residuals of both parts and scores.
+#[derive(Clone)]
+pub struct Eval {
+    /// Training residual vector.
+    pub train: DVector<f64>,
+    /// Held-out residual vector.
+    pub held: DVector<f64>,
+    /// Scores per log.
+    pub scored: Vec<Scored>,
+    /// Normalised training error.
+    pub train_cost: f64,
+}
+
+/// Evaluates `cand` at `values` on top of `tops` (one topology per log); `None` when the
+/// simulation fails (the fit treats it as infinitely bad).
+pub fn evaluate(
+    problem: &Problem<'_>,
+    tops: &[Topology],
+    cand: &Candidate,
+    values: &[f64],
+) -> Result<Option<Eval>, DiagnosisError> {
+    let applied: Vec<Topology> = tops
+        .iter()
+        .map(|t| apply(t, cand, values))
+        .collect::<Result<_, _>>()?;
+    let Ok(runs) = problem.run(&applied) else {
+        return Ok(None);
+    };
+    let scored = problem.score(&runs);
+    let train_cost = problem.cost(&scored, Part::Train);
+    Ok(Some(Eval {
+        train: problem.residuals(&runs, Part::Train),
+        held: problem.residuals(&runs, Part::Held),
+        scored,
+        train_cost,
+    }))
+}
+
+/// Cached evaluations of one fit in the unit box.
+struct Evaluator<'p, 'a> {
+    problem: &'p Problem<'a>,
+    tops: &'p [Topology],
+    cand: &'p Candidate,
+    cache: Mutex<HashMap<Vec<u64>, Option<Eval>>>,
+    count: Mutex<usize>,
+    error: Mutex<Option<DiagnosisError>>,
+}
+
+impl Evaluator<'_, '_> {
+    fn values(&self, u: &[f64]) -> Vec<f64> {
+        self.cand
+            .params
+            .iter()
+            .zip(u)
+            .map(|(p, x)| unit_to_value(p, *x))
+            .collect()
+    }
+
+    fn at(&self, u: &[f64]) -> Option<Eval> {
+        let key: Vec<u64> = u.iter().map(|x| x.clamp(0.0, 1.0).to_bits()).collect();
+        if let Some(e) = self.cache.lock().ok().and_then(|c| c.get(&key).cloned()) {
+            return e;
+        }
+        let r = match evaluate(self.problem, self.tops, self.cand, &self.values(u)) {
+            Ok(e) => e,
+            Err(e) => {
+                if let Ok(mut slot) = self.error.lock() {
+                    slot.get_or_insert(e);
+                }
+                None
+            }
+        };
+        if let Ok(mut n) = self.count.lock() {
+            *n += 1;
+        }
+        if let Ok(mut c) = self.cache.lock() {
+            if c.len() > 16 {
+                c.clear();
+            }
+            c.insert(key, r.clone());
+        }
+        r
+    }
+
+    fn cost(&self, u: &[f64]) -> f64 {
+        self.at(u).map(|e| e.train_cost).unwrap_or(f64::INFINITY)
+    }
+
+    /// Forward-difference sensitivities of the training residual at `u` (columns per unit of
+    /// each parameter's range), the step growing where the residual does not move (a
+    /// plateau of a closed-loop event); `None` when `u` itself fails.
+    fn jacobian(&self, u: &[f64]) -> Option<DMatrix<f64>> {
+        let r0 = self.at(u)?.train;
+        let cols: Vec<Option<DVector<f64>>> = (0..u.len())
+            .into_par_iter()
+            .map(|k| {
+                let mut h = FD_STEP;
+                for _ in 0..3 {
+                    let mut v = u.to_vec();
+                    let step = if v[k] + h <= 1.0 { h } else { -h };
+                    v[k] += step;
+                    let r = self.at(&v)?.train;
+                    let col = (r - &r0) / step;
+                    if col.iter().any(|x| *x != 0.0) {
+                        return Some(col);
+                    }
+                    h *= 4.0;
+                }
+                Some(DVector::zeros(r0.len()))
+            })
+            .collect();
+        let cols: Vec<DVector<f64>> = cols.into_iter().collect::<Option<_>>()?;
+        Some(DMatrix::from_columns(&cols))
+    }
+
+    fn count(&self) -> usize {
+        self.count.lock().map(|n| *n).unwrap_or(0)
+    }
+}
+
+/// The least-squares problem Levenberg-Marquardt sees: the unit box, clamped.
+struct Lsq<'e, 'p, 'a> {
+    ev: &'e Evaluator<'p, 'a>,
+    u: DVector<f64>,
+    fail_len: usize,
+}
+
+impl LeastSquaresProblem<f64, Dyn, Dyn> for Lsq<'_, '_, '_> {
+    type ResidualStorage = Owned<f64, Dyn>;
+    type JacobianStorage = Owned<f64, Dyn, Dyn>;
+    type ParameterStorage = Owned<f64, Dyn>;
+
+    fn set_params(&mut self, x: &DVector<f64>) {
+        self.u = x.map(|v| v.clamp(0.0, 1.0));
+    }
+
+    fn params(&self) -> DVector<f64> {
+        self.u.clone()
+    }
+
+    fn residuals(&self) -> Option<DVector<f64>> {
+        let u: Vec<f64> = self.u.iter().copied().collect();
+        // A failed simulation is a point far worse than any other, not the end of the fit.
+        Some(
+            self.ev
+                .at(&u)
+                .map(|e| e.train)
+                .unwrap_or_else(|| DVector::from_element(self.fail_len, 1e3)),
+        )
+    }
+
+    fn jacobian(&self) -> Option<DMatrix<f64>> {
+        let u: Vec<f64> = self.u.iter().copied().collect();
+        self.ev.jacobian(&u)
+    }
+}
+
+/// Calibrates `cand` on the training rows of `problem`, on top of `tops` (the baseline
+/// topologies, or the baseline with causes already accepted).
+pub fn fit(
+    problem: &Problem<'_>,
+    tops: &[Topology],
+    cand: &Candidate,
+    linear: bool,
+) -> Result<Fitted, DiagnosisError> {
+    fit_from(problem, tops, cand, None, linear)
+}
+
+/// [`fit`] started from `start` (values in the order of the candidate's parameters), for a
+/// refit near a known point. `linear` keeps the linearisation at the optimum.
+pub fn fit_from(
+    problem: &Problem<'_>,
+    tops: &[Topology],
+    cand: &Candidate,
+    start: Option<&[f64]>,
+    linear: bool,
+) -> Result<Fitted, DiagnosisError> {
+    let ev = Evaluator {
+        problem,
+        tops,
+        cand,
+        cache: Mutex::new(HashMap::new()),
+        count: Mutex::new(0),
+        error: Mutex::new(None),
+    };
+    let ps = &cand.params;
+    let mut u0: Vec<f64> = match start {
+        Some(s) if s.len() == ps.len() => ps
+            .iter()
+            .zip(s)
+            .map(|(p, v)| value_to_unit(p, *v))
+            .collect(),
+        _ => ps
+            .iter()
+            .map(|p| value_to_unit(p, start_value(p)))
+            .collect(),
+    };
+    let (u, profile) = if scanned(cand) && ps.len() == 1 {
+        let (x, profile) = scan_fit(&ev);
+        (vec![x], Some(profile))
+    } else {
+        if start.is_none() {
+            // An effect off at its neutral value has no slope there: a coarse scan of its
+            // range finds the basin first.
+            for (k, p) in ps.iter().enumerate() {
+                if off_at_neutral(p) {
+                    let mut best = (u0[k], ev.cost(&u0));
+                    for x in [0.05, 0.15, 0.3, 0.5, 0.75] {
+                        let mut v = u0.clone();
+                        v[k] = x;
+                        let c = ev.cost(&v);
+                        if c < best.1 {
+                            best = (x, c);
+                        }
+                    }
+                    u0[k] = best.0;
+                }
+            }
+        }
+        let fail_len = problem.residual_len(Part::Train);
+        let lsq = Lsq {
+            ev: &ev,
+            u: DVector::from_vec(u0.clone()),
+            fail_len,
+        };
+        let (lsq, _report) = LevenbergMarquardt::new()
+            .with_patience(LM_PATIENCE)
+            .with_ftol(1e-6)
+            .with_xtol(1e-5)
+            .with_gtol(1e-10)
+            .with_stepbound(1.0)
+            .minimize(lsq);
+        let mut u: Vec<f64> = lsq.u.iter().copied().collect();
+        // Levenberg-Marquardt only accepts improvements; the start may still be the best
+        // point seen when the residual jumps (closed-loop events).
+        if ev.cost(&u0) < ev.cost(&u) {
+            u = u0.clone();
+        }
+        (u, None)
+    };
+    if let Some(e) = ev.error.lock().ok().and_then(|mut e| e.take()) {
+        return Err(e);
+    }
+    let values = ev.values(&u);
+    let at = ev.at(&u).ok_or_else(|| DiagnosisError::Calibration {
+        id: cand.id.clone(),
+        message: format!("the simulation fails at the fitted values {values:?}"),
+    })?;
+    let held_cost = problem.cost(&at.scored, Part::Held);
+    let at_bound: Vec<bool> = ps
+        .iter()
+        .zip(&u)
+        .map(|(p, x)| {
+            let edge = *x <= 1e-3 || *x >= 1.0 - 1e-3;
+            let neutral_there = (value_to_unit(p, p.neutral) - x).abs() <= 1e-3;
+            edge && !neutral_there
+        })
+        .collect();
+    let (interval, lin) = match profile {
+        Some(profile) => (vec![profile_interval(&profile, ps, &at.train)], None),
+        None => {
+            let j = ev.jacobian(&u);
+            let interval = match &j {
+                Some(j) => jacobian_intervals(&at.train, j, &u, ps),
+                None => vec![None; ps.len()],
+            };
+            let lin = if linear {
+                j.map(|j| Linear {
+                    r: at.train.clone(),
+                    j,
+                })
+            } else {
+                None
+            };
+            (interval, lin)
+        }
+    };
+    Ok(Fitted {
+        cand: cand.clone(),
+        values,
+        train_cost: at.train_cost,
+        held_cost,
+        scored: at.scored,
+        evaluations: ev.count(),
+        interval,
+        at_bound,
+        linear: lin,
+    })
+}
+
+/// The effective number of independent residuals of `r` (non-zero entries), from the lag-1
+/// autocorrelation of consecutive entries.
+pub fn effective_count(r: &DVector<f64>) -> f64 {
+    let v: Vec<f64> = r.iter().copied().filter(|x| *x != 0.0).collect();
+    let m = v.len();
+    if m < 3 {
+        return m as f64;
+    }
+    let mean = v.iter().sum::<f64>() / m as f64;
+    let var: f64 = v.iter().map(|x| (x - mean).powi(2)).sum();
+    let cov: f64 = v.windows(2).map(|w| (w[0] - mean) * (w[1] - mean)).sum();
+    let rho = if var > 0.0 {
+        (cov / var).clamp(0.0, 0.999)
+    } else {
+        0.0
+    };
+    (m as f64 * (1.0 - rho) / (1.0 + rho)).max(1.0)
+}
+
+fn jacobian_intervals(
+    r: &DVector<f64>,
+    j: &DMatrix<f64>,
+    u: &[f64],
+    ps: &[SearchParam],
+) -> Vec<Option<(f64, f64)>> {
+    let p = ps.len();
+    let m_eff = effective_count(r);
+    let dof = (m_eff - p as f64).max(1.0);
+    let s2 = r.norm_squared() / dof;
+    let jtj = j.transpose() * j;
+    let inv = jtj.clone().try_inverse();
+    (0..p)
+        .map(|k| {
+            let inv = inv.as_ref()?;
+            let var = s2 * inv[(k, k)];
+            if !(var.is_finite() && var >= 0.0) || jtj[(k, k)] <= 0.0 {
+                return None;
+            }
+            let half = Z95 * var.sqrt();
+            let (a, b) = (
+                unit_to_value(&ps[k], u[k] - half),
+                unit_to_value(&ps[k], u[k] + half),
+            );
+            Some((a.min(b), a.max(b)))
+        })
+        .collect()
+}
+
+/// The interval of a scanned parameter: the values whose training cost stays within the 95 %
+/// margin of the best (`cost <= best (1 + 3.84 / dof)`), out to the first scanned value
+/// beyond it on each side.
+fn profile_interval(
+    profile: &[(f64, f64)],
+    ps: &[SearchParam],
+    r: &DVector<f64>,
+) -> Option<(f64, f64)> {
+    let mut pts: Vec<(f64, f64)> = profile
+        .iter()
+        .copied()
+        .filter(|p| p.1.is_finite())
+        .collect();
+    pts.sort_by(|a, b| a.0.total_cmp(&b.0));
+    pts.dedup_by(|a, b| a.0 == b.0);
+    let best = pts.iter().map(|p| p.1).fold(f64::INFINITY, f64::min);
+    if !best.is_finite() {
+        return None;
+    }
+    let dof = (effective_count(r) - 1.0).max(1.0);
+    let limit = best * (1.0 + 3.841 / dof);
+    let inside: Vec<usize> = (0..pts.len()).filter(|&i| pts[i].1 <= limit).collect();
+    let (&first, &last) = (inside.first()?, inside.last()?);
+    let lo = if first > 0 {
+        pts[first - 1].0
+    } else {
+        pts[first].0
+    };
+    let hi = if last + 1 < pts.len() {
+        pts[last + 1].0
+    } else {
+        pts[last].0
+    };
+    let p = &ps[0];
+    Some((unit_to_value(p, lo), unit_to_value(p, hi)))
+}
+
+/// Fits a scanned one-parameter candidate: a coarse scan of the unit box, a fine scan of the
+/// bracket around its best point (the right step of a staircase), then the centre of the
+/// plateau there. Returns the unit value and the profile scanned.
+fn scan_fit(ev: &Evaluator<'_, '_>) -> (f64, Vec<(f64, f64)>) {
+    let scan = |a: f64, b: f64, n: usize| -> Vec<(f64, f64)> {
+        let xs: Vec<f64> = (0..=n).map(|k| a + (b - a) * k as f64 / n as f64).collect();
+        xs.par_iter().map(|&x| (x, ev.cost(&[x]))).collect()
+    };
+    let argmin = |v: &[(f64, f64)]| {
+        v.iter()
+            .enumerate()
+            .fold(
+                (0, f64::INFINITY),
+                |acc, (k, &(_, c))| if c < acc.1 { (k, c) } else { acc },
+            )
+            .0
+    };
+    let coarse = scan(0.0, 1.0, 10);
+    let k = argmin(&coarse);
+    let mut profile = coarse.clone();
+    // Stop early: no point of the range lowers the training error by a percent.
+    if coarse[k].1
+        > 0.99
+            * ev.cost(&[value_to_unit(
+                &ev.cand.params[0],
+                start_value(&ev.cand.params[0]),
+            )])
+    {
+        return (coarse[k].0, profile);
+    }
+    let (a, b) = (
+        coarse[k.saturating_sub(1)].0,
+        coarse[(k + 1).min(coarse.len() - 1)].0,
+    );
+    let fine = scan(a, b, 10);
+    profile.extend_from_slice(&fine);
+    let kf = argmin(&fine);
+    let (x_best, c_best) = if fine[kf].1 < coarse[k].1 {
+        fine[kf]
+    } else {
+        coarse[k]
+    };
+    let (x, pts) = plateau_centre(&|x| ev.cost(&[x]), x_best, c_best, 0.0, 1.0);
+    profile.extend(pts);
+    (x, profile)
+}
+
+/// The centre of the interval around `x` (within `lo..hi`) where `f` equals `c` (a plateau
+/// of a cost that the simulation's time step quantises), and the points evaluated. Without a
+/// plateau, `x`.
+fn plateau_centre(
+    f: &dyn Fn(f64) -> f64,
+    x: f64,
+    c: f64,
+    lo: f64,
+    hi: f64,
+) -> (f64, Vec<(f64, f64)>) {
+    let same = |v: f64| (v - c).abs() <= 1e-12 * c.abs().max(1e-300);
+    let d0 = 1e-3 * (hi - lo);
+    let mut pts = Vec::new();
+    let mut edge = |dir: f64| -> f64 {
+        // Inside: the farthest point known on the plateau; outside: the nearest known off it.
+        let limit = if dir > 0.0 { hi } else { lo };
+        let mut inside = x;
+        let mut d = d0;
+        let mut outside = None;
+        for k in 0..8 {
+            let y = (x + dir * d).clamp(lo, hi);
+            let fy = f(y);
+            pts.push((y, fy));
+            if same(fy) {
+                inside = y;
+                if y == limit {
+                    return y;
+                }
+                d *= 2.0;
+            } else {
+                if k == 0 {
+                    // The cost changes within d0 of x: no plateau on this side.
+                    return x;
+                }
+                outside = Some(y);
+                break;
+            }
+        }
+        let Some(mut out) = outside else {
+            return inside;
+        };
+        for _ in 0..6 {
+            let m = 0.5 * (inside + out);
+            let fm = f(m);
+            pts.push((m, fm));
+            if same(fm) {
+                inside = m;
+            } else {
+                out = m;
+            }
+        }
+        0.5 * (inside + out)
+    };
+    let right = edge(1.0);
+    let left = edge(-1.0);
+    (0.5 * (left + right), pts)
+}

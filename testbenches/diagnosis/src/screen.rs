@@ -1,0 +1,310 @@
+//! Screening and isolability: one sensitivity run per parameter of every candidate before
+//! any fit.
+//!
+//! Each parameter is moved from its start value by [`SCREEN_STEP`] of its range (toward the
+//! inside; an effect that is off at its neutral value by a short scan of its range), and the
+//! change of the weighted residual vector is its sensitivity on this log. A least-squares fit
+//! of the baseline residual on the sensitivities of a candidate predicts how far a full fit
+//! can lower the training and held-out errors; only candidates the prediction keeps are
+//! fitted.
+//!
+//! The same sensitivities say which candidates this log can tell apart: two candidates whose
+//! sensitivities span nearly the same direction (the cosine of the smallest angle between
+//! their spans at or above [`ISOLABILITY_THRESHOLD`]) change the compared signals in the same
+//! way, and any fit of one is matched by the other.
+
+use nalgebra::{DMatrix, DVector};
+use plant_vehicle_assembly::Topology;
+use rayon::prelude::*;
+use serde::Serialize;
+
+use crate::candidate::Candidate;
+use crate::fit::{evaluate, off_at_neutral, start_value};
+use crate::problem::Problem;
+use crate::DiagnosisError;
+
+/// Step of a parameter's screening run, as a share of its range.
+pub const SCREEN_STEP: f64 = 0.1;
+
+/// Predicted reduction of the training or the held-out error (share) that keeps a
+/// candidate for the full fit.
+pub const SCREEN_GAIN: f64 = 0.03;
+
+/// The candidates with the largest predicted training gain that are fitted whatever the
+/// prediction (so that the ranking and the search for a second cause have alternatives).
+pub const SCREEN_KEEP: usize = 3;
+
+/// The cosine between two candidates' sensitivities at or above which this log cannot tell
+/// them apart.
+pub const ISOLABILITY_THRESHOLD: f64 = 0.97;
+
+/// The screening of one candidate.
+#[derive(Debug, Clone)]
+pub struct Screened {
+    /// Index into the candidate list.
+    pub index: usize,
+    /// Training sensitivities (columns, per unit of each parameter's range).
+    pub train: DMatrix<f64>,
+    /// Predicted normalised training error after a fit (linearised).
+    pub predicted_train: f64,
+    /// Predicted normalised held-out error.
+    pub predicted_held: f64,
+    /// Kept for the full fit.
+    pub kept: bool,
+    /// Why it was kept or dropped.
+    pub reason: String,
+    /// Simulations spent.
+    pub evaluations: usize,
+}
+
+/// One row of the screening table of the output.
+#[derive(Debug, Clone, Serialize)]
+pub struct ScreenRow {
+    /// The candidate's key.
+    pub key: String,
+    /// Predicted reduction of the training error, %.
+    pub predicted_train_gain_percent: f64,
+    /// Predicted reduction of the held-out error, %.
+    pub predicted_gain_percent: f64,
+    /// Fitted in full.
+    pub kept: bool,
+    /// Why.
+    pub reason: String,
+}
+
+/// The linear least-squares step `d` minimising `|r + J d|` and the resulting squared norm
+/// (the pseudo-inverse, so that a zero column gets a zero step).
+fn linear_step(r: &DVector<f64>, j: &DMatrix<f64>) -> (DVector<f64>, f64) {
+    let svd = j.clone().svd(true, true);
+    let d = svd
+        .solve(&(-r), 1e-12 * svd.singular_values.max().max(1e-300))
+        .unwrap_or_else(|_| DVector::zeros(j.ncols()));
+    let after = (r + j * &d).norm_squared();
+    (d, after)
+}
+
+/// Screens every candidate on `problem` (baseline `tops`): sensitivities, predicted gains
+/// and the kept set.
+pub fn screen(
+    problem: &Problem<'_>,
+    tops: &[Topology],
+    cands: &[Candidate],
+    r0_train: &DVector<f64>,
+    r0_held: &DVector<f64>,
+    done: &(dyn Fn() + Sync),
+) -> Result<Vec<Screened>, DiagnosisError> {
+    let jobs: Vec<(usize, usize)> = cands
+        .iter()
+        .enumerate()
+        .flat_map(|(i, c)| (0..c.params.len()).map(move |k| (i, k)))
+        .collect();
+    // One column (train, held) per parameter, and the simulations it took.
+    let cols: Vec<Result<(DVector<f64>, DVector<f64>, usize), DiagnosisError>> = jobs
+        .par_iter()
+        .map(|&(i, k)| {
+            let c = &cands[i];
+            let p = &c.params[k];
+            let base: Vec<f64> = c.params.iter().map(start_value).collect();
+            let unit = |v: f64| (v - p.lo) / (p.hi - p.lo);
+            let u0 = unit(base[k]);
+            let probes: Vec<f64> = if off_at_neutral(p) {
+                // Off at its neutral value: the best of a short scan of the range.
+                [0.1, 0.3, 0.6]
+                    .iter()
+                    .map(|x| if u0 > 0.5 { 1.0 - x } else { *x })
+                    .collect()
+            } else {
+                vec![if u0 + SCREEN_STEP <= 1.0 {
+                    u0 + SCREEN_STEP
+                } else {
+                    u0 - SCREEN_STEP
+                }]
+            };
+            let mut best: Option<(f64, DVector<f64>, DVector<f64>)> = None;
+            let mut runs = 0;
+            let mut r_start = (r0_train.clone(), r0_held.clone());
+            if off_at_neutral(p) {
+                // The start (the bound) differs from the baseline (neutral outside the
+                // bounds): its own residual is the reference of the secant.
+                let e = evaluate(problem, tops, c, &base)?;
+                runs += 1;
+                if let Some(e) = e {
+                    r_start = (e.train, e.held);
+                }
+            }
+            for u in probes {
+                let mut v = base.clone();
+                v[k] = p.lo + u * (p.hi - p.lo);
+                let e = evaluate(problem, tops, c, &v)?;
+                runs += 1;
+                let Some(e) = e else { continue };
+                let better = best
+                    .as_ref()
+                    .is_none_or(|(_, t, _)| e.train.norm_squared() < t.norm_squared());
+                if better {
+                    best = Some((u, e.train, e.held));
+                }
+            }
+            done();
+            let Some((u, rt, rh)) = best else {
+                return Ok((
+                    DVector::zeros(r0_train.len()),
+                    DVector::zeros(r0_held.len()),
+                    runs,
+                ));
+            };
+            let du = u - u0;
+            Ok(((rt - &r_start.0) / du, (rh - &r_start.1) / du, runs))
+        })
+        .collect();
+    let mut per_cand: Vec<Vec<(DVector<f64>, DVector<f64>)>> = vec![Vec::new(); cands.len()];
+    let mut runs_per = vec![0usize; cands.len()];
+    for ((i, _), col) in jobs.iter().zip(cols) {
+        let (t, h, n) = col?;
+        per_cand[*i].push((t, h));
+        runs_per[*i] += n;
+    }
+    let mut out: Vec<Screened> = per_cand
+        .into_iter()
+        .enumerate()
+        .map(|(i, cols)| {
+            let jt = DMatrix::from_columns(&cols.iter().map(|c| c.0.clone()).collect::<Vec<_>>());
+            let jh = DMatrix::from_columns(&cols.iter().map(|c| c.1.clone()).collect::<Vec<_>>());
+            let (d, after) = linear_step(r0_train, &jt);
+            let base_t = r0_train.norm_squared().max(1e-300);
+            let base_h = r0_held.norm_squared().max(1e-300);
+            let held_after = (r0_held + &jh * &d).norm_squared();
+            Screened {
+                index: i,
+                train: jt,
+                predicted_train: after / base_t,
+                predicted_held: held_after / base_h,
+                kept: false,
+                reason: String::new(),
+                evaluations: runs_per[i],
+            }
+        })
+        .collect();
+    // Keep: a predicted gain of SCREEN_GAIN on either part, or among the SCREEN_KEEP best.
+    let mut order: Vec<usize> = (0..out.len()).collect();
+    order.sort_by(|&a, &b| out[a].predicted_train.total_cmp(&out[b].predicted_train));
+    for (rank, &k) in order.iter().enumerate() {
+        let s = &mut out[k];
+        let gain_t = 1.0 - s.predicted_train;
+        let gain_h = 1.0 - s.predicted_held;
+        if gain_t >= SCREEN_GAIN || gain_h >= SCREEN_GAIN {
+            s.kept = true;
+            s.reason = format!(
+                "a linear fit on the sensitivities lowers the error by {:.1} % (training) and {:.1} % (held out), at least {:.0} % on one",
+                100.0 * gain_t,
+                100.0 * gain_h,
+                100.0 * SCREEN_GAIN
+            );
+        } else if rank < SCREEN_KEEP {
+            s.kept = true;
+            s.reason = format!(
+                "among the {SCREEN_KEEP} largest predicted training gains ({:.1} %)",
+                100.0 * gain_t
+            );
+        } else {
+            s.reason = format!(
+                "a linear fit predicts {:.1} % (training) and {:.1} % (held out), below {:.0} %: not fitted",
+                100.0 * gain_t,
+                100.0 * gain_h,
+                100.0 * SCREEN_GAIN
+            );
+        }
+    }
+    Ok(out)
+}
+
+/// Orthonormal basis of the non-zero span of `j`'s columns.
+fn basis(j: &DMatrix<f64>) -> Option<DMatrix<f64>> {
+    if j.ncols() == 0 || j.iter().all(|x| *x == 0.0) {
+        return None;
+    }
+    let svd = j.clone().svd(true, false);
+    let u = svd.u?;
+    let smax = svd.singular_values.max();
+    let keep: Vec<usize> = (0..svd.singular_values.len())
+        .filter(|&k| svd.singular_values[k] > 1e-9 * smax)
+        .collect();
+    Some(DMatrix::from_columns(
+        &keep
+            .iter()
+            .map(|&k| u.column(k).into_owned())
+            .collect::<Vec<_>>(),
+    ))
+}
+
+/// The isolability of candidates on this log.
+#[derive(Debug, Clone, Serialize)]
+pub struct Isolability {
+    /// Candidate keys (rows and columns).
+    pub ids: Vec<String>,
+    /// Cosine of the smallest angle between the spans of two candidates' sensitivities
+    /// (0: independent, 1: the same effect on the compared signals); 0 for a candidate this
+    /// log does not excite.
+    pub correlation: Vec<Vec<f64>>,
+    /// The threshold at or above which two candidates are indistinguishable.
+    pub threshold: f64,
+    /// Sets of candidates that cannot be told apart on this log (two or more each).
+    pub groups: Vec<Vec<String>>,
+}
+
+/// The isolability matrix of the screened candidates (`keys` in the order of `screened`).
+pub fn isolability(keys: &[String], screened: &[Screened]) -> Isolability {
+    let bases: Vec<Option<DMatrix<f64>>> = screened.par_iter().map(|s| basis(&s.train)).collect();
+    let n = screened.len();
+    let mut corr = vec![vec![0.0; n]; n];
+    for a in 0..n {
+        for b in a..n {
+            let c = match (&bases[a], &bases[b]) {
+                (Some(qa), Some(qb)) => {
+                    let m = qa.transpose() * qb;
+                    m.svd(false, false).singular_values.max().clamp(0.0, 1.0)
+                }
+                _ => 0.0,
+            };
+            let c = if a == b && bases[a].is_some() { 1.0 } else { c };
+            corr[a][b] = c;
+            corr[b][a] = c;
+        }
+    }
+    // Connected sets over the pairs at or above the threshold.
+    let mut group: Vec<usize> = (0..n).collect();
+    fn root(g: &mut [usize], mut i: usize) -> usize {
+        while g[i] != i {
+            g[i] = g[g[i]];
+            i = g[i];
+        }
+        i
+    }
+    for a in 0..n {
+        for b in a + 1..n {
+            if corr[a][b] >= ISOLABILITY_THRESHOLD {
+                let (ra, rb) = (root(&mut group, a), root(&mut group, b));
+                group[ra.max(rb)] = ra.min(rb);
+            }
+        }
+    }
+    let mut groups: Vec<Vec<String>> = Vec::new();
+    let mut roots: Vec<usize> = Vec::new();
+    for i in 0..n {
+        let r = root(&mut group, i);
+        match roots.iter().position(|&x| x == r) {
+            Some(k) => groups[k].push(keys[i].clone()),
+            None => {
+                roots.push(r);
+                groups.push(vec![keys[i].clone()]);
+            }
+        }
+    }
+    groups.retain(|g| g.len() > 1);
+    Isolability {
+        ids: keys.to_vec(),
+        correlation: corr,
+        threshold: ISOLABILITY_THRESHOLD,
+        groups,
+    }
+}
