@@ -862,7 +862,8 @@ fn validate_cmd(a: ValidateArgs) -> Result<()> {
     out["regimes"] = serde_json::to_value(&regimes)?;
     if let Some(dir) = &a.report {
         let title = format!("{} bench on {}", def.name, log.source);
-        let page = plant_report::write_report(dir, &title, &run, &regimes, None)
+        let prov = crate::out::provenance(&a.model.data.data)?;
+        let page = plant_report::write_report(dir, &title, &run, &regimes, None, Some(&prov))
             .with_context(|| dir.display().to_string())?;
         out["report"] = Value::from(page.display().to_string());
     }
@@ -938,12 +939,14 @@ fn diagnose_cmd(a: DiagnoseArgs) -> Result<()> {
             "{} bench on {}: diagnosis ({})",
             def.name, log.source, d.verdict
         );
+        let prov = crate::out::provenance(&a.model.data.data)?;
         let page = plant_report::write_report(
             dir,
             &title,
             &run,
             &regimes,
             Some(&serde_json::json!({"diagnosis": out.clone()})),
+            Some(&prov),
         )
         .with_context(|| dir.display().to_string())?;
         out["report"] = Value::from(page.display().to_string());

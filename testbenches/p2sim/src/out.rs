@@ -26,6 +26,21 @@ pub fn warn(msg: &str) {
     let _ = writeln!(std::io::stderr().lock(), "warning: {msg}");
 }
 
+/// The provenance header of a report written now from the log at `data`: this program's
+/// version, its command line (shell-quoted) and the log's checksum.
+pub fn provenance(data: &std::path::Path) -> anyhow::Result<plant_report::Provenance> {
+    let file = plant_report::DataFile::of(data)
+        .map_err(|e| anyhow::anyhow!("{}: {e}", data.display()))?;
+    let args: Vec<String> = std::env::args_os()
+        .map(|a| a.to_string_lossy().into_owned())
+        .collect();
+    Ok(plant_report::Provenance::now(
+        format!("p2sim {}", crate::cli::VERSION),
+        plant_report::shell_join(&args),
+        vec![file],
+    ))
+}
+
 /// The `--json` object of a command: `value` (an object) with `schema_version` and
 /// `warnings` (the command's and any the object carried), and no `null`: a value that could
 /// not be computed is taken out and named in `omitted` (with a warning: it is a gap in the

@@ -7,6 +7,9 @@
 //! external resources) with a metrics table, an overlay / residual / histogram SVG plot and a
 //! per-regime table for every compared signal, and the JSON of the same numbers.
 //!
+//! The page opens with a [`Provenance`] header: tool, command line, data files with checksum
+//! and size, date.
+//!
 //! The plots are drawn by `plotters`' SVG backend with text as SVG `<text>` elements (generic
 //! `sans-serif` family): no font file or fontconfig is needed to build or to write them.
 
@@ -22,6 +25,10 @@ use serde_json::Value;
 use plant_testbenches::bench::BenchRun;
 use plant_testbenches::metrics::Metrics;
 use plant_testbenches::regimes::RegimeReport;
+
+mod provenance;
+
+pub use provenance::{format_utc, shell_join, DataFile, Provenance};
 
 /// Points per plotted series at most (min/max bucketing above).
 pub const MAX_POINTS: usize = 4000;
@@ -79,19 +86,21 @@ pub struct SignalPlots {
 /// per compared signal (`<signal>_overlay.svg`, `<signal>_residual.svg`,
 /// `<signal>_histogram.svg`) and `report.json` (`run.to_json()` plus `title`, `regimes`,
 /// `plots` and, when given, the keys of `extra_json`: an object's keys are merged at the top
-/// level, replacing keys of the same name; any other value is stored as `extra`). Returns the
-/// path of `index.html`.
+/// level, replacing keys of the same name; any other value is stored as `extra`) and, when
+/// given, `provenance`, which the page also shows as its header. Returns the path of
+/// `index.html`.
 pub fn write_report(
     dir: &Path,
     title: &str,
     run: &BenchRun,
     regimes: &[RegimeReport],
     extra_json: Option<&Value>,
+    provenance: Option<&Provenance>,
 ) -> io::Result<PathBuf> {
     std::fs::create_dir_all(dir)?;
     let plots = write_plots(dir, run)?;
 
-    let html = render_html(title, run, regimes, &plots);
+    let html = render_html(title, run, regimes, &plots, provenance);
     let index = dir.join("index.html");
     plant_data::write_atomic(&index, html.as_bytes())?;
 
@@ -111,6 +120,12 @@ pub fn write_report(
             );
         }
         obj.insert("plots".into(), Value::Object(p));
+        if let Some(prov) = provenance {
+            obj.insert(
+                "provenance".into(),
+                serde_json::to_value(prov).map_err(io::Error::other)?,
+            );
+        }
         match extra_json {
             Some(Value::Object(extra)) => {
                 for (k, v) in extra {
@@ -583,7 +598,10 @@ td.n{text-align:right;font-variant-numeric:tabular-nums}\
 td.bar{width:140px}td.bar span{display:block;height:10px;background:#d62728;opacity:0.7}\
 tr.fam td{border-top:2px solid #999}\
 img{max-width:100%;height:auto;display:block;margin:0.6em 0;border:1px solid #eee}\
-p.meta{color:#555;margin-top:0}nav a{margin-right:1em}";
+p.meta{color:#555;margin-top:0}nav a{margin-right:1em}\
+header.prov{background:#f7f7f7;border:1px solid #ddd;padding:4px 10px;margin:0.4em 0 1em}\
+header.prov table{margin:0.3em 0;font-size:0.88em}header.prov th,header.prov td{border:none;background:none;padding:1px 8px 1px 0;vertical-align:top}\
+header.prov code{word-break:break-all}span.sum{color:#555}";
 
 fn metrics_header(html: &mut String, first: &str) {
     let _ = writeln!(
@@ -612,19 +630,73 @@ fn anchor(signal: &str) -> String {
     format!("sig-{}", file_stem(signal))
 }
 
+/// The start of a page: doctype, head with the style sheet (and `extra_style` rules), and the
+/// title as its heading.
+fn page_start(title: &str, extra_style: &str) -> String {
+    format!(
+        "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n<meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">\n<title>{}</title>\n<style>{STYLE}{extra_style}</style>\n</head>\n<body>\n<h1>{}</h1>\n",
+        esc(title),
+        esc(title)
+    )
+}
+
+/// The provenance header of a page: tool, command line, data files with checksum and size,
+/// date.
+fn provenance_html(p: &Provenance) -> String {
+    let mut h = String::from("<header class=\"prov\" id=\"provenance\">\n<table>\n");
+    let _ = writeln!(h, "<tr><th>tool</th><td>{}</td></tr>", esc(&p.tool));
+    let _ = writeln!(
+        h,
+        "<tr><th>command line</th><td><code>{}</code></td></tr>",
+        esc(&p.command_line)
+    );
+    if p.data.is_empty() {
+        h.push_str("<tr><th>data</th><td>—</td></tr>\n");
+    }
+    for (k, f) in p.data.iter().enumerate() {
+        let _ = writeln!(
+            h,
+            "<tr><th>{}</th><td><code>{}</code><br><span class=\"sum\">SHA-256 <code>{}</code>, {}</span></td></tr>",
+            if k == 0 { "data" } else { "" },
+            esc(&f.path),
+            esc(&f.sha256),
+            bytes_text(f.bytes)
+        );
+    }
+    let _ = writeln!(
+        h,
+        "<tr><th>date (UTC)</th><td>{}</td></tr>\n</table>\n</header>",
+        esc(&p.date_utc)
+    );
+    h
+}
+
+/// A size in bytes with a binary-prefixed approximation above 1 KiB.
+fn bytes_text(n: u64) -> String {
+    const UNITS: [&str; 4] = ["KiB", "MiB", "GiB", "TiB"];
+    if n < 1024 {
+        return format!("{n} bytes");
+    }
+    let mut v = n as f64;
+    let mut u = 0;
+    while v >= 1024.0 && u < UNITS.len() {
+        v /= 1024.0;
+        u += 1;
+    }
+    format!("{n} bytes ({v:.1} {})", UNITS[u - 1])
+}
+
 fn render_html(
     title: &str,
     run: &BenchRun,
     regimes: &[RegimeReport],
     plots: &[SignalPlots],
+    provenance: Option<&Provenance>,
 ) -> String {
-    let mut h = String::new();
-    let _ = write!(
-        h,
-        "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n<meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">\n<title>{}</title>\n<style>{STYLE}</style>\n</head>\n<body>\n<h1>{}</h1>\n",
-        esc(title),
-        esc(title)
-    );
+    let mut h = page_start(title, "");
+    if let Some(p) = provenance {
+        h.push_str(&provenance_html(p));
+    }
     let _ = writeln!(
         h,
         "<p class=\"meta\">{} bench on <code>{}</code>: {} steps, {} s simulated, {} rows compared{}</p>",

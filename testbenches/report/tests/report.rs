@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 
 use plant_data::{Column, Log};
-use plant_report::write_report;
+use plant_report::{write_report, DataFile, Provenance};
 use plant_testbenches::bench::{BenchRun, SignalReport, Trace};
 use plant_testbenches::metrics::Metrics;
 use plant_testbenches::regimes::{split, RegimeReport};
@@ -219,8 +219,24 @@ fn report_files() {
     let r = split(&log, &run.trace);
     let dir = temp_dir("files");
     let extra = serde_json::json!({ "params": "cell.json", "note": 1 });
-    let index =
-        write_report(&dir, "Synthetic <ess> report", &run, &r, Some(&extra)).expect("report");
+    std::fs::create_dir_all(&dir).expect("dir");
+    let data = dir.join("synthetic.csv");
+    std::fs::write(&data, b"time,battery_voltage\n0,3.7\n").expect("data");
+    let prov = Provenance::now(
+        "p2sim 0.1.0 (git test)",
+        "p2sim validate ess --data 'a <b>.csv'",
+        vec![DataFile::of(&data).expect("hash")],
+    );
+    std::fs::remove_file(&data).expect("rm");
+    let index = write_report(
+        &dir,
+        "Synthetic <ess> report",
+        &run,
+        &r,
+        Some(&extra),
+        Some(&prov),
+    )
+    .expect("report");
     assert_eq!(index, dir.join("index.html"));
     let html = std::fs::read_to_string(&index).expect("html");
     assert!(html.starts_with("<!DOCTYPE html>"));
@@ -233,6 +249,12 @@ fn report_files() {
     assert!(!html.contains("<script"));
     assert!(html.contains("Regimes"));
     assert!(html.contains("discharge"));
+    // The provenance header comes before the summary.
+    let header = html.find("id=\"provenance\"").expect("provenance header");
+    assert!(header < html.find("<h2>Summary</h2>").expect("summary"));
+    assert!(html.contains("p2sim validate ess --data &#39;a &lt;b&gt;.csv&#39;"));
+    assert!(html.contains(&prov.data[0].sha256));
+    assert!(html.contains(&prov.date_utc));
 
     let mut svgs = 0;
     for sig in ["battery_voltage", "battery_soc"] {
@@ -288,6 +310,8 @@ fn report_files() {
         serde_json::from_str(&std::fs::read_to_string(dir.join("report.json")).expect("json"))
             .expect("parse");
     assert_eq!(json["bench"], "ess");
+    assert_eq!(json["provenance"]["tool"], "p2sim 0.1.0 (git test)");
+    assert_eq!(json["provenance"]["data"][0]["bytes"], 27);
     assert_eq!(json["title"], "Synthetic <ess> report");
     assert_eq!(json["params"], "cell.json");
     assert_eq!(json["regimes"].as_array().map(Vec::len), Some(r.len()));
@@ -306,7 +330,7 @@ fn report_without_regime_columns() {
     let r = split(&log, &run.trace);
     assert!(r.is_empty());
     let dir = temp_dir("bare");
-    let index = write_report(&dir, "bare", &run, &r, None).expect("report");
+    let index = write_report(&dir, "bare", &run, &r, None, None).expect("report");
     let html = std::fs::read_to_string(index).expect("html");
     assert!(html.contains("none of the columns"));
     let _ = std::fs::remove_dir_all(&dir);
