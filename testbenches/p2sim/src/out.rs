@@ -29,8 +29,8 @@ pub fn warn(msg: &str) {
 /// The provenance header of a report written now from the log at `data`: this program's
 /// version, its command line (shell-quoted) and the log's checksum.
 pub fn provenance(data: &std::path::Path) -> anyhow::Result<plant_report::Provenance> {
-    let file = plant_report::DataFile::of(data)
-        .map_err(|e| anyhow::anyhow!("{}: {e}", data.display()))?;
+    let file =
+        plant_report::DataFile::of(data).map_err(|e| anyhow::anyhow!("{}: {e}", data.display()))?;
     let args: Vec<String> = std::env::args_os()
         .map(|a| a.to_string_lossy().into_owned())
         .collect();
