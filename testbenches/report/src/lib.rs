@@ -7,8 +7,10 @@
 //! external resources) with a metrics table, an overlay / residual / histogram SVG plot and a
 //! per-regime table for every compared signal, and the JSON of the same numbers.
 //!
-//! The page opens with a [`Provenance`] header: tool, command line, data files with checksum
-//! and size, date.
+//! The diagnosis report of `p2sim diagnose --report` ([`write_diagnosis_report`]): the
+//! verdict and the causes first, then overlays of the held-out part of every log, residual
+//! scatter plots, the isolability heat map and the regression. Both pages open with a
+//! [`Provenance`] header: tool, command line, data files with checksum and size, date.
 //!
 //! The plots are drawn by `plotters`' SVG backend with text as SVG `<text>` elements (generic
 //! `sans-serif` family): no font file or fontconfig is needed to build or to write them.
@@ -26,8 +28,10 @@ use plant_testbenches::bench::BenchRun;
 use plant_testbenches::metrics::Metrics;
 use plant_testbenches::regimes::RegimeReport;
 
+mod diagnosis;
 mod provenance;
 
+pub use diagnosis::{write_diagnosis_report, DiagnosisLog, MAX_LOGS};
 pub use provenance::{format_utc, shell_join, DataFile, Provenance};
 
 /// Points per plotted series at most (min/max bucketing above).
