@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
-# Screenshot of a p2sim validation report (index.html written by report::write_report) in
-# headless Chromium.
+# Screenshot of a p2sim report (index.html written by plant_report::write_report or
+# write_diagnosis_report) in headless Chromium.
 #
 #   scripts/screenshot_report.sh REPORT_DIR [OUT.png] [WIDTHxHEIGHT]
 #
