@@ -604,7 +604,7 @@ tr.fam td{border-top:2px solid #999}\
 img{max-width:100%;height:auto;display:block;margin:0.6em 0;border:1px solid #eee}\
 p.meta{color:#555;margin-top:0}nav a{margin-right:1em}\
 header.prov{background:#f7f7f7;border:1px solid #ddd;padding:4px 10px;margin:0.4em 0 1em}\
-header.prov table{margin:0.3em 0;font-size:0.88em}header.prov th,header.prov td{border:none;background:none;padding:1px 8px 1px 0;vertical-align:top}\
+header.prov table{margin:0.3em 0;font-size:0.88em}header.prov th,header.prov td{border:none;background:none;padding:1px 8px 1px 0;vertical-align:top}header.prov th{white-space:nowrap}\
 header.prov code{word-break:break-all}span.sum{color:#555}";
 
 fn metrics_header(html: &mut String, first: &str) {
