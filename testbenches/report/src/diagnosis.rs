@@ -953,10 +953,9 @@ fn render(
         h.push_str("<h2 id=\"isolability\">Isolability</h2>\n");
         let _ = writeln!(
             h,
-            "<p>How alike the effects of two causes are on this data (absolute cosine, 0 to 1). Off-diagonal cells above the threshold ({}) are outlined.</p>\n<img src=\"{}\" alt=\"isolability matrix\" style=\"max-width:{}px\">",
+            "<p>How alike the effects of two causes are on this data (absolute cosine, 0 to 1). Off-diagonal cells above the threshold ({}) are outlined.</p>\n<img src=\"{}\" alt=\"isolability matrix\">",
             iso.threshold.map(num).unwrap_or_else(|| MISSING.into()),
-            esc(file),
-            1200
+            esc(file)
         );
         let groups: Vec<&Vec<String>> = iso.groups.iter().filter(|g| g.len() > 1).collect();
         if groups.is_empty() {
