@@ -125,6 +125,9 @@ pub struct Diagnosis {
     /// The extended topology of each log (baseline with the accepted causes applied).
     #[serde(skip)]
     pub extended: Option<Vec<Topology>>,
+    /// The baseline topology of each log (prepared on its first second).
+    #[serde(skip)]
+    pub baseline_topologies: Vec<Topology>,
     /// The accepted candidates and their values, in order.
     #[serde(skip)]
     pub accepted: Vec<(Candidate, Vec<f64>)>,
@@ -642,6 +645,7 @@ pub fn diagnose_logs(
             .flat_map(|c| c.base_run.warnings.iter().cloned())
             .collect(),
         extended,
+        baseline_topologies: tops.clone(),
         accepted,
     };
     d.evaluations = problem.simulations();

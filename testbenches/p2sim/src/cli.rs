@@ -1077,28 +1077,10 @@ fn diagnose_cmd(a: DiagnoseArgs) -> Result<()> {
     }
     let mut out = serde_json::to_value(&d)?;
     if let Some(dir) = &a.report {
-        let first = &setups[0];
-        let t = d
-            .extended
-            .as_ref()
-            .and_then(|e| e.first())
-            .unwrap_or(&first.topo);
-        let run = bench::simulate(def, t, &first.log, &bench_options(&a.model))?;
-        let regimes = plant_testbenches::regimes::split(&first.log, &run.trace);
-        let title = format!(
-            "{} bench on {}: diagnosis ({})",
-            def.name, first.log.source, d.verdict
-        );
-        let prov = crate::out::provenance(&a.model.data.data)?;
-        let page = plant_report::write_report(
-            dir,
-            &title,
-            &run,
-            &regimes,
-            Some(&serde_json::json!({"diagnosis": out.clone()})),
-            Some(&prov),
-        )
-        .with_context(|| dir.display().to_string())?;
+        let mut files = a.model.data.data.clone();
+        files.extend(a.holdout.iter().cloned());
+        let prov = crate::out::provenance(&files)?;
+        let page = diagnosis_report(dir, def, &d, &out, &setups, &prov, &bench_options(&a.model))?;
         out["report"] = Value::from(page.display().to_string());
     }
     if a.json {
@@ -1112,6 +1094,63 @@ fn diagnose_cmd(a: DiagnoseArgs) -> Result<()> {
         s.push_str(&format!("report: {}\n", p.as_str().unwrap_or_default()));
     }
     print(&s)
+}
+
+/// Writes the diagnosis page: per log the baseline and the extended runs, the split, and
+/// the baseline residual against the regressor the regression finds strongest.
+fn diagnosis_report(
+    dir: &Path,
+    def: &bench::BenchDef,
+    d: &plant_diagnosis::Diagnosis,
+    json: &Value,
+    setups: &[LogSetup],
+    prov: &plant_report::Provenance,
+    opts: &BenchOptions,
+) -> Result<PathBuf> {
+    let strongest = d
+        .regression
+        .iter()
+        .filter(|t| t.name != "intercept")
+        .max_by(|a, b| a.t.abs().total_cmp(&b.t.abs()));
+    let mut runs = Vec::new();
+    for (k, s) in setups.iter().enumerate().take(plant_report::MAX_LOGS) {
+        let base_topo = d.baseline_topologies.get(k).unwrap_or(&s.topo);
+        let base = bench::simulate(def, base_topo, &s.log, opts)?;
+        let ext = match d.extended.as_ref().and_then(|e| e.get(k)) {
+            Some(t) => Some(bench::simulate(def, t, &s.log, opts)?),
+            None => None,
+        };
+        let regressor = strongest.and_then(|t| {
+            plant_diagnosis::regressors(def.name, &s.log)
+                .into_iter()
+                .find(|r| r.name == t.name)
+                .map(|r| (format!("{} [{}]", r.name, r.unit), r.values))
+        });
+        let split = d.logs.get(k);
+        runs.push((base, ext, regressor, split));
+    }
+    let logs: Vec<plant_report::DiagnosisLog> = runs
+        .iter()
+        .zip(setups)
+        .map(
+            |((base, ext, regressor, split), s)| plant_report::DiagnosisLog {
+                data: s.log.source.clone(),
+                baseline: base,
+                extended: ext.as_ref(),
+                split_time_s: split.filter(|l| !l.held_out).map(|l| l.split_time_s),
+                whole_log_held_out: s.held_out,
+                regressor: regressor.clone(),
+            },
+        )
+        .collect();
+    let title = format!(
+        "{} bench on {}: diagnosis ({})",
+        def.name,
+        d.data.join(", "),
+        d.verdict
+    );
+    plant_report::write_diagnosis_report(dir, &title, prov, json, &logs)
+        .with_context(|| dir.display().to_string())
 }
 
 fn calibrate_cmd(a: CalibrateArgs) -> Result<()> {

@@ -28,16 +28,18 @@ pub fn warn(msg: &str) {
 
 /// The provenance header of a report written now from the log at `data`: this program's
 /// version, its command line (shell-quoted) and the log's checksum.
-pub fn provenance(data: &std::path::Path) -> anyhow::Result<plant_report::Provenance> {
-    let file =
-        plant_report::DataFile::of(data).map_err(|e| anyhow::anyhow!("{}: {e}", data.display()))?;
+pub fn provenance(data: &[std::path::PathBuf]) -> anyhow::Result<plant_report::Provenance> {
+    let files = data
+        .iter()
+        .map(|d| plant_report::DataFile::of(d).map_err(|e| anyhow::anyhow!("{}: {e}", d.display())))
+        .collect::<anyhow::Result<Vec<_>>>()?;
     let args: Vec<String> = std::env::args_os()
         .map(|a| a.to_string_lossy().into_owned())
         .collect();
     Ok(plant_report::Provenance::now(
         format!("p2sim {}", crate::cli::VERSION),
         plant_report::shell_join(&args),
-        vec![file],
+        files,
     ))
 }
 
