@@ -166,13 +166,24 @@ impl Default for RunOptions {
 }
 
 /// How far a long job is: the library reports, the caller shows (the command line draws a
-/// bar on a terminal). Calls come from the job's threads.
+/// bar on a terminal, or prints a line per stage). Calls come from the job's threads.
+///
+/// A job is one run of `start` (or a sequence of [`Progress::stage`]s), `set`s and one
+/// `finish`.
 pub trait Progress: Send + Sync {
-    /// The job starts with `total` units of work (steps, simulations).
+    /// The job (or its next stage without a name) starts with `total` units of work (steps,
+    /// simulations).
     fn start(&self, total: u64);
-    /// `done` units are finished.
+    /// A stage of the job named `name` (`screening`) begins with `total` units; the `set`s
+    /// that follow count within it, and the next stage or `finish` ends it. Without a
+    /// display of stages this is [`Progress::start`].
+    fn stage(&self, name: &str, total: u64) {
+        let _ = name;
+        self.start(total)
+    }
+    /// `done` units (of the current stage) are finished.
     fn set(&self, done: u64);
-    /// The job is over (finished or stopped).
+    /// The whole job is over (finished or stopped).
     fn finish(&self);
 }
 

@@ -210,6 +210,10 @@ pub struct ValidateArgs {
     /// Write the report into a folder that holds other files (report files are replaced).
     #[arg(long)]
     pub force: bool,
+    /// Print one line per stage of a long job on stderr (whether or not it is a terminal;
+    /// replaces the bar).
+    #[arg(long)]
+    pub progress: bool,
     /// Print one JSON object.
     #[arg(long)]
     pub json: bool,
@@ -237,6 +241,10 @@ pub struct DiagnoseArgs {
     /// Write the report into a folder that holds other files (report files are replaced).
     #[arg(long)]
     pub force: bool,
+    /// Print one line per stage of a long job on stderr (whether or not it is a terminal;
+    /// replaces the bar).
+    #[arg(long)]
+    pub progress: bool,
     /// Print one JSON object.
     #[arg(long)]
     pub json: bool,
@@ -264,6 +272,10 @@ pub struct CalibrateArgs {
     /// components were calibrated).
     #[arg(long)]
     pub out: PathBuf,
+    /// Print one line per stage of a long job on stderr (whether or not it is a terminal;
+    /// replaces the bar).
+    #[arg(long)]
+    pub progress: bool,
     /// Print one JSON object.
     #[arg(long)]
     pub json: bool,
@@ -854,8 +866,19 @@ fn validate_cmd(a: ValidateArgs) -> Result<()> {
         guard_report(dir, a.force, &inputs)?;
     }
     let (def, topo, log, read_warnings) = model_setup(&a.model)?;
-    let run = bench::simulate(def, &topo, &log, &bench_options(&a.model))
-        .with_context(|| format!("{} bench", def.name))?;
+    // The bench's simulation reports no progress: one stage for the whole of it.
+    let progress = crate::progress::Bar::for_job_with(
+        false,
+        a.progress,
+        false,
+        "validate",
+        "simulations",
+        Duration::ZERO,
+    );
+    let run = crate::progress::one_stage(progress.as_ref(), "simulating", || {
+        bench::simulate(def, &topo, &log, &bench_options(&a.model))
+    })
+    .with_context(|| format!("{} bench", def.name))?;
     print_warnings(&run.warnings);
     let regimes = plant_testbenches::regimes::split(&log, &run.trace);
     let mut out = run.to_json();
@@ -919,7 +942,14 @@ fn diagnose_cmd(a: DiagnoseArgs) -> Result<()> {
         train_fraction: a.train_fraction,
         only: a.extensions.clone(),
         second_cause: true,
-        progress: crate::progress::Bar::for_job(!a.json, false, "calibrating", Duration::ZERO),
+        progress: crate::progress::Bar::for_job_with(
+            !a.json,
+            a.progress,
+            false,
+            "diagnose",
+            "simulations",
+            Duration::ZERO,
+        ),
         max_steps: a.model.limits.max_steps,
     };
     let d = plant_diagnosis::diagnose(def, topo.clone(), &log, &opts)?;
@@ -971,14 +1001,25 @@ fn calibrate_cmd(a: CalibrateArgs) -> Result<()> {
         .iter()
         .map(|p| Ok(plant_diagnosis::CalibrateSpec::parse(p)?))
         .collect::<Result<_>>()?;
-    let c = plant_diagnosis::calibrate(
-        def,
-        topo,
-        &log,
-        &specs,
-        a.train_fraction,
-        a.model.limits.max_steps,
-    )?;
+    // `plant_diagnosis::calibrate` takes no progress object yet: one stage for the whole fit.
+    let progress = crate::progress::Bar::for_job_with(
+        false,
+        a.progress,
+        false,
+        "calibrate",
+        "fits",
+        Duration::ZERO,
+    );
+    let c = crate::progress::one_stage(progress.as_ref(), "fitting", || {
+        plant_diagnosis::calibrate(
+            def,
+            topo,
+            &log,
+            &specs,
+            a.train_fraction,
+            a.model.limits.max_steps,
+        )
+    })?;
     print_warnings(&c.warnings);
     let mut ids: Vec<&str> = specs.iter().map(|s| s.id.as_str()).collect();
     ids.sort_unstable();
