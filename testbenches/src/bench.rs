@@ -116,6 +116,20 @@ pub enum BenchError {
         /// Why, with the row and column where there is one.
         message: String,
     },
+    /// `--mode` on a bench without a supervisory controller.
+    #[error("--mode {mode}: the {bench} bench has no supervisory controller (a {kind} component) in its topology {topology} to force a mode on; benches that take a mode: {known}")]
+    NoMode {
+        /// The mode asked for (command-line name).
+        mode: &'static str,
+        /// Bench name.
+        bench: String,
+        /// The topology's name.
+        topology: String,
+        /// The HSC's component kind.
+        kind: &'static str,
+        /// The shipped benches whose topology has one.
+        known: String,
+    },
     /// The unit of a log column does not measure the quantity of the output it is compared
     /// with.
     #[error("{signal}: unit {unit} does not match output {port}")]
@@ -269,6 +283,62 @@ pub fn bench(name: &str) -> Result<&'static BenchDef, BenchError> {
                 .join(", "),
         )
     })
+}
+
+/// Forces the supervisory mode `mode` on the HSC (the component of kind
+/// `soft_ecus.hsc`) of `topo`, a topology of bench `def` after its `prepare`: its
+/// `forced_mode` parameter becomes `mode` (`cs`, `engine_only`, `ev`), or goes away for `cd`,
+/// the default strategy. This replaces the mode that `prepare` takes from a logged
+/// `hsc_mode`. A topology without an HSC is refused with [`BenchError::NoMode`], which names
+/// the benches that take a mode; `off` (not a strategy) with [`BenchError::BadOption`].
+pub fn set_mode(
+    def: &BenchDef,
+    topo: &mut Topology,
+    mode: plant_core::codes::HscMode,
+) -> Result<(), BenchError> {
+    use plant_core::codes::HscMode;
+    let kind = plant_soft_ecus::hsc::Hsc::KIND;
+    if !HscMode::FORCEABLE.contains(&mode) {
+        return Err(BenchError::BadOption {
+            option: "--mode".into(),
+            value: mode.cli_name().into(),
+            message: format!("modes: {}", HscMode::CLI_NAMES.join(", ")),
+        });
+    }
+    let Some(hsc) = crate::run::component_of_kind(topo, kind) else {
+        return Err(BenchError::NoMode {
+            mode: mode.cli_name(),
+            bench: def.name.into(),
+            topology: topo.name.clone(),
+            kind,
+            known: mode_benches().join(", "),
+        });
+    };
+    if let Some(obj) = inline_params(topo, &hsc)?.as_object_mut() {
+        match crate::run::forced_mode(mode) {
+            Some(forced) => {
+                obj.insert("forced_mode".into(), Value::from(forced));
+            }
+            None => {
+                obj.remove("forced_mode");
+            }
+        }
+    }
+    Ok(())
+}
+
+/// The shipped benches whose topology has a supervisory controller (those [`set_mode`]
+/// takes a mode on).
+pub fn mode_benches() -> Vec<&'static str> {
+    let kind = plant_soft_ecus::hsc::Hsc::KIND;
+    benches()
+        .iter()
+        .filter(|b| {
+            b.topology(None)
+                .is_ok_and(|t| crate::run::component_of_kind(&t, kind).is_some())
+        })
+        .map(|b| b.name)
+        .collect()
 }
 
 /// Resolves a component's parameters to an inline object (so that initial values can be set).
