@@ -161,6 +161,13 @@ fn mode_help() -> String {
     )
 }
 
+fn model_mode_help() -> String {
+    format!(
+        "{}; forced on the HSC of the benches that have one (vehicle, vehicle_mixed, vehicle_pedals), instead of the mode of the log's hsc_mode",
+        mode_help()
+    )
+}
+
 /// The limit on a job's steps.
 #[derive(Debug, Args, Clone)]
 pub struct LimitArgs {
@@ -192,6 +199,10 @@ pub struct ModelArgs {
         allow_hyphen_values = true
     )]
     pub sets: Vec<String>,
+    /// Supervisory mode forced on the bench's HSC (the vehicle benches), instead of the one
+    /// of the log's `hsc_mode`.
+    #[arg(long, help = model_mode_help())]
+    pub mode: Option<String>,
     /// Step limit.
     #[command(flatten)]
     pub limits: LimitArgs,
@@ -821,6 +832,11 @@ type ModelSetup = (
 /// The bench, its prepared topology and the log of a model command.
 fn model_setup(m: &ModelArgs) -> Result<ModelSetup> {
     let def = bench::bench(&m.bench)?;
+    let mode = m
+        .mode
+        .as_deref()
+        .map(|s| plant_testbenches::run::parse_mode(s).map_err(|e| anyhow!("--mode: {e}")))
+        .transpose()?;
     let (log, warnings) = m.data.read()?;
     let refs: Vec<&str> = def.required.to_vec();
     log.require(&refs)?;
@@ -828,6 +844,10 @@ fn model_setup(m: &ModelArgs) -> Result<ModelSetup> {
     // The step count of the whole job before anything runs.
     bench::step_counts(&log, &topo.name, topo.time_step_s, m.limits.max_steps)?;
     (def.prepare)(&mut topo, &log)?;
+    // An explicit --mode replaces the mode `prepare` took from the log's hsc_mode.
+    if let Some(mode) = mode {
+        bench::set_mode(def, &mut topo, mode)?;
+    }
     let sets = parse_sets(&m.sets)?;
     for (full, value) in &sets {
         let path = plant_core::text::clip(full);

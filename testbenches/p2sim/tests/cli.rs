@@ -467,3 +467,70 @@ fn the_crates_keep_the_architecture() {
         }
     }
 }
+
+#[test]
+fn mode_is_refused_on_a_bench_without_an_hsc() {
+    let d = temp_dir("mode");
+    let log = write(&d, "cell.csv", &cell_log(41));
+    let params = write(&d, "cell_ess.json", &cell_params());
+    let model = ["ess", "--data", &log, "--params", &params];
+    for cmd in ["validate", "diagnose"] {
+        let mut args = vec![cmd];
+        args.extend(model);
+        args.extend(["--mode", "ev"]);
+        fails(
+            &args,
+            &[
+                "--mode ev",
+                "the ess bench",
+                "benches that take a mode: vehicle, vehicle_mixed, vehicle_pedals",
+            ],
+        );
+    }
+    let mut args = vec!["validate"];
+    args.extend(model);
+    args.extend(["--mode", "sport"]);
+    fails(
+        &args,
+        &[
+            "--mode",
+            "unknown mode \"sport\"",
+            "cd, cs, engine-only, ev",
+        ],
+    );
+}
+
+#[test]
+fn progress_prints_a_line_per_stage() {
+    let d = temp_dir("progress");
+    let log = write(&d, "cell.csv", &cell_log(41));
+    let params = write(&d, "cell_ess.json", &cell_params());
+    let out = succeeds(&[
+        "validate",
+        "ess",
+        "--data",
+        &log,
+        "--params",
+        &params,
+        "--progress",
+        "--json",
+    ]);
+    let lines: Vec<&str> = out.stderr.lines().collect();
+    assert_eq!(lines.len(), 3, "{}", out.stderr);
+    assert_eq!(lines[0], "validate: simulating (1 simulation)...");
+    assert!(
+        lines[1].starts_with("validate: simulating done, 1 simulation in "),
+        "{}",
+        lines[1]
+    );
+    assert!(
+        lines[2].starts_with("validate: done, 1 simulation in "),
+        "{}",
+        lines[2]
+    );
+    // Without --progress (and stderr not a terminal) nothing is printed.
+    let out = succeeds(&[
+        "validate", "ess", "--data", &log, "--params", &params, "--json",
+    ]);
+    assert_eq!(out.stderr, "");
+}

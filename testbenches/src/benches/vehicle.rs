@@ -26,8 +26,10 @@
 //!   on the HSC (1 CD: nothing forced; 2 `cs`; 3 `engine_only`; 4 `ev`). A mode change within
 //!   the log (CD -> CS at the SOC threshold, the SOC-floor id 3, safe mode) is not followed:
 //!   the HSC decides it again by itself (and a log starting in the SOC-floor state, id 3,
-//!   forces `engine_only`). Without `hsc_mode` the HSC runs its default strategy (CD); `bench`
-//!   has no `--mode` option.
+//!   forces `engine_only`). Without `hsc_mode` the HSC runs its default strategy (CD).
+//!   `validate`, `diagnose` and `calibrate` take `--mode cd|cs|engine-only|ev`, which
+//!   [`crate::bench::set_mode`] forces after `prepare`, over the logged mode; `bench` has no
+//!   `--mode` option.
 //! - `vehicle_mixed` (requires `motor_torque_cmd`): the MCU's torque request is the logged
 //!   `motor_torque_cmd` (linear) instead of the HSC's command (the `hsc.motor_torque_cmd ->
 //!   mcu.torque_request` connection is removed, `patches/vehicle_mixed.json`); the HSC still
