@@ -161,6 +161,13 @@ fn mode_help() -> String {
     )
 }
 
+fn model_mode_help() -> String {
+    format!(
+        "{}; forced on the HSC of the benches that have one (vehicle, vehicle_mixed, vehicle_pedals), instead of the mode of the log's hsc_mode",
+        mode_help()
+    )
+}
+
 /// The limit on a job's steps.
 #[derive(Debug, Args, Clone)]
 pub struct LimitArgs {
@@ -192,6 +199,10 @@ pub struct ModelArgs {
         allow_hyphen_values = true
     )]
     pub sets: Vec<String>,
+    /// Supervisory mode forced on the bench's HSC (the vehicle benches), instead of the one
+    /// of the log's `hsc_mode`.
+    #[arg(long, help = model_mode_help())]
+    pub mode: Option<String>,
     /// Step limit.
     #[command(flatten)]
     pub limits: LimitArgs,
@@ -210,6 +221,10 @@ pub struct ValidateArgs {
     /// Write the report into a folder that holds other files (report files are replaced).
     #[arg(long)]
     pub force: bool,
+    /// Print one line per stage of a long job on stderr (whether or not it is a terminal;
+    /// replaces the bar).
+    #[arg(long)]
+    pub progress: bool,
     /// Print one JSON object.
     #[arg(long)]
     pub json: bool,
@@ -248,6 +263,10 @@ pub struct DiagnoseArgs {
     /// Write the report into a folder that holds other files (report files are replaced).
     #[arg(long)]
     pub force: bool,
+    /// Print one line per stage of a long job on stderr (whether or not it is a terminal;
+    /// replaces the bar).
+    #[arg(long)]
+    pub progress: bool,
     /// Print one JSON object.
     #[arg(long)]
     pub json: bool,
@@ -278,6 +297,10 @@ pub struct CalibrateArgs {
     /// components were calibrated).
     #[arg(long)]
     pub out: PathBuf,
+    /// Print one line per stage of a long job on stderr (whether or not it is a terminal;
+    /// replaces the bar).
+    #[arg(long)]
+    pub progress: bool,
     /// Print one JSON object.
     #[arg(long)]
     pub json: bool,
@@ -846,6 +869,11 @@ type ModelSetup = (&'static bench::BenchDef, Vec<LogSetup>, Vec<String>);
 /// the bench topology prepared on it and the `--set` overrides applied.
 fn model_setup(m: &ModelArgs, holdout: &[PathBuf]) -> Result<ModelSetup> {
     let def = bench::bench(&m.bench)?;
+    let mode = m
+        .mode
+        .as_deref()
+        .map(|s| plant_testbenches::run::parse_mode(s).map_err(|e| anyhow!("--mode: {e}")))
+        .transpose()?;
     for h in holdout {
         let same = |d: &PathBuf| match (std::fs::canonicalize(d), std::fs::canonicalize(h)) {
             (Ok(a), Ok(b)) => a == b,
@@ -872,6 +900,10 @@ fn model_setup(m: &ModelArgs, holdout: &[PathBuf]) -> Result<ModelSetup> {
         // The step count of the whole job before anything runs.
         bench::step_counts(&log, &topo.name, topo.time_step_s, m.limits.max_steps)?;
         (def.prepare)(&mut topo, &log)?;
+        // An explicit --mode replaces the mode `prepare` took from the log's hsc_mode.
+        if let Some(mode) = mode {
+            bench::set_mode(def, &mut topo, mode)?;
+        }
         apply_sets(&mut topo, &sets)?;
         out.push(LogSetup {
             log,
@@ -987,8 +1019,19 @@ fn validate_one(
     a: &ValidateArgs,
 ) -> Result<(Value, String)> {
     let (topo, log) = (&setup.topo, &setup.log);
-    let run = bench::simulate(def, topo, log, &bench_options(&a.model))
-        .with_context(|| format!("{} bench", def.name))?;
+    // The bench's simulation reports no progress: one stage for the whole of it.
+    let progress = crate::progress::Bar::for_job_with(
+        false,
+        a.progress,
+        false,
+        "validate",
+        "simulations",
+        Duration::ZERO,
+    );
+    let run = crate::progress::one_stage(progress.as_ref(), "simulating", || {
+        bench::simulate(def, topo, log, &bench_options(&a.model))
+    })
+    .with_context(|| format!("{} bench", def.name))?;
     print_warnings(&run.warnings);
     let regimes = plant_testbenches::regimes::split(log, &run.trace);
     let mut out = run.to_json();
@@ -1051,7 +1094,14 @@ fn diagnose_cmd(a: DiagnoseArgs) -> Result<()> {
         train_fraction: a.train_fraction,
         only: a.extensions.clone(),
         second_cause: true,
-        progress: crate::progress::Bar::for_job(!a.json, false, "calibrating", Duration::ZERO),
+        progress: crate::progress::Bar::for_job_with(
+            !a.json,
+            a.progress,
+            false,
+            "diagnose",
+            "tasks",
+            Duration::ZERO,
+        ),
         max_steps: a.model.limits.max_steps,
         bootstrap: a.bootstrap,
         seed: a.seed,
@@ -1172,13 +1222,24 @@ fn calibrate_cmd(a: CalibrateArgs) -> Result<()> {
             held_out: s.held_out,
         })
         .collect();
-    let c = plant_diagnosis::calibrate_logs(
-        def,
-        logs,
-        &specs,
-        a.train_fraction,
-        a.model.limits.max_steps,
-    )?;
+    // The calibration reports no stages: one stage for the whole fit.
+    let progress = crate::progress::Bar::for_job_with(
+        false,
+        a.progress,
+        false,
+        "calibrate",
+        "fits",
+        Duration::ZERO,
+    );
+    let c = crate::progress::one_stage(progress.as_ref(), "fitting", || {
+        plant_diagnosis::calibrate_logs(
+            def,
+            logs,
+            &specs,
+            a.train_fraction,
+            a.model.limits.max_steps,
+        )
+    })?;
     print_warnings(&c.warnings);
     let mut ids: Vec<&str> = specs.iter().map(|s| s.id.as_str()).collect();
     ids.sort_unstable();
