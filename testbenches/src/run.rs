@@ -192,7 +192,7 @@ pub const PROGRESS_STEPS: u64 = 8192;
 
 /// Version of the JSON objects the command line prints (`schema_version`); it changes when a
 /// field changes meaning or goes away (`docs/JSON_OUTPUT.md`).
-pub const SCHEMA_VERSION: u32 = 2;
+pub const SCHEMA_VERSION: u32 = 3;
 
 /// The figures of a run (`--json` emits this object). A figure that cannot be computed is
 /// left out (`None`) and `omitted` says why.

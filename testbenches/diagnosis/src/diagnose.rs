@@ -134,7 +134,7 @@ pub struct Diagnosis {
 }
 
 /// Version of the diagnosis and calibration JSON layout.
-pub const DIAGNOSIS_SCHEMA_VERSION: u32 = 3;
+pub const DIAGNOSIS_SCHEMA_VERSION: u32 = plant_testbenches::run::SCHEMA_VERSION;
 
 /// The window at the start of a log whose mean gives the initial states, s.
 pub const START_WINDOW_S: f64 = 1.0;
@@ -708,6 +708,18 @@ fn second_cause(
             let s = fit(problem, &topo1, &f.cand, false)?;
             tick();
             let pair = Candidate::pair(&best.cand, &f.cand);
+            // Stop early: a second cause that does not lower the training error left by the
+            // first by SECOND_MIN_TRAIN_GAIN cannot be significant; no joint refit.
+            if s.train_cost > (1.0 - SECOND_MIN_TRAIN_GAIN) * best.train_cost {
+                tick();
+                let values = best.values.iter().chain(&s.values).copied().collect();
+                let mut seq = s;
+                seq.cand = pair;
+                seq.values = values;
+                // Marks the pair as not qualifying (see the filter below).
+                seq.train_cost = f64::INFINITY;
+                return Ok(seq);
+            }
             let start: Vec<f64> = best.values.iter().chain(&s.values).copied().collect();
             let mut j = fit_from(problem, tops, &pair, Some(&start), false)?;
             tick();
@@ -793,6 +805,10 @@ fn second_cause(
     };
     Ok((Some((first_alone, pair)), evaluations + 1))
 }
+
+/// Reduction of the training error left by the first cause that a second cause, fitted on
+/// top of it, must reach before it is refitted jointly with the first.
+pub const SECOND_MIN_TRAIN_GAIN: f64 = 0.02;
 
 /// A small deterministic generator for the resampling (splitmix64).
 struct SplitMix(u64);

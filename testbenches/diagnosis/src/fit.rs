@@ -30,8 +30,15 @@ pub const FD_STEP: f64 = 0.005;
 /// Quantile of the standard normal for a two-sided 95 % interval.
 const Z95: f64 = 1.959964;
 
+/// Relative reduction of the training error below which Levenberg-Marquardt stops.
+const FTOL: f64 = 1e-4;
+
+/// Relative step (in the unit box) below which Levenberg-Marquardt stops: a thousandth of a
+/// parameter's range is far inside any interval a log gives.
+const XTOL: f64 = 1e-3;
+
 /// Evaluations of the residual vector Levenberg-Marquardt may spend per parameter and one.
-const LM_PATIENCE: usize = 8;
+const LM_PATIENCE: usize = 5;
 
 /// One calibrated candidate.
 #[derive(Debug, Clone)]
@@ -326,8 +333,8 @@ pub fn fit_from(
         };
         let (lsq, _report) = LevenbergMarquardt::new()
             .with_patience(LM_PATIENCE)
-            .with_ftol(1e-6)
-            .with_xtol(1e-5)
+            .with_ftol(FTOL)
+            .with_xtol(XTOL)
             .with_gtol(1e-10)
             .with_stepbound(1.0)
             .minimize(lsq);
@@ -491,7 +498,7 @@ fn scan_fit(ev: &Evaluator<'_, '_>) -> (f64, Vec<(f64, f64)>) {
             )
             .0
     };
-    let coarse = scan(0.0, 1.0, 10);
+    let coarse = scan(0.0, 1.0, 8);
     let k = argmin(&coarse);
     let mut profile = coarse.clone();
     // Stop early: no point of the range lowers the training error by a percent.
@@ -508,7 +515,7 @@ fn scan_fit(ev: &Evaluator<'_, '_>) -> (f64, Vec<(f64, f64)>) {
         coarse[k.saturating_sub(1)].0,
         coarse[(k + 1).min(coarse.len() - 1)].0,
     );
-    let fine = scan(a, b, 10);
+    let fine = scan(a, b, 8);
     profile.extend_from_slice(&fine);
     let kf = argmin(&fine);
     let (x_best, c_best) = if fine[kf].1 < coarse[k].1 {
@@ -562,7 +569,7 @@ fn plateau_centre(
         let Some(mut out) = outside else {
             return inside;
         };
-        for _ in 0..6 {
+        for _ in 0..5 {
             let m = 0.5 * (inside + out);
             let fm = f(m);
             pts.push((m, fm));

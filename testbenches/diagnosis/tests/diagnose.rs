@@ -486,3 +486,181 @@ fn vehicle_noise_only() {
     println!("RESULT | vehicle noise only | {ok} / 3 no significant discrepancy");
     assert_eq!(ok, 3, "{ok} / 3");
 }
+
+/// The weighted residual vector's squared norm is the normalised error the ranking uses (1 for
+/// the baseline), on every part and with several logs.
+#[test]
+fn residual_vector_is_the_normalised_error() {
+    use plant_diagnosis::problem::Part;
+    use plant_diagnosis::{LogInput, Problem};
+    let def = bench::bench("ess").expect("bench");
+    let hidden = [Hidden::new("ess.resistance", "r0_scale", 1.3)];
+    let logs: Vec<Log> = (0..2)
+        .map(|seed| {
+            let ex = synth::excitation(Excitation::Ess, 300.0, 40 + seed).expect("excitation");
+            synth::bench_log(def, &ex, &hidden, 40 + seed).expect("log")
+        })
+        .collect();
+    let inputs: Vec<LogInput> = logs
+        .iter()
+        .enumerate()
+        .map(|(k, l)| LogInput {
+            log: l,
+            topo: prepared(def, l),
+            held_out: k == 1,
+        })
+        .collect();
+    let p = Problem::new(def, inputs, 0.6, plant_vehicle_assembly::MAX_STEPS).expect("problem");
+    let tops = p.base_topologies();
+    let runs = p.run(&tops).expect("runs");
+    let scored = p.score(&runs);
+    for part in [Part::Train, Part::Held] {
+        let r = p.residuals(&runs, part);
+        assert!(
+            (r.norm_squared() - 1.0).abs() < 1e-9,
+            "baseline {part:?}: {}",
+            r.norm_squared()
+        );
+        assert!((p.cost(&scored, part) - 1.0).abs() < 1e-12);
+    }
+    // Another model: the norm still equals the cost.
+    let cand = plant_diagnosis::candidates(&tops[0], &[])
+        .into_iter()
+        .find(|c| c.id == "ess.resistance")
+        .expect("candidate");
+    let t2: Vec<_> = tops
+        .iter()
+        .map(|t| plant_diagnosis::apply(t, &cand, &[1.2]).expect("apply"))
+        .collect();
+    let runs = p.run(&t2).expect("runs");
+    let scored = p.score(&runs);
+    for part in [Part::Train, Part::Held] {
+        let (norm, cost) = (
+            p.residuals(&runs, part).norm_squared(),
+            p.cost(&scored, part),
+        );
+        assert!(
+            (norm - cost).abs() < 1e-9 * cost,
+            "{part:?}: {norm} vs {cost}"
+        );
+        assert!(cost < 1.0, "closer to the hidden R0: {cost}");
+    }
+}
+
+/// A higher ohmic resistance in a constant-current discharge changes the voltage as a higher
+/// polarisation resistance does: the two are reported indistinguishable. On a drive-cycle log
+/// with the same hidden R0 they are not, and `ess.resistance` is named first.
+#[test]
+fn ess_resistance_isolability() {
+    let def = bench::bench("ess").expect("bench");
+    let hidden = [Hidden::new("ess.resistance", "r0_scale", 1.35)];
+    let pair = |d: &Diagnosis| {
+        d.isolability.groups.iter().any(|g| {
+            g.iter().any(|k| k == "ess.resistance") && g.iter().any(|k| k == "ess.polarization")
+        })
+    };
+    let cc = synth::excitation(Excitation::EssConstantCurrent, 1200.0, 7).expect("excitation");
+    let log = synth::bench_log(def, &cc, &hidden, 7).expect("log");
+    let d = run(def, &log, &[]);
+    let k = |a: &str, b: &str| {
+        let i = d.isolability.ids.iter().position(|x| x == a).expect("id");
+        let j = d.isolability.ids.iter().position(|x| x == b).expect("id");
+        d.isolability.correlation[i][j]
+    };
+    println!(
+        "RESULT | isolability | constant current | correlation resistance/polarization {:.4} | groups {:?} | {}",
+        k("ess.resistance", "ess.polarization"),
+        d.isolability.groups,
+        d.verdict_text
+    );
+    assert!(
+        pair(&d),
+        "constant current: indistinguishable, groups {:?}",
+        d.isolability.groups
+    );
+    let first = &d.causes[0];
+    assert!(
+        first
+            .indistinguishable_from
+            .iter()
+            .any(|k| k.starts_with("ess.")),
+        "the first cause names its look-alike: {:?}",
+        first.indistinguishable_from
+    );
+    assert!(
+        d.verdict_text.contains("explain this log equally"),
+        "{}",
+        d.verdict_text
+    );
+
+    let ex = synth::excitation(Excitation::Ess, 1200.0, 7).expect("excitation");
+    let log = synth::bench_log(def, &ex, &hidden, 7).expect("log");
+    let d = run(def, &log, &[]);
+    let i = d
+        .isolability
+        .ids
+        .iter()
+        .position(|x| x == "ess.resistance")
+        .expect("id");
+    let j = d
+        .isolability
+        .ids
+        .iter()
+        .position(|x| x == "ess.polarization")
+        .expect("id");
+    println!(
+        "RESULT | isolability | drive cycle | correlation resistance/polarization {:.4} | groups {:?}",
+        d.isolability.correlation[i][j], d.isolability.groups
+    );
+    assert!(
+        !pair(&d),
+        "drive cycle: separable, groups {:?}",
+        d.isolability.groups
+    );
+    assert_eq!(d.causes[0].id, "ess.resistance");
+    assert!(d.causes[0].indistinguishable_from.is_empty());
+    // The fitted R0 carries an interval that holds the hidden value.
+    let [lo, hi] = d.causes[0].interval["r0_scale"];
+    assert!(
+        lo <= 1.35 * 1.02 && hi >= 1.35 * 0.98,
+        "interval {lo}..{hi}"
+    );
+}
+
+/// Several logs at once: one R0 fitted on two logs, a third held out whole; each log's gain
+/// is reported and positive, the held-out one included.
+#[test]
+fn ess_several_logs_and_a_held_out_log() {
+    use plant_diagnosis::{diagnose_logs, LogInput};
+    let def = bench::bench("ess").expect("bench");
+    let hidden = [Hidden::new("ess.resistance", "r0_scale", 1.5)];
+    let logs: Vec<Log> = [50u64, 51, 52]
+        .iter()
+        .map(|&seed| {
+            let ex = synth::excitation(Excitation::Ess, 600.0, seed).expect("excitation");
+            synth::bench_log(def, &ex, &hidden, seed).expect("log")
+        })
+        .collect();
+    let inputs: Vec<LogInput> = logs
+        .iter()
+        .enumerate()
+        .map(|(k, l)| LogInput {
+            log: l,
+            topo: prepared(def, l),
+            held_out: k == 2,
+        })
+        .collect();
+    let d = diagnose_logs(def, inputs, &DiagnoseOptions::default()).expect("diagnose");
+    println!("{}", d.table());
+    let c = &d.causes[0];
+    assert_eq!(c.id, "ess.resistance");
+    assert!(c.significant);
+    assert!((c.params["r0_scale"] - 1.5).abs() < 0.05, "{:?}", c.params);
+    assert_eq!(c.per_log.len(), 3);
+    assert!(c.per_log[2].held_out);
+    for l in &c.per_log {
+        assert!(l.gain_percent > 30.0, "{}: {:.1} %", l.data, l.gain_percent);
+    }
+    assert_eq!(d.logs[2].train_rows, 0);
+    assert!(d.timing.contains_key("screening_s") && d.timing.contains_key("total_s"));
+}

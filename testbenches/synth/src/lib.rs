@@ -252,6 +252,9 @@ pub fn hide(topo: &Topology, hidden: &[Hidden]) -> Result<Topology, SynthError> 
 pub enum Excitation {
     /// Pack current: pulses and drive-like segments of -100..200 A with rests (10 Hz hold).
     Ess,
+    /// Pack current: a 20 s rest, then one constant discharge of 30-60 A to the end (a
+    /// capacity-test log, which excites the ohmic and the polarisation resistance alike).
+    EssConstantCurrent,
     /// Torque-command steps and ramps (-150..180 Nm) over a slow speed profile, bus voltage
     /// near 360 V.
     Emachine,
@@ -393,6 +396,21 @@ pub fn excitation(kind: Excitation, duration_s: f64, seed: u64) -> Result<Log, S
                     }
                 }
             }
+            let i = s.out;
+            add(&mut log, "battery_current", i)?;
+            add(&mut log, "battery_soc", vec![85.0])?;
+            add(&mut log, "battery_temp", vec![25.0])?;
+            add(&mut log, "battery_voltage", vec![0.0])?;
+        }
+        Excitation::EssConstantCurrent => {
+            let mut s = Segments {
+                rng: &mut rng,
+                out: Vec::with_capacity(n),
+                dt,
+            };
+            s.hold(0.0, 20.0);
+            let i = s.rng.range(30.0, 60.0);
+            s.hold(i, duration_s);
             let i = s.out;
             add(&mut log, "battery_current", i)?;
             add(&mut log, "battery_soc", vec![85.0])?;
