@@ -454,16 +454,35 @@ pub fn diagnose_logs(
         .filter(|s| s.kept)
         .map(|s| s.index)
         .collect();
-    let jobs: Vec<(usize, Candidate)> = kept
+    // Each fit starts from the screening's linearised fit of its parameters (closed-loop
+    // benches have residuals with jumps where a local slope misleads; the screening's
+    // secants span a tenth of the range).
+    let jobs: Vec<(usize, Candidate, Vec<f64>)> = kept
         .iter()
-        .flat_map(|&k| cands[k].variants().into_iter().map(move |v| (k, v)))
+        .flat_map(|&k| {
+            let s = screened.iter().find(|s| s.index == k);
+            let cand = &cands[k];
+            let r0 = &r0_train;
+            cand.variants().into_iter().map(move |v| {
+                let start = match s {
+                    Some(s) => crate::screen::linear_start(s, cand, &v, r0),
+                    None => v.params.iter().map(crate::fit::start_value).collect(),
+                };
+                (k, v, start)
+            })
+        })
         .collect();
     stages.begin("fitting", jobs.len() as u64);
     let linear = opts.bootstrap > 0;
     let fitted: Vec<Result<(usize, Fitted), DiagnosisError>> = jobs
         .par_iter()
-        .map(|(k, c)| {
-            let r = fit(&problem, &tops, c, linear).map(|f| (*k, f));
+        .map(|(k, c, start)| {
+            let start = if crate::fit::scanned(c) {
+                None
+            } else {
+                Some(start.as_slice())
+            };
+            let r = fit_from(&problem, &tops, c, start, linear).map(|f| (*k, f));
             stages.tick();
             r
         })

@@ -292,22 +292,28 @@ pub fn fit_from(
         error: Mutex::new(None),
     };
     let ps = &cand.params;
+    let neutral: Vec<f64> = ps
+        .iter()
+        .map(|p| value_to_unit(p, start_value(p)))
+        .collect();
     let mut u0: Vec<f64> = match start {
         Some(s) if s.len() == ps.len() => ps
             .iter()
             .zip(s)
             .map(|(p, v)| value_to_unit(p, *v))
             .collect(),
-        _ => ps
-            .iter()
-            .map(|p| value_to_unit(p, start_value(p)))
-            .collect(),
+        _ => neutral.clone(),
     };
+    // A suggested start that is worse than the neutral point is not taken (a linearised
+    // guess far from the optimum of a nonlinear effect).
+    if start.is_some() && !scanned(cand) && ev.cost(&neutral) < ev.cost(&u0) {
+        u0 = neutral.clone();
+    }
     let (u, profile) = if scanned(cand) && ps.len() == 1 {
         let (x, profile) = scan_fit(&ev);
         (vec![x], Some(profile))
     } else {
-        if start.is_none() {
+        {
             // An effect off at its neutral value has no slope there: a coarse scan of its
             // range finds the basin first.
             for (k, p) in ps.iter().enumerate() {

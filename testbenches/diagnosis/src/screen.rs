@@ -218,6 +218,43 @@ pub fn screen(
     Ok(out)
 }
 
+/// The start of a full fit of `variant` (a nested variant of the screened candidate `cand`):
+/// the linearised fit on the screening's sensitivities of its parameters, from their start
+/// values, clipped to the bounds (values in the order of the variant's parameters).
+pub fn linear_start(
+    screened: &Screened,
+    cand: &Candidate,
+    variant: &Candidate,
+    r0_train: &DVector<f64>,
+) -> Vec<f64> {
+    let cols: Vec<usize> = variant
+        .params
+        .iter()
+        .filter_map(|p| cand.params.iter().position(|q| q.key == p.key))
+        .collect();
+    let starts: Vec<f64> = variant.params.iter().map(start_value).collect();
+    if cols.len() != variant.params.len() {
+        return starts;
+    }
+    let j = DMatrix::from_columns(
+        &cols
+            .iter()
+            .map(|&c| screened.train.column(c).into_owned())
+            .collect::<Vec<_>>(),
+    );
+    let (d, _) = linear_step(r0_train, &j);
+    variant
+        .params
+        .iter()
+        .zip(&starts)
+        .zip(d.iter())
+        .map(|((p, v), du)| {
+            let du = if du.is_finite() { *du } else { 0.0 };
+            (v + du * (p.hi - p.lo)).clamp(p.lo, p.hi)
+        })
+        .collect()
+}
+
 /// Orthonormal basis of the non-zero span of `j`'s columns.
 fn basis(j: &DMatrix<f64>) -> Option<DMatrix<f64>> {
     if j.ncols() == 0 || j.iter().all(|x| *x == 0.0) {
