@@ -99,7 +99,8 @@ pub fn screen(
         .flat_map(|(i, c)| (0..c.params.len()).map(move |k| (i, k)))
         .collect();
     // One column (train, held) per parameter, and the simulations it took.
-    let cols: Vec<Result<(DVector<f64>, DVector<f64>, usize), DiagnosisError>> = jobs
+    type Column = (DVector<f64>, DVector<f64>, usize);
+    let cols: Vec<Result<Column, DiagnosisError>> = jobs
         .par_iter()
         .map(|&(i, k)| {
             let c = &cands[i];
@@ -317,9 +318,9 @@ pub fn isolability(keys: &[String], screened: &[Screened]) -> Isolability {
         }
         i
     }
-    for a in 0..n {
-        for b in a + 1..n {
-            if corr[a][b] >= ISOLABILITY_THRESHOLD {
+    for (a, row) in corr.iter().enumerate() {
+        for (b, c) in row.iter().enumerate().skip(a + 1) {
+            if *c >= ISOLABILITY_THRESHOLD {
                 let (ra, rb) = (root(&mut group, a), root(&mut group, b));
                 group[ra.max(rb)] = ra.min(rb);
             }
@@ -327,13 +328,13 @@ pub fn isolability(keys: &[String], screened: &[Screened]) -> Isolability {
     }
     let mut groups: Vec<Vec<String>> = Vec::new();
     let mut roots: Vec<usize> = Vec::new();
-    for i in 0..n {
+    for (i, key) in keys.iter().enumerate().take(n) {
         let r = root(&mut group, i);
         match roots.iter().position(|&x| x == r) {
-            Some(k) => groups[k].push(keys[i].clone()),
+            Some(k) => groups[k].push(key.clone()),
             None => {
                 roots.push(r);
-                groups.push(vec![keys[i].clone()]);
+                groups.push(vec![key.clone()]);
             }
         }
     }
