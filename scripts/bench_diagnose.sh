@@ -14,9 +14,9 @@ bin=${1:-target/release/p2sim}
 out=${2:-$(mktemp -d)}
 mkdir -p "$out"
 # The vehicle logs: WLTC class 3b (1800 s) once and twice, electric only, 10 Hz, with the
-# DC/DC drawing 3 A more than the bench's reference.
-"$bin" run --cycle wltc_3b --mode ev --soc-init 95 --set acc.hv_current_A=3 --out "$out/wltc_30min.csv" >/dev/null
-"$bin" run --cycle wltc_3b --repeat 2 --mode ev --soc-init 95 --set acc.hv_current_A=3 --out "$out/wltc_60min.csv" >/dev/null
+# DC/DC drawing 6 A where the bench's reference draws 3 A.
+"$bin" run --cycle wltc_3b --mode ev --soc-init 95 --set acc.hv_current_A=6 --out "$out/wltc_30min.csv" >/dev/null
+"$bin" run --cycle wltc_3b --repeat 2 --mode ev --soc-init 95 --set acc.hv_current_A=6 --out "$out/wltc_60min.csv" >/dev/null
 pan=data/measured/battery_panasonic_18650pf
 cases=(
   "vehicle 30 min|vehicle --mode ev --data $out/wltc_30min.csv"

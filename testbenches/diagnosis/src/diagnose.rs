@@ -462,8 +462,23 @@ pub fn diagnose_logs(
         .flat_map(|&k| {
             let s = screened.iter().find(|s| s.index == k);
             let cand = &cands[k];
-            let r0 = &r0_train;
-            cand.variants().into_iter().map(move |v| {
+            let (r0, r0h) = (&r0_train, &r0_held);
+            // Of the one-parameter variants of a multi-parameter extension only the one the
+            // screening predicts best on the held-out rows is fitted, beside the full set.
+            let mut variants = cand.variants();
+            if let (Some(s), true) = (s, variants.len() > 2) {
+                let best = (1..variants.len())
+                    .min_by(|&a, &b| {
+                        let pa = crate::screen::predicted_held(s, cand, &variants[a], r0, r0h);
+                        let pb = crate::screen::predicted_held(s, cand, &variants[b], r0, r0h);
+                        pa.total_cmp(&pb)
+                    })
+                    .unwrap_or(1);
+                let single = variants.swap_remove(best);
+                variants.truncate(1);
+                variants.push(single);
+            }
+            variants.into_iter().map(move |v| {
                 let start = match s {
                     Some(s) => crate::screen::linear_start(s, cand, &v, r0),
                     None => v.params.iter().map(crate::fit::start_value).collect(),

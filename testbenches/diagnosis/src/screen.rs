@@ -45,6 +45,8 @@ pub struct Screened {
     pub index: usize,
     /// Training sensitivities (columns, per unit of each parameter's range).
     pub train: DMatrix<f64>,
+    /// Held-out sensitivities.
+    pub held: DMatrix<f64>,
     /// Predicted normalised training error after a fit (linearised).
     pub predicted_train: f64,
     /// Predicted normalised held-out error.
@@ -178,6 +180,7 @@ pub fn screen(
             Screened {
                 index: i,
                 train: jt,
+                held: jh.clone(),
                 predicted_train: after / base_t,
                 predicted_held: held_after / base_h,
                 kept: false,
@@ -254,6 +257,27 @@ pub fn linear_start(
             (v + du * (p.hi - p.lo)).clamp(p.lo, p.hi)
         })
         .collect()
+}
+
+/// The predicted normalised held-out error of `variant` (a nested variant of the screened
+/// `cand`) after its linearised fit on the screening's sensitivities.
+pub fn predicted_held(
+    screened: &Screened,
+    cand: &Candidate,
+    variant: &Candidate,
+    r0_train: &DVector<f64>,
+    r0_held: &DVector<f64>,
+) -> f64 {
+    let cols: Vec<usize> = variant
+        .params
+        .iter()
+        .filter_map(|p| cand.params.iter().position(|q| q.key == p.key))
+        .collect();
+    let pick = |m: &DMatrix<f64>| {
+        DMatrix::from_columns(&cols.iter().map(|&c| m.column(c).into_owned()).collect::<Vec<_>>())
+    };
+    let (d, _) = linear_step(r0_train, &pick(&screened.train));
+    (r0_held + pick(&screened.held) * d).norm_squared() / r0_held.norm_squared().max(1e-300)
 }
 
 /// Orthonormal basis of the non-zero span of `j`'s columns.
