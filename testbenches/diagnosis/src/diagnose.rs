@@ -534,9 +534,54 @@ pub fn diagnose_logs(
             accepted.push((best.cand.clone(), best.values.clone()));
             // Forward selection: a second cause, refitted jointly with the first (a first
             // cause fitted alone has absorbed part of the second's effect).
-            let second = if opts.second_cause && fits.len() > 1 {
+            // The candidates for it: screened again on the residual the first leaves (the
+            // baseline's sensitivities, linearised), each as the variant fitted above or, when
+            // it was not fitted, its parameter that predicts best.
+            let mut rest: Vec<(f64, Candidate)> = Vec::new();
+            for sc in &screened {
+                let cand = &cands[sc.index];
+                if cand.key == best.cand.key {
+                    continue;
+                }
+                let variant = match fits.iter().find(|f| f.cand.key == cand.key) {
+                    Some(f) => f.cand.clone(),
+                    None => {
+                        let vs = cand.variants();
+                        let score = |v: &Candidate| {
+                            let cols: Vec<usize> = v
+                                .params
+                                .iter()
+                                .filter_map(|p| cand.params.iter().position(|q| q.key == p.key))
+                                .collect();
+                            let sub = crate::screen::Screened {
+                                train: DMatrix::from_columns(
+                                    &cols
+                                        .iter()
+                                        .map(|&c| sc.train.column(c).into_owned())
+                                        .collect::<Vec<_>>(),
+                                ),
+                                ..sc.clone()
+                            };
+                            crate::screen::predicted_gain_on(&sub, &best.residual)
+                        };
+                        let start = usize::from(vs.len() > 1);
+                        vs[start..]
+                            .iter()
+                            .max_by(|a, b| score(a).total_cmp(&score(b)))
+                            .cloned()
+                            .unwrap_or_else(|| cand.clone())
+                    }
+                };
+                let g = crate::screen::predicted_gain_on(sc, &best.residual);
+                if g >= SECOND_SCREEN_GAIN {
+                    rest.push((g, variant));
+                }
+            }
+            rest.sort_by(|a, b| b.0.total_cmp(&a.0));
+            let rest: Vec<Candidate> = rest.into_iter().map(|(_, c)| c).collect();
+            let second = if opts.second_cause && !rest.is_empty() {
                 stages.begin("second_cause", 2 * crate::SECOND_CAUSE_CANDIDATES as u64);
-                let (s, n) = second_cause(&problem, &tops, best, &fits[1..], &|| stages.tick())?;
+                let (s, n) = second_cause(&problem, &tops, best, &rest, &|| stages.tick())?;
                 evaluations += n;
                 s
             } else {
@@ -725,7 +770,7 @@ fn second_cause(
     problem: &Problem<'_>,
     tops: &[Topology],
     best: &Fitted,
-    rest: &[Fitted],
+    rest: &[Candidate],
     tick: &(dyn Fn() + Sync),
 ) -> Result<(Option<(Fitted, Fitted)>, usize), DiagnosisError> {
     let topo1: Vec<Topology> = tops
@@ -734,14 +779,14 @@ fn second_cause(
         .collect::<Result<_, _>>()?;
     let pairs: Vec<Result<Fitted, DiagnosisError>> = rest
         .iter()
-        .filter(|f| f.cand.key != best.cand.key)
+        .filter(|c| c.key != best.cand.key)
         .take(crate::SECOND_CAUSE_CANDIDATES)
         .collect::<Vec<_>>()
         .par_iter()
-        .map(|f| {
-            let s = fit(problem, &topo1, &f.cand, false)?;
+        .map(|c| {
+            let s = fit(problem, &topo1, c, false)?;
             tick();
-            let pair = Candidate::pair(&best.cand, &f.cand);
+            let pair = Candidate::pair(&best.cand, c);
             // Stop early: a second cause that does not lower the training error left by the
             // first by SECOND_MIN_TRAIN_GAIN cannot be significant; no joint refit.
             if s.train_cost > (1.0 - SECOND_MIN_TRAIN_GAIN) * best.train_cost {
@@ -818,6 +863,11 @@ fn second_cause(
     if prim > 1.0 - crate::SECOND_PRIMARY_GAIN && comb > 1.0 - SIGNIFICANT_GAIN {
         return Ok((None, evaluations));
     }
+    // As for a first cause: a second one may not make the primary signal's held-out RMSE
+    // worse (than with the first alone) by more than PRIMARY_TOLERANCE_PCT.
+    if prim.sqrt() > 1.0 + PRIMARY_TOLERANCE_PCT / 100.0 {
+        return Ok((None, evaluations));
+    }
     let n1 = best.cand.params.len();
     let values1 = pair.values[..n1].to_vec();
     let t1: Vec<Topology> = tops
@@ -832,6 +882,7 @@ fn second_cause(
         train_cost: problem.cost(&scored, Part::Train),
         held_cost: problem.cost(&scored, Part::Held),
         scored,
+        residual: DVector::zeros(0),
         evaluations: 0,
         interval: pair.interval[..n1.min(pair.interval.len())].to_vec(),
         at_bound: pair.at_bound[..n1.min(pair.at_bound.len())].to_vec(),
@@ -843,6 +894,11 @@ fn second_cause(
 /// Reduction of the training error left by the first cause that a second cause, fitted on
 /// top of it, must reach before it is refitted jointly with the first.
 pub const SECOND_MIN_TRAIN_GAIN: f64 = 0.02;
+
+/// Predicted reduction (linearised, on the screening's sensitivities) of the training error
+/// the first cause leaves that makes a candidate a candidate for the second cause: one that
+/// cannot lower it by this much cannot lower the held-out error by [`SIGNIFICANT_GAIN`].
+pub const SECOND_SCREEN_GAIN: f64 = 0.05;
 
 /// A small deterministic generator for the resampling (splitmix64).
 struct SplitMix(u64);

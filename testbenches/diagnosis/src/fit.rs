@@ -60,6 +60,8 @@ pub struct Fitted {
     pub interval: Vec<Option<(f64, f64)>>,
     /// Per parameter: the fit lies on a bound that is not the neutral value.
     pub at_bound: Vec<bool>,
+    /// The weighted training residual at the fitted values.
+    pub residual: DVector<f64>,
     /// The linearisation at the optimum (training residual and sensitivities per unit of each
     /// parameter's range), for the bootstrap.
     pub linear: Option<Linear>,
@@ -395,6 +397,7 @@ pub fn fit_from(
         train_cost: at.train_cost,
         held_cost,
         scored: at.scored,
+        residual: at.train,
         evaluations: ev.count(),
         interval,
         at_bound,

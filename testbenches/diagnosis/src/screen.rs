@@ -30,6 +30,12 @@ pub const SCREEN_STEP: f64 = 0.1;
 /// candidate for the full fit.
 pub const SCREEN_GAIN: f64 = 0.03;
 
+/// Share of the best candidate's predicted gain that another candidate's prediction must
+/// reach to be fitted (with [`SCREEN_GAIN`] at least): a candidate that cannot explain a
+/// third of what the best one explains does not rank first (and a second cause is screened
+/// again on what the first leaves).
+pub const SCREEN_RELATIVE: f64 = 0.3;
+
 /// The candidates with the largest predicted training gain that are fitted whatever the
 /// prediction (so that the ranking and the search for a second cause have alternatives).
 pub const SCREEN_KEEP: usize = 3;
@@ -101,7 +107,9 @@ pub fn screen(
         .flat_map(|(i, c)| (0..c.params.len()).map(move |k| (i, k)))
         .collect();
     // One column (train, held) per parameter, and the simulations it took.
-    type Column = (DVector<f64>, DVector<f64>, usize);
+    // (training column, held-out column, simulations, for an effect off at neutral the
+    // normalised errors of its best probe).
+    type Column = (DVector<f64>, DVector<f64>, usize, Option<(f64, f64)>);
     let cols: Vec<Result<Column, DiagnosisError>> = jobs
         .par_iter()
         .map(|&(i, k)| {
@@ -154,18 +162,29 @@ pub fn screen(
                     DVector::zeros(r0_train.len()),
                     DVector::zeros(r0_held.len()),
                     runs,
+                    None,
                 ));
             };
+            let probe = off_at_neutral(p).then(|| {
+                (
+                    rt.norm_squared() / r0_train.norm_squared().max(1e-300),
+                    rh.norm_squared() / r0_held.norm_squared().max(1e-300),
+                )
+            });
             let du = u - u0;
-            Ok(((rt - &r_start.0) / du, (rh - &r_start.1) / du, runs))
+            Ok(((rt - &r_start.0) / du, (rh - &r_start.1) / du, runs, probe))
         })
         .collect();
     let mut per_cand: Vec<Vec<(DVector<f64>, DVector<f64>)>> = vec![Vec::new(); cands.len()];
     let mut runs_per = vec![0usize; cands.len()];
+    let mut probes: Vec<(f64, f64)> = vec![(f64::INFINITY, f64::INFINITY); cands.len()];
     for ((i, _), col) in jobs.iter().zip(cols) {
-        let (t, h, n) = col?;
+        let (t, h, n, probe) = col?;
         per_cand[*i].push((t, h));
         runs_per[*i] += n;
+        if let Some((a, b)) = probe {
+            probes[*i] = (probes[*i].0.min(a), probes[*i].1.min(b));
+        }
     }
     let mut out: Vec<Screened> = per_cand
         .into_iter()
@@ -173,7 +192,17 @@ pub fn screen(
         .map(|(i, cols)| {
             let jt = DMatrix::from_columns(&cols.iter().map(|c| c.0.clone()).collect::<Vec<_>>());
             let jh = DMatrix::from_columns(&cols.iter().map(|c| c.1.clone()).collect::<Vec<_>>());
-            let (d, after) = linear_step(r0_train, &jt);
+            let (d, _) = linear_step(r0_train, &jt);
+            // The step stays inside the bounds: the prediction is of a fit the bounds allow.
+            let c = &cands[i];
+            let d = DVector::from_iterator(
+                d.len(),
+                d.iter().zip(&c.params).map(|(x, p)| {
+                    let u0 = (start_value(p) - p.lo) / (p.hi - p.lo);
+                    x.clamp(-u0, 1.0 - u0)
+                }),
+            );
+            let after = (r0_train + &jt * &d).norm_squared();
             let base_t = r0_train.norm_squared().max(1e-300);
             let base_h = r0_held.norm_squared().max(1e-300);
             let held_after = (r0_held + &jh * &d).norm_squared();
@@ -181,8 +210,10 @@ pub fn screen(
                 index: i,
                 train: jt,
                 held: jh.clone(),
-                predicted_train: after / base_t,
-                predicted_held: held_after / base_h,
+                // An effect off at neutral is far from linear: its best probe, a real
+                // simulation, counts where it predicts more.
+                predicted_train: (after / base_t).min(probes[i].0),
+                predicted_held: (held_after / base_h).min(probes[i].1),
                 kept: false,
                 reason: String::new(),
                 evaluations: runs_per[i],
@@ -192,17 +223,20 @@ pub fn screen(
     // Keep: a predicted gain of SCREEN_GAIN on either part, or among the SCREEN_KEEP best.
     let mut order: Vec<usize> = (0..out.len()).collect();
     order.sort_by(|&a, &b| out[a].predicted_train.total_cmp(&out[b].predicted_train));
+    let gain_of = |s: &Screened| (1.0 - s.predicted_train).max(1.0 - s.predicted_held);
+    let best_gain = out.iter().map(gain_of).fold(0.0, f64::max);
+    let floor = SCREEN_GAIN.max(SCREEN_RELATIVE * best_gain);
     for (rank, &k) in order.iter().enumerate() {
         let s = &mut out[k];
         let gain_t = 1.0 - s.predicted_train;
         let gain_h = 1.0 - s.predicted_held;
-        if gain_t >= SCREEN_GAIN || gain_h >= SCREEN_GAIN {
+        if gain_t.max(gain_h) >= floor {
             s.kept = true;
             s.reason = format!(
-                "a linear fit on the sensitivities lowers the error by {:.1} % (training) and {:.1} % (held out), at least {:.0} % on one",
+                "a linear fit on the sensitivities lowers the error by {:.1} % (training) and {:.1} % (held out), at least {:.1} % on one",
                 100.0 * gain_t,
                 100.0 * gain_h,
-                100.0 * SCREEN_GAIN
+                100.0 * floor
             );
         } else if rank < SCREEN_KEEP {
             s.kept = true;
@@ -212,10 +246,10 @@ pub fn screen(
             );
         } else {
             s.reason = format!(
-                "a linear fit predicts {:.1} % (training) and {:.1} % (held out), below {:.0} %: not fitted",
+                "a linear fit predicts {:.1} % (training) and {:.1} % (held out), below {:.1} %: not fitted",
                 100.0 * gain_t,
                 100.0 * gain_h,
-                100.0 * SCREEN_GAIN
+                100.0 * floor
             );
         }
     }
@@ -274,10 +308,22 @@ pub fn predicted_held(
         .filter_map(|p| cand.params.iter().position(|q| q.key == p.key))
         .collect();
     let pick = |m: &DMatrix<f64>| {
-        DMatrix::from_columns(&cols.iter().map(|&c| m.column(c).into_owned()).collect::<Vec<_>>())
+        DMatrix::from_columns(
+            &cols
+                .iter()
+                .map(|&c| m.column(c).into_owned())
+                .collect::<Vec<_>>(),
+        )
     };
     let (d, _) = linear_step(r0_train, &pick(&screened.train));
     (r0_held + pick(&screened.held) * d).norm_squared() / r0_held.norm_squared().max(1e-300)
+}
+
+/// The predicted reduction (share) of `r` (a training residual, as the one the first cause
+/// leaves) by a linearised fit on the screening's sensitivities of a candidate.
+pub fn predicted_gain_on(screened: &Screened, r: &DVector<f64>) -> f64 {
+    let (_, after) = linear_step(r, &screened.train);
+    1.0 - after / r.norm_squared().max(1e-300)
 }
 
 /// Orthonormal basis of the non-zero span of `j`'s columns.
