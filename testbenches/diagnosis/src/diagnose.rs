@@ -800,7 +800,15 @@ fn second_cause(
                 return Ok(seq);
             }
             let start: Vec<f64> = best.values.iter().chain(&s.values).copied().collect();
-            let mut j = fit_from(problem, tops, &pair, Some(&start), false)?;
+            // A delay is quantised by the time step: finite differences cannot move it in a
+            // joint search, so the sequential point stands.
+            let mut j = if crate::fit::scanned(c) {
+                let mut seq = s.clone();
+                seq.train_cost = f64::INFINITY;
+                seq
+            } else {
+                fit_from(problem, tops, &pair, Some(&start), false)?
+            };
             tick();
             j.evaluations += s.evaluations;
             // The joint search starts at the sequential point and may only improve on it.
