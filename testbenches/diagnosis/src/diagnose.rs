@@ -433,7 +433,6 @@ pub fn diagnose_logs(
     stages.begin("screening", n_params as u64);
     let tick = || stages.tick();
     let screened = screen(&problem, &tops, &cands, &r0_train, &r0_held, &tick)?;
-    let mut evaluations: usize = screened.iter().map(|s| s.evaluations).sum();
     let keys: Vec<String> = cands.iter().map(|c| c.key.clone()).collect();
     let iso = isolability(&keys, &screened);
     let screening: Vec<ScreenRow> = screened
@@ -503,7 +502,6 @@ pub fn diagnose_logs(
         })
         .collect();
     let fitted: Vec<(usize, Fitted)> = fitted.into_iter().collect::<Result<_, _>>()?;
-    evaluations += fitted.iter().map(|(_, f)| f.evaluations).sum::<usize>();
     let mut groups: Vec<Vec<Fitted>> = vec![Vec::new(); cands.len()];
     for (k, f) in fitted {
         groups[k].push(f);
@@ -581,9 +579,7 @@ pub fn diagnose_logs(
             let rest: Vec<Candidate> = rest.into_iter().map(|(_, c)| c).collect();
             let second = if opts.second_cause && !rest.is_empty() {
                 stages.begin("second_cause", 2 * crate::SECOND_CAUSE_CANDIDATES as u64);
-                let (s, n) = second_cause(&problem, &tops, best, &rest, &|| stages.tick())?;
-                evaluations += n;
-                s
+                second_cause(&problem, &tops, best, &rest, &|| stages.tick())?
             } else {
                 None
             };
@@ -716,7 +712,7 @@ pub fn diagnose_logs(
         regression,
         screening,
         isolability: iso,
-        evaluations: evaluations + problem.simulations().saturating_sub(evaluations),
+        evaluations: problem.simulations(),
         timing: BTreeMap::new(),
         warnings: problem
             .cases
@@ -727,7 +723,6 @@ pub fn diagnose_logs(
         baseline_topologies: tops.clone(),
         accepted,
     };
-    d.evaluations = problem.simulations();
     d.verdict_text = verdict_text(&d);
     d.timing = stages.finish();
     Ok(d)
@@ -763,16 +758,14 @@ fn choose_variant(mut variants: Vec<Fitted>) -> Option<Fitted> {
 /// [`SIGNIFICANT_GAIN`]; the best qualifying pair (by the smaller of its two held-out ratios,
 /// primary and combined) is accepted when it lowers the held-out error left by `best` by
 /// [`SIGNIFICANT_GAIN`] combined or by [`crate::SECOND_PRIMARY_GAIN`] on the primary signal.
-/// Returns the first cause alone at its jointly fitted values, the pair, and the simulations
-/// spent.
-#[allow(clippy::type_complexity)]
+/// Returns the first cause alone at its jointly fitted values, and the pair.
 fn second_cause(
     problem: &Problem<'_>,
     tops: &[Topology],
     best: &Fitted,
     rest: &[Candidate],
     tick: &(dyn Fn() + Sync),
-) -> Result<(Option<(Fitted, Fitted)>, usize), DiagnosisError> {
+) -> Result<Option<(Fitted, Fitted)>, DiagnosisError> {
     let topo1: Vec<Topology> = tops
         .iter()
         .map(|t| apply(t, &best.cand, &best.values))
@@ -825,7 +818,6 @@ fn second_cause(
         })
         .collect();
     let pairs: Vec<Fitted> = pairs.into_iter().filter_map(Result::ok).collect();
-    let evaluations: usize = pairs.iter().map(|f| f.evaluations).sum();
     // Each pair relative to the first cause alone, on the held-out rows: the primary signal's
     // mean-square error and the combined error. The primary is the signal the bench is built
     // to explain; the other signals of a closed-loop bench carry discrete events (an engine
@@ -865,16 +857,16 @@ fn second_cause(
             pa.min(ca).total_cmp(&pb.min(cb))
         });
     let Some(pair) = pair else {
-        return Ok((None, evaluations));
+        return Ok(None);
     };
     let (prim, comb) = rel(&pair);
     if prim > 1.0 - crate::SECOND_PRIMARY_GAIN && comb > 1.0 - SIGNIFICANT_GAIN {
-        return Ok((None, evaluations));
+        return Ok(None);
     }
     // As for a first cause: a second one may not make the primary signal's held-out RMSE
     // worse (than with the first alone) by more than PRIMARY_TOLERANCE_PCT.
     if prim.sqrt() > 1.0 + PRIMARY_TOLERANCE_PCT / 100.0 {
-        return Ok((None, evaluations));
+        return Ok(None);
     }
     let n1 = best.cand.params.len();
     let values1 = pair.values[..n1].to_vec();
@@ -896,7 +888,7 @@ fn second_cause(
         at_bound: pair.at_bound[..n1.min(pair.at_bound.len())].to_vec(),
         linear: None,
     };
-    Ok((Some((first_alone, pair)), evaluations + 1))
+    Ok(Some((first_alone, pair)))
 }
 
 /// Reduction of the training error left by the first cause that a second cause, fitted on

@@ -914,6 +914,18 @@ fn model_setup(m: &ModelArgs, holdout: &[PathBuf]) -> Result<ModelSetup> {
     Ok((def, out, warnings))
 }
 
+/// The logs of a model command as the diagnosis library takes them.
+fn log_inputs(setups: &[LogSetup]) -> Vec<plant_diagnosis::LogInput<'_>> {
+    setups
+        .iter()
+        .map(|s| plant_diagnosis::LogInput {
+            log: &s.log,
+            topo: s.topo.clone(),
+            held_out: s.held_out,
+        })
+        .collect()
+}
+
 /// Applies `--set` overrides to `topo`.
 fn apply_sets(topo: &mut Topology, sets: &[(String, Value)]) -> Result<()> {
     for (full, value) in sets {
@@ -1106,14 +1118,7 @@ fn diagnose_cmd(a: DiagnoseArgs) -> Result<()> {
         bootstrap: a.bootstrap,
         seed: a.seed,
     };
-    let logs: Vec<plant_diagnosis::LogInput> = setups
-        .iter()
-        .map(|s| plant_diagnosis::LogInput {
-            log: &s.log,
-            topo: s.topo.clone(),
-            held_out: s.held_out,
-        })
-        .collect();
+    let logs = log_inputs(&setups);
     let d = plant_diagnosis::diagnose_logs(def, logs, &opts)?;
     print_warnings(&d.warnings);
     if let Some(path) = &a.write_extended {
@@ -1214,14 +1219,7 @@ fn calibrate_cmd(a: CalibrateArgs) -> Result<()> {
         .iter()
         .map(|p| Ok(plant_diagnosis::CalibrateSpec::parse(p)?))
         .collect::<Result<_>>()?;
-    let logs: Vec<plant_diagnosis::LogInput> = setups
-        .iter()
-        .map(|s| plant_diagnosis::LogInput {
-            log: &s.log,
-            topo: s.topo.clone(),
-            held_out: s.held_out,
-        })
-        .collect();
+    let logs = log_inputs(&setups);
     // The calibration reports no stages: one stage for the whole fit.
     let progress = crate::progress::Bar::for_job_with(
         false,

@@ -15,9 +15,9 @@ use serde_json::{Map, Value};
 use plant_testbenches::bench::BenchRun;
 
 use crate::{
-    axis_label, decimate_minmax, esc, file_stem, finite_range, num, padded, page_start, plot_err,
-    provenance_html, time_chart, time_range, y_desc, Provenance, MAX_POINTS, MEAS_COLOR,
-    REPORT_GENERATOR, RESIDUAL_COLOR, SIM_COLOR,
+    axis_label, decimate_minmax, draw_legend, esc, file_stem, finite_range, num, padded,
+    page_start, plot_err, provenance_html, time_chart, time_range, y_desc, Provenance, MAX_POINTS,
+    MEAS_COLOR, REPORT_GENERATOR, RESIDUAL_COLOR, SIM_COLOR,
 };
 
 /// Logs plotted at most; the page says how many more there were.
@@ -304,14 +304,7 @@ fn heldout_svg(
                 )))
                 .map_err(plot_err)?;
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .label_font(("sans-serif", 14))
-            .background_style(WHITE.mix(0.85))
-            .border_style(RGBColor(160, 160, 160))
-            .draw()
-            .map_err(plot_err)?;
+        draw_legend(&mut chart)?;
         root.present().map_err(plot_err)?;
     }
     Ok(buf)
@@ -389,14 +382,7 @@ fn scatter_svg(
                 .label(name)
                 .legend(move |(x, y)| Circle::new((x + 12, y), 3, style));
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .label_font(("sans-serif", 14))
-            .background_style(WHITE.mix(0.85))
-            .border_style(RGBColor(160, 160, 160))
-            .draw()
-            .map_err(plot_err)?;
+        draw_legend(&mut chart)?;
         root.present().map_err(plot_err)?;
     }
     Ok(buf)

@@ -295,6 +295,20 @@ fn axis_label(v: f64, span: f64) -> String {
     }
 }
 
+/// The series legend of every plot: upper right, on a translucent white box.
+fn draw_legend<'a, DB: DrawingBackend + 'a, CT: plotters::coord::CoordTranslate>(
+    chart: &mut ChartContext<'a, DB, CT>,
+) -> io::Result<()> {
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .label_font(("sans-serif", 14))
+        .background_style(WHITE.mix(0.85))
+        .border_style(RGBColor(160, 160, 160))
+        .draw()
+        .map_err(plot_err)
+}
+
 /// A white chart over time `x` and values `y` with the caption, labelled axes and a light
 /// mesh: the frame of the overlay and residual plots.
 fn time_chart<'a, DB: DrawingBackend + 'a>(
@@ -368,14 +382,7 @@ fn overlay_svg(
                     .map_err(plot_err)?;
             }
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .label_font(("sans-serif", 14))
-            .background_style(WHITE.mix(0.85))
-            .border_style(RGBColor(160, 160, 160))
-            .draw()
-            .map_err(plot_err)?;
+        draw_legend(&mut chart)?;
         root.present().map_err(plot_err)?;
     }
     Ok(buf)
@@ -524,14 +531,7 @@ fn histogram_svg(signal: &str, unit: &str, residual: &[f64]) -> io::Result<Strin
                 .map_err(plot_err)?
                 .label("bias (mean error)")
                 .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], style));
-            chart
-                .configure_series_labels()
-                .position(SeriesLabelPosition::UpperRight)
-                .label_font(("sans-serif", 14))
-                .background_style(WHITE.mix(0.85))
-                .border_style(RGBColor(160, 160, 160))
-                .draw()
-                .map_err(plot_err)?;
+            draw_legend(&mut chart)?;
         }
         root.present().map_err(plot_err)?;
     }
