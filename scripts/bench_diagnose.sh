@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Times `p2sim diagnose` (a benchmark, not a test): a 30-minute and a 1-hour closed-loop
 # vehicle log made by the model itself with a hidden extra accessory current, and the longest
-# Panasonic drive-cycle log (LA92, 140,875 rows). Prints the wall time, the verdict, the first
+# Panasonic drive-cycle log (LA92, 140,875 rows) and US06. Prints the wall time, the verdict, the first
 # cause and the stage times (`timing` of --json) of each.
 #
 #   scripts/bench_diagnose.sh [BIN] [OUT_DIR]
@@ -13,14 +13,16 @@ cd "$(dirname "$0")/.."
 bin=${1:-target/release/p2sim}
 out=${2:-$(mktemp -d)}
 mkdir -p "$out"
-# The vehicle logs: WLTC class 3b (1800 s) once and twice, electric only, 10 Hz, with the
-# DC/DC drawing 6 A where the bench's reference draws 3 A.
+# The vehicle logs, 10 Hz, with the DC/DC drawing 6 A where the bench's reference draws 3 A:
+# WLTC class 3b (1800 s) electric only; twice (3600 s) charge depleting, the pack running
+# down from 95 % to the charge-sustaining target and the engine taking over (electric only,
+# the pack would be empty before the end).
 "$bin" run --cycle wltc_3b --mode ev --soc-init 95 --set acc.hv_current_A=6 --out "$out/wltc_30min.csv" >/dev/null
-"$bin" run --cycle wltc_3b --repeat 2 --mode ev --soc-init 95 --set acc.hv_current_A=6 --out "$out/wltc_60min.csv" >/dev/null
+"$bin" run --cycle wltc_3b --repeat 2 --mode cd --soc-init 95 --set acc.hv_current_A=6 --out "$out/wltc_60min.csv" >/dev/null
 pan=data/measured/battery_panasonic_18650pf
 cases=(
   "vehicle 30 min|vehicle --mode ev --data $out/wltc_30min.csv"
-  "vehicle 60 min|vehicle --mode ev --data $out/wltc_60min.csv"
+  "vehicle 60 min|vehicle --mode cd --data $out/wltc_60min.csv"
   "panasonic LA92|ess --data $pan/pan18650pf_25C_la92.csv.gz --map panasonic_18650pf --params data/params/panasonic_18650pf_25C_rc2.json"
   "panasonic US06|ess --data $pan/pan18650pf_25C_us06.csv.gz --map panasonic_18650pf --params data/params/panasonic_18650pf_25C_rc2.json"
 )

@@ -16,7 +16,7 @@ use rayon::prelude::*;
 use serde::Serialize;
 
 use crate::candidate::{apply, candidates, Candidate, Target};
-use crate::fit::{fit, fit_from, Fitted};
+use crate::fit::{fit, fit_from, fit_to_judge, Fitted};
 use crate::problem::{gain, LogInput, Part, PerLog, Problem, Scored};
 use crate::regress::{regress, regressors, signal_unit, Term};
 use crate::screen::{isolability, screen, Isolability, ScreenRow, ISOLABILITY_THRESHOLD};
@@ -777,7 +777,7 @@ fn second_cause(
         .collect::<Vec<_>>()
         .par_iter()
         .map(|c| {
-            let s = fit(problem, &topo1, c, false)?;
+            let s = fit_to_judge(problem, &topo1, c)?;
             tick();
             let pair = Candidate::pair(&best.cand, c);
             // Stop early: a second cause that does not lower the training error left by the
@@ -856,19 +856,40 @@ fn second_cause(
             let (pb, cb) = rel(b);
             pa.min(ca).total_cmp(&pb.min(cb))
         });
-    let Some(pair) = pair else {
+    let Some(mut pair) = pair else {
         return Ok(None);
     };
-    let (prim, comb) = rel(&pair);
-    if prim > 1.0 - crate::SECOND_PRIMARY_GAIN && comb > 1.0 - SIGNIFICANT_GAIN {
+    let accepted = |f: &Fitted| {
+        let (prim, comb) = rel(f);
+        // As for a first cause: a second one may not make the primary signal's held-out
+        // RMSE worse (than with the first alone) by more than PRIMARY_TOLERANCE_PCT.
+        !(prim > 1.0 - crate::SECOND_PRIMARY_GAIN && comb > 1.0 - SIGNIFICANT_GAIN)
+            && prim.sqrt() <= 1.0 + PRIMARY_TOLERANCE_PCT / 100.0
+    };
+    if !accepted(&pair) {
         return Ok(None);
     }
-    // As for a first cause: a second one may not make the primary signal's held-out RMSE
-    // worse (than with the first alone) by more than PRIMARY_TOLERANCE_PCT.
-    if prim.sqrt() > 1.0 + PRIMARY_TOLERANCE_PCT / 100.0 {
-        return Ok(None);
-    }
+    // A scanned second cause was judged at the best point of its scans; the one accepted is
+    // reported at the centre of its plateau, with its profile interval, and judged again
+    // there.
     let n1 = best.cand.params.len();
+    if let Target::Pair(_, second) = &pair.cand.target {
+        if crate::fit::scanned(second) {
+            let s = fit(problem, &topo1, second, false)?;
+            let evaluations = pair.evaluations + s.evaluations;
+            pair = Fitted {
+                cand: pair.cand.clone(),
+                values: pair.values[..n1].iter().chain(&s.values).copied().collect(),
+                interval: best.interval.iter().chain(&s.interval).copied().collect(),
+                at_bound: best.at_bound.iter().chain(&s.at_bound).copied().collect(),
+                evaluations,
+                ..s
+            };
+            if !accepted(&pair) {
+                return Ok(None);
+            }
+        }
+    }
     let values1 = pair.values[..n1].to_vec();
     let t1: Vec<Topology> = tops
         .iter()

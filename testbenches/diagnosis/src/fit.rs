@@ -146,17 +146,41 @@ pub fn evaluate(
     }))
 }
 
-/// Cached evaluations of one fit in the unit box.
+/// Cached evaluations of one fit in the unit box: full runs (both parts, scores) and runs
+/// for the training rows alone ([`Problem::train_only`]), which is all a search needs.
 struct Evaluator<'p, 'a> {
     problem: &'p Problem<'a>,
     tops: &'p [Topology],
     cand: &'p Candidate,
     cache: Mutex<HashMap<Vec<u64>, Option<Eval>>>,
+    train_cache: Mutex<HashMap<Vec<u64>, Option<TrainEval>>>,
     count: Mutex<usize>,
     error: Mutex<Option<DiagnosisError>>,
 }
 
+/// A training residual vector and its normalised error.
+type TrainEval = (DVector<f64>, f64);
+
+/// Entries an evaluator's cache keeps before it starts again.
+const CACHE_LEN: usize = 16;
+
 impl Evaluator<'_, '_> {
+    fn new<'p, 'a>(
+        problem: &'p Problem<'a>,
+        tops: &'p [Topology],
+        cand: &'p Candidate,
+    ) -> Evaluator<'p, 'a> {
+        Evaluator {
+            problem,
+            tops,
+            cand,
+            cache: Mutex::new(HashMap::new()),
+            train_cache: Mutex::new(HashMap::new()),
+            count: Mutex::new(0),
+            error: Mutex::new(None),
+        }
+    }
+
     fn values(&self, u: &[f64]) -> Vec<f64> {
         self.cand
             .params
@@ -166,25 +190,75 @@ impl Evaluator<'_, '_> {
             .collect()
     }
 
+    fn key(u: &[f64]) -> Vec<u64> {
+        u.iter().map(|x| x.clamp(0.0, 1.0).to_bits()).collect()
+    }
+
+    fn note_error(&self, e: DiagnosisError) {
+        if let Ok(mut slot) = self.error.lock() {
+            slot.get_or_insert(e);
+        }
+    }
+
+    fn counted(&self) {
+        if let Ok(mut n) = self.count.lock() {
+            *n += 1;
+        }
+    }
+
+    /// The full evaluation at `u`.
     fn at(&self, u: &[f64]) -> Option<Eval> {
-        let key: Vec<u64> = u.iter().map(|x| x.clamp(0.0, 1.0).to_bits()).collect();
+        let key = Self::key(u);
         if let Some(e) = self.cache.lock().ok().and_then(|c| c.get(&key).cloned()) {
             return e;
         }
         let r = match evaluate(self.problem, self.tops, self.cand, &self.values(u)) {
             Ok(e) => e,
             Err(e) => {
-                if let Ok(mut slot) = self.error.lock() {
-                    slot.get_or_insert(e);
-                }
+                self.note_error(e);
                 None
             }
         };
-        if let Ok(mut n) = self.count.lock() {
-            *n += 1;
-        }
+        self.counted();
         if let Ok(mut c) = self.cache.lock() {
-            if c.len() > 16 {
+            if c.len() > CACHE_LEN {
+                c.clear();
+            }
+            c.insert(key, r.clone());
+        }
+        r
+    }
+
+    /// The training residual vector and normalised training error at `u` (a full
+    /// evaluation's when there is one).
+    fn train(&self, u: &[f64]) -> Option<TrainEval> {
+        let key = Self::key(u);
+        if let Some(e) = self.cache.lock().ok().and_then(|c| c.get(&key).cloned()) {
+            return e.map(|e| (e.train, e.train_cost));
+        }
+        if let Some(e) = self
+            .train_cache
+            .lock()
+            .ok()
+            .and_then(|c| c.get(&key).cloned())
+        {
+            return e;
+        }
+        let applied: Result<Vec<Topology>, _> = self
+            .tops
+            .iter()
+            .map(|t| apply(t, self.cand, &self.values(u)))
+            .collect();
+        let r = match applied {
+            Ok(applied) => self.problem.train_only(&applied).ok(),
+            Err(e) => {
+                self.note_error(e);
+                None
+            }
+        };
+        self.counted();
+        if let Ok(mut c) = self.train_cache.lock() {
+            if c.len() > CACHE_LEN {
                 c.clear();
             }
             c.insert(key, r.clone());
@@ -193,14 +267,14 @@ impl Evaluator<'_, '_> {
     }
 
     fn cost(&self, u: &[f64]) -> f64 {
-        self.at(u).map(|e| e.train_cost).unwrap_or(f64::INFINITY)
+        self.train(u).map(|e| e.1).unwrap_or(f64::INFINITY)
     }
 
     /// Forward-difference sensitivities of the training residual at `u` (columns per unit of
     /// each parameter's range), the step growing where the residual does not move (a
     /// plateau of a closed-loop event); `None` when `u` itself fails.
     fn jacobian(&self, u: &[f64]) -> Option<DMatrix<f64>> {
-        let r0 = self.at(u)?.train;
+        let r0 = self.train(u)?.0;
         let cols: Vec<Option<DVector<f64>>> = (0..u.len())
             .into_par_iter()
             .map(|k| {
@@ -209,7 +283,7 @@ impl Evaluator<'_, '_> {
                     let mut v = u.to_vec();
                     let step = if v[k] + h <= 1.0 { h } else { -h };
                     v[k] += step;
-                    let r = self.at(&v)?.train;
+                    let r = self.train(&v)?.0;
                     let col = (r - &r0) / step;
                     if col.iter().any(|x| *x != 0.0) {
                         return Some(col);
@@ -253,8 +327,8 @@ impl LeastSquaresProblem<f64, Dyn, Dyn> for Lsq<'_, '_, '_> {
         // A failed simulation is a point far worse than any other, not the end of the fit.
         Some(
             self.ev
-                .at(&u)
-                .map(|e| e.train)
+                .train(&u)
+                .map(|e| e.0)
                 .unwrap_or_else(|| DVector::from_element(self.fail_len, 1e3)),
         )
     }
@@ -276,6 +350,18 @@ pub fn fit(
     fit_from(problem, tops, cand, None, linear)
 }
 
+/// [`fit`] for judging a candidate rather than reporting it: a scanned candidate keeps the
+/// best point of its scans, without the search for the centre of the plateau there (the
+/// training error is the same on the whole plateau; only the reported value and its
+/// interval need the centre).
+pub fn fit_to_judge(
+    problem: &Problem<'_>,
+    tops: &[Topology],
+    cand: &Candidate,
+) -> Result<Fitted, DiagnosisError> {
+    fit_with(problem, tops, cand, None, false, false)
+}
+
 /// [`fit`] started from `start` (values in the order of the candidate's parameters), for a
 /// refit near a known point. `linear` keeps the linearisation at the optimum.
 pub fn fit_from(
@@ -285,14 +371,19 @@ pub fn fit_from(
     start: Option<&[f64]>,
     linear: bool,
 ) -> Result<Fitted, DiagnosisError> {
-    let ev = Evaluator {
-        problem,
-        tops,
-        cand,
-        cache: Mutex::new(HashMap::new()),
-        count: Mutex::new(0),
-        error: Mutex::new(None),
-    };
+    fit_with(problem, tops, cand, start, linear, true)
+}
+
+/// [`fit_from`]; `centre` finds the centre of a scanned candidate's plateau.
+fn fit_with(
+    problem: &Problem<'_>,
+    tops: &[Topology],
+    cand: &Candidate,
+    start: Option<&[f64]>,
+    linear: bool,
+    centre: bool,
+) -> Result<Fitted, DiagnosisError> {
+    let ev = Evaluator::new(problem, tops, cand);
     let ps = &cand.params;
     let neutral: Vec<f64> = ps
         .iter()
@@ -312,7 +403,7 @@ pub fn fit_from(
         u0 = neutral.clone();
     }
     let (u, profile) = if scanned(cand) && ps.len() == 1 {
-        let (x, profile) = scan_fit(&ev);
+        let (x, profile) = scan_fit(&ev, centre);
         (vec![x], Some(profile))
     } else {
         {
@@ -492,8 +583,9 @@ fn profile_interval(
 
 /// Fits a scanned one-parameter candidate: a coarse scan of the unit box, a fine scan of the
 /// bracket around its best point (the right step of a staircase), then the centre of the
-/// plateau there. Returns the unit value and the profile scanned.
-fn scan_fit(ev: &Evaluator<'_, '_>) -> (f64, Vec<(f64, f64)>) {
+/// plateau there (with `centre`; else the best point scanned). Returns the unit value and the
+/// profile scanned.
+fn scan_fit(ev: &Evaluator<'_, '_>, centre: bool) -> (f64, Vec<(f64, f64)>) {
     let scan = |a: f64, b: f64, n: usize| -> Vec<(f64, f64)> {
         let xs: Vec<f64> = (0..=n).map(|k| a + (b - a) * k as f64 / n as f64).collect();
         xs.par_iter().map(|&x| (x, ev.cost(&[x]))).collect()
@@ -532,6 +624,9 @@ fn scan_fit(ev: &Evaluator<'_, '_>) -> (f64, Vec<(f64, f64)>) {
     } else {
         coarse[k]
     };
+    if !centre {
+        return (x_best, profile);
+    }
     let (x, pts) = plateau_centre(&|x| ev.cost(&[x]), x_best, c_best, 0.0, 1.0);
     profile.extend(pts);
     (x, profile)

@@ -66,10 +66,18 @@ impl Scored {
     }
 }
 
+/// How far past its split a log is simulated for its training rows alone, s: more than any
+/// look-ahead of a bench's inputs (a nearest-sample shift, a centred slope window), so that
+/// the training rows come out exactly as in a run of the whole log.
+pub const TRAIN_LOOKAHEAD_S: f64 = 10.0;
+
 /// One log of a problem: its topology, split and baseline.
 pub struct LogCase<'a> {
     /// The measured log.
     pub log: &'a Log,
+    /// The rows a run for the training rows alone needs (to [`TRAIN_LOOKAHEAD_S`] past the
+    /// split); `None` when that is the whole log or the log is held out.
+    train_log: Option<Log>,
     /// The prepared baseline topology of this log.
     pub topo: Topology,
     /// First held-out row (0 when the whole log is held out).
@@ -257,8 +265,16 @@ impl<'a> Problem<'a> {
                 }
                 units.insert(s.clone(), u.clone());
             }
+            let train_log = if l.held_out {
+                None
+            } else {
+                let t_end = l.log.time[split] + TRAIN_LOOKAHEAD_S;
+                let end = l.log.time.partition_point(|&t| t < t_end);
+                (end < l.log.len()).then(|| l.log.slice(0, end))
+            };
             cases.push(LogCase {
                 log: l.log,
+                train_log,
                 topo: l.topo,
                 split,
                 held_out: l.held_out,
@@ -336,6 +352,47 @@ impl<'a> Problem<'a> {
             .collect()
     }
 
+    /// The training residual vector ([`Problem::residuals`]) and the normalised training
+    /// error ([`Problem::cost`]) of `tops`, with only what the training rows need simulated:
+    /// each log not held out up to [`TRAIN_LOOKAHEAD_S`] past its split, no held-out log.
+    /// Both equal those of a full run exactly.
+    pub fn train_only(&self, tops: &[Topology]) -> Result<(DVector<f64>, f64), DiagnosisError> {
+        let todo: Vec<(usize, &LogCase<'_>)> = self
+            .cases
+            .iter()
+            .enumerate()
+            .filter(|(_, c)| !c.held_out)
+            .collect();
+        self.simulations.fetch_add(todo.len(), Ordering::Relaxed);
+        let runs: Vec<Result<(usize, BenchRun), BenchError>> = todo
+            .par_iter()
+            .map(|&(k, c)| {
+                let log = c.train_log.as_ref().unwrap_or(c.log);
+                simulate(self.def, &tops[k], log, &self.opts).map(|r| (k, r))
+            })
+            .collect();
+        let mut by_case: Vec<Option<BenchRun>> = (0..self.cases.len()).map(|_| None).collect();
+        for r in runs {
+            let (k, run) = r?;
+            by_case[k] = Some(run);
+        }
+        let mut out = Vec::with_capacity(self.residual_len(Part::Train));
+        let mut sum = 0.0;
+        let mut n = 0;
+        for (c, run) in self.cases.iter().zip(&by_case) {
+            let Some(run) = run else { continue };
+            if c.range(Part::Train).is_empty() {
+                continue;
+            }
+            self.push_residuals(c, run, Part::Train, &mut out);
+            let s = score(run, c.split);
+            sum += normalised(&s.train, &c.base.train);
+            n += 1;
+        }
+        let cost = if n == 0 { 1.0 } else { sum / n as f64 };
+        Ok((DVector::from_vec(out), cost))
+    }
+
     /// The scores of `runs` (one per log).
     pub fn score(&self, runs: &[BenchRun]) -> Vec<Scored> {
         self.cases
@@ -377,22 +434,27 @@ impl<'a> Problem<'a> {
     /// [`Problem::cost`].
     pub fn residuals(&self, runs: &[BenchRun], part: Part) -> DVector<f64> {
         let mut out = Vec::with_capacity(self.residual_len(part));
-        let slot = usize::from(part == Part::Held);
         for (c, run) in self.cases.iter().zip(runs) {
-            let range = c.range(part);
-            for (k, w) in c.weights[slot].iter().enumerate() {
-                let (sim, meas) = (&run.trace.sim[k], &run.trace.meas[k]);
-                for i in range.clone() {
-                    let (a, b) = (sim[i], meas[i]);
-                    out.push(if *w > 0.0 && a.is_finite() && b.is_finite() {
-                        w * (a - b)
-                    } else {
-                        0.0
-                    });
-                }
-            }
+            self.push_residuals(c, run, part, &mut out);
         }
         DVector::from_vec(out)
+    }
+
+    /// Appends the weighted residuals of `run` of log `c` on `part` to `out`.
+    fn push_residuals(&self, c: &LogCase<'_>, run: &BenchRun, part: Part, out: &mut Vec<f64>) {
+        let range = c.range(part);
+        let slot = usize::from(part == Part::Held);
+        for (k, w) in c.weights[slot].iter().enumerate() {
+            let (sim, meas) = (&run.trace.sim[k], &run.trace.meas[k]);
+            for i in range.clone() {
+                let (a, b) = (sim[i], meas[i]);
+                out.push(if *w > 0.0 && a.is_finite() && b.is_finite() {
+                    w * (a - b)
+                } else {
+                    0.0
+                });
+            }
+        }
     }
 
     /// The held-out RMSE per signal of `scored`, pooled over the logs (the root of the

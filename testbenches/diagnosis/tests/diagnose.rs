@@ -547,6 +547,66 @@ fn residual_vector_is_the_normalised_error() {
     }
 }
 
+/// A run for the training rows alone (each log simulated to a little past its split, a
+/// held-out log not at all) gives exactly the training residuals and error of a full run, on
+/// a component bench and on the closed-loop vehicle bench with its pedal look-ahead, at the
+/// baseline and at another model.
+#[test]
+fn training_run_equals_full_run() {
+    use plant_diagnosis::problem::Part;
+    use plant_diagnosis::{LogInput, Problem};
+    let ess = bench::bench("ess").expect("bench");
+    let ex = synth::excitation(Excitation::Ess, 600.0, 3).expect("excitation");
+    let ess_logs = vec![
+        synth::bench_log(ess, &ex, &[], 3).expect("log"),
+        synth::bench_log(ess, &ex, &[], 4).expect("log"),
+    ];
+    let veh_logs = vec![vehicle_log(&[], "udds", 300.0, 5)];
+    for (def, logs, id, value) in [
+        (ess, &ess_logs, "ess.resistance", 1.2),
+        (
+            bench::bench("vehicle").expect("bench"),
+            &veh_logs,
+            "accessory.load",
+            800.0,
+        ),
+    ] {
+        let inputs: Vec<LogInput> = logs
+            .iter()
+            .enumerate()
+            .map(|(k, l)| LogInput {
+                log: l,
+                topo: prepared(def, l),
+                held_out: k == 1,
+            })
+            .collect();
+        let p = Problem::new(def, inputs, 0.6, plant_vehicle_assembly::MAX_STEPS).expect("problem");
+        let tops = p.base_topologies();
+        let cand = plant_diagnosis::candidates(&tops[0], &[])
+            .into_iter()
+            .find(|c| c.id == id)
+            .expect("candidate");
+        let other: Vec<_> = tops
+            .iter()
+            .map(|t| plant_diagnosis::apply(t, &cand, &[value]).expect("apply"))
+            .collect();
+        for t in [&tops, &other] {
+            let runs = p.run(t).expect("runs");
+            let full = p.residuals(&runs, Part::Train);
+            let cost = p.cost(&p.score(&runs), Part::Train);
+            let (r, c) = p.train_only(t).expect("training run");
+            assert_eq!(r.len(), full.len(), "{}", def.name);
+            assert_eq!(
+                (&r - &full).abs().max(),
+                0.0,
+                "{}: residuals differ",
+                def.name
+            );
+            assert_eq!(c, cost, "{}: training error differs", def.name);
+        }
+    }
+}
+
 /// A higher ohmic resistance in a constant-current discharge changes the voltage as a higher
 /// polarisation resistance does: the two are reported indistinguishable. On a drive-cycle log
 /// with the same hidden R0 they are not, and `ess.resistance` is named first.
