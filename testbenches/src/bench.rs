@@ -385,6 +385,9 @@ pub struct BenchOptions {
     pub decimate: usize,
     /// Largest number of steps of the run ([`plant_vehicle_assembly::MAX_STEPS`] by default).
     pub max_steps: u64,
+    /// Also simulate, at the log's rows, the bench's compared signals the log lacks
+    /// ([`Trace::unlogged`]).
+    pub unlogged: bool,
 }
 
 impl Default for BenchOptions {
@@ -395,6 +398,7 @@ impl Default for BenchOptions {
             out: None,
             decimate: 1,
             max_steps: plant_vehicle_assembly::MAX_STEPS,
+            unlogged: false,
         }
     }
 }
@@ -515,6 +519,10 @@ pub struct Trace {
     pub meas: Vec<Vec<f64>>,
     /// Whether the signal is accumulated.
     pub accumulated: Vec<bool>,
+    /// With [`BenchOptions::unlogged`]: the bench's compared signals the log lacks, each
+    /// with its simulated values per row in its LOG_SCHEMA unit (what a log of it would
+    /// show).
+    pub unlogged: Vec<(String, Vec<f64>)>,
 }
 
 /// Metrics of one compared signal.
@@ -766,6 +774,15 @@ pub fn simulate(
         trace.sim.push(Vec::with_capacity(log.len()));
         trace.accumulated.push(c.accumulated);
     }
+    let unlogged: Vec<&Compared> = if opts.unlogged {
+        def.compared
+            .iter()
+            .filter(|c| !log.has(c.signal) && plant_data::signal(c.signal).is_some())
+            .collect()
+    } else {
+        Vec::new()
+    };
+    let mut unlogged_sim: Vec<Vec<f64>> = vec![Vec::with_capacity(log.len()); unlogged.len()];
     let mut warnings = Vec::new();
     let mut recorder: Option<Recorder> = None;
     let mut loop_failures = 0u64;
@@ -789,8 +806,10 @@ pub fn simulate(
             seg_log,
             opts,
             &compared,
+            &unlogged,
             counts[k],
             &mut trace.sim,
+            &mut unlogged_sim,
             &mut recorder,
             &mut warnings,
         )?;
@@ -812,6 +831,12 @@ pub fn simulate(
             }
         }
     }
+    trace.unlogged = unlogged
+        .iter()
+        .zip(unlogged_sim)
+        .filter(|(_, v)| v.len() == log.len())
+        .map(|(c, v)| (c.signal.to_string(), v))
+        .collect();
     if let (Some(r), Some(path)) = (recorder, opts.out.as_deref()) {
         finish_recording(r, path)?;
     }
@@ -874,7 +899,9 @@ pub fn simulate(
 }
 
 /// One part of [`simulate`]: builds the assembly on `log` (a part of the whole), runs `n_steps`
-/// and appends the simulated values at the part's rows to `sim`. Returns the loop failures.
+/// and appends the simulated values at the part's rows to `sim` (and those of the `unlogged`
+/// signals, where this topology has their output, to `unlogged_sim`). Returns the loop
+/// failures.
 #[allow(clippy::too_many_arguments)]
 fn simulate_part(
     def: &BenchDef,
@@ -882,8 +909,10 @@ fn simulate_part(
     log: &Log,
     opts: &BenchOptions,
     compared: &[&Compared],
+    unlogged: &[&Compared],
     n_steps: u64,
     sim: &mut [Vec<f64>],
+    unlogged_sim: &mut [Vec<f64>],
     recorder: &mut Option<Recorder>,
     warnings: &mut Vec<String>,
 ) -> Result<u64, BenchError> {
@@ -916,6 +945,17 @@ fn simulate_part(
         })?;
         probes.push((slot, conv));
     }
+    // The unlogged signals this topology simulates, converted to their LOG_SCHEMA unit.
+    let unlogged_probes: Vec<(usize, usize, units::Conversion)> = unlogged
+        .iter()
+        .enumerate()
+        .filter_map(|(j, c)| {
+            let slot = asm.output_slot(c.port).ok()?;
+            let q = asm.output_quantity(c.port)?;
+            let conv = units::conversion(q, plant_data::signal(c.signal)?.unit)?;
+            Some((j, slot, conv))
+        })
+        .collect();
     if let (Some(path), None) = (&opts.out, recorder.as_ref()) {
         *recorder = Some(self::recorder(&asm, path, opts.decimate)?);
     }
@@ -942,6 +982,9 @@ fn simulate_part(
         while row < nrows && log.time[row] < t + dt - 1e-9 {
             for (j, (slot, conv)) in probes.iter().enumerate() {
                 sim[j].push(conv.from_bus(asm.value(*slot)));
+            }
+            for (j, slot, conv) in &unlogged_probes {
+                unlogged_sim[*j].push(conv.from_bus(asm.value(*slot)));
             }
             row += 1;
         }
@@ -976,7 +1019,13 @@ fn simulate_part(
         });
     }
     // Rows at the very end (after the last step) take the last simulated value.
-    for s in sim.iter_mut() {
+    let probed: Vec<usize> = unlogged_probes.iter().map(|p| p.0).collect();
+    let unlogged_probed = unlogged_sim
+        .iter_mut()
+        .enumerate()
+        .filter(|(j, _)| probed.contains(j))
+        .map(|(_, s)| s);
+    for s in sim.iter_mut().chain(unlogged_probed) {
         let last = s.last().copied().unwrap_or(f64::NAN);
         let target = s.len() + (nrows - row.min(nrows));
         s.resize(target, last);

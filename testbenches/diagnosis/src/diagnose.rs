@@ -1117,17 +1117,33 @@ fn verdict_text(d: &Diagnosis) -> String {
             })
             .filter(|h| !h.is_empty())
             .collect();
+        let signals: Vec<String> = d
+            .isolability
+            .groups
+            .iter()
+            .zip(&d.isolability.separated_by)
+            .find(|(g, _)| g.contains(&c.key))
+            .map(|(_, s)| s.clone())
+            .unwrap_or_default();
+        let mut ways = Vec::new();
+        if !hints.is_empty() {
+            ways.push(format!("a log with {}", hints.join(", or with ")));
+        }
+        if !signals.is_empty() {
+            ways.push(format!(
+                "a log that also records {} (the model computes it, {} it, and the candidates change it differently)",
+                signals.join(" or "),
+                if d.data.len() > 1 { "these logs lack" } else { "this log lacks" }
+            ));
+        }
         s.push_str(&format!(
             " {} explain this log equally (their sensitivities correlate at {} or more){}.",
             all.join(" and "),
             ISOLABILITY_THRESHOLD,
-            if hints.is_empty() {
+            if ways.is_empty() {
                 String::new()
             } else {
-                format!(
-                    ": a log with {} would separate them",
-                    hints.join(", or with ")
-                )
+                format!(": {} would separate them", ways.join("; or "))
             }
         ));
         break;

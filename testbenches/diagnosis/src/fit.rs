@@ -119,6 +119,8 @@ pub struct Eval {
     pub scored: Vec<Scored>,
     /// Normalised training error.
     pub train_cost: f64,
+    /// The bench's compared signals no log has, simulated ([`Problem::unlogged`]).
+    pub unlogged: Vec<(String, DVector<f64>)>,
 }
 
 /// Evaluates `cand` at `values` on top of `tops` (one topology per log); `None` when the
@@ -141,6 +143,7 @@ pub fn evaluate(
     Ok(Some(Eval {
         train: problem.residuals(&runs, Part::Train),
         held: problem.residuals(&runs, Part::Held),
+        unlogged: problem.unlogged(&runs),
         scored,
         train_cost,
     }))

@@ -221,6 +221,7 @@ impl<'a> Problem<'a> {
         let opts = BenchOptions {
             decimate: 1,
             max_steps,
+            unlogged: true,
             ..Default::default()
         };
         let mut splits = Vec::new();
@@ -393,6 +394,18 @@ impl<'a> Problem<'a> {
         Ok((DVector::from_vec(out), cost))
     }
 
+    /// The bench's compared signals that no log has, each with its simulated values in
+    /// `runs` over the rows of all logs (what logs of it would show), in the order of the
+    /// bench's comparison.
+    pub fn unlogged(&self, runs: &[BenchRun]) -> Vec<(String, DVector<f64>)> {
+        unlogged_of(&runs.iter().collect::<Vec<_>>())
+    }
+
+    /// [`Problem::unlogged`] of the baseline runs.
+    pub fn base_unlogged(&self) -> Vec<(String, DVector<f64>)> {
+        unlogged_of(&self.cases.iter().map(|c| &c.base_run).collect::<Vec<_>>())
+    }
+
     /// The scores of `runs` (one per log).
     pub fn score(&self, runs: &[BenchRun]) -> Vec<Scored> {
         self.cases
@@ -500,6 +513,25 @@ impl<'a> Problem<'a> {
             })
             .collect()
     }
+}
+
+fn unlogged_of(runs: &[&BenchRun]) -> Vec<(String, DVector<f64>)> {
+    let Some(first) = runs.first() else {
+        return Vec::new();
+    };
+    first
+        .trace
+        .unlogged
+        .iter()
+        .filter_map(|(name, _)| {
+            let mut all = Vec::new();
+            for r in runs {
+                let (_, v) = r.trace.unlogged.iter().find(|(n, _)| n == name)?;
+                all.extend_from_slice(v);
+            }
+            Some((name.clone(), DVector::from_vec(all)))
+        })
+        .collect()
 }
 
 /// Reduction from `before` to `after`, % (0 when `before` is 0 or either is not finite).

@@ -53,6 +53,9 @@ pub struct Screened {
     pub train: DMatrix<f64>,
     /// Held-out sensitivities.
     pub held: DMatrix<f64>,
+    /// Sensitivities (all rows of all logs) of each of the bench's compared signals no log
+    /// has ([`Problem::unlogged`]), in its LOG_SCHEMA unit per unit of range.
+    pub unlogged: Vec<(String, DMatrix<f64>)>,
     /// Predicted normalised training error after a fit (linearised).
     pub predicted_train: f64,
     /// Predicted normalised held-out error.
@@ -106,10 +109,18 @@ pub fn screen(
         .enumerate()
         .flat_map(|(i, c)| (0..c.params.len()).map(move |k| (i, k)))
         .collect();
-    // One column (train, held) per parameter, and the simulations it took.
-    // (training column, held-out column, simulations, for an effect off at neutral the
-    // normalised errors of its best probe).
-    type Column = (DVector<f64>, DVector<f64>, usize, Option<(f64, f64)>);
+    // One column per parameter: training column, held-out column, simulations, for an
+    // effect off at neutral the normalised errors of its best probe, and the columns of the
+    // unlogged signals.
+    type Unlogged = Vec<(String, DVector<f64>)>;
+    type Column = (
+        DVector<f64>,
+        DVector<f64>,
+        usize,
+        Option<(f64, f64)>,
+        Unlogged,
+    );
+    let base_unlogged = problem.base_unlogged();
     let cols: Vec<Result<Column, DiagnosisError>> = jobs
         .par_iter()
         .map(|&(i, k)| {
@@ -131,16 +142,16 @@ pub fn screen(
                     u0 - SCREEN_STEP
                 }]
             };
-            let mut best: Option<(f64, DVector<f64>, DVector<f64>)> = None;
+            let mut best: Option<(f64, DVector<f64>, DVector<f64>, Unlogged)> = None;
             let mut runs = 0;
-            let mut r_start = (r0_train.clone(), r0_held.clone());
+            let mut r_start = (r0_train.clone(), r0_held.clone(), base_unlogged.clone());
             if off_at_neutral(p) {
                 // The start (the bound) differs from the baseline (neutral outside the
                 // bounds): its own residual is the reference of the secant.
                 let e = evaluate(problem, tops, c, &base)?;
                 runs += 1;
                 if let Some(e) = e {
-                    r_start = (e.train, e.held);
+                    r_start = (e.train, e.held, e.unlogged);
                 }
             }
             for u in probes {
@@ -151,18 +162,19 @@ pub fn screen(
                 let Some(e) = e else { continue };
                 let better = best
                     .as_ref()
-                    .is_none_or(|(_, t, _)| e.train.norm_squared() < t.norm_squared());
+                    .is_none_or(|(_, t, _, _)| e.train.norm_squared() < t.norm_squared());
                 if better {
-                    best = Some((u, e.train, e.held));
+                    best = Some((u, e.train, e.held, e.unlogged));
                 }
             }
             done();
-            let Some((u, rt, rh)) = best else {
+            let Some((u, rt, rh, ul)) = best else {
                 return Ok((
                     DVector::zeros(r0_train.len()),
                     DVector::zeros(r0_held.len()),
                     runs,
                     None,
+                    Vec::new(),
                 ));
             };
             let probe = off_at_neutral(p).then(|| {
@@ -172,15 +184,29 @@ pub fn screen(
                 )
             });
             let du = u - u0;
-            Ok(((rt - &r_start.0) / du, (rh - &r_start.1) / du, runs, probe))
+            let ul: Unlogged = ul
+                .into_iter()
+                .filter_map(|(name, v)| {
+                    let (_, v0) = r_start.2.iter().find(|(n, _)| *n == name)?;
+                    (v0.len() == v.len()).then(|| (name, (v - v0) / du))
+                })
+                .collect();
+            Ok((
+                (rt - &r_start.0) / du,
+                (rh - &r_start.1) / du,
+                runs,
+                probe,
+                ul,
+            ))
         })
         .collect();
-    let mut per_cand: Vec<Vec<(DVector<f64>, DVector<f64>)>> = vec![Vec::new(); cands.len()];
+    let mut per_cand: Vec<Vec<(DVector<f64>, DVector<f64>, Unlogged)>> =
+        vec![Vec::new(); cands.len()];
     let mut runs_per = vec![0usize; cands.len()];
     let mut probes: Vec<(f64, f64)> = vec![(f64::INFINITY, f64::INFINITY); cands.len()];
     for ((i, _), col) in jobs.iter().zip(cols) {
-        let (t, h, n, probe) = col?;
-        per_cand[*i].push((t, h));
+        let (t, h, n, probe, ul) = col?;
+        per_cand[*i].push((t, h, ul));
         runs_per[*i] += n;
         if let Some((a, b)) = probe {
             probes[*i] = (probes[*i].0.min(a), probes[*i].1.min(b));
@@ -192,6 +218,20 @@ pub fn screen(
         .map(|(i, cols)| {
             let jt = DMatrix::from_columns(&cols.iter().map(|c| c.0.clone()).collect::<Vec<_>>());
             let jh = DMatrix::from_columns(&cols.iter().map(|c| c.1.clone()).collect::<Vec<_>>());
+            // An unlogged signal's columns, where every parameter has one.
+            let unlogged: Vec<(String, DMatrix<f64>)> = cols
+                .first()
+                .map(|c| c.2.iter().map(|(n, _)| n.clone()).collect::<Vec<_>>())
+                .unwrap_or_default()
+                .into_iter()
+                .filter_map(|name| {
+                    let cs: Option<Vec<DVector<f64>>> = cols
+                        .iter()
+                        .map(|c| c.2.iter().find(|(n, _)| *n == name).map(|(_, v)| v.clone()))
+                        .collect();
+                    Some((name, DMatrix::from_columns(&cs?)))
+                })
+                .collect();
             let (d, _) = linear_step(r0_train, &jt);
             // The step stays inside the bounds: the prediction is of a fit the bounds allow.
             let c = &cands[i];
@@ -210,6 +250,7 @@ pub fn screen(
                 index: i,
                 train: jt,
                 held: jh.clone(),
+                unlogged,
                 // An effect off at neutral is far from linear: its best probe, a real
                 // simulation, counts where it predicts more.
                 predicted_train: (after / base_t).min(probes[i].0),
@@ -358,6 +399,34 @@ pub struct Isolability {
     pub threshold: f64,
     /// Sets of candidates that cannot be told apart on this log (two or more each).
     pub groups: Vec<Vec<String>>,
+    /// Per group: the bench's compared signals, simulated by the model but in no log, on
+    /// which every two candidates of the group differ (one changes the signal and the other
+    /// does not, or their sensitivities on it correlate below the threshold): a log of one
+    /// of them would separate the group.
+    pub separated_by: Vec<Vec<String>>,
+}
+
+/// Share of the larger of two sensitivities on a signal below which the smaller one counts
+/// as no effect on it.
+pub const NO_EFFECT: f64 = 1e-3;
+
+/// Whether an unlogged signal tells two candidates apart: one changes it and the other does
+/// not, or the spans of their sensitivities on it correlate below the threshold.
+fn separates(a: &DMatrix<f64>, b: &DMatrix<f64>) -> bool {
+    let (na, nb) = (a.norm(), b.norm());
+    if !(na.is_finite() && nb.is_finite()) || na.max(nb) == 0.0 {
+        return false;
+    }
+    if na.min(nb) < NO_EFFECT * na.max(nb) {
+        return true;
+    }
+    match (basis(a), basis(b)) {
+        (Some(qa), Some(qb)) => {
+            let m = qa.transpose() * qb;
+            m.svd(false, false).singular_values.max() < ISOLABILITY_THRESHOLD
+        }
+        _ => false,
+    }
 }
 
 /// The isolability matrix of the screened candidates (`keys` in the order of `screened`).
@@ -409,10 +478,37 @@ pub fn isolability(keys: &[String], screened: &[Screened]) -> Isolability {
         }
     }
     groups.retain(|g| g.len() > 1);
+    let index = |k: &String| keys.iter().position(|x| x == k);
+    let separated_by = groups
+        .iter()
+        .map(|g| {
+            let members: Vec<&Screened> = g
+                .iter()
+                .filter_map(|k| index(k))
+                .map(|i| &screened[i])
+                .collect();
+            let names: Vec<String> = members
+                .first()
+                .map(|m| m.unlogged.iter().map(|(n, _)| n.clone()).collect())
+                .unwrap_or_default();
+            names
+                .into_iter()
+                .filter(|name| {
+                    let js: Option<Vec<&DMatrix<f64>>> = members
+                        .iter()
+                        .map(|m| m.unlogged.iter().find(|(n, _)| n == name).map(|(_, j)| j))
+                        .collect();
+                    let Some(js) = js else { return false };
+                    (0..js.len()).all(|a| (a + 1..js.len()).all(|b| separates(js[a], js[b])))
+                })
+                .collect()
+        })
+        .collect();
     Isolability {
         ids: keys.to_vec(),
         correlation: corr,
         threshold: ISOLABILITY_THRESHOLD,
         groups,
+        separated_by,
     }
 }

@@ -607,6 +607,68 @@ fn training_run_equals_full_run() {
     }
 }
 
+/// Two candidates a log cannot tell apart, and a signal the model computes that the log lacks:
+/// on a log without `battery_soc`, a lower capacity and an OCV offset at low SOC change the
+/// voltage alike, but only the capacity changes the SOC, so the diagnosis names a log of
+/// `battery_soc` as what would separate them. Where neither candidate changes a missing
+/// signal (a higher R0 or R1 on a constant-current discharge leaves the SOC as it is), that
+/// signal is not named.
+#[test]
+fn isolability_names_a_signal_the_log_lacks() {
+    let def = bench::bench("ess").expect("bench");
+    let group_of = |d: &Diagnosis, a: &str, b: &str| {
+        d.isolability
+            .groups
+            .iter()
+            .position(|g| g.iter().any(|k| k == a) && g.iter().any(|k| k == b))
+    };
+    let ex = synth::excitation(Excitation::EssConstantCurrent, 1200.0, 8).expect("excitation");
+    let mut log = synth::bench_log(
+        def,
+        &ex,
+        &[Hidden::new("ess.capacity", "capacity_scale", 0.95)],
+        8,
+    )
+    .expect("log");
+    log.remove("battery_soc").expect("soc column");
+    let d = run(def, &log, &["ess.capacity", "ess.ocv_offset"]);
+    println!(
+        "RESULT | isolability | capacity, no SOC logged | groups {:?} | separated by {:?} | {}",
+        d.isolability.groups, d.isolability.separated_by, d.verdict_text
+    );
+    let g =
+        group_of(&d, "ess.capacity", "ess.ocv_offset").expect("capacity and OCV offset grouped");
+    assert_eq!(
+        d.isolability.separated_by[g],
+        vec!["battery_soc".to_string()]
+    );
+    assert!(
+        d.verdict_text.contains("records battery_soc"),
+        "{}",
+        d.verdict_text
+    );
+
+    let mut log = synth::bench_log(
+        def,
+        &ex,
+        &[Hidden::new("ess.resistance", "r0_scale", 1.35)],
+        8,
+    )
+    .expect("log");
+    log.remove("battery_soc").expect("soc column");
+    let d = run(def, &log, &["ess.resistance", "ess.polarization"]);
+    println!(
+        "RESULT | isolability | R0, no SOC logged | groups {:?} | separated by {:?}",
+        d.isolability.groups, d.isolability.separated_by
+    );
+    let g = group_of(&d, "ess.resistance", "ess.polarization").expect("R0 and R1 grouped");
+    assert!(
+        !d.isolability.separated_by[g].contains(&"battery_soc".to_string()),
+        "{:?}",
+        d.isolability.separated_by
+    );
+}
+
 /// A higher ohmic resistance in a constant-current discharge changes the voltage as a higher
 /// polarisation resistance does: the two are reported indistinguishable. On a drive-cycle log
 /// with the same hidden R0 they are not, and `ess.resistance` is named first.

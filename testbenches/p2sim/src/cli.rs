@@ -758,6 +758,7 @@ fn bench_cmd(a: BenchArgs) -> Result<()> {
         out: a.out.clone(),
         decimate: a.decimate,
         max_steps: a.limits.max_steps,
+        unlogged: false,
     };
     let run = bench::run_bench(def, &log, &opts).with_context(|| format!("{} bench", def.name))?;
     print_warnings(&run.warnings);

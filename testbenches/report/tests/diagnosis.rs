@@ -35,6 +35,7 @@ fn run(name: &str, error: f64) -> BenchRun {
         sim: vec![sim_v, sim_soc],
         meas: vec![meas_v, soc],
         accumulated: vec![false, true],
+        unlogged: Vec::new(),
     };
     let signals = (0..2)
         .map(|k| SignalReport {

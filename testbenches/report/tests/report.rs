@@ -93,6 +93,7 @@ fn synthetic() -> (Log, BenchRun) {
         sim: vec![sim_v, sim_soc],
         meas: vec![meas_v, soc],
         accumulated: vec![false, true],
+        unlogged: Vec::new(),
     };
     let signals = (0..trace.signals.len())
         .map(|k| SignalReport {
