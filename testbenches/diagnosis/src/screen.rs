@@ -200,8 +200,8 @@ pub fn screen(
             ))
         })
         .collect();
-    let mut per_cand: Vec<Vec<(DVector<f64>, DVector<f64>, Unlogged)>> =
-        vec![Vec::new(); cands.len()];
+    type Columns = Vec<(DVector<f64>, DVector<f64>, Unlogged)>;
+    let mut per_cand: Vec<Columns> = vec![Vec::new(); cands.len()];
     let mut runs_per = vec![0usize; cands.len()];
     let mut probes: Vec<(f64, f64)> = vec![(f64::INFINITY, f64::INFINITY); cands.len()];
     for ((i, _), col) in jobs.iter().zip(cols) {
@@ -482,11 +482,8 @@ pub fn isolability(keys: &[String], screened: &[Screened]) -> Isolability {
     let separated_by = groups
         .iter()
         .map(|g| {
-            let members: Vec<&Screened> = g
-                .iter()
-                .filter_map(|k| index(k))
-                .map(|i| &screened[i])
-                .collect();
+            let members: Vec<&Screened> =
+                g.iter().filter_map(&index).map(|i| &screened[i]).collect();
             let names: Vec<String> = members
                 .first()
                 .map(|m| m.unlogged.iter().map(|(n, _)| n.clone()).collect())
