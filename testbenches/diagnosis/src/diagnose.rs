@@ -43,6 +43,9 @@ pub struct Cause {
     /// 95 % interval of each fitted parameter, `[lo, hi]` (clipped to its bounds); a
     /// parameter the log does not determine is absent.
     pub interval: BTreeMap<String, [f64; 2]>,
+    /// How each interval was found: `jacobian`, `profile` (the simulated error, where the
+    /// Jacobian's prediction is far off) or `scan` (a delay).
+    pub interval_method: BTreeMap<String, crate::fit::IntervalMethod>,
     /// Parameters whose fit lies on a bound of the catalogue's range.
     pub at_bound: Vec<String>,
     /// Held-out RMSE per signal before (baseline, or with the causes ranked above applied),
@@ -327,6 +330,13 @@ pub(crate) fn cause_of(
             .zip(&f.interval)
             .filter_map(|(p, i)| i.map(|(a, b)| (p.key.clone(), [a, b])))
             .collect(),
+        interval_method: ps
+            .iter()
+            .zip(&f.interval)
+            .zip(&f.interval_method)
+            .filter(|((_, i), _)| i.is_some())
+            .map(|((p, _), m)| (p.key.clone(), *m))
+            .collect(),
         at_bound: ps
             .iter()
             .zip(&f.at_bound)
@@ -487,7 +497,9 @@ pub fn diagnose_logs(
         })
         .collect();
     stages.begin("fitting", jobs.len() as u64);
-    let linear = opts.bootstrap > 0;
+    // The linearisation at the optimum is kept: the bootstrap and the check of the
+    // intervals of an accepted cause use it.
+    let linear = true;
     let fitted: Vec<Result<(usize, Fitted), DiagnosisError>> = jobs
         .par_iter()
         .map(|(k, c, start)| {
@@ -520,7 +532,14 @@ pub fn diagnose_logs(
         })
         .collect();
     keyed.sort_by(|a, b| a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)));
-    let fits: Vec<Fitted> = keyed.into_iter().map(|(_, _, f)| f).collect();
+    let mut fits: Vec<Fitted> = keyed.into_iter().map(|(_, _, f)| f).collect();
+    // The first cause, if significant, gets its intervals checked against the simulation.
+    if let Some(first) = fits.first_mut() {
+        if judge(&problem, first, &base_scored, 1.0).2 {
+            crate::fit::check_intervals(&problem, &tops, first)?;
+        }
+    }
+    let fits = fits;
 
     let mut causes = Vec::new();
     let mut accepted: Vec<(Candidate, Vec<f64>)> = Vec::new();
@@ -596,16 +615,11 @@ pub fn diagnose_logs(
                         cand: second_cand.clone(),
                         values: second_values.clone(),
                         interval: pair.interval[n1.min(pair.interval.len())..].to_vec(),
+                        interval_method: pair.interval_method[n1.min(pair.interval_method.len())..]
+                            .to_vec(),
                         at_bound: pair.at_bound[n1.min(pair.at_bound.len())..].to_vec(),
                         ..pair.clone()
                     };
-                    c1.interval = first_alone
-                        .cand
-                        .params
-                        .iter()
-                        .zip(&pair.interval)
-                        .filter_map(|(p, i)| i.map(|(a, b)| (p.key.clone(), [a, b])))
-                        .collect();
                     let mut c2 = cause_of(
                         &problem,
                         &second_part,
@@ -800,7 +814,7 @@ fn second_cause(
                 seq.train_cost = f64::INFINITY;
                 seq
             } else {
-                fit_from(problem, tops, &pair, Some(&start), false)?
+                fit_from(problem, tops, &pair, Some(&start), true)?
             };
             tick();
             j.evaluations += s.evaluations;
@@ -812,6 +826,12 @@ fn second_cause(
                 seq.evaluations = j.evaluations;
                 seq.interval = best.interval.iter().chain(&s.interval).copied().collect();
                 seq.at_bound = best.at_bound.iter().chain(&s.at_bound).copied().collect();
+                seq.interval_method = best
+                    .interval_method
+                    .iter()
+                    .chain(&s.interval_method)
+                    .copied()
+                    .collect();
                 return Ok(seq);
             }
             Ok(j)
@@ -881,6 +901,12 @@ fn second_cause(
                 cand: pair.cand.clone(),
                 values: pair.values[..n1].iter().chain(&s.values).copied().collect(),
                 interval: best.interval.iter().chain(&s.interval).copied().collect(),
+                interval_method: best
+                    .interval_method
+                    .iter()
+                    .chain(&s.interval_method)
+                    .copied()
+                    .collect(),
                 at_bound: best.at_bound.iter().chain(&s.at_bound).copied().collect(),
                 evaluations,
                 ..s
@@ -890,6 +916,7 @@ fn second_cause(
             }
         }
     }
+    crate::fit::check_intervals(problem, tops, &mut pair)?;
     let values1 = pair.values[..n1].to_vec();
     let t1: Vec<Topology> = tops
         .iter()
@@ -906,6 +933,7 @@ fn second_cause(
         residual: DVector::zeros(0),
         evaluations: 0,
         interval: pair.interval[..n1.min(pair.interval.len())].to_vec(),
+        interval_method: pair.interval_method[..n1.min(pair.interval_method.len())].to_vec(),
         at_bound: pair.at_bound[..n1.min(pair.at_bound.len())].to_vec(),
         linear: None,
     };
@@ -1032,7 +1060,16 @@ fn param_text(c: &Cause) -> Vec<String> {
                 format!(" {unit}")
             };
             let iv = match c.interval.get(k) {
-                Some([a, b]) => format!(" (95 %: {} .. {})", fmt_value(*a), fmt_value(*b)),
+                Some([a, b]) => format!(
+                    " (95 %{}: {} .. {})",
+                    match c.interval_method.get(k) {
+                        Some(crate::fit::IntervalMethod::Profile) => ", profile",
+                        Some(crate::fit::IntervalMethod::Scan) => ", scan",
+                        _ => "",
+                    },
+                    fmt_value(*a),
+                    fmt_value(*b)
+                ),
                 None if c.units.contains_key(k) => " (not determined by the log)".into(),
                 None => " (held at neutral)".into(),
             };

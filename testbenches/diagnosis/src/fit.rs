@@ -63,9 +63,30 @@ pub struct Fitted {
     /// The weighted training residual at the fitted values.
     pub residual: DVector<f64>,
     /// The linearisation at the optimum (training residual and sensitivities per unit of each
-    /// parameter's range), for the bootstrap.
+    /// parameter's range), for the bootstrap and the check of the intervals.
     pub linear: Option<Linear>,
+    /// Per parameter, how its interval was found ([`IntervalMethod`]).
+    pub interval_method: Vec<IntervalMethod>,
 }
+
+/// How a parameter's 95 % interval was found.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum IntervalMethod {
+    /// From the Jacobian at the optimum (the training error is close to quadratic there).
+    Jacobian,
+    /// Widened from the simulated training error along the linearised profile path, where
+    /// the simulated error rises less than the Jacobian predicts by more than a factor of
+    /// [`NONLINEAR_RATIO`] (see [`check_intervals`]).
+    Profile,
+    /// From the scans of a transport delay.
+    Scan,
+}
+
+/// The factor by which the simulated rise of the training error at an end of a Jacobian
+/// interval may fall short of the rise the linearisation predicts before that end is found
+/// from the simulation instead.
+pub const NONLINEAR_RATIO: f64 = 2.0;
 
 /// A fit's residual and Jacobian at its optimum (training rows, unit box).
 #[derive(Debug, Clone)]
@@ -471,7 +492,7 @@ fn fit_with(
         None => {
             let j = ev.jacobian(&u);
             let interval = match &j {
-                Some(j) => jacobian_intervals(&at.train, j, &u, ps),
+                Some(j) => jacobian_intervals(&at.train, j, &u, ps, problem.train_blocks()),
                 None => vec![None; ps.len()],
             };
             let lin = if linear {
@@ -485,6 +506,11 @@ fn fit_with(
             (interval, lin)
         }
     };
+    let method = if scanned(cand) {
+        IntervalMethod::Scan
+    } else {
+        IntervalMethod::Jacobian
+    };
     Ok(Fitted {
         cand: cand.clone(),
         values,
@@ -493,10 +519,128 @@ fn fit_with(
         scored: at.scored,
         residual: at.train,
         evaluations: ev.count(),
+        interval_method: vec![method; interval.len()],
         interval,
         at_bound,
         linear: lin,
     })
+}
+
+/// Checks the Jacobian intervals of `f` (fitted with its linearisation kept) against the
+/// simulation: along each parameter's linearised profile path (the others moving as the
+/// linearisation re-optimises them), the training error at the interval's ends should rise
+/// by `h^2 / (J^T J)^-1_kk` for the half-width `h`, as the linearisation predicts. Where the
+/// simulated rise on a side is smaller than that by more than
+/// [`NONLINEAR_RATIO`], the end on that side moves out to where the simulated error does
+/// rise by that much (or to the bound), and the interval is marked
+/// [`IntervalMethod::Profile`]. An interval is only widened, never narrowed: a closed-loop
+/// event (an engine start a step earlier) can raise the error in a step that says nothing
+/// about the parameter.
+pub fn check_intervals(
+    problem: &Problem<'_>,
+    tops: &[Topology],
+    f: &mut Fitted,
+) -> Result<(), DiagnosisError> {
+    let Some(lin) = f.linear.clone() else {
+        return Ok(());
+    };
+    let ps = f.cand.params.clone();
+    let p = ps.len();
+    let u: Vec<f64> = ps
+        .iter()
+        .zip(&f.values)
+        .map(|(q, v)| value_to_unit(q, *v))
+        .collect();
+    let Some((halves, inv)) = interval_halves(&lin.r, &lin.j, problem.train_blocks()) else {
+        return Ok(());
+    };
+    let c0 = lin.r.norm_squared();
+    let ev = Evaluator::new(problem, tops, &f.cand);
+    let point = |k: usize, t: f64| -> (Vec<f64>, bool) {
+        // Along the path with the step of parameter k set to t (unit of range): the others
+        // follow column k of the inverse. Clamped to the box; `true` when clamped.
+        let scale = t / inv[(k, k)];
+        let mut clamped = false;
+        let v: Vec<f64> = (0..p)
+            .map(|i| {
+                let x = u[i] + scale * inv[(i, k)];
+                if !(0.0..=1.0).contains(&x) {
+                    clamped = true;
+                }
+                x.clamp(0.0, 1.0)
+            })
+            .collect();
+        (v, clamped)
+    };
+    for k in 0..p {
+        if f.interval[k].is_none() || f.interval_method[k] != IntervalMethod::Jacobian {
+            continue;
+        }
+        let Some(half) = halves[k].filter(|h| *h > 0.0 && h.is_finite()) else {
+            continue;
+        };
+        // The rise of the training error the linearisation predicts at the interval's ends
+        // along this path.
+        let rise = half * half / inv[(k, k)];
+        if !(rise > 0.0 && rise.is_finite()) {
+            continue;
+        }
+        let sides: Vec<(f64, f64, bool)> = [-1.0, 1.0]
+            .par_iter()
+            .map(|&sign| {
+                let (v, clamped) = point(k, sign * half);
+                (sign, ev.cost(&v) - c0, clamped)
+            })
+            .collect();
+        let flat = |r: f64, clamped: bool| r < rise / NONLINEAR_RATIO && !clamped;
+        if !sides.iter().any(|&(_, r, clamped)| flat(r, clamped)) {
+            continue;
+        }
+        let ends: Vec<f64> = sides
+            .par_iter()
+            .map(|&(sign, r_half, clamped)| {
+                if !flat(r_half, clamped) {
+                    return unit_to_value(&ps[k], point(k, sign * half).0[k]);
+                }
+                // Bracket the step where the rise reaches `rise` beyond `half` (to the
+                // bound), then bisect the bracket.
+                let (mut lo, mut hi) = (half, 2.0 * half);
+                let mut at_edge = false;
+                loop {
+                    let (v, clamped) = point(k, sign * hi);
+                    if ev.cost(&v) - c0 >= rise {
+                        break;
+                    }
+                    if clamped || hi > 1.0 {
+                        at_edge = true;
+                        break;
+                    }
+                    lo = hi;
+                    hi *= 2.0;
+                }
+                if !at_edge {
+                    for _ in 0..5 {
+                        let mid = 0.5 * (lo + hi);
+                        let (v, _) = point(k, sign * mid);
+                        if ev.cost(&v) - c0 < rise {
+                            lo = mid;
+                        } else {
+                            hi = mid;
+                        }
+                    }
+                }
+                let t = if at_edge { hi } else { 0.5 * (lo + hi) };
+                unit_to_value(&ps[k], point(k, sign * t).0[k])
+            })
+            .collect();
+        f.interval[k] = Some((ends[0].min(ends[1]), ends[0].max(ends[1])));
+        f.interval_method[k] = IntervalMethod::Profile;
+    }
+    if let Some(e) = ev.error.lock().ok().and_then(|mut e| e.take()) {
+        return Err(e);
+    }
+    f.evaluations += ev.count();
+    Ok(())
 }
 
 /// The effective number of independent residuals of `r` (non-zero entries), from the lag-1
@@ -518,26 +662,85 @@ pub fn effective_count(r: &DVector<f64>) -> f64 {
     (m as f64 * (1.0 - rho) / (1.0 + rho)).max(1.0)
 }
 
+/// The two-sided 97.5 % quantile of Student's t with `df` degrees of freedom (a Cornish-Fisher
+/// expansion about the normal quantile; within 0.002 of the exact value from 10 degrees of
+/// freedom up).
+fn t975(df: f64) -> f64 {
+    let z = Z95;
+    let df = df.max(1.0);
+    z + (z.powi(3) + z) / (4.0 * df)
+        + (5.0 * z.powi(5) + 16.0 * z.powi(3) + 3.0 * z) / (96.0 * df * df)
+}
+
+/// The covariance of fitted parameters (unit box) and the inverse of `J^T J`: a sandwich
+/// `(J^T J)^-1 M (J^T J)^-1` whose middle `M` sums the outer products of the blocks' gradients
+/// `J_b^T r_b` (`blocks`: each residual's block of contiguous rows), so that residuals
+/// correlated in time, or larger in one part of a log than in another, widen the interval as
+/// they should; and the number of blocks that carry a gradient.
+fn sandwich(
+    r: &DVector<f64>,
+    j: &DMatrix<f64>,
+    blocks: &[usize],
+) -> Option<(DMatrix<f64>, DMatrix<f64>, usize)> {
+    let p = j.ncols();
+    let inv = (j.transpose() * j).try_inverse()?;
+    let nb = blocks.iter().copied().max().map_or(0, |m| m + 1);
+    if blocks.len() != r.len() || nb == 0 {
+        return None;
+    }
+    let mut g = DMatrix::<f64>::zeros(nb, p);
+    for (e, &b) in blocks.iter().enumerate() {
+        if r[e] != 0.0 {
+            for k in 0..p {
+                g[(b, k)] += r[e] * j[(e, k)];
+            }
+        }
+    }
+    let used = (0..nb)
+        .filter(|&b| g.row(b).iter().any(|x| *x != 0.0))
+        .count();
+    if used < 2 {
+        return None;
+    }
+    let meat = g.transpose() * &g * (used as f64 / (used as f64 - 1.0));
+    let cov = &inv * meat * &inv;
+    Some((cov, inv, used))
+}
+
+/// Half-widths (unit box) of each parameter's 95 % interval from [`sandwich`], with Student's
+/// t on one degree of freedom less than the blocks; and the inverse of `J^T J`.
+fn interval_halves(
+    r: &DVector<f64>,
+    j: &DMatrix<f64>,
+    blocks: &[usize],
+) -> Option<(Vec<Option<f64>>, DMatrix<f64>)> {
+    let (cov, inv, used) = sandwich(r, j, blocks)?;
+    let jtj = j.transpose() * j;
+    let t = t975(used as f64 - 1.0);
+    let halves = (0..j.ncols())
+        .map(|k| {
+            let var = cov[(k, k)];
+            (var.is_finite() && var >= 0.0 && jtj[(k, k)] > 0.0).then(|| t * var.sqrt())
+        })
+        .collect();
+    Some((halves, inv))
+}
+
 fn jacobian_intervals(
     r: &DVector<f64>,
     j: &DMatrix<f64>,
     u: &[f64],
     ps: &[SearchParam],
+    blocks: &[usize],
 ) -> Vec<Option<(f64, f64)>> {
-    let p = ps.len();
-    let m_eff = effective_count(r);
-    let dof = (m_eff - p as f64).max(1.0);
-    let s2 = r.norm_squared() / dof;
-    let jtj = j.transpose() * j;
-    let inv = jtj.clone().try_inverse();
-    (0..p)
-        .map(|k| {
-            let inv = inv.as_ref()?;
-            let var = s2 * inv[(k, k)];
-            if !(var.is_finite() && var >= 0.0) || jtj[(k, k)] <= 0.0 {
-                return None;
-            }
-            let half = Z95 * var.sqrt();
+    let Some((halves, _)) = interval_halves(r, j, blocks) else {
+        return vec![None; ps.len()];
+    };
+    halves
+        .iter()
+        .enumerate()
+        .map(|(k, h)| {
+            let half = (*h)?;
             let (a, b) = (
                 unit_to_value(&ps[k], u[k] - half),
                 unit_to_value(&ps[k], u[k] + half),
@@ -691,4 +894,77 @@ fn plateau_centre(
     let right = edge(1.0);
     let left = edge(-1.0);
     (0.5 * (left + right), pts)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Gaussian samples from a seeded splitmix64 (Box-Muller).
+    fn gauss(n: usize, seed: u64) -> Vec<f64> {
+        let mut s = seed;
+        let mut next = || {
+            s = s.wrapping_add(0x9E37_79B9_7F4A_7C15);
+            let mut z = s;
+            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+            ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
+        };
+        (0..n)
+            .map(|_| {
+                let (a, b) = (next().max(1e-300), next());
+                (-2.0 * a.ln()).sqrt() * (std::f64::consts::TAU * b).cos()
+            })
+            .collect()
+    }
+
+    #[test]
+    fn t_quantile() {
+        assert!((t975(19.0) - 2.093).abs() < 0.003, "{}", t975(19.0));
+        assert!((t975(10.0) - 2.228).abs() < 0.005, "{}", t975(10.0));
+        assert!((t975(1e9) - 1.95996).abs() < 1e-4);
+    }
+
+    /// A straight line through white noise: the block sandwich agrees with the classical
+    /// `s^2 (J'J)^-1` to sampling error. The same line through noise that is correlated over
+    /// a block's length (a slow random wander): the sandwich is several times wider than the
+    /// classical variance, which treats every residual as independent.
+    #[test]
+    fn sandwich_widens_for_correlated_residuals() {
+        let m = 4000;
+        let blocks: Vec<usize> = (0..m).map(|i| i * 20 / m).collect();
+        let x: Vec<f64> = (0..m).map(|i| i as f64 / m as f64 - 0.5).collect();
+        let j = DMatrix::from_fn(m, 2, |i, k| if k == 0 { 1.0 } else { x[i] });
+        let classical = |r: &DVector<f64>| {
+            let s2 = r.norm_squared() / (m as f64 - 2.0);
+            (j.transpose() * &j).try_inverse().expect("inverse") * s2
+        };
+        let mut ratios = Vec::new();
+        for seed in 0..8 {
+            let r = DVector::from_vec(gauss(m, seed));
+            // Residual at the optimum: orthogonal to the columns.
+            let r =
+                &r - &j * (j.transpose() * &j).try_inverse().expect("inv") * (j.transpose() * &r);
+            let (cov, _, used) = sandwich(&r, &j, &blocks).expect("sandwich");
+            assert_eq!(used, 20);
+            ratios.push(cov[(1, 1)] / classical(&r)[(1, 1)]);
+        }
+        let mean = ratios.iter().sum::<f64>() / ratios.len() as f64;
+        assert!(
+            (0.6..1.5).contains(&mean),
+            "white noise: ratio {mean} ({ratios:?})"
+        );
+
+        // Correlated: an AR(1) process with a time constant of 200 samples.
+        let e = gauss(m, 99);
+        let mut v = vec![0.0; m];
+        for i in 1..m {
+            v[i] = 0.995 * v[i - 1] + e[i];
+        }
+        let r = DVector::from_vec(v);
+        let r = &r - &j * (j.transpose() * &j).try_inverse().expect("inv") * (j.transpose() * &r);
+        let (cov, _, _) = sandwich(&r, &j, &blocks).expect("sandwich");
+        let ratio = cov[(1, 1)] / classical(&r)[(1, 1)];
+        assert!(ratio > 5.0, "correlated noise: ratio {ratio}");
+    }
 }

@@ -121,7 +121,15 @@ pub struct Problem<'a> {
     pub units: BTreeMap<String, String>,
     opts: BenchOptions,
     simulations: AtomicUsize,
+    /// Per entry of the training residual vector, its block of contiguous rows
+    /// ([`Problem::train_blocks`]).
+    train_blocks: Vec<usize>,
 }
+
+/// Blocks of contiguous training rows each log is cut into for the variance of a fitted
+/// parameter (the residuals of a model are correlated in time; blocks of a twentieth of a
+/// log are taken as independent of each other).
+pub const INTERVAL_BLOCKS: usize = 20;
 
 /// The normalised error of `ms` against `base` (one log, one part): each signal's
 /// mean-square error divided by the baseline's, the primary signal (the first) weighing as
@@ -309,6 +317,14 @@ impl<'a> Problem<'a> {
                     .collect();
             }
         }
+        let mut train_blocks = Vec::new();
+        for (ci, c) in cases.iter().enumerate() {
+            let len = c.range(Part::Train).len();
+            for _ in &c.weights[0] {
+                train_blocks
+                    .extend((0..len).map(|i| ci * INTERVAL_BLOCKS + i * INTERVAL_BLOCKS / len));
+            }
+        }
         Ok(Problem {
             def,
             cases,
@@ -316,6 +332,7 @@ impl<'a> Problem<'a> {
             units,
             opts,
             simulations: AtomicUsize::new(0),
+            train_blocks,
         })
     }
 
@@ -432,6 +449,13 @@ impl<'a> Problem<'a> {
         } else {
             sum / n as f64
         }
+    }
+
+    /// Per entry of the training residual vector ([`Problem::residuals`]), the block of
+    /// contiguous rows it belongs to: [`INTERVAL_BLOCKS`] per log, the same block for every
+    /// signal at a row.
+    pub fn train_blocks(&self) -> &[usize] {
+        &self.train_blocks
     }
 
     /// Length of the residual vector of `part`.

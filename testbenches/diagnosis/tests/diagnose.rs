@@ -88,8 +88,20 @@ fn check(case: &Case, log: &Log, only: &[&str]) {
         .position(|c| c.id == hid.id)
         .map(|r| r + 1)
         .unwrap_or(0);
+    let interval = match (&case.compare, c0.interval.get(what.as_str())) {
+        (Compare::Param(_), Some([a, b])) => format!(
+            "interval {a:.5}..{b:.5} ({:?}) {}",
+            c0.interval_method.get(what.as_str()),
+            if (*a..=*b).contains(&hidden_value) {
+                "holds it"
+            } else {
+                "MISSES it"
+            }
+        ),
+        _ => "no interval".to_string(),
+    };
     println!(
-        "RESULT | {} | {} | {what} | hidden {hidden_value:.5} | fitted {fitted:.5} | error {err:+.1} % | gain {:.1} % (all {:.1} %) | rank {rank} | {}",
+        "RESULT | {} | {} | {what} | hidden {hidden_value:.5} | fitted {fitted:.5} | error {err:+.1} % | {interval} | gain {:.1} % (all {:.1} %) | rank {rank} | {}",
         case.bench, hid.id, c0.gain_percent, c0.combined_gain_percent, d.verdict
     );
     assert_eq!(c0.id, hid.id, "the hidden extension must rank first");
