@@ -215,7 +215,8 @@ pub struct ValidateArgs {
     #[command(flatten)]
     pub model: ModelArgs,
     /// Write an HTML report (plots, residuals, histograms, regimes) and its JSON into this
-    /// folder (new, empty, or an earlier report).
+    /// folder (new, empty, or an earlier report); with several logs, one page per log in
+    /// log1/, log2/, … and a first page over them all.
     #[arg(long)]
     pub report: Option<PathBuf>,
     /// Write the report into a folder that holds other files (report files are replaced).
@@ -963,21 +964,46 @@ fn bench_options(m: &ModelArgs) -> BenchOptions {
 fn validate_cmd(a: ValidateArgs) -> Result<()> {
     let inputs = model_inputs(&a.model)?;
     if let Some(dir) = &a.report {
-        if a.model.data.data.len() > 1 {
-            bail!(
-                "--report {}: a validation page shows one log; give one --data (or run validate once per log)",
-                dir.display()
-            );
-        }
         guard_report(dir, a.force, &inputs)?;
     }
     let (def, setups, read_warnings) = model_setup(&a.model, &[])?;
     let mut logs = Vec::new();
+    let mut runs = Vec::new();
     let mut text = String::new();
-    for setup in &setups {
-        let (out, t) = validate_one(def, setup, &a)?;
+    // Several logs with --report: one page per log in a folder of its own, and a first page
+    // over them all.
+    let several = setups.len() > 1;
+    for (k, setup) in setups.iter().enumerate() {
+        let page_dir = a.report.as_ref().map(|d| {
+            if several {
+                d.join(plant_report::log_page_dir(k))
+            } else {
+                d.clone()
+            }
+        });
+        let data = a.model.data.data.get(k).cloned().unwrap_or_default();
+        let (out, t, run) = validate_one(def, setup, &a, page_dir.as_deref(), &data)?;
         logs.push(out);
+        runs.push(run);
         text.push_str(&t);
+    }
+    let mut index_page = None;
+    if let (Some(dir), true) = (&a.report, several) {
+        let pages: Vec<plant_report::LogPage> = setups
+            .iter()
+            .zip(&runs)
+            .enumerate()
+            .map(|(k, (setup, run))| plant_report::LogPage {
+                data: &setup.log.source,
+                dir: plant_report::log_page_dir(k),
+                run,
+            })
+            .collect();
+        let prov = crate::out::provenance(&a.model.data.data)?;
+        let title = format!("{} bench on {} logs", def.name, setups.len());
+        let page = plant_report::write_report_index(dir, &title, &pages, Some(&prov))
+            .with_context(|| dir.display().to_string())?;
+        index_page = Some(page.display().to_string());
     }
     if logs.len() == 1 {
         let out = logs.pop().unwrap_or(Value::Null);
@@ -1006,13 +1032,16 @@ fn validate_cmd(a: ValidateArgs) -> Result<()> {
         .map(|(k, (s2, n))| (k, Value::from((s2 / n).sqrt())))
         .collect();
     if a.json {
-        let out = serde_json::json!({
+        let mut out = serde_json::json!({
             "schema_version": plant_testbenches::run::SCHEMA_VERSION,
             "bench": def.name,
             "per_log": logs,
             "pooled_rmse": pooled,
             "warnings": [],
         });
+        if let Some(p) = &index_page {
+            out["report"] = Value::from(p.as_str());
+        }
         return print_json(with_warnings_first(out, &read_warnings), &[]);
     }
     text.push_str("pooled over the logs (rmse of each signal):\n");
@@ -1022,15 +1051,22 @@ fn validate_cmd(a: ValidateArgs) -> Result<()> {
             v.as_f64().unwrap_or(f64::NAN)
         ));
     }
+    if let Some(p) = &index_page {
+        text.push_str(&format!("report: {p}\n"));
+    }
     print(&text)
 }
 
 /// Validates one log: its JSON object and its text.
+/// Validates one log (read from `data`): its JSON, its text and its run; with `report`, its
+/// page there.
 fn validate_one(
     def: &bench::BenchDef,
     setup: &LogSetup,
     a: &ValidateArgs,
-) -> Result<(Value, String)> {
+    report: Option<&Path>,
+    data: &Path,
+) -> Result<(Value, String, bench::BenchRun)> {
     let (topo, log) = (&setup.topo, &setup.log);
     // The bench's simulation reports no progress: one stage for the whole of it.
     let progress = crate::progress::Bar::for_job_with(
@@ -1049,9 +1085,9 @@ fn validate_one(
     let regimes = plant_testbenches::regimes::split(log, &run.trace);
     let mut out = run.to_json();
     out["regimes"] = serde_json::to_value(&regimes)?;
-    if let Some(dir) = &a.report {
+    if let Some(dir) = report {
         let title = format!("{} bench on {}", def.name, log.source);
-        let prov = crate::out::provenance(&a.model.data.data)?;
+        let prov = crate::out::provenance(&[data.to_path_buf()])?;
         let page = plant_report::write_report(dir, &title, &run, &regimes, None, Some(&prov))
             .with_context(|| dir.display().to_string())?;
         out["report"] = Value::from(page.display().to_string());
@@ -1075,7 +1111,7 @@ fn validate_one(
     if let Some(p) = out.get("report") {
         s.push_str(&format!("report: {}\n", p.as_str().unwrap_or_default()));
     }
-    Ok((out, s))
+    Ok((out, s, run))
 }
 
 fn check_train_fraction(f: f64) -> Result<()> {

@@ -247,6 +247,51 @@ fn report_folders_are_guarded() {
     );
 }
 
+/// `validate --report` over several logs: one page per log in `log<k>/`, and a first page
+/// with the pooled RMSE and a link to each; written again into the same report without
+/// `--force`.
+#[test]
+fn a_report_over_several_logs_has_a_page_per_log() {
+    let d = temp_dir("report-logs");
+    let a = write(&d, "a.csv", &cell_log(41));
+    let b = write(&d, "b.csv", &cell_log(61));
+    let params = write(&d, "cell.json", &cell_params());
+    let dir = d.join("both").to_string_lossy().into_owned();
+    let args = [
+        "validate", "ess", "--data", &a, "--data", &b, "--params", &params, "--report", &dir,
+        "--json",
+    ];
+    let out = succeeds(&args);
+    let v: Value = serde_json::from_str(&out.stdout).expect("json");
+    assert!(v["report"]
+        .as_str()
+        .expect("report")
+        .ends_with("index.html"));
+    let index = std::fs::read_to_string(d.join("both/index.html")).expect("index");
+    for (k, f) in [(1, &a), (2, &b)] {
+        assert!(d.join(format!("both/log{k}/index.html")).exists());
+        assert!(
+            index.contains(&format!("href=\"log{k}/index.html\"")),
+            "{index}"
+        );
+        let page =
+            std::fs::read_to_string(d.join(format!("both/log{k}/index.html"))).expect("page");
+        assert!(page.contains(f.as_str()), "the page names its own log");
+    }
+    let pooled = v["pooled_rmse"]["battery_voltage"]
+        .as_f64()
+        .expect("pooled");
+    let json: Value = serde_json::from_str(
+        &std::fs::read_to_string(d.join("both/report.json")).expect("report.json"),
+    )
+    .expect("report json");
+    assert_eq!(
+        json["pooled_rmse"]["battery_voltage"].as_f64(),
+        Some(pooled)
+    );
+    succeeds(&args);
+}
+
 // ------------------------------------------------------------------------------------------
 // Bounded work
 

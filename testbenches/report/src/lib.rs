@@ -67,10 +67,131 @@ pub fn is_report_dir(dir: &Path) -> bool {
     let only_report_files = std::fs::read_dir(dir).is_ok_and(|entries| {
         entries.flatten().all(|e| {
             let name = e.file_name().to_string_lossy().into_owned();
-            is_report_file(&name) || name.starts_with(".p2sim-")
+            is_report_file(&name)
+                || name.starts_with(".p2sim-")
+                || (is_log_page_dir(&name) && is_report_dir(&e.path()))
         })
     });
     ours && only_report_files
+}
+
+/// Whether `name` is the folder of one log's page in a report over several logs
+/// ([`write_report_index`]): `log` and a number.
+fn is_log_page_dir(name: &str) -> bool {
+    name.strip_prefix("log")
+        .is_some_and(|n| !n.is_empty() && n.bytes().all(|b| b.is_ascii_digit()))
+}
+
+/// The folder, inside a report over several logs, of the page of log `k` (from 0).
+pub fn log_page_dir(k: usize) -> String {
+    format!("log{}", k + 1)
+}
+
+/// One log of a report over several logs: its file, the folder of its page (relative to the
+/// report, [`log_page_dir`]), and its run.
+pub struct LogPage<'a> {
+    /// The log's file.
+    pub data: &'a str,
+    /// The folder of its page, relative to the report's.
+    pub dir: String,
+    /// The bench run on it.
+    pub run: &'a BenchRun,
+}
+
+/// Writes the first page of a report over several logs into `dir` (whose `log<k>` folders
+/// hold one page per log, written by [`write_report`]): the provenance header, each signal's
+/// RMSE pooled over the logs (the root of the row-weighted mean square), and per log its
+/// RMSE of each signal with a link to its page. `report.json` holds the same figures.
+pub fn write_report_index(
+    dir: &Path,
+    title: &str,
+    pages: &[LogPage<'_>],
+    provenance: Option<&Provenance>,
+) -> io::Result<PathBuf> {
+    std::fs::create_dir_all(dir)?;
+    let mut signals: Vec<(String, String)> = Vec::new();
+    for p in pages {
+        for s in &p.run.signals {
+            if !signals.iter().any(|(n, _)| *n == s.signal) {
+                signals.push((s.signal.clone(), s.unit.clone()));
+            }
+        }
+    }
+    let rmse_of = |run: &BenchRun, name: &str| {
+        run.signals
+            .iter()
+            .find(|s| s.signal == name)
+            .map(|s| (s.metrics.rmse, s.metrics.n))
+    };
+    let pooled: Vec<(String, String, f64)> = signals
+        .iter()
+        .map(|(name, unit)| {
+            let (mut s2, mut n) = (0.0, 0usize);
+            for p in pages {
+                if let Some((r, k)) = rmse_of(p.run, name).filter(|(r, k)| r.is_finite() && *k > 0)
+                {
+                    s2 += r * r * k as f64;
+                    n += k;
+                }
+            }
+            let v = if n > 0 {
+                (s2 / n as f64).sqrt()
+            } else {
+                f64::NAN
+            };
+            (name.clone(), unit.clone(), v)
+        })
+        .collect();
+    let mut h = page_start(title, "");
+    if let Some(p) = provenance {
+        h.push_str(&provenance_html(p));
+    }
+    let _ = writeln!(
+        h,
+        "<p class=\"meta\">{} logs; each has its own page (overlays, residuals, regimes).</p>",
+        pages.len()
+    );
+    h.push_str("<h2>Pooled over the logs</h2>\n<table>\n<tr><th>signal</th><th>unit</th><th>RMSE</th></tr>\n");
+    for (name, unit, v) in &pooled {
+        let _ = writeln!(
+            h,
+            "<tr><td>{}</td><td>{}</td><td class=\"n\">{}</td></tr>",
+            esc(name),
+            esc(unit),
+            num(*v)
+        );
+    }
+    h.push_str("</table>\n<h2>Per log (RMSE)</h2>\n<table>\n<tr><th>log</th>");
+    for (name, unit) in &signals {
+        let _ = write!(h, "<th>{} [{}]</th>", esc(name), esc(unit));
+    }
+    h.push_str("</tr>\n");
+    for p in pages {
+        let _ = write!(
+            h,
+            "<tr><td><a href=\"{}/index.html\">{}</a></td>",
+            esc(&p.dir),
+            esc(p.data)
+        );
+        for (name, _) in &signals {
+            let v = rmse_of(p.run, name).map(|(r, _)| r);
+            let _ = write!(h, "<td class=\"n\">{}</td>", opt_num(v));
+        }
+        h.push_str("</tr>\n");
+    }
+    h.push_str("</table>\n</body>\n</html>\n");
+    let index = dir.join("index.html");
+    plant_data::write_atomic(&index, h.as_bytes())?;
+    let json = serde_json::json!({
+        "generator": REPORT_GENERATOR,
+        "title": title,
+        "pooled_rmse": pooled.iter().map(|(n, _, v)| (n.clone(), Value::from(*v))).collect::<serde_json::Map<_, _>>(),
+        "logs": pages.iter().map(|p| serde_json::json!({"data": p.data, "page": format!("{}/index.html", p.dir)})).collect::<Vec<_>>(),
+        "provenance": provenance.map(serde_json::to_value).transpose().map_err(io::Error::other)?,
+    });
+    let text = serde_json::to_string_pretty(&json).map_err(io::Error::other)?;
+    plant_data::write_atomic(&dir.join("report.json"), (text + "\n").as_bytes())?;
+    Ok(index)
 }
 
 /// The SVG files of one compared signal, relative to the report directory.
