@@ -188,6 +188,16 @@ type TrainEval = (DVector<f64>, f64);
 /// Entries an evaluator's cache keeps before it starts again.
 const CACHE_LEN: usize = 16;
 
+/// Keeps `value` at `key` in `cache` (emptied first when full).
+fn remember<T: Clone>(cache: &Mutex<HashMap<Vec<u64>, T>>, key: Vec<u64>, value: &T) {
+    if let Ok(mut c) = cache.lock() {
+        if c.len() > CACHE_LEN {
+            c.clear();
+        }
+        c.insert(key, value.clone());
+    }
+}
+
 impl Evaluator<'_, '_> {
     fn new<'p, 'a>(
         problem: &'p Problem<'a>,
@@ -244,12 +254,7 @@ impl Evaluator<'_, '_> {
             }
         };
         self.counted();
-        if let Ok(mut c) = self.cache.lock() {
-            if c.len() > CACHE_LEN {
-                c.clear();
-            }
-            c.insert(key, r.clone());
-        }
+        remember(&self.cache, key, &r);
         r
     }
 
@@ -281,12 +286,7 @@ impl Evaluator<'_, '_> {
             }
         };
         self.counted();
-        if let Ok(mut c) = self.train_cache.lock() {
-            if c.len() > CACHE_LEN {
-                c.clear();
-            }
-            c.insert(key, r.clone());
-        }
+        remember(&self.train_cache, key, &r);
         r
     }
 

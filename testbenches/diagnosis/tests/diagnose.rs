@@ -20,6 +20,22 @@ fn prepared(def: &BenchDef, log: &Log) -> plant_vehicle_assembly::Topology {
     topo
 }
 
+/// A problem over `logs` (their own prepared topologies, 60 % training rows) with the second
+/// log, if any, held out whole.
+fn problem_second_held_out<'a>(def: &'a BenchDef, logs: &'a [Log]) -> plant_diagnosis::Problem<'a> {
+    let inputs: Vec<plant_diagnosis::LogInput> = logs
+        .iter()
+        .enumerate()
+        .map(|(k, l)| plant_diagnosis::LogInput {
+            log: l,
+            topo: prepared(def, l),
+            held_out: k == 1,
+        })
+        .collect();
+    plant_diagnosis::Problem::new(def, inputs, 0.6, plant_vehicle_assembly::MAX_STEPS)
+        .expect("problem")
+}
+
 fn run(def: &BenchDef, log: &Log, only: &[&str]) -> Diagnosis {
     let t = Instant::now();
     let opts = DiagnoseOptions {
@@ -504,7 +520,6 @@ fn vehicle_noise_only() {
 #[test]
 fn residual_vector_is_the_normalised_error() {
     use plant_diagnosis::problem::Part;
-    use plant_diagnosis::{LogInput, Problem};
     let def = bench::bench("ess").expect("bench");
     let hidden = [Hidden::new("ess.resistance", "r0_scale", 1.3)];
     let logs: Vec<Log> = (0..2)
@@ -513,16 +528,7 @@ fn residual_vector_is_the_normalised_error() {
             synth::bench_log(def, &ex, &hidden, 40 + seed).expect("log")
         })
         .collect();
-    let inputs: Vec<LogInput> = logs
-        .iter()
-        .enumerate()
-        .map(|(k, l)| LogInput {
-            log: l,
-            topo: prepared(def, l),
-            held_out: k == 1,
-        })
-        .collect();
-    let p = Problem::new(def, inputs, 0.6, plant_vehicle_assembly::MAX_STEPS).expect("problem");
+    let p = problem_second_held_out(def, &logs);
     let tops = p.base_topologies();
     let runs = p.run(&tops).expect("runs");
     let scored = p.score(&runs);
@@ -566,7 +572,6 @@ fn residual_vector_is_the_normalised_error() {
 #[test]
 fn training_run_equals_full_run() {
     use plant_diagnosis::problem::Part;
-    use plant_diagnosis::{LogInput, Problem};
     let ess = bench::bench("ess").expect("bench");
     let ex = synth::excitation(Excitation::Ess, 600.0, 3).expect("excitation");
     let ess_logs = vec![
@@ -583,16 +588,7 @@ fn training_run_equals_full_run() {
             800.0,
         ),
     ] {
-        let inputs: Vec<LogInput> = logs
-            .iter()
-            .enumerate()
-            .map(|(k, l)| LogInput {
-                log: l,
-                topo: prepared(def, l),
-                held_out: k == 1,
-            })
-            .collect();
-        let p = Problem::new(def, inputs, 0.6, plant_vehicle_assembly::MAX_STEPS).expect("problem");
+        let p = problem_second_held_out(def, logs);
         let tops = p.base_topologies();
         let cand = plant_diagnosis::candidates(&tops[0], &[])
             .into_iter()
