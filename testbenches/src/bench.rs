@@ -862,6 +862,7 @@ pub fn simulate(
             "{loop_failures} algebraic-loop solves did not converge (the best iterate was kept)"
         ));
     }
+    warnings.extend(ambient_contradiction(log));
     // Simulated values a log of this signal could not hold.
     for (j, name) in trace.signals.iter().enumerate() {
         let Some(sig) = plant_data::signal(name) else {
@@ -896,6 +897,55 @@ pub fn simulate(
         trace,
         warnings,
     })
+}
+
+/// How far below the logged ambient a battery must be, K, for [`ambient_contradiction`] to
+/// doubt the ambient column.
+pub const AMBIENT_MARGIN_K: f64 = 2.0;
+
+/// How much a battery below its logged ambient must still cool within [`AMBIENT_CHECK_S`], K.
+pub const AMBIENT_COOLING_K: f64 = 0.5;
+
+/// The span over which [`ambient_contradiction`] looks for a cell cooling below its ambient, s.
+pub const AMBIENT_CHECK_S: f64 = 60.0;
+
+/// A warning when the log's `ambient_temp` cannot be the battery's ambient: the battery is
+/// more than [`AMBIENT_MARGIN_K`] colder than it and still cools by [`AMBIENT_COOLING_K`]
+/// within [`AMBIENT_CHECK_S`]. A battery that only makes heat (the models have no cooler)
+/// warms toward its ambient from below;
+/// one that keeps cooling there sits in a colder place than the column says (a chamber
+/// channel stuck at 0 degC while the chamber runs at -10 degC), and a model fed that
+/// ambient warms the cell to the wrong temperature.
+pub fn ambient_contradiction(log: &Log) -> Option<String> {
+    let (cell, amb) = (log.values("battery_temp")?, log.values("ambient_temp")?);
+    let t = &log.time;
+    let mut j = 0;
+    for i in 0..t.len() {
+        if !(cell[i].is_finite() && amb[i].is_finite()) || cell[i] > amb[i] - AMBIENT_MARGIN_K {
+            continue;
+        }
+        j = j.max(i);
+        while j + 1 < t.len() && t[j] < t[i] + AMBIENT_CHECK_S {
+            j += 1;
+        }
+        if t[j] < t[i] + AMBIENT_CHECK_S || !cell[j].is_finite() {
+            break;
+        }
+        if cell[j] < cell[i] - AMBIENT_COOLING_K {
+            return Some(format!(
+                "{}: at t = {} s (row {}) battery_temp is {} degC, {} K below ambient_temp ({} degC), and it is still falling ({} degC {} s later): a battery that only makes heat warms toward its ambient from below, so ambient_temp is not its ambient (or something cools it that the model does not have). Give the real one with --const ambient_temp=VALUE (it replaces the column)",
+                log.source,
+                num(t[i]),
+                log.line_number(i),
+                num(cell[i]),
+                num(amb[i] - cell[i]),
+                num(amb[i]),
+                num(cell[j]),
+                (t[j] - t[i]).round()
+            ));
+        }
+    }
+    None
 }
 
 /// One part of [`simulate`]: builds the assembly on `log` (a part of the whole), runs `n_steps`
