@@ -63,6 +63,9 @@
 //!    0.0475 kg 18650, 900 J/kgK); `hA` fitted to the measured cell temperature of the HPPC
 //!    logs by the lumped model (B5) with the heat `i (OCV - v)`, if the logs heat the cell by
 //!    at least 0.3 K, else the default 0.05 W/K (h ~ 12 W/m2K on the 0.0042 m2 of an 18650).
+//!    With [`ThermalDefaults::fit_mcp`] (`--fit-heat-capacity`) the heat capacity `m cp` is
+//!    fitted with `hA` (alternating golden-section searches, `m cp` within 0.2-10 times the
+//!    default) and written as the specific heat at `mass_kg`.
 
 mod fit;
 mod ocv;
@@ -165,6 +168,12 @@ pub struct ThermalDefaults {
     pub default_ha_w_per_k: f64,
     /// Fit hA from the HPPC temperature data (else always use the default).
     pub fit_ha: bool,
+    /// Fit the heat capacity `m cp` with hA (written as `specific_heat_J_per_kg_K` at
+    /// `mass_kg`); else `mass_kg specific_heat_j_per_kg_k` is kept. Off by default: on the
+    /// Panasonic 18650PF the heat capacity fitted to the HPPC temperatures predicts the
+    /// drive cycles' cell temperature no better than the default (docs/STATUS.md).
+    #[serde(default)]
+    pub fit_mcp: bool,
 }
 
 impl Default for ThermalDefaults {
@@ -174,6 +183,7 @@ impl Default for ThermalDefaults {
             specific_heat_j_per_kg_k: 900.0,
             default_ha_w_per_k: 0.05,
             fit_ha: true,
+            fit_mcp: false,
         }
     }
 }
@@ -455,7 +465,9 @@ pub struct IdentifyReport {
     pub rest_points: Vec<(f64, f64)>,
     /// hA, W/K.
     pub ha_w_per_k: f64,
-    /// Where hA came from.
+    /// Heat capacity m cp, J/K.
+    pub heat_capacity_j_per_k: f64,
+    /// Where hA and m cp came from.
     pub ha_source: String,
     /// One entry per HPPC log.
     pub temperatures: Vec<TemperatureReport>,
@@ -949,9 +961,12 @@ pub fn identify(
     }
 
     // Thermal.
-    let (ha, ha_source) = fit_ha(&preps, &socs, grid, &ocv_v, opts, &mut warnings);
+    let (mcp, ha, ha_source) = fit_thermal(&preps, &socs, grid, &ocv_v, opts, &mut warnings);
 
-    let ess = build_params(&temps, grid, &ocv_v, capacity, ha, opts, &ocv_used)?;
+    let mut ess = build_params(&temps, grid, &ocv_v, capacity, ha, opts, &ocv_used)?;
+    if ess.thermal.mass_kg > 0.0 && mcp.is_finite() && mcp > 0.0 {
+        ess.thermal.specific_heat_j_per_kg_k = round_sig(mcp / ess.thermal.mass_kg, 4);
+    }
     let params = serde_json::to_value(&ess).map_err(|e| IdentifyError::Table(e.to_string()))?;
     let report = IdentifyReport {
         capacity_ah: capacity,
@@ -959,6 +974,7 @@ pub fn identify(
         ocv_method: ocv_used,
         rest_points: rests,
         ha_w_per_k: ha,
+        heat_capacity_j_per_k: mcp,
         ha_source,
         temperatures: temps,
         warnings,
@@ -1261,24 +1277,58 @@ fn aggregate(pulses: &[PulseResult], method: Rc1Method) -> Vec<SocPoint> {
     pts
 }
 
-/// Fits hA of the lumped model `m cp dT/dt = i (OCV - v) - hA (T - T_amb)` to the cell
-/// temperature of the HPPC logs (golden-section search on log hA, the model restarted from the
-/// measured temperature after each gap).
-fn fit_ha(
+/// The minimum of `f` on `[lo, hi]` by golden-section search (40 steps).
+fn golden(f: impl Fn(f64) -> f64, mut lo: f64, mut hi: f64) -> f64 {
+    let g = 0.5 * (5.0_f64.sqrt() - 1.0);
+    let mut x1 = hi - g * (hi - lo);
+    let mut x2 = lo + g * (hi - lo);
+    let mut f1 = f(x1);
+    let mut f2 = f(x2);
+    for _ in 0..40 {
+        if f1 < f2 {
+            hi = x2;
+            x2 = x1;
+            f2 = f1;
+            x1 = hi - g * (hi - lo);
+            f1 = f(x1);
+        } else {
+            lo = x1;
+            x1 = x2;
+            f1 = f2;
+            x2 = lo + g * (hi - lo);
+            f2 = f(x2);
+        }
+    }
+    0.5 * (lo + hi)
+}
+
+/// Range of the fitted heat capacity `m cp`, as factors of the default's.
+const MCP_RANGE: (f64, f64) = (0.2, 10.0);
+
+/// Rounds of the alternating search over hA and `m cp`.
+const THERMAL_ROUNDS: usize = 4;
+
+/// Fits the lumped model `m cp dT/dt = i (OCV - v) - hA (T - T_amb)` to the cell temperature
+/// of the HPPC logs (the model restarted from the measured temperature after each gap): hA and
+/// the heat capacity `m cp`, by alternating golden-section searches on their logarithms (hA
+/// alone with `fit_mcp` false). A value that lands at a bound of its range is not trusted:
+/// the default is kept, with a warning. Returns (`m cp` J/K, hA W/K, where they came from).
+fn fit_thermal(
     preps: &[Prepared],
     socs: &[Vec<f64>],
     grid: &[f64],
     ocv_v: &[f64],
     opts: &IdentifyOptions,
     warnings: &mut Vec<String>,
-) -> (f64, String) {
+) -> (f64, f64, String) {
     let th = &opts.thermal;
-    let mcp = th.mass_kg * th.specific_heat_j_per_kg_k;
+    let mcp0 = th.mass_kg * th.specific_heat_j_per_kg_k;
     let default = (
+        mcp0,
         th.default_ha_w_per_k,
-        "default (ThermalDefaults::default_ha_w_per_k)".to_string(),
+        "default (ThermalDefaults::default_ha_w_per_k, m cp = mass_kg specific_heat)".to_string(),
     );
-    if !th.fit_ha || mcp.is_nan() || mcp <= 0.0 {
+    if !th.fit_ha || mcp0.is_nan() || mcp0 <= 0.0 {
         return default;
     }
     // Ambient: logged (offset so that the first, resting sample is in equilibrium) or the
@@ -1310,9 +1360,20 @@ fn fit_ha(
         ));
         return default;
     }
-    let cost = |ha: f64| -> f64 {
+    // The heat of each sample, i (OCV - v), once.
+    let heat: Vec<Vec<f64>> = preps
+        .iter()
+        .zip(socs)
+        .map(|(p, soc)| {
+            let l = p.log;
+            (0..l.time_s.len())
+                .map(|k| l.current_a[k] * (interp(grid, ocv_v, soc[k]) - l.voltage_v[k]))
+                .collect()
+        })
+        .collect();
+    let cost = |mcp: f64, ha: f64| -> f64 {
         let mut s = 0.0;
-        for ((p, soc), a) in preps.iter().zip(socs).zip(&amb) {
+        for ((p, q), a) in preps.iter().zip(&heat).zip(&amb) {
             let l = p.log;
             let mut tc = l.temp_c[0];
             for k in 1..l.time_s.len() {
@@ -1321,45 +1382,46 @@ fn fit_ha(
                     tc = l.temp_c[k];
                     continue;
                 }
-                let q = l.current_a[k] * (interp(grid, ocv_v, soc[k]) - l.voltage_v[k]);
                 // Exact step for constant heat and ambient.
-                let tinf = a[k] + q / ha;
+                let tinf = a[k] + q[k] / ha;
                 tc = tinf + (tc - tinf) * (-dt * ha / mcp).exp();
                 s += (tc - l.temp_c[k]).powi(2) * dt;
             }
         }
         s
     };
-    let (mut lo, mut hi) = ((1e-3_f64).ln(), (2.0_f64).ln());
-    let g = 0.5 * (5.0_f64.sqrt() - 1.0);
-    let mut x1 = hi - g * (hi - lo);
-    let mut x2 = lo + g * (hi - lo);
-    let mut f1 = cost(x1.exp());
-    let mut f2 = cost(x2.exp());
-    for _ in 0..40 {
-        if f1 < f2 {
-            hi = x2;
-            x2 = x1;
-            f2 = f1;
-            x1 = hi - g * (hi - lo);
-            f1 = cost(x1.exp());
-        } else {
-            lo = x1;
-            x1 = x2;
-            f1 = f2;
-            x2 = lo + g * (hi - lo);
-            f2 = cost(x2.exp());
+    let (ha_lo, ha_hi) = ((1e-3_f64).ln(), (2.0_f64).ln());
+    let (mcp_lo, mcp_hi) = ((mcp0 * MCP_RANGE.0).ln(), (mcp0 * MCP_RANGE.1).ln());
+    let mut mcp = mcp0;
+    let mut ha = golden(|x| cost(mcp, x.exp()), ha_lo, ha_hi).exp();
+    if th.fit_mcp {
+        for _ in 0..THERMAL_ROUNDS {
+            mcp = golden(|x| cost(x.exp(), ha), mcp_lo, mcp_hi).exp();
+            ha = golden(|x| cost(mcp, x.exp()), ha_lo, ha_hi).exp();
         }
     }
-    let ha = (0.5 * (lo + hi)).exp();
-    if !(1.1e-3..=1.9).contains(&ha) {
+    let near = |x: f64, lo: f64, hi: f64| x.ln() < lo + 0.01 || x.ln() > hi - 0.01;
+    if near(ha, ha_lo, ha_hi) {
         warnings.push(format!("hA fit at its bound ({ha:.4} W/K): default used"));
         return default;
     }
-    (
-        ha,
-        format!("fitted to the HPPC cell temperature (m cp = {mcp:.2} J/K, heat i (OCV - v))"),
-    )
+    if th.fit_mcp && near(mcp, mcp_lo, mcp_hi) {
+        warnings.push(format!(
+            "m cp fit at its bound ({mcp:.1} J/K): the default {mcp0:.1} J/K kept, hA refitted"
+        ));
+        let ha = golden(|x| cost(mcp0, x.exp()), ha_lo, ha_hi).exp();
+        return (
+            mcp0,
+            ha,
+            format!("hA fitted to the HPPC cell temperature (m cp = {mcp0:.2} J/K, the default)"),
+        );
+    }
+    let what = if th.fit_mcp {
+        format!("hA and m cp ({mcp:.2} J/K) fitted to the HPPC cell temperature (heat i (OCV - v))")
+    } else {
+        format!("fitted to the HPPC cell temperature (m cp = {mcp:.2} J/K, heat i (OCV - v))")
+    };
+    (mcp, ha, what)
 }
 
 fn table2(

@@ -236,6 +236,64 @@ fn synthetic_rc2_recovered() {
     assert!(within(r2.eval(50.0, 25.0), tr.r[1], 0.10));
 }
 
+/// The cell temperature of a synthetic log: the lumped model `m cp dT/dt = i (OCV - v) -
+/// hA (T - 25 degC)` stepped exactly over the log's samples, the SOC from its amp-hour counter.
+fn with_thermal(mut c: CellTest, cap: f64, mcp: f64, ha: f64) -> CellTest {
+    let mut t = 25.0;
+    c.temp_c[0] = t;
+    for k in 1..c.time_s.len() {
+        let dt = c.time_s[k] - c.time_s[k - 1];
+        let soc = 100.0 + 100.0 * c.ah.as_ref().unwrap()[k] / cap;
+        let q = c.current_a[k] * (ocv(soc) - c.voltage_v[k]);
+        let tinf = 25.0 + q / ha;
+        t = tinf + (t - tinf) * (-dt * ha / mcp).exp();
+        c.temp_c[k] = t;
+    }
+    c.ambient_c = Some(vec![25.0; c.time_s.len()]);
+    c
+}
+
+/// The heat capacity and the heat transfer of the lumped thermal model are both recovered
+/// from the cell temperature of an HPPC log (heat from the pulses, cooling in the rests), and
+/// the parameter file carries the heat capacity at its mass.
+#[test]
+fn synthetic_thermal_recovered() {
+    let tr = Truth {
+        cap: 2.0,
+        r0: 0.060,
+        r: vec![0.040],
+        tau: vec![20.0],
+    };
+    let (mcp, ha) = (15.0, 0.03);
+    let log = with_thermal(synth(&tr), tr.cap, mcp, ha);
+    let rise = log.temp_c.iter().fold(f64::MIN, |m, t| m.max(*t)) - 25.0;
+    assert!(rise > 1.0, "the pulses heat the cell: {rise} K");
+    let mut opts = IdentifyOptions {
+        capacity_ah: Some(tr.cap),
+        ..Default::default()
+    };
+    opts.thermal.fit_mcp = true;
+    let id = identify(&[log], None, &opts).unwrap();
+    let r = &id.report;
+    assert!(
+        within(r.heat_capacity_j_per_k, mcp, 0.05),
+        "m cp {}",
+        r.heat_capacity_j_per_k
+    );
+    assert!(within(r.ha_w_per_k, ha, 0.05), "hA {}", r.ha_w_per_k);
+    let th = &id.params["thermal"];
+    let written =
+        th["mass_kg"].as_f64().unwrap() * th["specific_heat_J_per_kg_K"].as_f64().unwrap();
+    assert!(within(written, mcp, 0.06), "written m cp {written}");
+    // Without fit_mcp the heat capacity stays the default's.
+    let mut fixed = opts.clone();
+    fixed.thermal.fit_mcp = false;
+    let log = with_thermal(synth(&tr), tr.cap, mcp, ha);
+    let id = identify(&[log], None, &fixed).unwrap();
+    let d = fixed.thermal.mass_kg * fixed.thermal.specific_heat_j_per_kg_k;
+    assert!((id.report.heat_capacity_j_per_k - d).abs() < 1e-9);
+}
+
 #[test]
 fn synthetic_soc_without_counter_and_ocv_from_rests() {
     // No amp-hour counter, no gaps: SOC from the integrated current; OCV from the rests.

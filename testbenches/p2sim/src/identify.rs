@@ -32,6 +32,10 @@ pub struct IdentifyArgs {
     /// else from the HPPC discharge, an underestimate).
     #[arg(long, value_name = "AH", allow_negative_numbers = true)]
     pub capacity_ah: Option<f64>,
+    /// Fit the cell's heat capacity to the HPPC cell temperature with its heat transfer
+    /// (default: heat capacity from mass and specific heat, heat transfer fitted).
+    #[arg(long)]
+    pub fit_heat_capacity: bool,
     /// Accept log values outside their signal's plausible range (docs/LOG_SCHEMA.md).
     #[arg(long)]
     pub allow_implausible: bool,
@@ -85,12 +89,13 @@ pub fn summary(report: &IdentifyReport, order: ModelKind) -> String {
         }
     };
     let mut s = format!(
-        "capacity       {:.4} Ah ({})\nOCV            {} ({} relaxed rest points)\nthermal hA     {:.4} W/K ({})\n",
+        "capacity       {:.4} Ah ({})\nOCV            {} ({} relaxed rest points)\nthermal hA     {:.4} W/K, m cp {:.2} J/K ({})\n",
         report.capacity_ah,
         report.capacity_source,
         report.ocv_method,
         report.rest_points.len(),
         report.ha_w_per_k,
+        report.heat_capacity_j_per_k,
         report.ha_source
     );
     for t in &report.temperatures {
@@ -181,11 +186,12 @@ pub fn identify_cmd(a: IdentifyArgs) -> Result<()> {
             );
         }
     }
-    let iopts = IdentifyOptions {
+    let mut iopts = IdentifyOptions {
         order,
         capacity_ah: a.capacity_ah,
         ..Default::default()
     };
+    iopts.thermal.fit_mcp = a.fit_heat_capacity;
     let id = identify(&hppc, ocv.as_ref(), &iopts)?;
     if let Some(out) = &a.out {
         let text = serde_json::to_string_pretty(&id.params)?;
