@@ -32,6 +32,8 @@ pub struct CellTables {
     pub ocv_offset_low_v: f64,
     /// Additive OCV offset at 100 % SOC, V.
     pub ocv_offset_high_v: f64,
+    /// OCV offset over (SOC %, degC), V: the OCV's change with temperature.
+    pub ocv_temperature_offset: Option<Table2D>,
     /// Series resistance over (SOC %, degC), ohm.
     pub r0: Table2D,
     /// One (1-RC) or two (2-RC) polarisation branches.
@@ -141,9 +143,12 @@ impl Cell {
         let soc = self.soc_pct;
         let tc = self.temp_k - ZERO_CELSIUS_K;
         let t = &self.tables;
-        let ocv = t.ocv.eval(soc)
+        let mut ocv = t.ocv.eval(soc)
             + t.ocv_offset_low_v
             + (t.ocv_offset_high_v - t.ocv_offset_low_v) * soc / 100.0;
+        if let Some(off) = &t.ocv_temperature_offset {
+            ocv += off.eval(soc, tc);
+        }
         // One located cell for every table on the axes of R0 (the usual case).
         let at = t.r0.cell(soc, tc);
         let mut c = CellCoeffs {
@@ -314,6 +319,7 @@ mod tests {
             ocv: Table1D::new(vec![0.0, 100.0], vec![3.0, 4.2]).unwrap(),
             ocv_offset_low_v: 0.0,
             ocv_offset_high_v: 0.0,
+            ocv_temperature_offset: None,
             r0: Table2D::constant(0.002),
             branches: branches
                 .iter()
@@ -359,6 +365,7 @@ mod tests {
             ocv: Table1D::constant(3.7),
             ocv_offset_low_v: 0.0,
             ocv_offset_high_v: 0.0,
+            ocv_temperature_offset: None,
             r0: Table2D::constant(0.002),
             branches: vec![
                 RcBranch {

@@ -59,7 +59,12 @@
 //!    Each HPPC log gives one `cell_temp` axis point: its mean measured cell temperature
 //!    during the pulses (logs within 1 degC are merged). With a single log the axis has one
 //!    point, which the plant-core tables evaluate as constant in temperature.
-//! 8. **Thermal.** `mass_kg` and `specific_heat_J_per_kg_K` from [`ThermalDefaults`] (a
+//! 8. **OCV over temperature.** With HPPC logs at several temperatures, the relaxed rest
+//!    voltages of each log other than the anchor (the one nearest 25 degC) less the OCV curve
+//!    give `ocv_temperature_offset` over (SOC, cell temperature): 0 at the anchor's
+//!    temperature, held beyond the logs' temperatures (so a cell warmer than the anchor keeps
+//!    the anchor's curve), interpolated over the SOC range each log's rests cover.
+//! 9. **Thermal.** `mass_kg` and `specific_heat_J_per_kg_K` from [`ThermalDefaults`] (a
 //!    0.0475 kg 18650, 900 J/kgK); `hA` fitted to the measured cell temperature of the HPPC
 //!    logs by the lumped model (B5) with the heat `i (OCV - v)`, if the logs heat the cell by
 //!    at least 0.3 K, else the default 0.05 W/K (h ~ 12 W/m2K on the 0.0042 m2 of an 18650).
@@ -963,7 +968,27 @@ pub fn identify(
     // Thermal.
     let (mcp, ha, ha_source) = fit_thermal(&preps, &socs, grid, &ocv_v, opts, &mut warnings);
 
+    // The OCV at the other temperatures, from their relaxed rests.
+    let at_temps: Vec<(f64, Vec<(f64, f64)>)> = (0..preps.len())
+        .map(|li| {
+            let rests = if li == anchor_log {
+                Vec::new()
+            } else {
+                rest_points(&preps[li], &socs[li], &raw[li], opts)
+            };
+            (temps[li].temp_c, rests)
+        })
+        .collect();
+    let ocv_temperature_offset = ocv_temperature_offset(
+        temps[anchor_log].temp_c,
+        &at_temps,
+        grid,
+        &ocv_v,
+        &mut warnings,
+    )?;
+
     let mut ess = build_params(&temps, grid, &ocv_v, capacity, ha, opts, &ocv_used)?;
+    ess.ocv_temperature_offset = ocv_temperature_offset;
     if ess.thermal.mass_kg > 0.0 && mcp.is_finite() && mcp > 0.0 {
         ess.thermal.specific_heat_j_per_kg_k = round_sig(mcp / ess.thermal.mass_kg, 4);
     }
@@ -1071,6 +1096,64 @@ fn build_ocv(
             )
         }
     }
+}
+
+/// The OCV's offset over (SOC on the OCV grid, temperature): 0 at the reference temperature
+/// `t_ref` (the log the OCV curve is anchored to); at each other log's temperature (`logs`:
+/// its temperature and relaxed rest points; the reference's own entry is ignored), its rest
+/// voltages less the reference OCV, merged per SOC point (3 % wide) and interpolated over the
+/// SOC range its rests cover (held beyond it). Logs within 1 degC of the reference or of each
+/// other, or with fewer than two rests, add no temperature. `None` when no other temperature
+/// is left.
+fn ocv_temperature_offset(
+    t_ref: f64,
+    logs: &[(f64, Vec<(f64, f64)>)],
+    grid: &[f64],
+    ocv_v: &[f64],
+    warnings: &mut Vec<String>,
+) -> Result<Option<Table2D>, IdentifyError> {
+    let mut cols: Vec<(f64, Vec<f64>)> = vec![(t_ref, vec![0.0; grid.len()])];
+    for (t, rests) in logs {
+        if rests.len() < 2 || cols.iter().any(|(c, _)| (c - t).abs() < 1.0) {
+            continue;
+        }
+        let d: Vec<(f64, f64)> = rests
+            .iter()
+            .map(|&(s, v)| (s, v - interp(grid, ocv_v, s)))
+            .collect();
+        let (x, y) = sort_merge(d, 3.0);
+        if x.len() < 2 {
+            continue;
+        }
+        cols.push((
+            *t,
+            grid.iter()
+                .map(|&s| round_sig(interp(&x, &y, s), 5))
+                .collect(),
+        ));
+    }
+    if cols.len() < 2 {
+        return Ok(None);
+    }
+    cols.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let largest = cols
+        .iter()
+        .flat_map(|(_, v)| v.iter())
+        .fold(0.0_f64, |m, v| m.max(v.abs()));
+    warnings.push(format!(
+        "OCV over temperature from the relaxed rests at {} degC (offsets to the {:.1} degC curve up to {:.1} mV)",
+        cols.iter()
+            .map(|(t, _)| format!("{t:.1}"))
+            .collect::<Vec<_>>()
+            .join(", "),
+        t_ref,
+        1000.0 * largest
+    ));
+    let t_axis: Vec<f64> = cols.iter().map(|(t, _)| round_sig(*t, 4)).collect();
+    let rows: Vec<Vec<f64>> = (0..grid.len())
+        .map(|i| cols.iter().map(|(_, v)| v[i]).collect())
+        .collect();
+    table2("V", grid, &t_axis, rows).map(Some)
 }
 
 fn analyse_pulse(
@@ -1563,6 +1646,7 @@ fn build_params(
         cell_capacity_ah: round_sig(capacity, 6),
         coulombic_efficiency: 1.0,
         ocv: ocv_t,
+        ocv_temperature_offset: None,
         r0,
         r1,
         c1,

@@ -139,6 +139,7 @@ impl Pack {
             ocv: params.ocv.clone(),
             ocv_offset_low_v: x.ocv_offset_low_v,
             ocv_offset_high_v: x.ocv_offset_high_v,
+            ocv_temperature_offset: params.ocv_temperature_offset.clone(),
             r0,
             branches,
         };

@@ -165,6 +165,11 @@ pub struct EssParams {
     pub coulombic_efficiency: f64,
     /// Cell open-circuit voltage over SOC: axis `%`, values V (B3).
     pub ocv: Table1D,
+    /// The OCV's change with cell temperature: an offset over (SOC %, cell temperature degC),
+    /// V, added to `ocv` (0 at the temperature `ocv` holds; held constant beyond the
+    /// temperatures of the table). Absent: the OCV does not depend on temperature.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ocv_temperature_offset: Option<Table2D>,
     /// Series resistance R0 over (SOC %, cell temperature degC), ohm (> 0).
     pub r0: Table2D,
     /// 1-RC polarisation resistance R1 over (SOC %, degC), ohm (> 0).

@@ -466,6 +466,37 @@ fn ext_ocv_offset_is_linear_in_soc() {
     }
 }
 
+/// The OCV's temperature offset table adds its bilinear value at the cell's SOC and
+/// temperature, and holds its edge values beyond its temperatures.
+#[test]
+fn ocv_temperature_offset_adds_at_the_cell_temperature() {
+    let v = reference();
+    let soc = 50.0;
+    let mut p = pack_with(|v| {
+        v["ocv_temperature_offset"] = json!({
+            "axes": [
+                {"name": "soc", "unit": "%", "values": [0.0, 100.0]},
+                {"name": "cell_temp", "unit": "degC", "values": [0.0, 25.0]}
+            ],
+            "unit": "V",
+            "values": [[-0.04, 0.0], [-0.02, 0.0]]
+        });
+        v["initial_soc_pct"] = json!(soc);
+    });
+    // At 50 % SOC the 0 degC offset is -0.03 V; linear in temperature to 0 at 25 degC.
+    for (t_c, off) in [
+        (25.0, 0.0),
+        (12.5, -0.015),
+        (0.0, -0.03),
+        (-10.0, -0.03),
+        (40.0, 0.0),
+    ] {
+        p.set_cell_temp_k(273.15 + t_c);
+        let d = p.cell_ocv() - ocv_ref(&v, soc) - off;
+        assert!(d.abs() < 1e-12, "{t_c} degC: off by {d}");
+    }
+}
+
 #[test]
 fn ext_thermal_scales() {
     let run = |ext: Value, current: f64| {

@@ -294,6 +294,43 @@ fn synthetic_thermal_recovered() {
     assert!((id.report.heat_capacity_j_per_k - d).abs() < 1e-9);
 }
 
+/// HPPC logs at two temperatures whose relaxed voltages differ by a known amount: the
+/// parameter file carries the OCV's offset over (SOC, temperature), 0 at the reference (the
+/// log nearest 25 degC) and the known shift at the other, and it parses as an `ess` file.
+#[test]
+fn synthetic_ocv_over_temperature() {
+    let tr = Truth {
+        cap: 2.0,
+        r0: 0.020,
+        r: vec![0.015],
+        tau: vec![20.0],
+    };
+    let shift = -0.025;
+    let warm = synth(&tr);
+    let mut cold = synth(&tr);
+    cold.voltage_v.iter_mut().for_each(|v| *v += shift);
+    cold.temp_c.iter_mut().for_each(|t| *t = 5.0);
+    let opts = IdentifyOptions {
+        capacity_ah: Some(tr.cap),
+        ..Default::default()
+    };
+    let id = identify(&[warm.clone()], None, &opts).unwrap();
+    assert!(
+        id.params.get("ocv_temperature_offset").is_none(),
+        "one temperature: no offset"
+    );
+    let id = identify(&[warm, cold], None, &opts).unwrap();
+    let off: Table2D = serde_json::from_value(id.params["ocv_temperature_offset"].clone()).unwrap();
+    for soc in [45.0, 60.0, 80.0] {
+        assert!(off.eval(soc, 25.0).abs() < 1e-6, "0 at the reference");
+        let d = off.eval(soc, 5.0);
+        assert!((d - shift).abs() < 0.002, "offset {d} V at {soc} %");
+        // Halfway between the two temperatures: half the shift.
+        assert!((off.eval(soc, 15.0) - 0.5 * shift).abs() < 0.002);
+    }
+    plant_ess::EssParams::from_json(&id.params).expect("a valid ess file");
+}
+
 #[test]
 fn synthetic_soc_without_counter_and_ocv_from_rests() {
     // No amp-hour counter, no gaps: SOC from the integrated current; OCV from the rests.

@@ -79,7 +79,25 @@ fn prepare(topo: &mut Topology, log: &Log) -> Result<(), BenchError> {
                 let inv = ocv.inverse().map_err(|e| {
                     param_error(&kind, "ocv".into(), format!("is not invertible: {e}"))
                 })?;
-                Some(inv.eval(v / ns).clamp(0.0, 100.0))
+                // With an OCV that changes with temperature, the curve at the log's first
+                // cell temperature (a few fixed-point steps through its offset).
+                let off: Option<plant_core::Table2D> = match params.get("ocv_temperature_offset") {
+                    Some(o) => Some(plant_core::params::from_value(o).map_err(|e| {
+                        param_error(
+                            &kind,
+                            format!("ocv_temperature_offset.{}", e.path),
+                            e.message,
+                        )
+                    })?),
+                    None => None,
+                };
+                let mut soc = inv.eval(v / ns).clamp(0.0, 100.0);
+                if let (Some(off), Some(t0)) = (&off, first(log, "battery_temp")) {
+                    for _ in 0..5 {
+                        soc = inv.eval(v / ns - off.eval(soc, t0)).clamp(0.0, 100.0);
+                    }
+                }
+                Some(soc)
             }
             None => None,
         },
