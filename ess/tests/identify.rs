@@ -314,7 +314,7 @@ fn synthetic_ocv_over_temperature() {
         capacity_ah: Some(tr.cap),
         ..Default::default()
     };
-    let id = identify(&[warm.clone()], None, &opts).unwrap();
+    let id = identify(std::slice::from_ref(&warm), None, &opts).unwrap();
     assert!(
         id.params.get("ocv_temperature_offset").is_none(),
         "one temperature: no offset"
