@@ -83,11 +83,12 @@ fn prepare(topo: &mut Topology, log: &Log) -> Result<(), BenchError> {
                 // cell temperature (a few fixed-point steps through its offset).
                 let off: Option<plant_core::Table2D> = match params.get("ocv_temperature_offset") {
                     Some(o) => Some(plant_core::params::from_value(o).map_err(|e| {
-                        param_error(
-                            &kind,
-                            format!("ocv_temperature_offset.{}", e.path),
-                            e.message,
-                        )
+                        let path = if e.path.is_empty() {
+                            "ocv_temperature_offset".to_string()
+                        } else {
+                            format!("ocv_temperature_offset.{}", e.path)
+                        };
+                        param_error(&kind, path, e.message)
                     })?),
                     None => None,
                 };
