@@ -970,13 +970,12 @@ pub fn identify(
 
     // The OCV at the other temperatures, from their relaxed rests.
     let at_temps: Vec<(f64, Vec<(f64, f64)>)> = (0..preps.len())
+        .filter(|&li| li != anchor_log)
         .map(|li| {
-            let rests = if li == anchor_log {
-                Vec::new()
-            } else {
-                rest_points(&preps[li], &socs[li], &raw[li], opts)
-            };
-            (temps[li].temp_c, rests)
+            (
+                temps[li].temp_c,
+                rest_points(&preps[li], &socs[li], &raw[li], opts),
+            )
         })
         .collect();
     let ocv_temperature_offset = ocv_temperature_offset(
@@ -1100,7 +1099,7 @@ fn build_ocv(
 
 /// The OCV's offset over (SOC on the OCV grid, temperature): 0 at the reference temperature
 /// `t_ref` (the log the OCV curve is anchored to); at each other log's temperature (`logs`:
-/// its temperature and relaxed rest points; the reference's own entry is ignored), its rest
+/// its temperature and relaxed rest points), its rest
 /// voltages less the reference OCV, merged per SOC point (3 % wide) and interpolated over the
 /// SOC range its rests cover (held beyond it). Logs within 1 degC of the reference or of each
 /// other, or with fewer than two rests, add no temperature. `None` when no other temperature
@@ -1392,9 +1391,9 @@ const MCP_RANGE: (f64, f64) = (0.2, 10.0);
 const THERMAL_ROUNDS: usize = 4;
 
 /// Fits the lumped model `m cp dT/dt = i (OCV - v) - hA (T - T_amb)` to the cell temperature
-/// of the HPPC logs (the model restarted from the measured temperature after each gap): hA and
-/// the heat capacity `m cp`, by alternating golden-section searches on their logarithms (hA
-/// alone with `fit_mcp` false). A value that lands at a bound of its range is not trusted:
+/// of the HPPC logs (the model starting from the measured temperature again after each
+/// gap): hA and the heat capacity `m cp`, by alternating golden-section searches on their
+/// logarithms (hA alone with `fit_mcp` false). A value that lands at a bound of its range is not trusted:
 /// the default is kept, with a warning. Returns (`m cp` J/K, hA W/K, where they came from).
 fn fit_thermal(
     preps: &[Prepared],

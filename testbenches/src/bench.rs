@@ -537,6 +537,26 @@ pub struct SignalReport {
     pub metrics: Metrics,
 }
 
+/// The RMSE of each compared signal pooled over `runs`: the root of the row-weighted mean
+/// square of their RMSEs (runs without rows or with a non-finite RMSE of a signal left out
+/// of it).
+pub fn pooled_rmse(runs: &[&BenchRun]) -> std::collections::BTreeMap<String, f64> {
+    let mut acc: std::collections::BTreeMap<String, (f64, usize)> = Default::default();
+    for r in runs {
+        for s in &r.signals {
+            let m = &s.metrics;
+            if m.rmse.is_finite() && m.n > 0 {
+                let e = acc.entry(s.signal.clone()).or_insert((0.0, 0));
+                e.0 += m.rmse * m.rmse * m.n as f64;
+                e.1 += m.n;
+            }
+        }
+    }
+    acc.into_iter()
+        .map(|(k, (s2, n))| (k, (s2 / n as f64).sqrt()))
+        .collect()
+}
+
 /// Result of a bench run.
 #[derive(Debug, Clone)]
 pub struct BenchRun {
@@ -782,7 +802,9 @@ pub fn simulate(
     } else {
         Vec::new()
     };
-    let mut unlogged_sim: Vec<Vec<f64>> = vec![Vec::with_capacity(log.len()); unlogged.len()];
+    let mut unlogged_sim: Vec<Vec<f64>> = (0..unlogged.len())
+        .map(|_| Vec::with_capacity(log.len()))
+        .collect();
     let mut warnings = Vec::new();
     let mut recorder: Option<Recorder> = None;
     let mut loop_failures = 0u64;
@@ -1069,16 +1091,13 @@ fn simulate_part(
         });
     }
     // Rows at the very end (after the last step) take the last simulated value.
-    let probed: Vec<usize> = unlogged_probes.iter().map(|p| p.0).collect();
-    let unlogged_probed = unlogged_sim
-        .iter_mut()
-        .enumerate()
-        .filter(|(j, _)| probed.contains(j))
-        .map(|(_, s)| s);
-    for s in sim.iter_mut().chain(unlogged_probed) {
+    let tail = |s: &mut Vec<f64>| {
         let last = s.last().copied().unwrap_or(f64::NAN);
-        let target = s.len() + (nrows - row.min(nrows));
-        s.resize(target, last);
+        s.resize(s.len() + (nrows - row.min(nrows)), last);
+    };
+    sim.iter_mut().for_each(tail);
+    for (j, _, _) in &unlogged_probes {
+        tail(&mut unlogged_sim[*j]);
     }
     Ok(asm.loop_stats().failures)
 }

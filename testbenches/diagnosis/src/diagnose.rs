@@ -497,9 +497,6 @@ pub fn diagnose_logs(
         })
         .collect();
     stages.begin("fitting", jobs.len() as u64);
-    // The linearisation at the optimum is kept: the bootstrap and the check of the
-    // intervals of an accepted cause use it.
-    let linear = true;
     let fitted: Vec<Result<(usize, Fitted), DiagnosisError>> = jobs
         .par_iter()
         .map(|(k, c, start)| {
@@ -508,7 +505,9 @@ pub fn diagnose_logs(
             } else {
                 Some(start.as_slice())
             };
-            let r = fit_from(&problem, &tops, c, start, linear).map(|f| (*k, f));
+            // The linearisation at the optimum is kept: the bootstrap and the check of the
+            // intervals of an accepted cause use it.
+            let r = fit_from(&problem, &tops, c, start, true).map(|f| (*k, f));
             stages.tick();
             r
         })
@@ -798,42 +797,27 @@ fn second_cause(
             // first by SECOND_MIN_TRAIN_GAIN cannot be significant; no joint refit.
             if s.train_cost > (1.0 - SECOND_MIN_TRAIN_GAIN) * best.train_cost {
                 tick();
-                let values = best.values.iter().chain(&s.values).copied().collect();
-                let mut seq = s;
-                seq.cand = pair;
-                seq.values = values;
+                let mut seq = sequential(best, s, pair);
                 // Marks the pair as not qualifying (see the filter below).
                 seq.train_cost = f64::INFINITY;
                 return Ok(seq);
             }
-            let start: Vec<f64> = best.values.iter().chain(&s.values).copied().collect();
             // A delay is quantised by the time step: finite differences cannot move it in a
             // joint search, so the sequential point stands.
-            let mut j = if crate::fit::scanned(c) {
-                let mut seq = s.clone();
-                seq.train_cost = f64::INFINITY;
-                seq
-            } else {
-                fit_from(problem, tops, &pair, Some(&start), true)?
-            };
+            if crate::fit::scanned(c) {
+                tick();
+                return Ok(sequential(best, s, pair));
+            }
+            let start: Vec<f64> = best.values.iter().chain(&s.values).copied().collect();
+            let mut j = fit_from(problem, tops, &pair, Some(&start), true)?;
             tick();
-            j.evaluations += s.evaluations;
             // The joint search starts at the sequential point and may only improve on it.
             if j.train_cost > s.train_cost {
-                let mut seq = s.clone();
-                seq.cand = pair;
-                seq.values = start;
-                seq.evaluations = j.evaluations;
-                seq.interval = best.interval.iter().chain(&s.interval).copied().collect();
-                seq.at_bound = best.at_bound.iter().chain(&s.at_bound).copied().collect();
-                seq.interval_method = best
-                    .interval_method
-                    .iter()
-                    .chain(&s.interval_method)
-                    .copied()
-                    .collect();
+                let mut seq = sequential(best, s, pair);
+                seq.evaluations += j.evaluations;
                 return Ok(seq);
             }
+            j.evaluations += s.evaluations;
             Ok(j)
         })
         .collect();
@@ -897,20 +881,8 @@ fn second_cause(
         if crate::fit::scanned(second) {
             let s = fit(problem, &topo1, second, false)?;
             let evaluations = pair.evaluations + s.evaluations;
-            pair = Fitted {
-                cand: pair.cand.clone(),
-                values: pair.values[..n1].iter().chain(&s.values).copied().collect(),
-                interval: best.interval.iter().chain(&s.interval).copied().collect(),
-                interval_method: best
-                    .interval_method
-                    .iter()
-                    .chain(&s.interval_method)
-                    .copied()
-                    .collect(),
-                at_bound: best.at_bound.iter().chain(&s.at_bound).copied().collect(),
-                evaluations,
-                ..s
-            };
+            pair = sequential(best, s, pair.cand.clone());
+            pair.evaluations = evaluations;
             if !accepted(&pair) {
                 return Ok(None);
             }
@@ -938,6 +910,24 @@ fn second_cause(
         linear: None,
     };
     Ok(Some((first_alone, pair)))
+}
+
+/// The pair `pair` at the first cause's values and those of the second fitted on top of them
+/// (`s`, whose run is the pair's): values, intervals and bounds of the two joined.
+fn sequential(best: &Fitted, s: Fitted, pair: Candidate) -> Fitted {
+    Fitted {
+        cand: pair,
+        values: best.values.iter().chain(&s.values).copied().collect(),
+        interval: best.interval.iter().chain(&s.interval).copied().collect(),
+        interval_method: best
+            .interval_method
+            .iter()
+            .chain(&s.interval_method)
+            .copied()
+            .collect(),
+        at_bound: best.at_bound.iter().chain(&s.at_bound).copied().collect(),
+        ..s
+    }
 }
 
 /// Reduction of the training error left by the first cause that a second cause, fitted on

@@ -541,20 +541,20 @@ pub fn check_intervals(
     tops: &[Topology],
     f: &mut Fitted,
 ) -> Result<(), DiagnosisError> {
-    let Some(lin) = f.linear.clone() else {
+    let Some(lin) = &f.linear else {
         return Ok(());
     };
-    let ps = f.cand.params.clone();
+    let Some((halves, inv)) = interval_halves(&lin.r, &lin.j, problem.train_blocks()) else {
+        return Ok(());
+    };
+    let c0 = lin.r.norm_squared();
+    let ps = &f.cand.params;
     let p = ps.len();
     let u: Vec<f64> = ps
         .iter()
         .zip(&f.values)
         .map(|(q, v)| value_to_unit(q, *v))
         .collect();
-    let Some((halves, inv)) = interval_halves(&lin.r, &lin.j, problem.train_blocks()) else {
-        return Ok(());
-    };
-    let c0 = lin.r.norm_squared();
     let ev = Evaluator::new(problem, tops, &f.cand);
     let point = |k: usize, t: f64| -> (Vec<f64>, bool) {
         // Along the path with the step of parameter k set to t (unit of range): the others
@@ -715,12 +715,11 @@ fn interval_halves(
     blocks: &[usize],
 ) -> Option<(Vec<Option<f64>>, DMatrix<f64>)> {
     let (cov, inv, used) = sandwich(r, j, blocks)?;
-    let jtj = j.transpose() * j;
     let t = t975(used as f64 - 1.0);
     let halves = (0..j.ncols())
         .map(|k| {
             let var = cov[(k, k)];
-            (var.is_finite() && var >= 0.0 && jtj[(k, k)] > 0.0).then(|| t * var.sqrt())
+            (var.is_finite() && var >= 0.0).then(|| t * var.sqrt())
         })
         .collect();
     Some((halves, inv))

@@ -144,14 +144,15 @@ pub fn screen(
             };
             let mut best: Option<(f64, DVector<f64>, DVector<f64>, Unlogged)> = None;
             let mut runs = 0;
-            let mut r_start = (r0_train.clone(), r0_held.clone(), base_unlogged.clone());
+            // The reference of the secant: the baseline, or a start of its own (below).
+            let mut own_start: Option<(DVector<f64>, DVector<f64>, Unlogged)> = None;
             if off_at_neutral(p) {
                 // The start (the bound) differs from the baseline (neutral outside the
                 // bounds): its own residual is the reference of the secant.
                 let e = evaluate(problem, tops, c, &base)?;
                 runs += 1;
                 if let Some(e) = e {
-                    r_start = (e.train, e.held, e.unlogged);
+                    own_start = Some((e.train, e.held, e.unlogged));
                 }
             }
             for u in probes {
@@ -183,21 +184,19 @@ pub fn screen(
                     rh.norm_squared() / r0_held.norm_squared().max(1e-300),
                 )
             });
+            let (s_train, s_held, s_unlogged) = match &own_start {
+                Some((t, h, ul)) => (t, h, ul),
+                None => (r0_train, r0_held, &base_unlogged),
+            };
             let du = u - u0;
             let ul: Unlogged = ul
                 .into_iter()
                 .filter_map(|(name, v)| {
-                    let (_, v0) = r_start.2.iter().find(|(n, _)| *n == name)?;
+                    let (_, v0) = s_unlogged.iter().find(|(n, _)| *n == name)?;
                     (v0.len() == v.len()).then(|| (name, (v - v0) / du))
                 })
                 .collect();
-            Ok((
-                (rt - &r_start.0) / du,
-                (rh - &r_start.1) / du,
-                runs,
-                probe,
-                ul,
-            ))
+            Ok(((rt - s_train) / du, (rh - s_held) / du, runs, probe, ul))
         })
         .collect();
     type Columns = Vec<(DVector<f64>, DVector<f64>, Unlogged)>;

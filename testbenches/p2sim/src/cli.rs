@@ -1013,24 +1013,7 @@ fn validate_cmd(a: ValidateArgs) -> Result<()> {
         return print(&text);
     }
     // Several logs: each log's figures, and the RMSE of each signal pooled over them.
-    let mut pooled: std::collections::BTreeMap<String, (f64, f64)> = Default::default();
-    for l in &logs {
-        if let Some(sig) = l.get("signals").and_then(Value::as_object) {
-            for (name, m) in sig {
-                let rmse = m.get("rmse").and_then(Value::as_f64).unwrap_or(f64::NAN);
-                let n = m.get("n").and_then(Value::as_f64).unwrap_or(0.0);
-                if rmse.is_finite() && n > 0.0 {
-                    let e = pooled.entry(name.clone()).or_insert((0.0, 0.0));
-                    e.0 += rmse * rmse * n;
-                    e.1 += n;
-                }
-            }
-        }
-    }
-    let pooled: serde_json::Map<String, Value> = pooled
-        .into_iter()
-        .map(|(k, (s2, n))| (k, Value::from((s2 / n).sqrt())))
-        .collect();
+    let pooled = bench::pooled_rmse(&runs.iter().collect::<Vec<_>>());
     if a.json {
         let mut out = serde_json::json!({
             "schema_version": plant_testbenches::run::SCHEMA_VERSION,
@@ -1046,10 +1029,7 @@ fn validate_cmd(a: ValidateArgs) -> Result<()> {
     }
     text.push_str("pooled over the logs (rmse of each signal):\n");
     for (k, v) in &pooled {
-        text.push_str(&format!(
-            "  {k:<22} {:.6}\n",
-            v.as_f64().unwrap_or(f64::NAN)
-        ));
+        text.push_str(&format!("  {k:<22} {v:.6}\n"));
     }
     if let Some(p) = &index_page {
         text.push_str(&format!("report: {p}\n"));
@@ -1057,7 +1037,6 @@ fn validate_cmd(a: ValidateArgs) -> Result<()> {
     print(&text)
 }
 
-/// Validates one log: its JSON object and its text.
 /// Validates one log (read from `data`): its JSON, its text and its run; with `report`, its
 /// page there.
 fn validate_one(

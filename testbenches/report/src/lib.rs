@@ -121,27 +121,10 @@ pub fn write_report_index(
         run.signals
             .iter()
             .find(|s| s.signal == name)
-            .map(|s| (s.metrics.rmse, s.metrics.n))
+            .map(|s| s.metrics.rmse)
     };
-    let pooled: Vec<(String, String, f64)> = signals
-        .iter()
-        .map(|(name, unit)| {
-            let (mut s2, mut n) = (0.0, 0usize);
-            for p in pages {
-                if let Some((r, k)) = rmse_of(p.run, name).filter(|(r, k)| r.is_finite() && *k > 0)
-                {
-                    s2 += r * r * k as f64;
-                    n += k;
-                }
-            }
-            let v = if n > 0 {
-                (s2 / n as f64).sqrt()
-            } else {
-                f64::NAN
-            };
-            (name.clone(), unit.clone(), v)
-        })
-        .collect();
+    let pooled =
+        plant_testbenches::bench::pooled_rmse(&pages.iter().map(|p| p.run).collect::<Vec<_>>());
     let mut h = page_start(title, "");
     if let Some(p) = provenance {
         h.push_str(&provenance_html(p));
@@ -152,13 +135,14 @@ pub fn write_report_index(
         pages.len()
     );
     h.push_str("<h2>Pooled over the logs</h2>\n<table>\n<tr><th>signal</th><th>unit</th><th>RMSE</th></tr>\n");
-    for (name, unit, v) in &pooled {
+    for (name, unit) in &signals {
+        let v = pooled.get(name).copied().unwrap_or(f64::NAN);
         let _ = writeln!(
             h,
             "<tr><td>{}</td><td>{}</td><td class=\"n\">{}</td></tr>",
             esc(name),
             esc(unit),
-            num(*v)
+            num(v)
         );
     }
     h.push_str("</table>\n<h2>Per log (RMSE)</h2>\n<table>\n<tr><th>log</th>");
@@ -174,8 +158,7 @@ pub fn write_report_index(
             esc(p.data)
         );
         for (name, _) in &signals {
-            let v = rmse_of(p.run, name).map(|(r, _)| r);
-            let _ = write!(h, "<td class=\"n\">{}</td>", opt_num(v));
+            let _ = write!(h, "<td class=\"n\">{}</td>", opt_num(rmse_of(p.run, name)));
         }
         h.push_str("</tr>\n");
     }
@@ -185,7 +168,7 @@ pub fn write_report_index(
     let json = serde_json::json!({
         "generator": REPORT_GENERATOR,
         "title": title,
-        "pooled_rmse": pooled.iter().map(|(n, _, v)| (n.clone(), Value::from(*v))).collect::<serde_json::Map<_, _>>(),
+        "pooled_rmse": pooled,
         "logs": pages.iter().map(|p| serde_json::json!({"data": p.data, "page": format!("{}/index.html", p.dir)})).collect::<Vec<_>>(),
         "provenance": provenance.map(serde_json::to_value).transpose().map_err(io::Error::other)?,
     });
