@@ -34,6 +34,9 @@ pub struct CellTables {
     pub ocv_offset_high_v: f64,
     /// OCV offset over (SOC %, degC), V: the OCV's change with temperature.
     pub ocv_temperature_offset: Option<Table2D>,
+    /// Available charge over cell temperature (degC), a factor on the capacity: the tables
+    /// are read at the available SOC `100 - (100 - SOC) / factor`.
+    pub capacity_temperature_scale: Option<Table1D>,
     /// Series resistance over (SOC %, degC), ohm.
     pub r0: Table2D,
     /// One (1-RC) or two (2-RC) polarisation branches.
@@ -140,8 +143,8 @@ impl Cell {
 
     /// Re-reads the coefficients at the present state.
     fn refresh(&mut self) {
-        let soc = self.soc_pct;
         let tc = self.temp_k - ZERO_CELSIUS_K;
+        let soc = self.available_soc_pct();
         let t = &self.tables;
         let mut ocv = t.ocv.eval(soc)
             + t.ocv_offset_low_v
@@ -193,6 +196,19 @@ impl Cell {
     /// State of charge, % (in [0, 100]).
     pub fn soc_pct(&self) -> f64 {
         self.soc_pct
+    }
+
+    /// The SOC the tables are read at, %: the charge available at the present cell
+    /// temperature, `100 - (100 - SOC) / factor(T)` clamped to [0, 100] (the SOC itself without
+    /// a `capacity_temperature_scale`).
+    pub fn available_soc_pct(&self) -> f64 {
+        match &self.tables.capacity_temperature_scale {
+            Some(f) => {
+                let tc = self.temp_k - ZERO_CELSIUS_K;
+                (100.0 - (100.0 - self.soc_pct) / f.eval(tc)).clamp(0.0, 100.0)
+            }
+            None => self.soc_pct,
+        }
     }
 
     /// Cell temperature used for the table lookups, K.
@@ -320,6 +336,7 @@ mod tests {
             ocv_offset_low_v: 0.0,
             ocv_offset_high_v: 0.0,
             ocv_temperature_offset: None,
+            capacity_temperature_scale: None,
             r0: Table2D::constant(0.002),
             branches: branches
                 .iter()
@@ -366,6 +383,7 @@ mod tests {
             ocv_offset_low_v: 0.0,
             ocv_offset_high_v: 0.0,
             ocv_temperature_offset: None,
+            capacity_temperature_scale: None,
             r0: Table2D::constant(0.002),
             branches: vec![
                 RcBranch {

@@ -234,6 +234,13 @@ pub struct IdentifyOptions {
     pub soc_grid: Vec<f64>,
     /// SOC axis of the OCV table, %, increasing.
     pub ocv_soc_grid: Vec<f64>,
+    /// With HPPC logs at several temperatures, write `capacity_temperature_scale`: the charge
+    /// each log gives down to the cut-off over the anchor's (step 9 of the module
+    /// documentation). Off by default: on the Panasonic 18650PF the relaxed rests of the cold
+    /// logs follow the reference curve over the charge counted at the full capacity, and the
+    /// scale makes every cold drive cycle worse (docs/STATUS.md).
+    #[serde(default)]
+    pub capacity_over_temperature: bool,
     /// Thermal block.
     pub thermal: ThermalDefaults,
     /// `description` of the output; `None`: generated.
@@ -265,6 +272,7 @@ impl Default for IdentifyOptions {
                 35.0, 40.0, 45.0, 50.0, 55.0, 60.0, 65.0, 70.0, 75.0, 80.0, 85.0, 90.0, 92.5, 95.0,
                 97.5, 100.0,
             ],
+            capacity_over_temperature: false,
             thermal: ThermalDefaults::default(),
             description: None,
         }
@@ -447,8 +455,11 @@ pub struct TemperatureReport {
     pub temp_c: f64,
     /// How the SOC was reconstructed.
     pub soc_source: String,
-    /// SOC at the end of the log, %.
+    /// SOC at the end of the log, % (of the charge available at its temperature).
     pub final_soc_pct: f64,
+    /// The charge this log gives down to the cut-off over the anchor log's: the
+    /// `capacity_temperature_scale` point of its temperature (1 without one).
+    pub available_capacity_factor: f64,
     /// SOC implied by the first voltage through the OCV curve, % (a check of the start SOC).
     pub start_soc_from_ocv_pct: f64,
     /// Per-SOC points, increasing SOC.
@@ -836,13 +847,27 @@ pub fn identify(
     };
     let grid = &opts.ocv_soc_grid;
 
-    // SOC of the HPPC logs (counter or integral; re-anchored after gaps without a counter).
+    // The anchor: the log nearest 25 degC; the OCV curve and the capacity belong to it.
+    let anchor_log = preps
+        .iter()
+        .enumerate()
+        .min_by(|a, b| {
+            let ta = mean(&a.1.log.temp_c);
+            let tb = mean(&b.1.log.temp_c);
+            (ta - 25.0).abs().total_cmp(&(tb - 25.0).abs())
+        })
+        .map(|x| x.0)
+        .unwrap_or(0);
+    let factors = available_capacity_factors(&preps, anchor_log, opts, &mut warnings);
+
+    // SOC of the HPPC logs (counter or integral; re-anchored after gaps without a counter),
+    // of the charge available at each log's temperature.
     let mut socs = Vec::new();
     let mut soc_sources = Vec::new();
-    for p in &preps {
+    for (p, f) in preps.iter().zip(&factors) {
         let mut soc: Vec<f64> =
             p.q.iter()
-                .map(|q| opts.hppc_start_soc_pct - 100.0 * q / capacity)
+                .map(|q| opts.hppc_start_soc_pct - 100.0 * q / (capacity * f))
                 .collect();
         let src = if p.from_counter {
             "amp-hour counter (continuous across the gaps of the log)".to_string()
@@ -893,16 +918,6 @@ pub fn identify(
             }
         }
     }
-    let anchor_log = preps
-        .iter()
-        .enumerate()
-        .min_by(|a, b| {
-            let ta = mean(&a.1.log.temp_c);
-            let tb = mean(&b.1.log.temp_c);
-            (ta - 25.0).abs().total_cmp(&(tb - 25.0).abs())
-        })
-        .map(|x| x.0)
-        .unwrap_or(0);
     let rests = rest_points(
         &preps[anchor_log],
         &socs[anchor_log],
@@ -959,6 +974,7 @@ pub fn identify(
             temp_c,
             soc_source: soc_sources[li].clone(),
             final_soc_pct: soc[soc.len() - 1],
+            available_capacity_factor: factors[li],
             start_soc_from_ocv_pct,
             points,
             pulses,
@@ -988,6 +1004,7 @@ pub fn identify(
 
     let mut ess = build_params(&temps, grid, &ocv_v, capacity, ha, opts, &ocv_used)?;
     ess.ocv_temperature_offset = ocv_temperature_offset;
+    ess.capacity_temperature_scale = capacity_temperature_scale(&temps)?;
     if ess.thermal.mass_kg > 0.0 && mcp.is_finite() && mcp > 0.0 {
         ess.thermal.specific_heat_j_per_kg_k = round_sig(mcp / ess.thermal.mass_kg, 4);
     }
@@ -1153,6 +1170,76 @@ fn ocv_temperature_offset(
         .map(|i| cols.iter().map(|(_, v)| v[i]).collect())
         .collect();
     table2("V", grid, &t_axis, rows).map(Some)
+}
+
+/// The charge each HPPC log gives from full down to the discharge cut-off, over the anchor
+/// log's (1 for the anchor). A log whose lowest voltage lies more than 0.1 V above the anchor's
+/// did not reach the same cut-off and keeps 1, as do all logs when the option is off.
+fn available_capacity_factors(
+    preps: &[Prepared],
+    anchor: usize,
+    opts: &IdentifyOptions,
+    warnings: &mut Vec<String>,
+) -> Vec<f64> {
+    if !opts.capacity_over_temperature || preps.len() < 2 {
+        return vec![1.0; preps.len()];
+    }
+    let q_end = |p: &Prepared| p.q.iter().fold(0.0_f64, |a, b| a.max(*b));
+    let v_min = |p: &Prepared| {
+        p.log
+            .voltage_v
+            .iter()
+            .copied()
+            .fold(f64::INFINITY, f64::min)
+    };
+    let q_ref = q_end(&preps[anchor]);
+    let v_ref = v_min(&preps[anchor]);
+    preps
+        .iter()
+        .enumerate()
+        .map(|(li, p)| {
+            if li == anchor {
+                return 1.0;
+            }
+            if v_min(p) > v_ref + 0.1 || !(q_ref > 0.0) {
+                warnings.push(format!(
+                    "{}: its lowest voltage {:.3} V lies above the cut-off {:.3} V the anchor log reaches: its temperature keeps the whole capacity",
+                    p.name,
+                    v_min(p),
+                    v_ref
+                ));
+                return 1.0;
+            }
+            round_sig(q_end(p) / q_ref, 4)
+        })
+        .collect()
+}
+
+/// `capacity_temperature_scale` from the logs' factors over their temperatures (logs within
+/// 1 degC of an earlier one add nothing); `None` with one temperature or when every factor is
+/// 1.
+fn capacity_temperature_scale(
+    temps: &[TemperatureReport],
+) -> Result<Option<Table1D>, IdentifyError> {
+    let mut pts: Vec<(f64, f64)> = Vec::new();
+    for t in temps {
+        if !pts.iter().any(|(c, _)| (c - t.temp_c).abs() < 1.0) {
+            pts.push((round_sig(t.temp_c, 4), t.available_capacity_factor));
+        }
+    }
+    if pts.len() < 2 || pts.iter().all(|(_, f)| *f == 1.0) {
+        return Ok(None);
+    }
+    pts.sort_by(|a, b| a.0.total_cmp(&b.0));
+    Table1D::with_names(
+        "cell_temp",
+        "degC",
+        "-",
+        pts.iter().map(|p| p.0).collect(),
+        pts.iter().map(|p| p.1).collect(),
+    )
+    .map(Some)
+    .map_err(|e| IdentifyError::Table(e.to_string()))
 }
 
 fn analyse_pulse(
@@ -1646,6 +1733,7 @@ fn build_params(
         coulombic_efficiency: 1.0,
         ocv: ocv_t,
         ocv_temperature_offset: None,
+        capacity_temperature_scale: None,
         r0,
         r1,
         c1,

@@ -140,6 +140,7 @@ impl Pack {
             ocv_offset_low_v: x.ocv_offset_low_v,
             ocv_offset_high_v: x.ocv_offset_high_v,
             ocv_temperature_offset: params.ocv_temperature_offset.clone(),
+            capacity_temperature_scale: params.capacity_temperature_scale.clone(),
             r0,
             branches,
         };

@@ -170,6 +170,14 @@ pub struct EssParams {
     /// temperatures of the table). Absent: the OCV does not depend on temperature.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub ocv_temperature_offset: Option<Table2D>,
+    /// The charge available at a cell temperature, as a factor on `cell_capacity_Ah`: axis
+    /// cell temperature degC, values - (> 0; held constant beyond the temperatures of the
+    /// table). The cell counts its charge at `cell_capacity_Ah` (`battery_soc`); the OCV and
+    /// the R/C tables read the available SOC `100 - (100 - SOC) / factor(T)`, so a cold cell
+    /// reaches its empty voltage with charge left, which it gives back as it warms.
+    /// Absent: the whole capacity is available at every temperature.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub capacity_temperature_scale: Option<Table1D>,
     /// Series resistance R0 over (SOC %, cell temperature degC), ohm (> 0).
     pub r0: Table2D,
     /// 1-RC polarisation resistance R1 over (SOC %, degC), ohm (> 0).
@@ -238,6 +246,34 @@ impl EssParams {
         Self::from_json(&v)
     }
 
+    /// The SOC, %, of a cell at rest that shows `cell_v` (V) at the cell temperature `temp_c`
+    /// (degC; `None`: the temperature tables are not read): the OCV curve inverted, with the
+    /// OCV's temperature offset at that SOC (a few fixed-point steps), and the available SOC
+    /// turned into the SOC the cell counts (`capacity_temperature_scale`). The model
+    /// extensions are not applied: they stay what a diagnosis fits.
+    ///
+    /// # Errors
+    /// `ocv` when the OCV table is not invertible.
+    pub fn rest_soc_pct(&self, cell_v: f64, temp_c: Option<f64>) -> Result<f64, ParamError> {
+        let inv = self
+            .ocv
+            .inverse()
+            .map_err(|e| ParamError::new("ocv", format!("is not invertible: {e}")))?;
+        let mut soc = inv.eval(cell_v).clamp(0.0, 100.0);
+        let Some(t) = temp_c else {
+            return Ok(soc);
+        };
+        if let Some(off) = &self.ocv_temperature_offset {
+            for _ in 0..5 {
+                soc = inv.eval(cell_v - off.eval(soc, t)).clamp(0.0, 100.0);
+            }
+        }
+        if let Some(f) = &self.capacity_temperature_scale {
+            soc = (100.0 - (100.0 - soc) * f.eval(t)).clamp(0.0, 100.0);
+        }
+        Ok(soc)
+    }
+
     /// Range checks; errors carry the JSON path (`thermal.mass_kg`, `r0.values`, ...).
     pub fn validate(&self) -> Result<(), ParamError> {
         if self.cells_series < 1 {
@@ -254,6 +290,15 @@ impl EssParams {
         }
         check_positive("cell_capacity_Ah", self.cell_capacity_ah)?;
         check_efficiency("coulombic_efficiency", self.coulombic_efficiency)?;
+        if let Some(t) = &self.capacity_temperature_scale {
+            let m = t.min();
+            if !(m > 0.0) {
+                return Err(ParamError::new(
+                    "capacity_temperature_scale.values",
+                    format!("must be positive everywhere, found {m}"),
+                ));
+            }
+        }
         check_table_positive("r0", &self.r0)?;
         check_table_positive("r1", &self.r1)?;
         check_table_positive("c1", &self.c1)?;

@@ -498,6 +498,59 @@ fn ocv_temperature_offset_adds_at_the_cell_temperature() {
 }
 
 #[test]
+fn capacity_over_temperature_reads_the_available_soc() {
+    let v = reference();
+    let soc = 60.0;
+    let mut p = pack_with(|v| {
+        v["capacity_temperature_scale"] = json!({
+            "axes": [{"name": "cell_temp", "unit": "degC", "values": [0.0, 25.0]}],
+            "unit": "-",
+            "values": [0.8, 1.0]
+        });
+        v["initial_soc_pct"] = json!(soc);
+    });
+    let params = p.params().clone();
+    // At 0 degC 80 % of the charge is available: 40 % of the full charge is out, which is
+    // half of the available 80 %; beyond the table the factor is held.
+    for (t_c, f) in [
+        (25.0, 1.0),
+        (12.5, 0.9),
+        (0.0, 0.8),
+        (-20.0, 0.8),
+        (40.0, 1.0),
+    ] {
+        p.set_cell_temp_k(273.15 + t_c);
+        let avail = 100.0 - (100.0 - soc) / f;
+        let d = p.cell_ocv() - ocv_ref(&v, avail);
+        assert!(d.abs() < 1e-12, "{t_c} degC: off by {d}");
+        // The SOC counted stays the charge SOC; a rest voltage gives it back.
+        assert_eq!(p.soc_pct(), soc);
+        let back = params.rest_soc_pct(p.cell_ocv(), Some(t_c)).unwrap();
+        assert!((back - soc).abs() < 1e-6, "{t_c} degC: rest SOC {back}");
+    }
+    // Fully charged is full at every temperature.
+    let mut full = pack_with(|v| {
+        v["capacity_temperature_scale"] = json!({
+            "axes": [{"name": "cell_temp", "unit": "degC", "values": [0.0, 25.0]}],
+            "unit": "-",
+            "values": [0.8, 1.0]
+        });
+        v["initial_soc_pct"] = json!(100.0);
+    });
+    full.set_cell_temp_k(273.15);
+    assert!((full.cell_ocv() - ocv_ref(&v, 100.0)).abs() < 1e-12);
+    // A factor that is not positive is refused with its path.
+    let mut bad = v.clone();
+    bad["capacity_temperature_scale"] = json!({
+        "axes": [{"name": "cell_temp", "unit": "degC", "values": [0.0, 25.0]}],
+        "unit": "-",
+        "values": [0.0, 1.0]
+    });
+    let e = plant_ess::EssParams::from_json(&bad).unwrap_err();
+    assert_eq!(e.path, "capacity_temperature_scale.values");
+}
+
+#[test]
 fn ext_thermal_scales() {
     let run = |ext: Value, current: f64| {
         let mut p = pack_with(|v| {

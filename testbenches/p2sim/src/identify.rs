@@ -36,6 +36,10 @@ pub struct IdentifyArgs {
     /// (default: heat capacity from mass and specific heat, heat transfer fitted).
     #[arg(long)]
     pub fit_heat_capacity: bool,
+    /// With HPPC logs at several temperatures, write the charge each gives down to the cut-off
+    /// as the capacity available at its temperature (`capacity_temperature_scale`).
+    #[arg(long)]
+    pub capacity_over_temperature: bool,
     /// Accept log values outside their signal's plausible range (docs/LOG_SCHEMA.md).
     #[arg(long)]
     pub allow_implausible: bool,
@@ -111,6 +115,12 @@ pub fn summary(report: &IdentifyReport, order: ModelKind) -> String {
             t.points.last().map_or("-".into(), |p| format!("{:.1}", p.soc_pct)),
             t.soc_source
         ));
+        if t.available_capacity_factor != 1.0 {
+            s.push_str(&format!(
+                "  available capacity x{:.4} of the anchor's\n",
+                t.available_capacity_factor
+            ));
+        }
         s.push_str(&format!(
             "  R0 {} ohm",
             range(&mut t.points.iter().map(|p| p.r0_ohm))
@@ -189,6 +199,7 @@ pub fn identify_cmd(a: IdentifyArgs) -> Result<()> {
     let mut iopts = IdentifyOptions {
         order,
         capacity_ah: a.capacity_ah,
+        capacity_over_temperature: a.capacity_over_temperature,
         ..Default::default()
     };
     iopts.thermal.fit_mcp = a.fit_heat_capacity;

@@ -1,6 +1,5 @@
 //! The `ess` bench: the battery pack fed with measured current.
 
-use plant_core::Table1D;
 use plant_data::Log;
 use plant_vehicle_assembly::{AssemblyError, Topology};
 use serde_json::Value;
@@ -61,44 +60,13 @@ fn prepare(topo: &mut Topology, log: &Log) -> Result<(), BenchError> {
         Some(s) => Some(s),
         None => match first(log, "battery_voltage") {
             Some(v) => {
-                let ns = params
-                    .get("cells_series")
-                    .and_then(Value::as_f64)
-                    .unwrap_or(1.0)
-                    .max(1.0);
-                let ocv: Table1D =
-                    plant_core::params::from_value(params.get("ocv").unwrap_or(&Value::Null))
-                        .map_err(|e| {
-                            let path = if e.path.is_empty() {
-                                "ocv".to_string()
-                            } else {
-                                format!("ocv.{}", e.path)
-                            };
-                            param_error(&kind, path, e.message)
-                        })?;
-                let inv = ocv.inverse().map_err(|e| {
-                    param_error(&kind, "ocv".into(), format!("is not invertible: {e}"))
-                })?;
-                // With an OCV that changes with temperature, the curve at the log's first
-                // cell temperature (a few fixed-point steps through its offset).
-                let off: Option<plant_core::Table2D> = match params.get("ocv_temperature_offset") {
-                    Some(o) => Some(plant_core::params::from_value(o).map_err(|e| {
-                        let path = if e.path.is_empty() {
-                            "ocv_temperature_offset".to_string()
-                        } else {
-                            format!("ocv_temperature_offset.{}", e.path)
-                        };
-                        param_error(&kind, path, e.message)
-                    })?),
-                    None => None,
-                };
-                let mut soc = inv.eval(v / ns).clamp(0.0, 100.0);
-                if let (Some(off), Some(t0)) = (&off, first(log, "battery_temp")) {
-                    for _ in 0..5 {
-                        soc = inv.eval(v / ns - off.eval(soc, t0)).clamp(0.0, 100.0);
-                    }
-                }
-                Some(soc)
+                let ess: plant_ess::EssParams = plant_core::params::from_value(&params)
+                    .map_err(|e| param_error(&kind, e.path, e.message))?;
+                let ns = f64::from(ess.cells_series.max(1));
+                Some(
+                    ess.rest_soc_pct(v / ns, first(log, "battery_temp"))
+                        .map_err(|e| param_error(&kind, e.path, e.message))?,
+                )
             }
             None => None,
         },
