@@ -19,10 +19,21 @@ mkdir -p "$out"
 pan=data/measured/battery_panasonic_18650pf
 hppc=()
 for t in 25C 10C 0C n10C; do hppc+=(--hppc "$pan/pan18650pf_${t}_hppc.csv.gz"); done
-models=(rc1 rc2)
-for m in "${models[@]}"; do
+# Each variant: its name and the identify options that make it. `rate` is the default fit
+# (the polarisation falling with the current where the pulses show it).
+variants=(
+  "rc1|--model rc1 --linear-polarization"
+  "rc2|--model rc2 --linear-polarization"
+  "rc2+rate|--model rc2"
+  "rc2+rate+capacity(T)|--model rc2 --capacity-over-temperature"
+)
+models=()
+for v in "${variants[@]}"; do
+  IFS='|' read -r m opts <<<"$v"
+  models+=("$m")
+  # shellcheck disable=SC2086
   "$bin" identify ess "${hppc[@]}" --ocv "$pan/pan18650pf_25C_c20_ocv.csv" \
-    --map panasonic_18650pf --model "$m" --out "$out/cell_$m.json" >/dev/null
+    --map panasonic_18650pf $opts --out "$out/cell_$m.json" >/dev/null
 done
 cycles=(
   "25 degC US06|25C_us06|"

@@ -37,6 +37,10 @@ pub struct CellTables {
     /// Available charge over cell temperature (degC), a factor on the capacity: the tables
     /// are read at the available SOC `100 - (100 - SOC) / factor`.
     pub capacity_temperature_scale: Option<Table1D>,
+    /// Rate-polarisation `k` over cell temperature (degC), h (per C-rate).
+    pub rate_polarization_per_c: Option<Table1D>,
+    /// Added to that `k`, h (the extension).
+    pub rate_polarization_ext_per_c: f64,
     /// Series resistance over (SOC %, degC), ohm.
     pub r0: Table2D,
     /// One (1-RC) or two (2-RC) polarisation branches.
@@ -56,6 +60,22 @@ pub struct CellCoeffs {
     pub c_f: [f64; 2],
     /// Branch time constants R C, s (unused branch: 0).
     pub tau_s: [f64; 2],
+    /// Rate-polarisation `k`, h (per C-rate): a step with the current `i` uses the branch
+    /// resistances `R asinh(x) / x`, `x = k |i| / Q`, and keeps the time constants (0: linear
+    /// branches).
+    pub rate_per_c: f64,
+}
+
+/// The factor `asinh(x) / x` on a branch resistance at `x = k |i| / Q` (1 at `x = 0`; its series
+/// `1 - x^2 / 6` below 1e-4, where the quotient loses digits).
+#[inline]
+pub fn rate_factor(x: f64) -> f64 {
+    let x = x.abs();
+    if x < 1e-4 {
+        1.0 - x * x / 6.0
+    } else {
+        x.asinh() / x
+    }
 }
 
 /// Energies of one cell over one step, J (positive = leaving the chemistry / entering the
@@ -157,6 +177,11 @@ impl Cell {
         let mut c = CellCoeffs {
             ocv_v: ocv,
             r0_ohm: at.eval(&t.r0),
+            rate_per_c: t
+                .rate_polarization_per_c
+                .as_ref()
+                .map_or(0.0, |k| k.eval(tc))
+                + t.rate_polarization_ext_per_c,
             ..CellCoeffs::default()
         };
         for (k, b) in t.branches.iter().enumerate() {
@@ -303,8 +328,14 @@ impl Cell {
             ..StepEnergy::default()
         };
         let mut int_v = 0.0;
+        let g = if c.rate_per_c > 0.0 {
+            rate_factor(c.rate_per_c * i / self.capacity_ah)
+        } else {
+            1.0
+        };
         for k in 0..self.n {
-            let (v0, r, tau, cap) = (self.v_rc[k], c.r_ohm[k], c.tau_s[k], c.c_f[k]);
+            // At the step's current the branch resistance is g R with tau kept (C / g).
+            let (v0, r, tau, cap) = (self.v_rc[k], g * c.r_ohm[k], c.tau_s[k], c.c_f[k] / g);
             let v_inf = r * i;
             let a = v0 - v_inf;
             let om1 = -(-dt / tau).exp_m1();
@@ -337,6 +368,8 @@ mod tests {
             ocv_offset_high_v: 0.0,
             ocv_temperature_offset: None,
             capacity_temperature_scale: None,
+            rate_polarization_per_c: None,
+            rate_polarization_ext_per_c: 0.0,
             r0: Table2D::constant(0.002),
             branches: branches
                 .iter()
@@ -384,6 +417,8 @@ mod tests {
             ocv_offset_high_v: 0.0,
             ocv_temperature_offset: None,
             capacity_temperature_scale: None,
+            rate_polarization_per_c: None,
+            rate_polarization_ext_per_c: 0.0,
             r0: Table2D::constant(0.002),
             branches: vec![
                 RcBranch {

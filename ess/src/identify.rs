@@ -241,6 +241,10 @@ pub struct IdentifyOptions {
     /// scale makes every cold drive cycle worse (docs/STATUS.md).
     #[serde(default)]
     pub capacity_over_temperature: bool,
+    /// Fit the rate polarisation (`rate_polarization_per_C`, step 10 of the module
+    /// documentation) where the pulses of different currents support it.
+    #[serde(default = "yes")]
+    pub rate_polarization: bool,
     /// Thermal block.
     pub thermal: ThermalDefaults,
     /// `description` of the output; `None`: generated.
@@ -273,10 +277,15 @@ impl Default for IdentifyOptions {
                 97.5, 100.0,
             ],
             capacity_over_temperature: false,
+            rate_polarization: true,
             thermal: ThermalDefaults::default(),
             description: None,
         }
     }
+}
+
+fn yes() -> bool {
+    true
 }
 
 /// Errors of [`identify`].
@@ -460,6 +469,9 @@ pub struct TemperatureReport {
     /// The charge this log gives down to the cut-off over the anchor log's: the
     /// `capacity_temperature_scale` point of its temperature (1 without one).
     pub available_capacity_factor: f64,
+    /// Rate-polarisation `k` of this log, h (per C-rate; 0: the pulses do not support one).
+    #[serde(rename = "rate_polarization_per_C")]
+    pub rate_polarization_per_c: f64,
     /// SOC implied by the first voltage through the OCV curve, % (a check of the start SOC).
     pub start_soc_from_ocv_pct: f64,
     /// Per-SOC points, increasing SOC.
@@ -960,7 +972,12 @@ pub fn identify(
                 min_relaxation_s: opts.min_relaxation_s,
             });
         }
-        let points = aggregate(&pulses, opts.rc1_method);
+        let k_rate = if opts.rate_polarization {
+            rate_polarization_k(&pulses, opts.order, capacity)
+        } else {
+            0.0
+        };
+        let points = aggregate(&pulses, opts.rc1_method, k_rate / capacity);
         let temp_c = mean(&pulses.iter().map(|r| r.temp_c).collect::<Vec<_>>());
         let start_soc_from_ocv_pct = soc_from_ocv(grid, &ocv_v, p.log.voltage_v[0]);
         if (start_soc_from_ocv_pct - opts.hppc_start_soc_pct).abs() > 5.0 {
@@ -975,6 +992,7 @@ pub fn identify(
             soc_source: soc_sources[li].clone(),
             final_soc_pct: soc[soc.len() - 1],
             available_capacity_factor: factors[li],
+            rate_polarization_per_c: k_rate,
             start_soc_from_ocv_pct,
             points,
             pulses,
@@ -1004,7 +1022,10 @@ pub fn identify(
 
     let mut ess = build_params(&temps, grid, &ocv_v, capacity, ha, opts, &ocv_used)?;
     ess.ocv_temperature_offset = ocv_temperature_offset;
-    ess.capacity_temperature_scale = capacity_temperature_scale(&temps)?;
+    ess.capacity_temperature_scale =
+        over_temperature(&temps, "-", |t| t.available_capacity_factor, 1.0)?;
+    ess.rate_polarization_per_c =
+        over_temperature(&temps, "h", |t| t.rate_polarization_per_c, 0.0)?;
     if ess.thermal.mass_kg > 0.0 && mcp.is_finite() && mcp > 0.0 {
         ess.thermal.specific_heat_j_per_kg_k = round_sig(mcp / ess.thermal.mass_kg, 4);
     }
@@ -1215,31 +1236,116 @@ fn available_capacity_factors(
         .collect()
 }
 
-/// `capacity_temperature_scale` from the logs' factors over their temperatures (logs within
-/// 1 degC of an earlier one add nothing); `None` with one temperature or when every factor is
-/// 1.
-fn capacity_temperature_scale(
+/// A table over the logs' temperatures of one value per log (`value`; logs within 1 degC of an
+/// earlier one add nothing); `None` with one temperature or when every value is `neutral`.
+fn over_temperature(
     temps: &[TemperatureReport],
+    unit: &str,
+    value: impl Fn(&TemperatureReport) -> f64,
+    neutral: f64,
 ) -> Result<Option<Table1D>, IdentifyError> {
     let mut pts: Vec<(f64, f64)> = Vec::new();
     for t in temps {
         if !pts.iter().any(|(c, _)| (c - t.temp_c).abs() < 1.0) {
-            pts.push((round_sig(t.temp_c, 4), t.available_capacity_factor));
+            pts.push((round_sig(t.temp_c, 4), value(t)));
         }
     }
-    if pts.len() < 2 || pts.iter().all(|(_, f)| *f == 1.0) {
+    if pts.iter().all(|(_, f)| *f == neutral) {
         return Ok(None);
     }
     pts.sort_by(|a, b| a.0.total_cmp(&b.0));
     Table1D::with_names(
         "cell_temp",
         "degC",
-        "-",
+        unit,
         pts.iter().map(|p| p.0).collect(),
         pts.iter().map(|p| p.1).collect(),
     )
     .map(Some)
     .map_err(|e| IdentifyError::Table(e.to_string()))
+}
+
+/// Pulses grouped into SOC points: a new point starts when the SOC has moved more than 3 %
+/// from the first pulse of the point.
+fn soc_groups(pulses: &[PulseResult]) -> Vec<Vec<&PulseResult>> {
+    let mut groups: Vec<Vec<&PulseResult>> = Vec::new();
+    for pr in pulses {
+        match groups.last_mut() {
+            Some(g) if (g[0].soc_pct - pr.soc_pct).abs() <= 3.0 => g.push(pr),
+            _ => groups.push(vec![pr]),
+        }
+    }
+    groups
+}
+
+/// The polarisation resistance of a pulse's fit of `order`, ohm (`R1`, or `R1 + R2`).
+fn polarisation_ohm(p: &PulseResult, order: ModelKind) -> Option<f64> {
+    let r = match order {
+        ModelKind::Rc1 => p.rc1.map(|f| f.0),
+        ModelKind::Rc2 => p.rc2.map(|f| f.0 + f.2),
+    }?;
+    (r.is_finite() && r > 0.0).then_some(r)
+}
+
+/// The rate-polarisation `k` (h, per C-rate) of one log: the SOC points whose pulses span
+/// currents of at least 1:3 give `ln R_j = ln R_point + ln(asinh(x_j) / x_j)`,
+/// `x_j = k I_j / Q`; `k` minimises the squared log residuals over them (a log grid on
+/// 0.001-5 h, then a golden section). 0 when no point spans the currents, when `k`
+/// explains less than 20 % of the spread the constant resistances leave, or when it changes
+/// the resistance at the largest pulse by less than 2 % (fit noise, not a rate term).
+fn rate_polarization_k(pulses: &[PulseResult], order: ModelKind, capacity_ah: f64) -> f64 {
+    let sets: Vec<Vec<(f64, f64)>> = soc_groups(pulses)
+        .iter()
+        .map(|g| {
+            g.iter()
+                .filter_map(|p| {
+                    Some((
+                        p.current_a.abs() / capacity_ah,
+                        polarisation_ohm(p, order)?.ln(),
+                    ))
+                })
+                .filter(|(c, _)| *c > 1e-4)
+                .collect::<Vec<_>>()
+        })
+        .filter(|v| {
+            let lo = v.iter().map(|x| x.0).fold(f64::INFINITY, f64::min);
+            let hi = v.iter().map(|x| x.0).fold(0.0, f64::max);
+            v.len() >= 3 && hi >= 3.0 * lo
+        })
+        .collect();
+    if sets.is_empty() {
+        return 0.0;
+    }
+    let cost = |k: f64| {
+        sets.iter()
+            .map(|v| {
+                let y: Vec<f64> = v
+                    .iter()
+                    .map(|(i, lr)| lr - crate::cell::rate_factor(k * i).ln())
+                    .collect();
+                let m = mean(&y);
+                y.iter().map(|x| (x - m) * (x - m)).sum::<f64>()
+            })
+            .sum::<f64>()
+    };
+    let grid: Vec<f64> = (0..=80)
+        .map(|j| 1e-3 * 5000.0_f64.powf(j as f64 / 80.0))
+        .collect();
+    let best = grid
+        .iter()
+        .copied()
+        .min_by(|a, b| cost(*a).total_cmp(&cost(*b)))
+        .unwrap_or(0.0);
+    let step = 5000.0_f64.powf(1.0 / 80.0);
+    let k = golden(&cost, best / step, best * step);
+    let c_max = sets
+        .iter()
+        .flat_map(|v| v.iter().map(|x| x.0))
+        .fold(0.0, f64::max);
+    if cost(k) > 0.8 * cost(0.0) || crate::cell::rate_factor(k * c_max) > 0.98 {
+        return 0.0;
+    }
+    round_sig(k, 4)
 }
 
 fn analyse_pulse(
@@ -1380,14 +1486,11 @@ fn analyse_pulse(
     Some(res)
 }
 
-fn aggregate(pulses: &[PulseResult], method: Rc1Method) -> Vec<SocPoint> {
-    let mut groups: Vec<Vec<&PulseResult>> = Vec::new();
-    for pr in pulses {
-        match groups.last_mut() {
-            Some(g) if (g[0].soc_pct - pr.soc_pct).abs() <= 3.0 => g.push(pr),
-            _ => groups.push(vec![pr]),
-        }
-    }
+/// `k_per_a`: the rate-polarisation `k` over the capacity, 1/A.
+fn aggregate(pulses: &[PulseResult], method: Rc1Method, k_per_a: f64) -> Vec<SocPoint> {
+    let groups = soc_groups(pulses);
+    // The branch resistances at a small current: each pulse's over asinh(k I) / (k I).
+    let small = |p: &PulseResult, r: f64| r / crate::cell::rate_factor(k_per_a * p.current_a);
     let mut pts: Vec<SocPoint> = groups
         .iter()
         .filter_map(|g| {
@@ -1414,7 +1517,7 @@ fn aggregate(pulses: &[PulseResult], method: Rc1Method) -> Vec<SocPoint> {
             let (rc1_r0, r1, tau1) = match method {
                 Rc1Method::EdgeR0 | Rc1Method::FitR0 => (
                     med(&|p| p.rc1_r0_ohm, false),
-                    med(&|p| rc1(p).0, false),
+                    med(&|p| small(p, rc1(p).0), false),
                     med(&|p| rc1(p).1, false),
                 ),
                 Rc1Method::Reduced2Rc => (
@@ -1434,9 +1537,9 @@ fn aggregate(pulses: &[PulseResult], method: Rc1Method) -> Vec<SocPoint> {
                 tau1_s: tau1,
                 c1_f: tau1 / r1,
                 rmse_rc1_mv: med(&|p| rc1(p).2, false),
-                dp_r1_ohm: med(&|p| rc2(p).0, false),
+                dp_r1_ohm: med(&|p| small(p, rc2(p).0), false),
                 dp_tau1_s: med(&|p| rc2(p).1, false),
-                dp_r2_ohm: med(&|p| rc2(p).2, false),
+                dp_r2_ohm: med(&|p| small(p, rc2(p).2), false),
                 dp_tau2_s: med(&|p| rc2(p).3, false),
                 rmse_rc2_mv: med(&|p| rc2(p).4, false),
             })
@@ -1734,6 +1837,7 @@ fn build_params(
         ocv: ocv_t,
         ocv_temperature_offset: None,
         capacity_temperature_scale: None,
+        rate_polarization_per_c: None,
         r0,
         r1,
         c1,

@@ -63,6 +63,14 @@ plant_core::register_extension!(plant_core::Extension {
     params: &[plant_core::ExtParam { key: "r1_scale", unit: "-", lo: 0.2, hi: 5.0, neutral: 1.0 }, plant_core::ExtParam { key: "tau_scale", unit: "-", lo: 0.2, hi: 5.0, neutral: 1.0 }],
 });
 plant_core::register_extension!(plant_core::Extension {
+    id: "ess.rate_polarization",
+    kind: Pack::KIND,
+    cause: "The polarisation grows slower than the current (charge transfer, Butler-Volmer-like): a large current drops less voltage per ampere than a small one, which a resistance cannot carry.",
+    reveals: "current pulses of several sizes at one state of charge (a linear branch drops the same voltage per ampere at every size)",
+    // Off at its neutral 0 (no slope there: the factor is 1 - x^2 / 6), so it is scanned.
+    params: &[plant_core::ExtParam { key: "rate_polarization_per_C", unit: "h", lo: 0.02, hi: 5.0, neutral: 0.0 }],
+});
+plant_core::register_extension!(plant_core::Extension {
     id: "ess.ocv_offset",
     kind: Pack::KIND,
     cause: "The open-circuit voltage curve is offset, by an amount that varies with SOC (another chemistry, hysteresis, a calibration error).",

@@ -141,6 +141,8 @@ impl Pack {
             ocv_offset_high_v: x.ocv_offset_high_v,
             ocv_temperature_offset: params.ocv_temperature_offset.clone(),
             capacity_temperature_scale: params.capacity_temperature_scale.clone(),
+            rate_polarization_per_c: params.rate_polarization_per_c.clone(),
+            rate_polarization_ext_per_c: x.rate_polarization_per_c,
             r0,
             branches,
         };

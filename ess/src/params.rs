@@ -84,6 +84,9 @@ pub struct ThermalParams {
 ///   `C' = C * tau_scale / r1_scale`;
 /// - `ocv_offset_low_V` / `ocv_offset_high_V`: cell OCV offset, V, linear in SOC, `low` at 0 %
 ///   and `high` at 100 %;
+/// - `rate_polarization_per_C`: added to the `k` of `rate_polarization_per_C` (0 without
+///   that table): each branch resistance -> `R asinh(x) / x`, `x = k |i| / Q` (the C-rate
+///   times `k`), time constants kept;
 /// - `heat_capacity_scale`: m cp -> `heat_capacity_scale * m cp` (B5);
 /// - `heat_transfer_scale`: hA -> `heat_transfer_scale * hA` (B5).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -103,6 +106,9 @@ pub struct EssExt {
     /// Cell OCV offset at 100 % SOC, V.
     #[serde(rename = "ocv_offset_high_V")]
     pub ocv_offset_high_v: f64,
+    /// Added to the rate-polarisation `k`, h (per C-rate; >= 0).
+    #[serde(rename = "rate_polarization_per_C")]
+    pub rate_polarization_per_c: f64,
     /// Factor on the heat capacity m cp, - (> 0).
     pub heat_capacity_scale: f64,
     /// Factor on the heat transfer hA, - (> 0).
@@ -118,6 +124,7 @@ impl Default for EssExt {
             tau_scale: 1.0,
             ocv_offset_low_v: 0.0,
             ocv_offset_high_v: 0.0,
+            rate_polarization_per_c: 0.0,
             heat_capacity_scale: 1.0,
             heat_transfer_scale: 1.0,
         }
@@ -138,6 +145,7 @@ impl EssExt {
         check_positive("ext.tau_scale", self.tau_scale)?;
         check_finite("ext.ocv_offset_low_V", self.ocv_offset_low_v)?;
         check_finite("ext.ocv_offset_high_V", self.ocv_offset_high_v)?;
+        check_non_negative("ext.rate_polarization_per_C", self.rate_polarization_per_c)?;
         check_positive("ext.heat_capacity_scale", self.heat_capacity_scale)?;
         check_positive("ext.heat_transfer_scale", self.heat_transfer_scale)?;
         Ok(())
@@ -178,6 +186,18 @@ pub struct EssParams {
     /// Absent: the whole capacity is available at every temperature.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub capacity_temperature_scale: Option<Table1D>,
+    /// Polarisation that grows slower than the current (charge transfer, Butler-Volmer-like):
+    /// `k` over cell temperature, axis degC, values h (per C-rate, >= 0: the inverse of the
+    /// C-rate `i0 / Q` at which the polarisation leaves its linear range; held beyond the
+    /// temperatures of the table). Each RC branch's resistance is its table's value times
+    /// `asinh(x) / x`, `x = k |i| / Q` (`Q` the cell capacity, Ah), with its time constant
+    /// kept: the tables hold the small-current resistances. Absent (or 0): linear branches.
+    #[serde(
+        default,
+        rename = "rate_polarization_per_C",
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub rate_polarization_per_c: Option<Table1D>,
     /// Series resistance R0 over (SOC %, cell temperature degC), ohm (> 0).
     pub r0: Table2D,
     /// 1-RC polarisation resistance R1 over (SOC %, degC), ohm (> 0).
@@ -296,6 +316,15 @@ impl EssParams {
                 return Err(ParamError::new(
                     "capacity_temperature_scale.values",
                     format!("must be positive everywhere, found {m}"),
+                ));
+            }
+        }
+        if let Some(t) = &self.rate_polarization_per_c {
+            let m = t.min();
+            if !(m >= 0.0) {
+                return Err(ParamError::new(
+                    "rate_polarization_per_C.values",
+                    format!("must be 0 or more everywhere, found {m}"),
                 ));
             }
         }

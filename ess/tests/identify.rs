@@ -18,6 +18,8 @@ struct Truth {
     r0: f64,
     r: Vec<f64>,
     tau: Vec<f64>,
+    /// Rate polarisation `k`, h: the branch resistances times asinh(x) / x, x = k |i| / cap.
+    k_per_c: f64,
 }
 
 fn ocv(soc: f64) -> f64 {
@@ -61,9 +63,10 @@ fn synth(tr: &Truth) -> CellTest {
             let dt = if *t - t0 < fast_for { dt_fast } else { 1.0 }.min(t_end - *t);
             *t += dt;
             let im = 0.5 * (i + *i_prev);
+            let g = plant_ess::cell::rate_factor(tr.k_per_c * im / tr.cap);
             for j in 0..vb.len() {
                 let a = (-dt / tr.tau[j]).exp();
-                vb[j] = vb[j] * a + tr.r[j] * im * (1.0 - a);
+                vb[j] = vb[j] * a + g * tr.r[j] * im * (1.0 - a);
             }
             *soc -= 100.0 * im * dt / 3600.0 / tr.cap;
             *ah += im * dt / 3600.0;
@@ -151,6 +154,7 @@ fn synthetic_rc1_recovered() {
         r0: 0.020,
         r: vec![0.015],
         tau: vec![20.0],
+        k_per_c: 0.0,
     };
     let log = synth(&tr);
     let opts = IdentifyOptions {
@@ -181,6 +185,57 @@ fn synthetic_rc1_recovered() {
         );
         assert!(p.rmse_rc1_mv < 1.0, "rmse {}", p.rmse_rc1_mv);
     }
+    assert_eq!(t.rate_polarization_per_c, 0.0, "linear branches: no rate term");
+    assert!(id.params.get("rate_polarization_per_C").is_none());
+}
+
+/// Pulses of 1, 3 and 6 A (0.5-3 C) through a branch whose resistance falls with the current
+/// as asinh(x) / x: identify finds `k` and writes the small-current resistance in the table.
+#[test]
+fn synthetic_rate_polarization_recovered() {
+    let tr = Truth {
+        cap: 2.0,
+        r0: 0.020,
+        r: vec![0.030],
+        tau: vec![20.0],
+        k_per_c: 1.0,
+    };
+    let log = synth(&tr);
+    let opts = IdentifyOptions {
+        capacity_ah: Some(tr.cap),
+        ..Default::default()
+    };
+    let id = identify(std::slice::from_ref(&log), None, &opts).unwrap();
+    let t = &id.report.temperatures[0];
+    assert!(
+        within(t.rate_polarization_per_c, tr.k_per_c, 0.15),
+        "k {} h",
+        t.rate_polarization_per_c
+    );
+    let k: Table1D = serde_json::from_value(id.params["rate_polarization_per_C"].clone()).unwrap();
+    assert_eq!(k.eval(25.0), t.rate_polarization_per_c);
+    for p in &t.points {
+        assert!(
+            within(p.r1_ohm, tr.r[0], 0.10),
+            "small-current R1 {} at {} %",
+            p.r1_ohm,
+            p.soc_pct
+        );
+    }
+    // Without the option the table carries the pulses' median resistance, well below.
+    let lin = identify(
+        &[log],
+        None,
+        &IdentifyOptions {
+            rate_polarization: false,
+            ..opts
+        },
+    )
+    .unwrap();
+    assert!(lin.params.get("rate_polarization_per_C").is_none());
+    let r_lin = lin.report.temperatures[0].points[1].r1_ohm;
+    assert!(r_lin < 0.9 * tr.r[0], "linear R1 {r_lin}");
+    plant_ess::EssParams::from_json(&id.params).expect("a valid ess file");
 }
 
 #[test]
@@ -190,6 +245,7 @@ fn synthetic_rc2_recovered() {
         r0: 0.020,
         r: vec![0.010, 0.015],
         tau: vec![2.0, 60.0],
+        k_per_c: 0.0,
     };
     let log = synth(&tr);
     let opts = IdentifyOptions {
@@ -263,6 +319,7 @@ fn synthetic_thermal_recovered() {
         r0: 0.060,
         r: vec![0.040],
         tau: vec![20.0],
+        k_per_c: 0.0,
     };
     let (mcp, ha) = (15.0, 0.03);
     let log = with_thermal(synth(&tr), tr.cap, mcp, ha);
@@ -304,6 +361,7 @@ fn synthetic_ocv_over_temperature() {
         r0: 0.020,
         r: vec![0.015],
         tau: vec![20.0],
+        k_per_c: 0.0,
     };
     let shift = -0.025;
     let warm = synth(&tr);
@@ -339,6 +397,7 @@ fn synthetic_soc_without_counter_and_ocv_from_rests() {
         r0: 0.020,
         r: vec![0.015],
         tau: vec![20.0],
+        k_per_c: 0.0,
     };
     let mut log = synth(&tr);
     log.ah = None;
@@ -559,6 +618,7 @@ fn errors_are_reported() {
         r0: 0.02,
         r: vec![0.015],
         tau: vec![20.0],
+        k_per_c: 0.0,
     };
     let good = synth(&tr);
     let mut back = good.clone();
@@ -650,6 +710,7 @@ fn truncated_ocv_test_is_refused() {
         r0: 0.020,
         r: vec![0.015],
         tau: vec![20.0],
+        k_per_c: 0.0,
     };
     let hppc = synth(&tr);
     // The HPPC discharges to about 20 % SOC: an OCV test cut at 75 % discharges far less.

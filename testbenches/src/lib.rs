@@ -60,6 +60,7 @@ pub const EXPECTED_EXTENSIONS: &[&str] = &[
     "ess.capacity",
     "ess.ocv_offset",
     "ess.polarization",
+    "ess.rate_polarization",
     "ess.resistance",
     "ess.thermal",
     "signal.delay",

@@ -181,6 +181,17 @@ fn ess_polarization() {
     ess_case("ess.polarization", "r1_scale", 1.5, 3.0, 3);
 }
 
+#[test]
+fn ess_rate_polarization() {
+    ess_case(
+        "ess.rate_polarization",
+        "rate_polarization_per_C",
+        0.5,
+        1.5,
+        7,
+    );
+}
+
 /// A constant OCV offset per cell (both ends of the linear offset equal, 20-60 mV, either
 /// sign); compared as the fitted offset at the log's mean SOC (the two ends trade off over the
 /// SOC span of one log; their value inside it is what the data determine).

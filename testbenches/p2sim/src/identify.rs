@@ -40,6 +40,10 @@ pub struct IdentifyArgs {
     /// as the capacity available at its temperature (`capacity_temperature_scale`).
     #[arg(long)]
     pub capacity_over_temperature: bool,
+    /// Keep the polarisation linear in the current (default: where pulses of several
+    /// currents show it falling with the current, fit `rate_polarization_per_C`).
+    #[arg(long)]
+    pub linear_polarization: bool,
     /// Accept log values outside their signal's plausible range (docs/LOG_SCHEMA.md).
     #[arg(long)]
     pub allow_implausible: bool,
@@ -115,6 +119,13 @@ pub fn summary(report: &IdentifyReport, order: ModelKind) -> String {
             t.points.last().map_or("-".into(), |p| format!("{:.1}", p.soc_pct)),
             t.soc_source
         ));
+        if t.rate_polarization_per_c > 0.0 {
+            s.push_str(&format!(
+                "  rate polarisation k {:.4} h: the branch resistances at 1 C are x{:.3} of the small-current ones\n",
+                t.rate_polarization_per_c,
+                plant_ess::cell::rate_factor(t.rate_polarization_per_c)
+            ));
+        }
         if t.available_capacity_factor != 1.0 {
             s.push_str(&format!(
                 "  available capacity x{:.4} of the anchor's\n",
@@ -200,6 +211,7 @@ pub fn identify_cmd(a: IdentifyArgs) -> Result<()> {
         order,
         capacity_ah: a.capacity_ah,
         capacity_over_temperature: a.capacity_over_temperature,
+        rate_polarization: !a.linear_polarization,
         ..Default::default()
     };
     iopts.thermal.fit_mcp = a.fit_heat_capacity;
