@@ -64,13 +64,27 @@
 //!    give `ocv_temperature_offset` over (SOC, cell temperature): 0 at the anchor's
 //!    temperature, held beyond the logs' temperatures (so a cell warmer than the anchor keeps
 //!    the anchor's curve), interpolated over the SOC range each log's rests cover.
-//! 9. **Thermal.** `mass_kg` and `specific_heat_J_per_kg_K` from [`ThermalDefaults`] (a
-//!    0.0475 kg 18650, 900 J/kgK); `hA` fitted to the measured cell temperature of the HPPC
-//!    logs by the lumped model (B5) with the heat `i (OCV - v)`, if the logs heat the cell by
-//!    at least 0.3 K, else the default 0.05 W/K (h ~ 12 W/m2K on the 0.0042 m2 of an 18650).
-//!    With [`ThermalDefaults::fit_mcp`] (`--fit-heat-capacity`) the heat capacity `m cp` is
-//!    fitted with `hA` (alternating golden-section searches, `m cp` within 0.2-10 times the
-//!    default) and written as the specific heat at `mass_kg`.
+//! 9. **Capacity over temperature** (with [`IdentifyOptions::capacity_over_temperature`],
+//!    off by default). Each log's discharged charge down to the cut-off over the anchor's
+//!    becomes `capacity_temperature_scale` at its temperature, and the SOC of its pulses and
+//!    rests is counted against that available charge. A log that does not reach the anchor's
+//!    lowest voltage (within 0.1 V) keeps the whole capacity.
+//! 10. **Rate polarisation** ([`IdentifyOptions::rate_polarization`], on by default). In each
+//!     log the SOC points whose pulses span currents of 1:3 or more give
+//!     `ln R_j = ln R_point + ln(asinh(x_j) / x_j)`, `x_j = k I_j / Q`, with `R_j` the
+//!     polarisation resistance of pulse `j` (`R1`, or `R1 + R2` with 2-RC); `k` minimises the
+//!     squared log residuals. It is kept when it explains at least 20 % of their spread and
+//!     changes the largest pulse's resistance by 2 % or more; each pulse's branch resistances
+//!     are then divided by `asinh(x_j) / x_j` before the medians of step 7, so the tables hold
+//!     the small-current values, and `rate_polarization_per_C` carries `k` over the logs'
+//!     temperatures.
+//! 11. **Thermal.** `mass_kg` and `specific_heat_J_per_kg_K` from [`ThermalDefaults`] (a
+//!     0.0475 kg 18650, 900 J/kgK); `hA` fitted to the measured cell temperature of the HPPC
+//!     logs by the lumped model (B5) with the heat `i (OCV - v)`, if the logs heat the cell by
+//!     at least 0.3 K, else the default 0.05 W/K (h ~ 12 W/m2K on the 0.0042 m2 of an 18650).
+//!     With [`ThermalDefaults::fit_mcp`] (`--fit-heat-capacity`) the heat capacity `m cp` is
+//!     fitted with `hA` (alternating golden-section searches, `m cp` within 0.2-10 times the
+//!     default) and written as the specific heat at `mass_kg`.
 
 mod fit;
 mod ocv;

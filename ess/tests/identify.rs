@@ -185,7 +185,10 @@ fn synthetic_rc1_recovered() {
         );
         assert!(p.rmse_rc1_mv < 1.0, "rmse {}", p.rmse_rc1_mv);
     }
-    assert_eq!(t.rate_polarization_per_c, 0.0, "linear branches: no rate term");
+    assert_eq!(
+        t.rate_polarization_per_c, 0.0,
+        "linear branches: no rate term"
+    );
     assert!(id.params.get("rate_polarization_per_C").is_none());
 }
 
