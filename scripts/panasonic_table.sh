@@ -26,6 +26,7 @@ variants=(
   "rc2|--model rc2 --linear-polarization"
   "rc2+rate|--model rc2"
   "rc2+rate+capacity(T)|--model rc2 --capacity-over-temperature"
+  "rc2+rate, 1190 s relaxation|--model rc2 --relaxation-window-s 1190"
 )
 models=()
 for v in "${variants[@]}"; do

@@ -550,6 +550,59 @@ fn capacity_over_temperature_reads_the_available_soc() {
     assert_eq!(e.path, "capacity_temperature_scale.values");
 }
 
+/// With `rate_polarization_per_C` a step at the cell current `i` drives each branch toward
+/// `R asinh(x) / x i`, `x = k i / Q`, at the table's time constant; the energy ledger still
+/// closes, and the extension adds to the table's `k`.
+#[test]
+fn rate_polarization_scales_the_branch_resistance_at_the_step_current() {
+    let with_k = |k_table: Option<f64>, k_ext: f64| {
+        pack_with(|v| {
+            if let Some(k) = k_table {
+                v["rate_polarization_per_C"] = json!({
+                    "axes": [{"name": "cell_temp", "unit": "degC", "values": [25.0]}],
+                    "unit": "h",
+                    "values": [k]
+                });
+            }
+            v["ext"] = json!({ "rate_polarization_per_C": k_ext });
+            v["initial_temp_degC"] = json!(25.0);
+            v["model"] = json!("rc2");
+        })
+    };
+    let current = 120.0;
+    let lin = with_k(None, 0.0);
+    let np = lin.cells_parallel();
+    let q = lin.params().cell_capacity_ah;
+    let x = 0.8 * (current / np) / q;
+    let g = x.asinh() / x;
+    for mut p in [with_k(Some(0.8), 0.0), with_k(Some(0.5), 0.3), with_k(None, 0.8)] {
+        let mut base = lin.clone();
+        let c0 = *p.coeffs();
+        // One step from rest: V = g R i (1 - e^(-dt / tau)) with tau of the table.
+        p.step(1.0, current, T25);
+        base.step(1.0, current, T25);
+        for b in 0..p.model().branches() {
+            let want = g * c0.r_ohm[b] * (current / np) * (-(-1.0 / c0.tau_s[b]).exp_m1());
+            let got = p.polarisation_voltages()[b];
+            assert!((got - want).abs() < 1e-12 * want.abs().max(1.0), "branch {b}: {got} vs {want}");
+            let lin_v = base.polarisation_voltages()[b];
+            assert!((got / lin_v - g).abs() < 1e-9, "branch {b}: ratio {}", got / lin_v);
+        }
+        // The ledger: chemical = terminal + joule + stored, exactly per step.
+        for _ in 0..200 {
+            p.step(1.0, current, T25);
+        }
+        let l = *p.ledger();
+        let gap = l.chemical_j - l.terminal_j - l.joule_j - l.rc_stored_delta_j;
+        assert!(gap.abs() < 1e-9 * l.chemical_j.abs(), "ledger gap {gap} J");
+    }
+    // A negative k is refused with its path.
+    let mut bad = reference();
+    bad["ext"] = json!({ "rate_polarization_per_C": -0.1 });
+    let e = plant_ess::EssParams::from_json(&bad).unwrap_err();
+    assert_eq!(e.path, "ext.rate_polarization_per_C");
+}
+
 #[test]
 fn ext_thermal_scales() {
     let run = |ext: Value, current: f64| {

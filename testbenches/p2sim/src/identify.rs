@@ -40,6 +40,10 @@ pub struct IdentifyArgs {
     /// as the capacity available at its temperature (`capacity_temperature_scale`).
     #[arg(long)]
     pub capacity_over_temperature: bool,
+    /// Longest relaxation after a pulse that the RC fits read, s (default 600: the 2-RC's
+    /// slow branch then settles on the 10-100 s part of a rest).
+    #[arg(long, value_name = "S")]
+    pub relaxation_window_s: Option<f64>,
     /// Keep the polarisation linear in the current (default: where pulses of several
     /// currents show it falling with the current, fit `rate_polarization_per_C`).
     #[arg(long)]
@@ -212,6 +216,9 @@ pub fn identify_cmd(a: IdentifyArgs) -> Result<()> {
         capacity_ah: a.capacity_ah,
         capacity_over_temperature: a.capacity_over_temperature,
         rate_polarization: !a.linear_polarization,
+        relaxation_window_s: a
+            .relaxation_window_s
+            .unwrap_or(IdentifyOptions::default().relaxation_window_s),
         ..Default::default()
     };
     iopts.thermal.fit_mcp = a.fit_heat_capacity;
