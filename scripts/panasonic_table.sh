@@ -27,6 +27,7 @@ variants=(
   "rc2+rate|--model rc2"
   "rc2+rate+capacity(T)|--model rc2 --capacity-over-temperature"
   "rc2+rate, 1190 s relaxation|--model rc2 --relaxation-window-s 1190"
+  "rc2+rate+slow|--model rc2 --slow-polarization"
 )
 models=()
 for v in "${variants[@]}"; do

@@ -43,8 +43,12 @@ pub struct CellTables {
     pub rate_polarization_ext_per_c: f64,
     /// Series resistance over (SOC %, degC), ohm.
     pub r0: Table2D,
-    /// One (1-RC) or two (2-RC) polarisation branches.
+    /// One (1-RC) or two (2-RC) polarisation branches, and after them the slow one when
+    /// `slow_branch` is set.
     pub branches: Vec<RcBranch>,
+    /// The last branch is the slow one of `slow_polarization` (not counted in the model's
+    /// order).
+    pub slow_branch: bool,
 }
 
 /// Cell coefficients evaluated at one state (SOC, T): what a step reads at `t_k`.
@@ -55,11 +59,11 @@ pub struct CellCoeffs {
     /// Series resistance, ohm.
     pub r0_ohm: f64,
     /// Branch resistances, ohm (unused branch: 0).
-    pub r_ohm: [f64; 2],
+    pub r_ohm: [f64; 3],
     /// Branch capacitances, F (unused branch: 0).
-    pub c_f: [f64; 2],
+    pub c_f: [f64; 3],
     /// Branch time constants R C, s (unused branch: 0).
-    pub tau_s: [f64; 2],
+    pub tau_s: [f64; 3],
     /// Rate-polarisation `k`, h (per C-rate): a step with the current `i` uses the branch
     /// resistances `R asinh(x) / x`, `x = k |i| / Q`, and keeps the time constants (0: linear
     /// branches).
@@ -120,7 +124,7 @@ pub struct Cell {
     capacity_ah: f64,
     coulombic_efficiency: f64,
     soc_pct: f64,
-    v_rc: [f64; 2],
+    v_rc: [f64; 3],
     temp_k: f64,
     coeffs: CellCoeffs,
 }
@@ -141,10 +145,10 @@ impl Cell {
         plant_core::params::check_range("initial_soc_pct", soc_pct, 0.0, 100.0)?;
         plant_core::params::check_positive("temperature_K", temp_k)?;
         let n = tables.branches.len();
-        if !(1..=2).contains(&n) {
+        if !(1..=3).contains(&n) {
             return Err(ParamError::new(
                 "branches",
-                format!("a cell has 1 or 2 RC branches, found {n}"),
+                format!("a cell has 1 to 3 RC branches, found {n}"),
             ));
         }
         let mut cell = Cell {
@@ -153,7 +157,7 @@ impl Cell {
             capacity_ah,
             coulombic_efficiency,
             soc_pct,
-            v_rc: [0.0; 2],
+            v_rc: [0.0; 3],
             temp_k,
             coeffs: CellCoeffs::default(),
         };
@@ -196,7 +200,7 @@ impl Cell {
 
     /// 1-RC or 2-RC.
     pub fn model(&self) -> ModelKind {
-        if self.n == 2 {
+        if self.n - usize::from(self.tables.slow_branch) == 2 {
             ModelKind::Rc2
         } else {
             ModelKind::Rc1
@@ -241,15 +245,16 @@ impl Cell {
         self.temp_k
     }
 
-    /// Branch polarisation voltages `[V1, V2]`, V, positive for a discharge history
-    /// (`V2 = 0` with 1-RC).
-    pub fn polarisation_voltages(&self) -> [f64; 2] {
+    /// Branch polarisation voltages `[V1, V2, V_slow]`, V, positive for a discharge history
+    /// (`V2 = 0` with 1-RC, where a slow branch is the second entry; 0 for a branch the cell
+    /// does not have).
+    pub fn polarisation_voltages(&self) -> [f64; 3] {
         self.v_rc
     }
 
-    /// Sum of the branch voltages `V1 + V2`, V.
+    /// Sum of the branch voltages, V.
     pub fn polarisation_voltage(&self) -> f64 {
-        self.v_rc[0] + self.v_rc[1]
+        self.v_rc[0] + self.v_rc[1] + self.v_rc[2]
     }
 
     /// Coefficients at the present state (OCV, R0, R_k, C_k, tau_k).
@@ -267,23 +272,25 @@ impl Cell {
         self.coeffs.r0_ohm
     }
 
-    /// Terminal voltage `OCV - i R0 - V1 - V2`, V, for the cell current `i` (A, + discharge)
+    /// Terminal voltage `OCV - i R0 - sum V_k`, V, for the cell current `i` (A, + discharge)
     /// at the present state (B3/B6).
     #[inline]
     pub fn terminal_voltage(&self, i: f64) -> f64 {
-        self.coeffs.ocv_v - i * self.coeffs.r0_ohm - self.v_rc[0] - self.v_rc[1]
+        self.coeffs.ocv_v - i * self.coeffs.r0_ohm - self.polarisation_voltage()
     }
 
-    /// B5/B6 heat of one cell `i^2 R0 + (V1 + V2) i`, W, at the present state.
+    /// B5/B6 heat of one cell `i^2 R0 + sum V_k i`, W, at the present state.
     #[inline]
     pub fn heat(&self, i: f64) -> f64 {
-        i * i * self.coeffs.r0_ohm + (self.v_rc[0] + self.v_rc[1]) * i
+        i * i * self.coeffs.r0_ohm + self.polarisation_voltage() * i
     }
 
     /// Energy stored in the branch capacitors `sum 0.5 C_k V_k^2`, J (C at the present state).
     pub fn stored_rc_energy_j(&self) -> f64 {
         let c = &self.coeffs;
-        0.5 * (c.c_f[0] * self.v_rc[0] * self.v_rc[0] + c.c_f[1] * self.v_rc[1] * self.v_rc[1])
+        (0..3)
+            .map(|k| 0.5 * c.c_f[k] * self.v_rc[k] * self.v_rc[k])
+            .sum()
     }
 
     /// Sets the temperature at which the tables are read, K (re-reads the coefficients).
@@ -292,10 +299,15 @@ impl Cell {
         self.refresh();
     }
 
-    /// Sets SOC (%, clamped to [0, 100]) and branch voltages (V).
+    /// Sets SOC (%, clamped to [0, 100]) and the voltages of the model's branches `[V1, V2]`
+    /// (V; `V2` ignored with 1-RC); a slow branch starts at 0.
     pub fn set_state(&mut self, soc_pct: f64, v_rc: [f64; 2]) {
         self.soc_pct = soc_pct.clamp(0.0, 100.0);
-        self.v_rc = if self.n == 2 { v_rc } else { [v_rc[0], 0.0] };
+        self.v_rc = if self.model() == ModelKind::Rc2 {
+            [v_rc[0], v_rc[1], 0.0]
+        } else {
+            [v_rc[0], 0.0, 0.0]
+        };
         self.refresh();
     }
 
@@ -324,7 +336,7 @@ impl Cell {
         let mut e = StepEnergy {
             chemical_j: c.ocv_v * i * dt,
             joule_j: i * i * c.r0_ohm * dt,
-            heat_b5_j: (i * i * c.r0_ohm + (self.v_rc[0] + self.v_rc[1]) * i) * dt,
+            heat_b5_j: (i * i * c.r0_ohm + self.polarisation_voltage() * i) * dt,
             ..StepEnergy::default()
         };
         let mut int_v = 0.0;
@@ -368,6 +380,7 @@ mod tests {
             ocv_offset_high_v: 0.0,
             ocv_temperature_offset: None,
             capacity_temperature_scale: None,
+            slow_branch: false,
             rate_polarization_per_c: None,
             rate_polarization_ext_per_c: 0.0,
             r0: Table2D::constant(0.002),
@@ -417,6 +430,7 @@ mod tests {
             ocv_offset_high_v: 0.0,
             ocv_temperature_offset: None,
             capacity_temperature_scale: None,
+            slow_branch: false,
             rate_polarization_per_c: None,
             rate_polarization_ext_per_c: 0.0,
             r0: Table2D::constant(0.002),

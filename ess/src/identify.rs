@@ -92,7 +92,9 @@ mod ocv;
 use plant_core::{Table1D, Table2D};
 use serde::{Deserialize, Serialize};
 
-use crate::params::{DualPolarizationParams, EssExt, EssParams, ModelKind, ThermalParams};
+use crate::params::{
+    DualPolarizationParams, EssExt, EssParams, ModelKind, SlowPolarizationParams, ThermalParams,
+};
 
 use fit::{fit_rc, Window};
 use ocv::{branch_average, interp, interp_extend, make_increasing, sort_merge};
@@ -259,6 +261,13 @@ pub struct IdentifyOptions {
     /// documentation) where the pulses of different currents support it.
     #[serde(default = "yes")]
     pub rate_polarization: bool,
+    /// Fit a slow third branch with the 2-RC (`slow_polarization`, step 6 of the module
+    /// documentation): a 3-RC fit over each pulse's whole rest, up to `slow_window_s`.
+    #[serde(default)]
+    pub slow_polarization: bool,
+    /// Longest rest the slow-branch fit reads, s.
+    #[serde(default = "slow_window_default")]
+    pub slow_window_s: f64,
     /// Thermal block.
     pub thermal: ThermalDefaults,
     /// `description` of the output; `None`: generated.
@@ -292,6 +301,8 @@ impl Default for IdentifyOptions {
             ],
             capacity_over_temperature: false,
             rate_polarization: true,
+            slow_polarization: false,
+            slow_window_s: slow_window_default(),
             thermal: ThermalDefaults::default(),
             description: None,
         }
@@ -300,6 +311,10 @@ impl Default for IdentifyOptions {
 
 fn yes() -> bool {
     true
+}
+
+fn slow_window_default() -> f64 {
+    3600.0
 }
 
 /// Errors of [`identify`].
@@ -428,6 +443,10 @@ pub struct PulseResult {
     pub rc1: Option<(f64, f64, f64)>,
     /// 2-RC fit: R1, tau1, R2, tau2, RMSE mV (fast branch first).
     pub rc2: Option<(f64, f64, f64, f64, f64)>,
+    /// With [`IdentifyOptions::slow_polarization`]: the 3-RC fit over the whole rest,
+    /// (R ohm, tau s) per branch, increasing tau.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub slow: Option<Vec<(f64, f64)>>,
     /// R0 of the 1-RC fit, ohm (= `r0_ohm` unless [`Rc1Method::FitR0`]).
     pub rc1_r0_ohm: f64,
     /// Weighted RMSE of the 1-RC fit (its objective, see [`FitWeighting`]), mV.
@@ -467,6 +486,13 @@ pub struct SocPoint {
     pub dp_tau2_s: f64,
     /// 2-RC fit RMSE (median over the pulses), mV.
     pub rmse_rc2_mv: f64,
+    /// With a slow branch: its R, ohm (the `dp_*` values then come from the same 3-RC fit);
+    /// NaN (absent in JSON) without.
+    #[serde(default = "not_measured", skip_serializing_if = "is_not_measured")]
+    pub slow_r_ohm: f64,
+    /// With a slow branch: its tau, s.
+    #[serde(default = "not_measured", skip_serializing_if = "is_not_measured")]
+    pub slow_tau_s: f64,
 }
 
 /// Results of one HPPC log.
@@ -769,6 +795,16 @@ pub fn identify(
                 "{name} must be non-empty, finite and strictly increasing"
             )));
         }
+    }
+    if opts.slow_polarization && opts.order != ModelKind::Rc2 {
+        return Err(IdentifyError::Option(
+            "slow_polarization adds a branch to the 2-RC: it needs order rc2".into(),
+        ));
+    }
+    if opts.slow_polarization && !(opts.slow_window_s > opts.relaxation_window_s) {
+        return Err(IdentifyError::Option(
+            "slow_window_s must exceed relaxation_window_s".into(),
+        ));
     }
     if !(opts.relaxation_window_s > 0.0
         && opts.min_pulse_s >= 0.0
@@ -1403,15 +1439,19 @@ fn analyse_pulse(
     let soc_mid = 0.5 * (soc[s] + soc[e]);
     let temp = mean(&p.log.temp_c[s..=e]);
     // Relaxation end: next pulse sample, a gap, or the window.
-    let n = t.len();
-    let mut r = e + 1;
-    while r + 1 < n
-        && i[r + 1].abs() <= p.threshold
-        && t[r + 1] - t[r] <= p.gap_s
-        && t[r + 1] - t[e + 1] <= opts.relaxation_window_s
-    {
-        r += 1;
-    }
+    let relaxation_end = |window_s: f64| {
+        let n = t.len();
+        let mut r = e + 1;
+        while r + 1 < n
+            && i[r + 1].abs() <= p.threshold
+            && t[r + 1] - t[r] <= p.gap_s
+            && t[r + 1] - t[e + 1] <= window_s
+        {
+            r += 1;
+        }
+        r
+    };
+    let r = relaxation_end(opts.relaxation_window_s);
     let mut res = PulseResult {
         t_start_s: t[s],
         duration_s: t_pulse,
@@ -1423,20 +1463,53 @@ fn analyse_pulse(
         r0_ohm: r0,
         rc1: None,
         rc2: None,
+        slow: None,
         rc1_r0_ohm: r0,
         rc1_wrmse_mv: f64::NAN,
     };
     if t[r] - t[e + 1] < opts.min_relaxation_s {
         return Some(res);
     }
-    // Window and weights (see FitWeighting): the weights are normalised to a mean square of 1.
+    let win = fit_window(p, s, e, r, opts.weighting);
+    // OCV slope at the pulse, V per Ah discharged.
+    let ds = 1.0;
+    let slope =
+        (interp(grid, ocv_v, soc_mid + ds) - interp(grid, ocv_v, soc_mid - ds)) / (2.0 * ds);
+    let k_ocv = slope * 100.0 / capacity;
+    // Both fits cover the pulse and its relaxation: a relaxation-only 1-RC fit gives a longer
+    // tau1 but a worse fit of the pulse and no better replay.
+    let free_r0 = opts.rc1_method == Rc1Method::FitR0;
+    if let Some(f) = fit_rc(&win, r0, k_ocv, 1, i_mean, t_pulse, free_r0) {
+        res.rc1 = Some((f.r[0], f.tau[0], 1e3 * f.rmse_v));
+        res.rc1_r0_ohm = f.r0;
+        res.rc1_wrmse_mv = 1e3 * f.wrmse_v;
+    }
+    if let Some(f) = fit_rc(&win, r0, k_ocv, 2, i_mean, t_pulse, false) {
+        res.rc2 = Some((f.r[0], f.tau[0], f.r[1], f.tau[1], 1e3 * f.rmse_v));
+    }
+    if opts.slow_polarization {
+        // The whole rest (up to slow_window_s) and one branch more than the 2-RC.
+        let long = fit_window(p, s, e, relaxation_end(opts.slow_window_s), opts.weighting);
+        if let Some(f) = fit_rc(&long, r0, k_ocv, 3, i_mean, t_pulse, false) {
+            res.slow = Some(f.r.iter().copied().zip(f.tau.iter().copied()).collect());
+        }
+    }
+    Some(res)
+}
+
+/// The fit window of the pulse `s..=e` with its relaxation up to sample `r`, with residual
+/// weights per [`FitWeighting`] normalised to a mean square of 1.
+fn fit_window(p: &Prepared, s: usize, e: usize, r: usize, weighting: FitWeighting) -> Window {
+    let t = &p.log.time_s;
+    let i = &p.log.current_a;
+    let v = &p.log.voltage_v;
     let idx = s - 1..=r;
     let t0 = t[s - 1];
     let q0 = p.q[s - 1];
     let wt: Vec<f64> = idx.clone().map(|k| t[k] - t0).collect();
     let m = wt.len();
     let mut w = vec![0.0; m];
-    match opts.weighting {
+    match weighting {
         FitWeighting::Time => {
             for k in 0..m {
                 let a = if k > 0 { wt[k] - wt[k - 1] } else { 0.0 };
@@ -1474,30 +1547,13 @@ fn analyse_pulse(
     }
     let tot: f64 = w.iter().sum();
     let w: Vec<f64> = w.iter().map(|x| (x * m as f64 / tot).sqrt()).collect();
-    let win = Window {
+    Window {
         t: wt,
         i: i[idx.clone()].to_vec(),
         v: v[idx.clone()].to_vec(),
         q: idx.clone().map(|k| p.q[k] - q0).collect(),
         w,
-    };
-    // OCV slope at the pulse, V per Ah discharged.
-    let ds = 1.0;
-    let slope =
-        (interp(grid, ocv_v, soc_mid + ds) - interp(grid, ocv_v, soc_mid - ds)) / (2.0 * ds);
-    let k_ocv = slope * 100.0 / capacity;
-    // Both fits cover the pulse and its relaxation: a relaxation-only 1-RC fit gives a longer
-    // tau1 but a worse fit of the pulse and no better replay.
-    let free_r0 = opts.rc1_method == Rc1Method::FitR0;
-    if let Some(f) = fit_rc(&win, r0, k_ocv, 1, i_mean, t_pulse, free_r0) {
-        res.rc1 = Some((f.r[0], f.tau[0], 1e3 * f.rmse_v));
-        res.rc1_r0_ohm = f.r0;
-        res.rc1_wrmse_mv = 1e3 * f.wrmse_v;
     }
-    if let Some(f) = fit_rc(&win, r0, k_ocv, 2, i_mean, t_pulse, false) {
-        res.rc2 = Some((f.r[0], f.tau[0], f.r[1], f.tau[1], 1e3 * f.rmse_v));
-    }
-    Some(res)
 }
 
 /// `k_per_a`: the rate-polarisation `k` over the capacity, 1/A.
@@ -1540,6 +1596,34 @@ fn aggregate(pulses: &[PulseResult], method: Rc1Method, k_per_a: f64) -> Vec<Soc
                     med(&|p| rc2(p).3, false),
                 ),
             };
+            // With slow-branch fits the branches come from the 3-RC fits: (R, tau) of branch j.
+            let with_slow: Vec<&&PulseResult> = fitted
+                .iter()
+                .copied()
+                .filter(|p| p.slow.is_some())
+                .collect();
+            let slow_med = |j: usize, tau: bool| {
+                let mut v: Vec<f64> = with_slow
+                    .iter()
+                    .map(|p| {
+                        let b = p.slow.as_ref().map_or((f64::NAN, f64::NAN), |s| s[j]);
+                        if tau {
+                            b.1
+                        } else {
+                            small(p, b.0)
+                        }
+                    })
+                    .collect();
+                median(&mut v)
+            };
+            let has_slow = !with_slow.is_empty();
+            let pick = |slow_j: usize, tau: bool, plain: f64| {
+                if has_slow {
+                    slow_med(slow_j, tau)
+                } else {
+                    plain
+                }
+            };
             Some(SocPoint {
                 soc_pct: mean(&g.iter().map(|p| p.soc_pct).collect::<Vec<_>>()),
                 temp_c: mean(&g.iter().map(|p| p.temp_c).collect::<Vec<_>>()),
@@ -1551,11 +1635,13 @@ fn aggregate(pulses: &[PulseResult], method: Rc1Method, k_per_a: f64) -> Vec<Soc
                 tau1_s: tau1,
                 c1_f: tau1 / r1,
                 rmse_rc1_mv: med(&|p| rc1(p).2, false),
-                dp_r1_ohm: med(&|p| small(p, rc2(p).0), false),
-                dp_tau1_s: med(&|p| rc2(p).1, false),
-                dp_r2_ohm: med(&|p| small(p, rc2(p).2), false),
-                dp_tau2_s: med(&|p| rc2(p).3, false),
+                dp_r1_ohm: pick(0, false, med(&|p| small(p, rc2(p).0), false)),
+                dp_tau1_s: pick(0, true, med(&|p| rc2(p).1, false)),
+                dp_r2_ohm: pick(1, false, med(&|p| small(p, rc2(p).2), false)),
+                dp_tau2_s: pick(1, true, med(&|p| rc2(p).3, false)),
                 rmse_rc2_mv: med(&|p| rc2(p).4, false),
+                slow_r_ohm: pick(2, false, f64::NAN),
+                slow_tau_s: pick(2, true, f64::NAN),
             })
         })
         .collect();
@@ -1803,6 +1889,27 @@ fn build_params(
     let dc1 = table(&|p| p.dp_tau1_s / p.dp_r1_ohm);
     let dr2 = table(&|p| p.dp_r2_ohm);
     let dc2 = table(&|p| p.dp_tau2_s / p.dp_r2_ohm);
+    let slow_written = opts.slow_polarization
+        && temps
+            .iter()
+            .all(|t| !t.points.is_empty() && t.points.iter().all(|p| p.slow_r_ohm.is_finite()));
+    let slow = if slow_written {
+        Some(SlowPolarizationParams {
+            description: Some(
+                "slow branch of the 3-RC fit over each pulse's whole rest (with dual_polarization from the same fit)"
+                    .into(),
+            ),
+            r: table2("ohm", soc, &t_axis, table(&|p| p.slow_r_ohm))?,
+            c: table2(
+                "F",
+                soc,
+                &t_axis,
+                table(&|p| p.slow_tau_s / p.slow_r_ohm),
+            )?,
+        })
+    } else {
+        None
+    };
     let ocv_t = Table1D::with_names(
         "soc",
         "%",
@@ -1852,6 +1959,7 @@ fn build_params(
         ocv_temperature_offset: None,
         capacity_temperature_scale: None,
         rate_polarization_per_c: None,
+        slow_polarization: slow,
         r0,
         r1,
         c1,

@@ -36,7 +36,7 @@ pub use cell::{rc_exact_step, Cell, CellCoeffs, CellTables, RcBranch, StepEnergy
 pub use pack::{EnergyLedger, Pack, PowerSolution};
 pub use params::{
     AccessoryExt, AccessoryParams, DualPolarizationParams, EssExt, EssParams, ModelKind,
-    ThermalParams,
+    SlowPolarizationParams, ThermalParams,
 };
 
 // The model-extension catalogue entries this crate's components carry (see

@@ -123,7 +123,7 @@ impl Pack {
                 c: c.map(|v| v * c_factor).map_err(table_err(path))?,
             })
         };
-        let branches = match params.model {
+        let mut branches = match params.model {
             ModelKind::Rc1 => vec![branch("r1", &params.r1, &params.c1)?],
             ModelKind::Rc2 => {
                 let dp = params.dual_polarization.as_ref().ok_or_else(|| {
@@ -135,12 +135,16 @@ impl Pack {
                 ]
             }
         };
+        if let Some(sp) = &params.slow_polarization {
+            branches.push(branch("slow_polarization.r", &sp.r, &sp.c)?);
+        }
         let tables = CellTables {
             ocv: params.ocv.clone(),
             ocv_offset_low_v: x.ocv_offset_low_v,
             ocv_offset_high_v: x.ocv_offset_high_v,
             ocv_temperature_offset: params.ocv_temperature_offset.clone(),
             capacity_temperature_scale: params.capacity_temperature_scale.clone(),
+            slow_branch: params.slow_polarization.is_some(),
             rate_polarization_per_c: params.rate_polarization_per_c.clone(),
             rate_polarization_ext_per_c: x.rate_polarization_per_c,
             r0,
@@ -278,14 +282,15 @@ impl Pack {
         self.cell.ocv()
     }
 
-    /// Pack zero-current voltage `Ns (OCV - V1 - V2)`, V (the `ocv_voltage` output, read by the
+    /// Pack zero-current voltage `Ns (OCV - sum V_k)`, V (the `ocv_voltage` output, read by the
     /// BMS).
     pub fn ocv_voltage(&self) -> f64 {
         self.ns * (self.cell.ocv() - self.cell.polarisation_voltage())
     }
 
-    /// Cell branch voltages `[V1, V2]`, V (+ after discharge; `V2 = 0` with 1-RC).
-    pub fn polarisation_voltages(&self) -> [f64; 2] {
+    /// Cell branch voltages `[V1, V2, V_slow]`, V (+ after discharge; see
+    /// [`Cell::polarisation_voltages`]).
+    pub fn polarisation_voltages(&self) -> [f64; 3] {
         self.cell.polarisation_voltages()
     }
 

@@ -60,6 +60,21 @@ pub struct DualPolarizationParams {
     pub c2: Table2D,
 }
 
+/// `ess.json` `slow_polarization`: one more RC branch beside those of `model`, for the
+/// polarisation that builds over minutes (solid-state diffusion), over (SOC %, cell
+/// temperature degC).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SlowPolarizationParams {
+    /// Human text (not used).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub description: Option<String>,
+    /// Branch resistance, ohm (per cell).
+    pub r: Table2D,
+    /// Branch capacitance, F (per cell).
+    pub c: Table2D,
+}
+
 /// `ess.json` `thermal`: lumped thermal model of B5.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -207,6 +222,9 @@ pub struct EssParams {
     /// 2-RC tables (B6); required only with `model: "rc2"`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub dual_polarization: Option<DualPolarizationParams>,
+    /// A slow RC branch added to those of `model` (time constants of minutes). Absent: none.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub slow_polarization: Option<SlowPolarizationParams>,
     /// Lumped thermal model (B5).
     pub thermal: ThermalParams,
     /// Bottom of the usable window, % (information for HSC/BMS; not a plant limit).
@@ -345,6 +363,10 @@ impl EssParams {
                 ));
             }
             None => {}
+        }
+        if let Some(sp) = &self.slow_polarization {
+            check_table_positive("slow_polarization.r", &sp.r)?;
+            check_table_positive("slow_polarization.c", &sp.c)?;
         }
         check_positive("thermal.mass_kg", self.thermal.mass_kg)?;
         check_positive(

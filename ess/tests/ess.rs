@@ -575,7 +575,11 @@ fn rate_polarization_scales_the_branch_resistance_at_the_step_current() {
     let q = lin.params().cell_capacity_ah;
     let x = 0.8 * (current / np) / q;
     let g = x.asinh() / x;
-    for mut p in [with_k(Some(0.8), 0.0), with_k(Some(0.5), 0.3), with_k(None, 0.8)] {
+    for mut p in [
+        with_k(Some(0.8), 0.0),
+        with_k(Some(0.5), 0.3),
+        with_k(None, 0.8),
+    ] {
         let mut base = lin.clone();
         let c0 = *p.coeffs();
         // One step from rest: V = g R i (1 - e^(-dt / tau)) with tau of the table.
@@ -584,9 +588,16 @@ fn rate_polarization_scales_the_branch_resistance_at_the_step_current() {
         for b in 0..p.model().branches() {
             let want = g * c0.r_ohm[b] * (current / np) * (-(-1.0 / c0.tau_s[b]).exp_m1());
             let got = p.polarisation_voltages()[b];
-            assert!((got - want).abs() < 1e-12 * want.abs().max(1.0), "branch {b}: {got} vs {want}");
+            assert!(
+                (got - want).abs() < 1e-12 * want.abs().max(1.0),
+                "branch {b}: {got} vs {want}"
+            );
             let lin_v = base.polarisation_voltages()[b];
-            assert!((got / lin_v - g).abs() < 1e-9, "branch {b}: ratio {}", got / lin_v);
+            assert!(
+                (got / lin_v - g).abs() < 1e-9,
+                "branch {b}: ratio {}",
+                got / lin_v
+            );
         }
         // The ledger: chemical = terminal + joule + stored, exactly per step.
         for _ in 0..200 {
@@ -601,6 +612,68 @@ fn rate_polarization_scales_the_branch_resistance_at_the_step_current() {
     bad["ext"] = json!({ "rate_polarization_per_C": -0.1 });
     let e = plant_ess::EssParams::from_json(&bad).unwrap_err();
     assert_eq!(e.path, "ext.rate_polarization_per_C");
+}
+
+/// `slow_polarization` adds a third branch to the 2-RC: it answers a current step with its
+/// own exact exponential, counts in the terminal voltage and the ledger, and leaves the
+/// model's order as it is.
+#[test]
+fn slow_branch_adds_a_third_rc() {
+    let (r_slow, c_slow) = (0.004, 150_000.0);
+    // A heat capacity so large that the cell stays at 25 degC: the tables do not move.
+    let mut p = pack_with(|v| {
+        v["model"] = json!("rc2");
+        v["initial_temp_degC"] = json!(25.0);
+        v["thermal"]["mass_kg"] = json!(1e12);
+        let t = |x: f64| {
+            json!({
+                "axes": [
+                    {"name": "soc", "unit": "%", "values": [0.0, 100.0]},
+                    {"name": "cell_temp", "unit": "degC", "values": [25.0]}
+                ],
+                "unit": "ohm",
+                "values": [[x], [x]]
+            })
+        };
+        v["slow_polarization"] = json!({"r": t(r_slow), "c": t(c_slow)});
+    });
+    let mut base = pack_with(|v| {
+        v["model"] = json!("rc2");
+        v["initial_temp_degC"] = json!(25.0);
+        v["thermal"]["mass_kg"] = json!(1e12);
+    });
+    assert_eq!(p.model(), plant_ess::ModelKind::Rc2);
+    let current = 100.0;
+    let i = current / p.cells_parallel();
+    let v_base0 = base.terminal_voltage(current);
+    assert_eq!(
+        p.terminal_voltage(current),
+        v_base0,
+        "at rest the branch adds nothing"
+    );
+    for _ in 0..60 {
+        p.step(1.0, current, T25);
+        base.step(1.0, current, T25);
+    }
+    let tau = r_slow * c_slow;
+    let want = r_slow * i * -(-60.0 / tau).exp_m1();
+    let got = p.polarisation_voltages()[2];
+    assert!((got - want).abs() < 1e-9 * want, "{got} vs {want}");
+    // The first two branches and the SOC are those of the 2-RC alone.
+    for b in 0..2 {
+        assert!((p.polarisation_voltages()[b] - base.polarisation_voltages()[b]).abs() < 1e-12);
+    }
+    let dv = base.terminal_voltage(current) - p.terminal_voltage(current);
+    assert!(
+        (dv - p.cells_series() * got).abs() < 1e-9,
+        "terminal drop {dv}"
+    );
+    let l = *p.ledger();
+    let gap = l.chemical_j - l.terminal_j - l.joule_j - l.rc_stored_delta_j;
+    assert!(gap.abs() < 1e-9 * l.chemical_j.abs(), "ledger gap {gap} J");
+    // Setting the state clears the slow branch.
+    p.set_state(50.0, [0.01, 0.02]);
+    assert_eq!(p.polarisation_voltages(), [0.01, 0.02, 0.0]);
 }
 
 #[test]
@@ -705,7 +778,7 @@ fn thevenin_component_contract() {
     assert_eq!(y[0], plain.terminal_voltage(120.0));
     assert_eq!(y[1], plain.soc_pct());
     assert_eq!(y[2], plain.cell_temp_k());
-    let [v1, v2] = plain.polarisation_voltages();
+    let [v1, v2, _] = plain.polarisation_voltages();
     assert!((y[3] - 96.0 * (plain.cell_ocv() - v1 - v2)).abs() < 1e-9);
     assert!(v2 > 0.0);
     assert_eq!(y[4], plain.ocv());

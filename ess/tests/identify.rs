@@ -192,6 +192,63 @@ fn synthetic_rc1_recovered() {
     assert!(id.params.get("rate_polarization_per_C").is_none());
 }
 
+/// A slow third branch: the option needs the 2-RC; with it, the 3-RC fit over each pulse's
+/// rest writes `slow_polarization`. A 10 s pulse charges a branch of minutes by about `Q / C`
+/// and barely toward `R i`: what the pulses determine is that response, while the branch's
+/// resistance and time constant come out only within a factor of two (at single SOC points
+/// more), which is why a slow branch from such a test over-predicts a long discharge.
+#[test]
+fn synthetic_slow_branch_recovered() {
+    let tr = Truth {
+        cap: 2.0,
+        r0: 0.020,
+        r: vec![0.010, 0.015, 0.012],
+        tau: vec![2.0, 40.0, 300.0],
+        k_per_c: 0.0,
+    };
+    let log = synth(&tr);
+    let opts = IdentifyOptions {
+        capacity_ah: Some(tr.cap),
+        slow_polarization: true,
+        ..Default::default()
+    };
+    assert!(matches!(
+        identify(std::slice::from_ref(&log), None, &opts),
+        Err(IdentifyError::Option(_))
+    ));
+    let opts = IdentifyOptions {
+        order: ModelKind::Rc2,
+        ..opts
+    };
+    let id = identify(&[log], None, &opts).unwrap();
+    let pts = &id.report.temperatures[0].points;
+    for p in pts {
+        assert!(within(p.dp_r1_ohm, tr.r[0], 0.1), "R1 {}", p.dp_r1_ohm);
+        assert!(within(p.dp_r2_ohm, tr.r[1], 0.15), "R2 {}", p.dp_r2_ohm);
+    }
+    // What a 10 s pulse sees of the slow branch: R (1 - e^(-10 / tau)), over the SOC points.
+    let mut seen: Vec<f64> = pts
+        .iter()
+        .map(|p| p.slow_r_ohm * -(-10.0 / p.slow_tau_s).exp_m1())
+        .collect();
+    seen.sort_by(f64::total_cmp);
+    let median = seen[seen.len() / 2];
+    let truth = tr.r[2] * -(-10.0 / tr.tau[2]).exp_m1();
+    assert!(
+        within(median, truth, 0.15),
+        "slow branch in a pulse {median} vs {truth} ohm"
+    );
+    let mut taus: Vec<f64> = pts.iter().map(|p| p.slow_tau_s).collect();
+    taus.sort_by(f64::total_cmp);
+    let tau = taus[taus.len() / 2];
+    assert!(
+        (0.5 * tr.tau[2]..2.0 * tr.tau[2]).contains(&tau),
+        "slow tau {tau}"
+    );
+    let ess = plant_ess::EssParams::from_json(&id.params).expect("a valid ess file");
+    assert!(ess.slow_polarization.is_some());
+}
+
 /// Pulses of 1, 3 and 6 A (0.5-3 C) through a branch whose resistance falls with the current
 /// as asinh(x) / x: identify finds `k` and writes the small-current resistance in the table.
 #[test]

@@ -54,7 +54,8 @@ const LN_TAU_MAX: f64 = 9.9; // ~20000 s
 const LN_R_MIN: f64 = -16.0; // ~1e-7 ohm
 const LN_R_MAX: f64 = 2.3; // 10 ohm
 
-/// Predicted voltages for parameters `x = [v0, ln R1, ln tau1, (ln R2, ln tau2), (ln R0)]`
+/// Predicted voltages for parameters `x = [v0, ln R1, ln tau1, (ln R2, ln tau2, (ln R3,
+/// ln tau3)), (ln R0)]`
 /// (an even length: R0 is fitted, the last entry; else `r0` is used).
 pub(crate) fn predict(w: &Window, r0: f64, k_ocv: f64, x: &[f64], out: &mut Vec<f64>) {
     out.clear();
@@ -64,13 +65,13 @@ pub(crate) fn predict(w: &Window, r0: f64, k_ocv: f64, x: &[f64], out: &mut Vec<
     } else {
         r0
     };
-    let mut r = [0.0; 2];
-    let mut tau = [1.0; 2];
+    let mut r = [0.0; 3];
+    let mut tau = [1.0; 3];
     for j in 0..nb {
         r[j] = x[1 + 2 * j].clamp(LN_R_MIN, LN_R_MAX).exp();
         tau[j] = x[2 + 2 * j].clamp(LN_TAU_MIN, LN_TAU_MAX).exp();
     }
-    let mut vb = [0.0; 2];
+    let mut vb = [0.0; 3];
     for k in 0..w.t.len() {
         if k > 0 {
             let dt = w.t[k] - w.t[k - 1];
@@ -180,7 +181,7 @@ fn sse(w: &Window, r0: f64, k_ocv: f64, x: &[f64]) -> f64 {
         .sum()
 }
 
-/// Fits `n_branches` (1 or 2) RC branches to the window. `i_pulse` is the mean pulse current
+/// Fits `n_branches` (1 to 3) RC branches to the window. `i_pulse` is the mean pulse current
 /// (A) and `t_pulse` its duration (s), used for the starting values only. `r0` is fixed, or
 /// with `fit_r0` the starting value of a fitted R0.
 pub(crate) fn fit_rc(
@@ -208,11 +209,21 @@ pub(crate) fn fit_rc(
             .iter()
             .map(|&tau: &f64| vec![tau])
             .collect()
-    } else {
+    } else if n_branches == 2 {
         [[0.7, 15.0], [2.0, 40.0], [5.0, 150.0], [1.0, 400.0]]
             .iter()
             .map(|p| p.to_vec())
             .collect()
+    } else {
+        [
+            [0.5, 15.0, 200.0],
+            [1.0, 40.0, 500.0],
+            [2.0, 60.0, 1000.0],
+            [0.7, 20.0, 400.0],
+        ]
+        .iter()
+        .map(|p| p.to_vec())
+        .collect()
     };
     let lm = LevenbergMarquardt::new().with_patience(200);
     let mut best: Option<(f64, Vec<f64>)> = None;

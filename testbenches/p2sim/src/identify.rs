@@ -44,6 +44,10 @@ pub struct IdentifyArgs {
     /// slow branch then settles on the 10-100 s part of a rest).
     #[arg(long, value_name = "S")]
     pub relaxation_window_s: Option<f64>,
+    /// Add a slow third branch to the 2-RC (`slow_polarization`), fitted with it over each
+    /// pulse's whole rest (needs --model rc2).
+    #[arg(long)]
+    pub slow_polarization: bool,
     /// Keep the polarisation linear in the current (default: where pulses of several
     /// currents show it falling with the current, fit `rate_polarization_per_C`).
     #[arg(long)]
@@ -216,6 +220,7 @@ pub fn identify_cmd(a: IdentifyArgs) -> Result<()> {
         capacity_ah: a.capacity_ah,
         capacity_over_temperature: a.capacity_over_temperature,
         rate_polarization: !a.linear_polarization,
+        slow_polarization: a.slow_polarization,
         relaxation_window_s: a
             .relaxation_window_s
             .unwrap_or(IdentifyOptions::default().relaxation_window_s),
