@@ -48,6 +48,10 @@
 //!    replays a whole HPPC log through the tables with the smallest error 1-100 s after the
 //!    current edges (the other [`Rc1Method`]s and [`FitWeighting::LogTime`] do worse there;
 //!    `examples/identify_eval.rs` measures it). Both fits are always made.
+//!    With [`IdentifyOptions::slow_polarization`] a third fit, a 3-RC over the pulse and its
+//!    whole rest (up to `slow_window_s`), gives the 2-RC tables and the slow branch
+//!    (`slow_polarization`) instead. A 10 s pulse charges a branch of minutes by about
+//!    `Q / C`: its resistance and time constant are determined only within a factor of two.
 //! 6. **Files.** The `rc1` file (`order = Rc1`) carries the 1-RC's own R0 and no
 //!    `dual_polarization` (whose tables belong with the edge R0). The `rc2` file carries the
 //!    edge R0, the 2-RC tables and, as its required `r1`/`c1`, the moment-matched reduction of
@@ -801,7 +805,10 @@ pub fn identify(
             "slow_polarization adds a branch to the 2-RC: it needs order rc2".into(),
         ));
     }
-    if opts.slow_polarization && !(opts.slow_window_s > opts.relaxation_window_s) {
+    if opts.slow_polarization
+        && opts.slow_window_s.partial_cmp(&opts.relaxation_window_s)
+            != Some(std::cmp::Ordering::Greater)
+    {
         return Err(IdentifyError::Option(
             "slow_window_s must exceed relaxation_window_s".into(),
         ));
@@ -1272,7 +1279,7 @@ fn available_capacity_factors(
             if li == anchor {
                 return 1.0;
             }
-            if v_min(p) > v_ref + 0.1 || !(q_ref > 0.0) {
+            if v_min(p) > v_ref + 0.1 || q_ref.is_nan() || q_ref <= 0.0 {
                 warnings.push(format!(
                     "{}: its lowest voltage {:.3} V lies above the cut-off {:.3} V the anchor log reaches: its temperature keeps the whole capacity",
                     p.name,
@@ -1387,7 +1394,7 @@ fn rate_polarization_k(pulses: &[PulseResult], order: ModelKind, capacity_ah: f6
         .min_by(|a, b| cost(*a).total_cmp(&cost(*b)))
         .unwrap_or(0.0);
     let step = 5000.0_f64.powf(1.0 / 80.0);
-    let k = golden(&cost, best / step, best * step);
+    let k = golden(cost, best / step, best * step);
     let c_max = sets
         .iter()
         .flat_map(|v| v.iter().map(|x| x.0))

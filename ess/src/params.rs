@@ -329,22 +329,10 @@ impl EssParams {
         check_positive("cell_capacity_Ah", self.cell_capacity_ah)?;
         check_efficiency("coulombic_efficiency", self.coulombic_efficiency)?;
         if let Some(t) = &self.capacity_temperature_scale {
-            let m = t.min();
-            if !(m > 0.0) {
-                return Err(ParamError::new(
-                    "capacity_temperature_scale.values",
-                    format!("must be positive everywhere, found {m}"),
-                ));
-            }
+            check_positive("capacity_temperature_scale.values", t.min())?;
         }
         if let Some(t) = &self.rate_polarization_per_c {
-            let m = t.min();
-            if !(m >= 0.0) {
-                return Err(ParamError::new(
-                    "rate_polarization_per_C.values",
-                    format!("must be 0 or more everywhere, found {m}"),
-                ));
-            }
+            check_non_negative("rate_polarization_per_C.values", t.min())?;
         }
         check_table_positive("r0", &self.r0)?;
         check_table_positive("r1", &self.r1)?;

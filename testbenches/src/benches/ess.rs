@@ -60,7 +60,7 @@ fn prepare(topo: &mut Topology, log: &Log) -> Result<(), BenchError> {
         Some(s) => Some(s),
         None => match first(log, "battery_voltage") {
             Some(v) => {
-                let ess: plant_ess::EssParams = plant_core::params::from_value(&params)
+                let ess: plant_ess::EssParams = plant_core::params::from_value(params)
                     .map_err(|e| param_error(&kind, e.path, e.message))?;
                 let ns = f64::from(ess.cells_series.max(1));
                 Some(
