@@ -423,7 +423,7 @@ mod tests {
     }
 
     #[test]
-    fn rejects_three_branches() {
+    fn rejects_four_branches() {
         let tables = CellTables {
             ocv: Table1D::constant(3.7),
             ocv_offset_low_v: 0.0,
@@ -439,7 +439,7 @@ mod tests {
                     r: Table2D::constant(1e-3),
                     c: Table2D::constant(1e3)
                 };
-                3
+                4
             ],
         };
         assert_eq!(
