@@ -25,14 +25,14 @@ for trip in TripA01 TripA03 TripA04 TripA06 TripA07 TripB02 TripB33; do
   # plausible range at the join.
   extra=()
   [ "$trip" = TripB02 ] && extra=(--allow-implausible)
-  read -r soc0 temp0 climate_w < <(python3 - "$log" <<'PY'
+  read -r soc0 climate_w < <(python3 - "$log" <<'PY'
 import csv, gzip, sys
 rows = list(csv.DictReader(gzip.open(sys.argv[1], "rt")))
 def heater(r):
     v, i = r.get("Heater Voltage [V]"), r.get("Heater Current [A]")
     return float(v) * float(i) if v and i else 0.0
 p = [1000 * float(r["AirCon Power [kW]"] or 0) + heater(r) for r in rows]
-print(rows[0]["SoC [%]"], rows[0]["Battery Temperature [°C]"], f"{sum(p) / len(p):.1f}")
+print(rows[0]["SoC [%]"], f"{sum(p) / len(p):.1f}")
 PY
 )
   for variant in shipped climate; do

@@ -577,6 +577,22 @@ struct Prepared<'a> {
     gap_s: f64,
 }
 
+impl Prepared<'_> {
+    /// The deepest discharged charge of the log, Ah.
+    fn deepest_ah(&self) -> f64 {
+        self.q.iter().copied().fold(f64::NEG_INFINITY, f64::max)
+    }
+
+    /// The lowest voltage of the log, V.
+    fn lowest_v(&self) -> f64 {
+        self.log
+            .voltage_v
+            .iter()
+            .copied()
+            .fold(f64::INFINITY, f64::min)
+    }
+}
+
 fn validate(name: &str, log: &CellTest) -> Result<(), IdentifyError> {
     let n = log.time_s.len();
     let cols: [(&'static str, Option<&Vec<f64>>); 6] = [
@@ -854,15 +870,12 @@ pub fn identify(
             "given (identify --capacity-ah, IdentifyOptions::capacity_ah)".to_string(),
         )
     } else if let Some(op) = &ocv_prep {
-        let qmax = op.q.iter().fold(f64::NEG_INFINITY, |a, b| a.max(*b));
+        let qmax = op.deepest_ah();
         // Both tests start full (their start SOCs): the slow discharge reaches at least the
         // charge the pulses under load did. Less is a test cut short.
         let q_hppc = preps
             .iter()
-            .map(|p| {
-                p.q.iter().fold(0.0f64, |a, b| a.max(*b))
-                    * (opts.ocv_start_soc_pct / opts.hppc_start_soc_pct.max(1e-9))
-            })
+            .map(|p| p.deepest_ah() * (opts.ocv_start_soc_pct / opts.hppc_start_soc_pct.max(1e-9)))
             .fold(0.0f64, f64::max);
         if qmax < 0.95 * q_hppc {
             return Err(IdentifyError::OcvTruncated {
@@ -872,14 +885,10 @@ pub fn identify(
             });
         }
         let (v_ocv, v_hppc) = (
-            op.log
-                .voltage_v
-                .iter()
-                .copied()
-                .fold(f64::INFINITY, f64::min),
+            op.lowest_v(),
             preps
                 .iter()
-                .flat_map(|p| p.log.voltage_v.iter().copied())
+                .map(Prepared::lowest_v)
                 .fold(f64::INFINITY, f64::min),
         );
         if v_ocv > v_hppc + 0.2 {
@@ -900,8 +909,8 @@ pub fn identify(
     } else {
         let qmax = preps
             .iter()
-            .flat_map(|p| p.q.iter())
-            .fold(f64::NEG_INFINITY, |a, b| a.max(*b));
+            .map(Prepared::deepest_ah)
+            .fold(f64::NEG_INFINITY, f64::max);
         warnings.push("capacity from the HPPC discharged charge: an underestimate (the HPPC stops at the voltage limit under load)".into());
         (qmax, "HPPC: largest discharged charge".to_string())
     };
@@ -1262,16 +1271,8 @@ fn available_capacity_factors(
     if !opts.capacity_over_temperature || preps.len() < 2 {
         return vec![1.0; preps.len()];
     }
-    let q_end = |p: &Prepared| p.q.iter().fold(0.0_f64, |a, b| a.max(*b));
-    let v_min = |p: &Prepared| {
-        p.log
-            .voltage_v
-            .iter()
-            .copied()
-            .fold(f64::INFINITY, f64::min)
-    };
-    let q_ref = q_end(&preps[anchor]);
-    let v_ref = v_min(&preps[anchor]);
+    let q_ref = preps[anchor].deepest_ah();
+    let v_ref = preps[anchor].lowest_v();
     preps
         .iter()
         .enumerate()
@@ -1279,16 +1280,16 @@ fn available_capacity_factors(
             if li == anchor {
                 return 1.0;
             }
-            if v_min(p) > v_ref + 0.1 || q_ref.is_nan() || q_ref <= 0.0 {
+            if p.lowest_v() > v_ref + 0.1 || q_ref.is_nan() || q_ref <= 0.0 {
                 warnings.push(format!(
                     "{}: its lowest voltage {:.3} V lies above the cut-off {:.3} V the anchor log reaches: its temperature keeps the whole capacity",
                     p.name,
-                    v_min(p),
+                    p.lowest_v(),
                     v_ref
                 ));
                 return 1.0;
             }
-            round_sig(q_end(p) / q_ref, 4)
+            round_sig(p.deepest_ah() / q_ref, 4)
         })
         .collect()
 }

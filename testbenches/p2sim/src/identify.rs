@@ -42,7 +42,7 @@ pub struct IdentifyArgs {
     pub capacity_over_temperature: bool,
     /// Longest relaxation after a pulse that the RC fits read, s (default 600: the 2-RC's
     /// slow branch then settles on the 10-100 s part of a rest).
-    #[arg(long, value_name = "S")]
+    #[arg(long, value_name = "S", allow_negative_numbers = true)]
     pub relaxation_window_s: Option<f64>,
     /// Add a slow third branch to the 2-RC (`slow_polarization`), fitted with it over each
     /// pulse's whole rest (needs --model rc2).
@@ -221,12 +221,12 @@ pub fn identify_cmd(a: IdentifyArgs) -> Result<()> {
         capacity_over_temperature: a.capacity_over_temperature,
         rate_polarization: !a.linear_polarization,
         slow_polarization: a.slow_polarization,
-        relaxation_window_s: a
-            .relaxation_window_s
-            .unwrap_or(IdentifyOptions::default().relaxation_window_s),
         ..Default::default()
     };
     iopts.thermal.fit_mcp = a.fit_heat_capacity;
+    if let Some(w) = a.relaxation_window_s {
+        iopts.relaxation_window_s = w;
+    }
     let id = identify(&hppc, ocv.as_ref(), &iopts)?;
     if let Some(out) = &a.out {
         let text = serde_json::to_string_pretty(&id.params)?;
